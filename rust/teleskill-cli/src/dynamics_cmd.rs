@@ -1,0 +1,160 @@
+//! `teleskill dynamics`, `teleskill bench dynamics` and the default main job.
+
+use crate::args::{time_per_call, Args};
+use nalgebra::{Dim, Dyn, Matrix, RawStorage};
+use serde_json::{json, Value};
+use std::hint::black_box;
+use teleskill::dynamics::{self, DynamicsData, DynamicsData7};
+use teleskill::panda::{self, Q_READY};
+use teleskill::urdf::{load_chain_file, ChainOptions};
+use teleskill::RobotModel;
+
+/// Row-major nested list of any nalgebra matrix.
+fn rows<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(m: &Matrix<f64, R, C, S>) -> Value {
+    Value::Array((0..m.nrows()).map(|r| Value::Array((0..m.ncols()).map(|c| json!(m[(r, c)])).collect())).collect())
+}
+
+fn vector<R: Dim, S: RawStorage<f64, R>>(v: &Matrix<f64, R, nalgebra::U1, S>) -> Value {
+    Value::Array(v.iter().map(|x| json!(x)).collect())
+}
+
+fn load_model(args: &Args) -> Result<RobotModel, String> {
+    match (args.get("builtin"), args.get("urdf")) {
+        (Some("panda"), None) => Ok(panda::panda()),
+        (Some(other), None) => Err(format!("unknown built-in model '{other}' (available: panda)")),
+        (None, Some(path)) => {
+            let tip = args.require("tip")?.to_string();
+            let mut locks = Vec::new();
+            for spec in args.all("lock") {
+                let (name, value) = spec.split_once('=').ok_or_else(|| format!("--lock '{spec}': expected JOINT=VALUE"))?;
+                let value: f64 = value.trim().parse().map_err(|_| format!("--lock '{spec}': value is not a number"))?;
+                locks.push((name.trim().to_string(), value));
+            }
+            load_chain_file(std::path::Path::new(path), &ChainOptions { tip, locks, gravity: None })
+                .map_err(|e| e.to_string())
+        }
+        (Some(_), Some(_)) => Err("give either --urdf or --builtin, not both".into()),
+        (None, None) => Err("one of --urdf FILE or --builtin panda is required".into()),
+    }
+}
+
+fn read_cases(path: &str, nq: usize) -> Result<Vec<(Vec<f64>, Vec<f64>)>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?;
+    let value: Value = serde_json::from_str(&text).map_err(|e| format!("{path}: not valid JSON: {e}"))?;
+    let list = value.as_array().ok_or_else(|| format!("{path}: expected a JSON array of cases"))?;
+    let number_list = |case: &Value, key: &str, i: usize| -> Result<Vec<f64>, String> {
+        let arr = match case.get(key) {
+            None if key == "dq" => return Ok(vec![0.0; nq]),
+            None => return Err(format!("{path}: case {i} has no \"{key}\"")),
+            Some(v) => v.as_array().ok_or_else(|| format!("{path}: case {i} \"{key}\" is not an array"))?,
+        };
+        let out: Result<Vec<f64>, String> = arr
+            .iter()
+            .map(|x| x.as_f64().ok_or_else(|| format!("{path}: case {i} \"{key}\" has a non-numeric entry")))
+            .collect();
+        let out = out?;
+        if out.len() != nq {
+            return Err(format!("{path}: case {i} \"{key}\" has {} entries, the model has {nq} coordinates", out.len()));
+        }
+        Ok(out)
+    };
+    list.iter()
+        .enumerate()
+        .map(|(i, case)| Ok((number_list(case, "q", i)?, number_list(case, "dq", i)?)))
+        .collect()
+}
+
+/// `teleskill dynamics …`: evaluates every case and writes the JSON report.
+pub fn run(argv: &[String]) -> Result<(), String> {
+    let args = Args::parse(argv, &["urdf", "tip", "lock", "builtin", "cases", "out"])?;
+    let model = load_model(&args)?;
+    let cases = read_cases(args.require("cases")?, model.nq())?;
+    let out_path = args.require("out")?;
+    let mut data = DynamicsData::<Dyn>::new(&model).map_err(|e| e.to_string())?;
+    let mut jee = data.new_jacobian_end_effector();
+    let mut results = Vec::with_capacity(cases.len());
+    for (i, (q, dq)) in cases.iter().enumerate() {
+        dynamics::pipeline(&model, &mut data, q, dq).map_err(|e| format!("case {i}: {e}"))?;
+        data.jacobian_end_effector(&mut jee);
+        let metrics = dynamics::singularity_metrics(&data);
+        results.push(json!({
+            "M": rows(&data.mass_matrix),
+            "g": vector(&data.gravity_torque),
+            "c": vector(&data.coriolis_torque),
+            "J": rows(&data.jacobian.matrix),
+            "J_ee": rows(&jee.matrix),
+            "Jdot_qdot": vector(&data.jdot_qdot),
+            "Lambda": rows(&data.task_inertia),
+            "Jbar": rows(&data.jbar),
+            "Nt": rows(&data.nullspace_t),
+            "mu": vector(&data.task_coriolis),
+            "p": vector(&data.task_gravity),
+            "T_tip": rows(&data.o_t_tip.to_homogeneous()),
+            "damped": data.conditioning.damped,
+            "damping": data.conditioning.damping,
+            "min_eigenvalue_estimate": data.conditioning.min_eigenvalue_estimate,
+            "sigma_min_J": metrics.sigma_min_jacobian,
+            "manipulability": metrics.manipulability,
+            "cond_JMinvJt": if metrics.condition_task_inverse.is_finite() { json!(metrics.condition_task_inverse) } else { Value::Null },
+        }));
+    }
+    let report = json!({ "model": model.name, "tip": model.tip_frame().name, "nq": model.nq(), "cases": results });
+    let text = serde_json::to_string(&report).map_err(|e| e.to_string())?;
+    std::fs::write(out_path, text).map_err(|e| format!("cannot write {out_path}: {e}"))?;
+    Ok(())
+}
+
+/// The default job: the built-in Panda's dynamics at the ready pose, printed for a person.
+pub fn main_job() -> Result<(), String> {
+    let model = panda::panda();
+    let mut data = DynamicsData7::new(&model).map_err(|e| e.to_string())?;
+    dynamics::pipeline(&model, &mut data, &Q_READY, &[0.0; 7]).map_err(|e| e.to_string())?;
+    let metrics = dynamics::singularity_metrics(&data);
+    let ee = model.end_effector();
+    println!("teleskill {} — built-in Franka Panda (franka_description parameters)", env!("CARGO_PKG_VERSION"));
+    println!("variant: flange {}, Franka Hand as end-effector payload ({:.3} kg), fingers locked closed", model.tip_frame().name, ee.mass);
+    println!("pose: ready, q = {:?} rad, dq = 0", Q_READY.map(|v| (v * 1e4).round() / 1e4));
+    let t = data.o_t_tip;
+    println!("\nflange position O_p_EE [m]: [{:.4}, {:.4}, {:.4}]", t.p.x, t.p.y, t.p.z);
+    println!("gravity torque g(q) [N·m]:  {}", fmt_vec(data.gravity_torque.as_slice()));
+    println!("\nmass matrix M(q) [kg·m²]:");
+    for r in 0..7 {
+        println!("  {}", fmt_vec(data.mass_matrix.row(r).transpose().as_slice()));
+    }
+    println!("\ntask-space inertia Λ = (J M⁻¹ Jᵀ)⁻¹ [kg, kg·m]:");
+    for r in 0..6 {
+        println!("  {}", fmt_vec(data.task_inertia.row(r).transpose().as_slice()));
+    }
+    println!("\nσ_min(J) = {:.4}, manipulability = {:.4}, cond(J M⁻¹ Jᵀ) = {:.1}, damping active: {}",
+        metrics.sigma_min_jacobian, metrics.manipulability, metrics.condition_task_inverse, data.conditioning.damped);
+    println!("\n(`teleskill --help` lists the scripting commands.)");
+    Ok(())
+}
+
+fn fmt_vec(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| format!("{x:>9.4}")).collect();
+    format!("[{}]", parts.join(" "))
+}
+
+/// `teleskill bench dynamics`: median ns per call on the built-in Panda (7-DoF fast path).
+pub fn bench() -> Result<(), String> {
+    let model = panda::panda();
+    let mut data = DynamicsData7::new(&model).map_err(|e| e.to_string())?;
+    let q = [0.3, -0.5, 0.2, -2.0, 0.4, 1.6, 0.7];
+    let dq = [0.2, -0.3, 0.1, 0.4, -0.2, 0.5, -0.1];
+    let (rounds, batch) = (200, 2000);
+    let mass = time_per_call(|| { dynamics::mass_matrix(&model, &mut data, black_box(&q)).unwrap(); black_box(&data.mass_matrix); }, rounds, batch);
+    let nle = time_per_call(|| { dynamics::nonlinear_effects(&model, &mut data, black_box(&q), black_box(&dq)).unwrap(); black_box(&data.tau); }, rounds, batch);
+    let jac = time_per_call(|| { dynamics::jacobian(&model, &mut data, black_box(&q)).unwrap(); black_box(&data.jacobian); }, rounds, batch);
+    let pipe = time_per_call(|| { dynamics::pipeline(&model, &mut data, black_box(&q), black_box(&dq)).unwrap(); black_box(&data.nullspace_t); }, rounds, batch);
+    let report = json!({
+        "mass_matrix": mass,
+        "nonlinear_effects": nle,
+        "jacobian": jac,
+        "pipeline": pipe,
+        "unit": "ns",
+        "model": "panda (built-in, 7-DoF fixed-size path)",
+    });
+    println!("{report}");
+    Ok(())
+}
