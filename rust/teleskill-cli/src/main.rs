@@ -3,6 +3,7 @@
 //! With no arguments it runs the main job on the embedded default (the built-in Panda).
 
 mod args;
+mod control_cmd;
 mod dynamics_cmd;
 mod dmp_cmd;
 mod filters_cmd;
@@ -19,7 +20,8 @@ usage:
   teleskill dmp rollout --skill SKILL.json [--start x,y,z,qw,qx,qy,qz] [--goal ...]
                         [--duration S] [--dt S] --out TRAJ.csv
   teleskill metrics tlx FILE.csv
-  teleskill bench (dynamics | dmp | filters)
+  teleskill control ...             controllers and simulator (see `teleskill control help`)
+  teleskill bench (dynamics | control | dmp | filters)
 ";
 
 fn main() -> ExitCode {
@@ -28,12 +30,14 @@ fn main() -> ExitCode {
         None => dynamics_cmd::main_job(),
         Some("dynamics") => dynamics_cmd::run(&argv[1..]),
         Some("dmp") => dmp_cmd::run(&argv[1..]),
+        Some("control") => control_cmd::run(&argv[1..]),
         Some("metrics") => filters_cmd::run_metrics(&argv[1..]),
         Some("bench") => match argv.get(1).map(String::as_str) {
             Some("dynamics") => dynamics_cmd::bench(),
             Some("dmp") => dmp_cmd::bench(),
             Some("filters") => filters_cmd::bench(),
-            _ => Err(format!("bench needs one of: dynamics, dmp, filters\n\n{USAGE}")),
+            Some("control") => control_cmd::bench(),
+            _ => Err(format!("bench needs one of: dynamics, control, dmp, filters\n\n{USAGE}")),
         },
         Some("-h") | Some("--help") | Some("help") => {
             print!("{USAGE}");
