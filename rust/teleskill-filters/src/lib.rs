@@ -5,5 +5,6 @@
 pub mod error;
 pub mod kalman;
 pub mod lowpass;
+pub mod wrench;
 
 pub use error::{Error, Result, Status};
