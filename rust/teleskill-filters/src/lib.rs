@@ -5,6 +5,7 @@
 pub mod error;
 pub mod kalman;
 pub mod lowpass;
+pub mod smoothing;
 pub mod wrench;
 
 pub use error::{Error, Result, Status};
