@@ -1,0 +1,400 @@
+//! The safety layer: every torque a controller sends leaves through [`SafetyLayer::apply`].
+//!
+//! One control step runs the stages in this order:
+//!
+//! 1. **supervision** (before the control law, because they change what the law is asked to
+//!    do): stale-input watchdog → hold the current pose ([`SafetyLayer::target_stale`]);
+//!    contact-force limit → compliant stop ([`SafetyLayer::contact_exceeded`]); workspace
+//!    box → the target is clamped into it ([`SafetyLayer::clamp_to_workspace`]); soft
+//!    ramp-down on stop (the controller scales its law towards the damping-only hold torque);
+//! 2. **[`SafetyLayer::apply`]** on the torque the law produced: finite check (NaN/inf →
+//!    damping-only hold torque) → joint-limit repulsion and velocity damping near limits →
+//!    joint-torque saturation → torque-rate limit against the last *sent* command.
+//!
+//! The issue lists watchdog, force limit, workspace and ramp-down after the rate limit; they
+//! run first here because each of them *replaces* the command, and a replacement made after
+//! saturation and rate limiting could break those bounds. Saturation and rate limiting are
+//! therefore always the last two operations on every torque, so the output bounds hold
+//! whatever happened upstream.
+//!
+//! The rate limit is a bound per *sent command* (default 0.9 N·m), not a rate scaled by the
+//! elapsed time: when cycles are late or dropped the robot keeps applying the last command it
+//! received, and the next one still differs from that by at most 0.9 N·m — below Franka's
+//! 1000 N·m/s (1 N·m per 1 ms tick) even if the gap was shorter than nominal.
+
+use crate::{check_nonneg, check_pos, ConfigError, Vector6, Vector7, DOF};
+use nalgebra::Vector3;
+
+/// Bits of [`crate::ControlOutput::safety_flags`]: which stages acted in the last step.
+pub mod flags {
+    /// State, target or torque was not finite; the damping-only hold torque was sent.
+    pub const NON_FINITE: u32 = 1 << 0;
+    /// Joint-limit repulsion or limit damping was added on some joint.
+    pub const JOINT_LIMIT: u32 = 1 << 1;
+    /// Some joint torque was clipped to its limit.
+    pub const SATURATED: u32 = 1 << 2;
+    /// Some joint torque change was clipped to the rate limit.
+    pub const RATE_LIMITED: u32 = 1 << 3;
+    /// The target was older than the watchdog time; holding the current pose.
+    pub const STALE_TARGET: u32 = 1 << 4;
+    /// The contact wrench exceeded its limit; compliant stop (latched until reset).
+    pub const CONTACT_FORCE: u32 = 1 << 5;
+    /// The target lay outside the workspace box and was clamped into it.
+    pub const WORKSPACE: u32 = 1 << 6;
+    /// A stop was requested; the law is being ramped down (or has been).
+    pub const RAMP_DOWN: u32 = 1 << 7;
+    /// The task-space inversion was regularised (near-singular pose).
+    pub const SINGULAR: u32 = 1 << 8;
+}
+
+/// Limits and gains of the safety layer. Build with [`SafetyConfig::panda`] and adjust.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafetyConfig {
+    /// Joint-torque limits [N·m] (Panda: 87 ×4, 12 ×3).
+    pub tau_max: [f64; DOF],
+    /// Largest change of any joint torque between two sent commands [N·m].
+    pub tau_rate_max: f64,
+    /// Joint position limits [rad].
+    pub joint_lower: [f64; DOF],
+    pub joint_upper: [f64; DOF],
+    /// Distance from a limit at which repulsion starts [rad].
+    pub joint_margin: f64,
+    /// Repulsion stiffness inside the margin [N·m/rad].
+    pub joint_repulsion_stiffness: f64,
+    /// Damping of velocity *towards* a limit inside the margin, at the limit [N·m·s/rad];
+    /// scaled linearly from 0 at the margin. Motion away from the limit is never damped.
+    pub joint_limit_damping: f64,
+    /// Watchdog: a target older than this is stale [s].
+    pub stale_after: f64,
+    /// Contact-force limit on |f_ext| [N].
+    pub max_contact_force: f64,
+    /// Contact-torque limit on |m_ext| [N·m].
+    pub max_contact_torque: f64,
+    /// Workspace box for the end-effector target, base frame [m].
+    pub workspace_min: [f64; 3],
+    pub workspace_max: [f64; 3],
+    /// Duration of the soft ramp-down after a stop request [s].
+    pub ramp_down_time: f64,
+    /// Joint damping of the hold torque (damping only) [N·m·s/rad].
+    pub hold_damping: [f64; DOF],
+}
+
+impl SafetyConfig {
+    /// Defaults for the Franka Panda: libfranka's torque limits, 0.9 N·m per tick, limits of
+    /// the built-in model (pass `teleskill::panda::panda()`), 0.1 s watchdog, 60 N / 15 N·m
+    /// contact limit, a 1.8 m box around the base, 0.5 s ramp-down.
+    pub fn panda(model: &teleskill::RobotModel) -> Self {
+        let mut lower = [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973];
+        let mut upper = [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973];
+        for (i, (lo, hi)) in model.position_limits().enumerate().take(DOF) {
+            if lo.is_finite() && hi.is_finite() {
+                lower[i] = lo;
+                upper[i] = hi;
+            }
+        }
+        SafetyConfig {
+            tau_max: teleskill::panda::TAU_MAX,
+            tau_rate_max: 0.9,
+            joint_lower: lower,
+            joint_upper: upper,
+            joint_margin: 0.1,
+            joint_repulsion_stiffness: 30.0,
+            joint_limit_damping: 5.0,
+            stale_after: 0.1,
+            max_contact_force: 60.0,
+            max_contact_torque: 15.0,
+            workspace_min: [-0.9, -0.9, -0.1],
+            workspace_max: [0.9, 0.9, 1.2],
+            ramp_down_time: 0.5,
+            hold_damping: [10.0, 10.0, 10.0, 10.0, 3.0, 3.0, 1.0],
+        }
+    }
+
+    /// Checks every field once; the layer never re-checks in the loop.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_nonneg("safety.tau_max", &self.tau_max)?;
+        check_pos("safety.tau_rate_max", self.tau_rate_max)?;
+        for i in 0..DOF {
+            if !(self.joint_lower[i].is_finite() && self.joint_upper[i].is_finite() && self.joint_lower[i] < self.joint_upper[i]) {
+                return Err(ConfigError { field: format!("safety.joint_lower/upper[{i}]"), reason: "need finite lower < upper" });
+            }
+        }
+        check_nonneg("safety.joint_margin", &[self.joint_margin, self.joint_repulsion_stiffness, self.joint_limit_damping])?;
+        check_pos("safety.stale_after", self.stale_after)?;
+        check_pos("safety.max_contact_force", self.max_contact_force)?;
+        check_pos("safety.max_contact_torque", self.max_contact_torque)?;
+        for i in 0..3 {
+            if !(self.workspace_min[i].is_finite() && self.workspace_max[i].is_finite() && self.workspace_min[i] < self.workspace_max[i]) {
+                return Err(ConfigError { field: format!("safety.workspace[{i}]"), reason: "need finite min < max" });
+            }
+        }
+        check_pos("safety.ramp_down_time", self.ramp_down_time)?;
+        check_nonneg("safety.hold_damping", &self.hold_damping)
+    }
+}
+
+/// How many steps each stage acted in, since construction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SafetyCounters {
+    pub non_finite: u64,
+    pub joint_limit: u64,
+    pub saturated: u64,
+    pub rate_limited: u64,
+    pub stale_target: u64,
+    pub contact_force: u64,
+    pub workspace: u64,
+    pub ramp_down: u64,
+    pub singular: u64,
+}
+
+impl SafetyCounters {
+    /// Adds one to the counter of every bit set in `f` (see [`flags`]).
+    pub fn count(&mut self, f: u32) {
+        let pairs: [(u32, &mut u64); 9] = [
+            (flags::NON_FINITE, &mut self.non_finite),
+            (flags::JOINT_LIMIT, &mut self.joint_limit),
+            (flags::SATURATED, &mut self.saturated),
+            (flags::RATE_LIMITED, &mut self.rate_limited),
+            (flags::STALE_TARGET, &mut self.stale_target),
+            (flags::CONTACT_FORCE, &mut self.contact_force),
+            (flags::WORKSPACE, &mut self.workspace),
+            (flags::RAMP_DOWN, &mut self.ramp_down),
+            (flags::SINGULAR, &mut self.singular),
+        ];
+        for (bit, c) in pairs {
+            if f & bit != 0 {
+                *c += 1;
+            }
+        }
+    }
+}
+
+/// The safety layer's state: its config and the last command actually sent.
+#[derive(Debug, Clone)]
+pub struct SafetyLayer {
+    cfg: SafetyConfig,
+    last_sent: Vector7,
+    /// Trigger counts.
+    pub counters: SafetyCounters,
+}
+
+impl SafetyLayer {
+    /// Validates `cfg` once. The last sent command starts at zero (a robot that adds gravity
+    /// itself, as the Panda does); use [`Self::set_last_sent`] otherwise.
+    pub fn new(cfg: SafetyConfig) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        Ok(SafetyLayer { cfg, last_sent: Vector7::zeros(), counters: SafetyCounters::default() })
+    }
+
+    /// The config.
+    pub fn config(&self) -> &SafetyConfig {
+        &self.cfg
+    }
+
+    /// The last command this layer let out [N·m].
+    pub fn last_sent(&self) -> &Vector7 {
+        &self.last_sent
+    }
+
+    /// Tells the layer which command the robot is actually applying (e.g. after start-up, or
+    /// when the transport reports that the last command was lost); the next rate limit is
+    /// taken against it. Non-finite entries are replaced by 0.
+    pub fn set_last_sent(&mut self, tau: &Vector7) {
+        for i in 0..DOF {
+            self.last_sent[i] = if tau[i].is_finite() { tau[i] } else { 0.0 };
+        }
+    }
+
+    /// The one output function. Runs, in order: finite check (→ `hold`, and → zero if `hold`
+    /// is not finite either), joint-limit repulsion and limit damping (needs finite `q`,
+    /// `dq`), saturation to ±`tau_max`, and the rate limit against the last sent command.
+    /// Writes the command into `out`, remembers it as sent, returns the [`flags`] that acted.
+    /// Never panics; `out` is always finite, within ±`tau_max` and within `tau_rate_max` of
+    /// the previous output.
+    pub fn apply(&mut self, q: &Vector7, dq: &Vector7, candidate: &Vector7, hold: &Vector7, out: &mut Vector7) -> u32 {
+        let mut f = 0u32;
+        // 1. finite check
+        let state_finite = q.iter().chain(dq.iter()).all(|v| v.is_finite());
+        if candidate.iter().all(|v| v.is_finite()) {
+            *out = *candidate;
+        } else {
+            f |= flags::NON_FINITE;
+            if hold.iter().all(|v| v.is_finite()) {
+                *out = *hold;
+            } else {
+                out.fill(0.0);
+            }
+        }
+        // 2. joint-limit repulsion (soft spring + damping towards the limit; motion away free)
+        if state_finite && self.cfg.joint_margin > 0.0 {
+            let m = self.cfg.joint_margin;
+            for i in 0..DOF {
+                let to_lower = q[i] - self.cfg.joint_lower[i];
+                let to_upper = self.cfg.joint_upper[i] - q[i];
+                let (d, dir) = if to_lower < to_upper { (to_lower, 1.0) } else { (to_upper, -1.0) };
+                if d < m {
+                    let depth = m - d;
+                    let mut t = dir * self.cfg.joint_repulsion_stiffness * depth;
+                    if dir * dq[i] < 0.0 {
+                        t -= self.cfg.joint_limit_damping * (depth / m).min(1.0) * dq[i];
+                    }
+                    out[i] += t;
+                    f |= flags::JOINT_LIMIT;
+                }
+            }
+        }
+        // 3. saturation
+        for i in 0..DOF {
+            let lim = self.cfg.tau_max[i];
+            if out[i] > lim {
+                out[i] = lim;
+                f |= flags::SATURATED;
+            } else if out[i] < -lim {
+                out[i] = -lim;
+                f |= flags::SATURATED;
+            }
+        }
+        // 4. rate limit against the last sent command
+        let r = self.cfg.tau_rate_max;
+        for i in 0..DOF {
+            let delta = out[i] - self.last_sent[i];
+            if delta > r {
+                out[i] = self.last_sent[i] + r;
+                f |= flags::RATE_LIMITED;
+            } else if delta < -r {
+                out[i] = self.last_sent[i] - r;
+                f |= flags::RATE_LIMITED;
+            }
+        }
+        self.last_sent = *out;
+        f
+    }
+
+    /// Watchdog: true when the target stamped `target_time` is older than `stale_after` at
+    /// robot time `now` (or either time is not finite).
+    #[inline]
+    pub fn target_stale(&self, now: f64, target_time: f64) -> bool {
+        !(now.is_finite() && target_time.is_finite()) || now - target_time > self.cfg.stale_after
+    }
+
+    /// Contact-force limit: true when |f_ext| or |m_ext| of the external wrench (environment
+    /// on robot, any frame) exceeds its limit, or the wrench is not finite.
+    #[inline]
+    pub fn contact_exceeded(&self, wrench_ext: &Vector6) -> bool {
+        let f = Vector3::new(wrench_ext[0], wrench_ext[1], wrench_ext[2]).norm();
+        let m = Vector3::new(wrench_ext[3], wrench_ext[4], wrench_ext[5]).norm();
+        !(f <= self.cfg.max_contact_force && m <= self.cfg.max_contact_torque)
+    }
+
+    /// Workspace box: clamps `p` [m, base] into the box; true when it had to.
+    #[inline]
+    pub fn clamp_to_workspace(&self, p: &mut Vector3<f64>) -> bool {
+        let mut clamped = false;
+        for i in 0..3 {
+            let c = p[i].clamp(self.cfg.workspace_min[i], self.cfg.workspace_max[i]);
+            if c != p[i] {
+                p[i] = c;
+                clamped = true;
+            }
+        }
+        clamped
+    }
+
+    /// The damping-only hold torque −D_hold·q̇ (+ `gravity` for a robot that does not add it),
+    /// written into `out`. Non-finite velocities count as zero.
+    pub fn hold_torque(&self, dq: &Vector7, gravity: Option<&Vector7>, out: &mut Vector7) {
+        for i in 0..DOF {
+            let v = if dq[i].is_finite() { dq[i] } else { 0.0 };
+            out[i] = -self.cfg.hold_damping[i] * v;
+        }
+        if let Some(g) = gravity {
+            if g.iter().all(|v| v.is_finite()) {
+                *out += g;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn layer() -> SafetyLayer {
+        SafetyLayer::new(SafetyConfig::panda(&teleskill::panda::panda())).unwrap()
+    }
+
+    #[test]
+    fn saturates_then_rate_limits() {
+        let mut s = layer();
+        let q = Vector7::from_column_slice(&teleskill::panda::Q_READY);
+        let dq = Vector7::zeros();
+        let want = Vector7::from_column_slice(&[200.0, -200.0, 1.0, 0.0, 50.0, -50.0, 0.5]);
+        let mut out = Vector7::zeros();
+        let mut steps = 0;
+        loop {
+            let prev = *s.last_sent();
+            let f = s.apply(&q, &dq, &want, &Vector7::zeros(), &mut out);
+            assert!((out - prev).amax() <= 0.9 + 1e-12);
+            steps += 1;
+            if f & flags::RATE_LIMITED == 0 {
+                assert!(f & flags::SATURATED != 0);
+                break;
+            }
+            assert!(steps < 200);
+        }
+        assert_eq!(out, Vector7::from_column_slice(&[87.0, -87.0, 1.0, 0.0, 12.0, -12.0, 0.5]));
+        assert_eq!(steps, 97); // ceil(87/0.9) = 97
+    }
+
+    #[test]
+    fn non_finite_goes_to_hold_and_zero() {
+        let mut s = layer();
+        let q = Vector7::from_column_slice(&teleskill::panda::Q_READY);
+        let mut bad = Vector7::repeat(0.5);
+        bad[3] = f64::NAN;
+        let hold = Vector7::repeat(0.2);
+        let mut out = Vector7::zeros();
+        let f = s.apply(&q, &Vector7::zeros(), &bad, &hold, &mut out);
+        assert!(f & flags::NON_FINITE != 0);
+        assert_eq!(out, hold);
+        let f = s.apply(&q, &Vector7::zeros(), &bad, &bad, &mut out);
+        assert!(f & flags::NON_FINITE != 0);
+        assert!(out.iter().all(|v| v.is_finite()));
+        assert!((out - hold).amax() <= 0.9 + 1e-12 && out.amax() < 0.2);
+    }
+
+    #[test]
+    fn joint_limit_repels_without_freezing() {
+        let mut s = layer();
+        let mut q = Vector7::from_column_slice(&teleskill::panda::Q_READY);
+        q[3] = -0.0698 - 0.05; // 0.05 inside the 0.1 margin of the upper limit
+        // moving away from the limit: spring only (-30·0.05 = -1.5), no damping
+        let mut dq = Vector7::zeros();
+        dq[3] = -1.0;
+        let mut out = Vector7::zeros();
+        let f = s.apply(&q, &dq, &Vector7::zeros(), &Vector7::zeros(), &mut out);
+        assert!(f & flags::JOINT_LIMIT != 0);
+        s.set_last_sent(&Vector7::zeros());
+        let f = s.apply(&q, &dq, &Vector7::zeros(), &Vector7::zeros(), &mut out);
+        assert!(f & flags::RATE_LIMITED != 0); // 1.5 > 0.9
+        let mut s = layer();
+        s.set_last_sent(&Vector7::from_column_slice(&[0.0, 0.0, 0.0, -1.5, 0.0, 0.0, 0.0]));
+        s.apply(&q, &dq, &Vector7::zeros(), &Vector7::zeros(), &mut out);
+        assert!((out[3] + 1.5).abs() < 1e-12, "{}", out[3]);
+        // moving towards the limit: damping adds −5·0.5·1 = −2.5
+        dq[3] = 1.0;
+        s.set_last_sent(&Vector7::from_column_slice(&[0.0, 0.0, 0.0, -4.0, 0.0, 0.0, 0.0]));
+        s.apply(&q, &dq, &Vector7::zeros(), &Vector7::zeros(), &mut out);
+        assert!((out[3] + 4.0).abs() < 1e-9, "{}", out[3]);
+    }
+
+    #[test]
+    fn rejects_bad_config() {
+        let mut c = SafetyConfig::panda(&teleskill::panda::panda());
+        c.tau_rate_max = 0.0;
+        assert!(SafetyLayer::new(c.clone()).is_err());
+        c.tau_rate_max = 0.9;
+        c.tau_max[2] = f64::NAN;
+        assert_eq!(SafetyLayer::new(c).unwrap_err().field, "safety.tau_max[2]");
+    }
+}
