@@ -2,6 +2,7 @@
 //! perception geometry and task metrics. Every per-sample `step`/`update` is allocation-free
 //! (proved by `tests/alloc.rs`); configurations are validated once, at construction.
 
+pub mod emg;
 pub mod error;
 pub mod kalman;
 pub mod lowpass;
