@@ -1,11 +1,23 @@
 //! teleskill-filters: signal filters, force/torque processing, reference smoothing, EMG,
 //! perception geometry and task metrics. Every per-sample `step`/`update` is allocation-free
 //! (proved by `tests/alloc.rs`); configurations are validated once, at construction.
+//!
+//! | module | contents |
+//! |---|---|
+//! | [`lowpass`] | libfranka first-order low-pass, 2nd-order Butterworth, moving average |
+//! | [`kalman`] | fixed-size Kalman filter (Joseph form, χ² gate), F/T constant / constant-rate models |
+//! | [`wrench`] | F/T pipeline: tare, tool gravity, frames, covariance; `O_F_ext_hat_K` front-end; tool identification |
+//! | [`smoothing`] | critically-damped reference filter, Savitzky–Golay |
+//! | [`emg`] | Myo 8-channel envelope, MVC normalisation, co-contraction → stiffness scale |
+//! | [`perception`] | homography (normalised DLT), pixel→table, contour/mask moments, Table 6.1/6.2 metrics, eq 8.1 |
+//! | [`metrics`] | NASA-TLX, study summaries, contact-force statistics |
 
 pub mod emg;
 pub mod error;
 pub mod kalman;
 pub mod lowpass;
+pub mod metrics;
+pub mod perception;
 pub mod smoothing;
 pub mod wrench;
 
