@@ -14,7 +14,7 @@
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::model::{JointKind, RobotModel};
 use crate::spatial::{OriginInertia, Pose};
-use crate::linalg::{cholesky_in_place, cholesky_inverse_to, cholesky_solve_in_place};
+use crate::linalg::cholesky_in_place;
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, Dyn, Matrix3, Matrix6, OMatrix, OVector, Vector3, Vector6, U6, U7};
 use std::marker::PhantomData;
 
@@ -168,6 +168,7 @@ where
     pub mass_matrix: OMatrix<f64, D, D>,
     /// Lower Cholesky factor of M(q).
     pub mass_cholesky: OMatrix<f64, D, D>,
+    mass_inv_diag: OVector<f64, D>,
     /// Gravity torque g(q) [N·m or N]: τ = M q̈ + C q̇ + g.
     pub gravity_torque: OVector<f64, D>,
     /// Coriolis and centrifugal torque C(q,q̇)·q̇ [N·m or N].
@@ -227,6 +228,7 @@ where
             jdot_qdot: Vector6::zeros(),
             mass_matrix: OMatrix::zeros_generic(d, d),
             mass_cholesky: OMatrix::zeros_generic(d, d),
+            mass_inv_diag: OVector::zeros_generic(d, nalgebra::U1),
             gravity_torque: OVector::zeros_generic(d, nalgebra::U1),
             coriolis_torque: OVector::zeros_generic(d, nalgebra::U1),
             tau: OVector::zeros_generic(d, nalgebra::U1),
@@ -288,7 +290,7 @@ fn dot_motion_force(m: &SpatialPair, f: &SpatialPair) -> f64 {
     m.0.dot(&f.0) + m.1.dot(&f.1)
 }
 
-/// Body poses, motion subspaces and base-frame body inertias for configuration `q` (unchecked).
+/// Body poses and motion subspaces for configuration `q` (unchecked).
 fn kinematics_unchecked<D: Dim>(model: &RobotModel, data: &mut DynamicsData<D>, q: &[f64])
 where
     DefaultAllocator: Allocator<D> + Allocator<D, D> + Allocator<U6, D> + Allocator<D, U6>,
@@ -296,18 +298,39 @@ where
     let mut parent = Pose::identity();
     for (b, joint) in model.joints.iter().enumerate() {
         let x = joint.multiplier * q[joint.coordinate] + joint.offset;
-        let pose = parent.compose(&joint.placement).compose(&joint.motion(x));
+        let fixed = parent.compose(&joint.placement);
+        let pose = match joint.kind {
+            // Revolute about z (every Panda joint): R·Rz(x) only mixes the first two columns.
+            JointKind::Revolute if joint.axis == Vector3::new(0.0, 0.0, 1.0) => {
+                let (s, c) = x.sin_cos();
+                let (a0, a1) = (fixed.r.column(0).into_owned(), fixed.r.column(1).into_owned());
+                let mut r = fixed.r;
+                r.set_column(0, &(a0 * c + a1 * s));
+                r.set_column(1, &(a1 * c - a0 * s));
+                Pose::new(r, fixed.p)
+            }
+            _ => fixed.compose(&joint.motion(x)),
+        };
         let axis = pose.r * joint.axis * joint.multiplier;
         data.motion[b] = match joint.kind {
             JointKind::Revolute => (axis, pose.p.cross(&axis)),
             JointKind::Prismatic => (Vector3::zeros(), axis),
         };
-        data.body_inertia[b] = OriginInertia::from_body_in_base(model.body_inertia(b), &pose.r, &pose.p);
         data.body_pose[b] = pose;
         parent = pose;
     }
     let tip = model.tip_frame();
     data.o_t_tip = parent.compose(&tip.placement);
+}
+
+/// Base-frame inertias of every body (needs `body_pose`).
+fn inertias_unchecked<D: Dim>(model: &RobotModel, data: &mut DynamicsData<D>)
+where
+    DefaultAllocator: Allocator<D> + Allocator<D, D> + Allocator<U6, D> + Allocator<D, U6>,
+{
+    for (b, pose) in data.body_pose.iter().enumerate() {
+        data.body_inertia[b] = OriginInertia::from_body_in_base(model.body_inertia(b), &pose.r, &pose.p);
+    }
 }
 
 fn jacobian_unchecked<D: Dim>(model: &RobotModel, data: &mut DynamicsData<D>)
@@ -484,6 +507,7 @@ where
     DefaultAllocator: Allocator<D> + Allocator<D, D> + Allocator<U6, D> + Allocator<D, U6>,
 {
     forward_kinematics(model, data, q)?;
+    inertias_unchecked(model, data);
     composites_unchecked(data);
     crba_unchecked(model, data);
     Ok(())
@@ -495,6 +519,7 @@ where
     DefaultAllocator: Allocator<D> + Allocator<D, D> + Allocator<U6, D> + Allocator<D, U6>,
 {
     forward_kinematics(model, data, q)?;
+    inertias_unchecked(model, data);
     composites_unchecked(data);
     gravity_unchecked(model, data);
     Ok(())
@@ -508,6 +533,7 @@ where
 {
     check_vec(model, "dq", dq)?;
     forward_kinematics(model, data, q)?;
+    inertias_unchecked(model, data);
     rnea_unchecked(model, data, dq, None, Vector3::zeros(), Out::Coriolis);
     jdot_qdot_unchecked(data);
     Ok(())
@@ -521,6 +547,7 @@ where
     check_vec(model, "dq", dq)?;
     check_vec(model, "ddq", ddq)?;
     forward_kinematics(model, data, q)?;
+    inertias_unchecked(model, data);
     rnea_unchecked(model, data, dq, Some(ddq), -model.gravity, Out::Tau);
     Ok(())
 }
@@ -533,6 +560,7 @@ where
 {
     check_vec(model, "dq", dq)?;
     forward_kinematics(model, data, q)?;
+    inertias_unchecked(model, data);
     rnea_unchecked(model, data, dq, None, -model.gravity, Out::Tau);
     Ok(())
 }
@@ -551,48 +579,59 @@ where
     if !cholesky_in_place(&mut data.mass_cholesky) {
         return Err(Error::NotPositiveDefinite { what: "M(q)" });
     }
+    let l = &data.mass_cholesky;
+    for i in 0..n {
+        data.mass_inv_diag[i] = 1.0 / l[(i, i)];
+    }
+    // Y = L⁻¹·Jᵀ (forward substitution), kept in `minv_jt` until it is turned into M⁻¹·Jᵀ.
     let j = &data.jacobian.matrix;
-    for r in 0..n {
-        for c in 0..6 {
-            data.minv_jt[(r, c)] = j[(c, r)];
+    let y = &mut data.minv_jt;
+    for c in 0..6 {
+        for i in 0..n {
+            let mut s = j[(c, i)];
+            for k in 0..i {
+                s -= l[(i, k)] * y[(k, c)];
+            }
+            y[(i, c)] = s * data.mass_inv_diag[i];
         }
     }
-    cholesky_solve_in_place(&data.mass_cholesky, &mut data.minv_jt);
+    // A = J·M⁻¹·Jᵀ = Yᵀ·Y (symmetric by construction)
     let a = &mut data.task_inertia_inverse;
     for r in 0..6 {
         for c in r..6 {
             let mut s = 0.0;
             for k in 0..n {
-                s += j[(r, k)] * data.minv_jt[(k, c)];
+                s += y[(k, r)] * y[(k, c)];
             }
             a[(r, c)] = s;
             a[(c, r)] = s;
+        }
+    }
+    // M⁻¹·Jᵀ = L⁻ᵀ·Y (back substitution, in place)
+    for c in 0..6 {
+        for i in (0..n).rev() {
+            let mut s = y[(i, c)];
+            for k in (i + 1)..n {
+                s -= l[(k, i)] * y[(k, c)];
+            }
+            y[(i, c)] = s * data.mass_inv_diag[i];
         }
     }
     if !a.iter().all(|v| v.is_finite()) {
         return Err(Error::NonFinite { field: "J·M⁻¹·Jᵀ" });
     }
 
-    // First try the exact inverse; estimate λ_min from it; damp if needed.
-    data.task_cholesky.copy_from(a);
+    // First the exact inverse; estimate λ_min from it; damp if needed.
     let mut lambda_min = 0.0;
-    if cholesky_in_place::<U6>(&mut data.task_cholesky) {
-        cholesky_inverse_to::<U6>(&data.task_cholesky, &mut data.task_inertia);
+    if invert_spd6(a, 0.0, &mut data.task_cholesky, &mut data.task_inertia) {
         lambda_min = 1.0 / largest_eigenvalue_estimate(&data.task_inertia);
         if !lambda_min.is_finite() {
             lambda_min = 0.0;
         }
     }
     let delta = data.damping.damping(lambda_min);
-    if delta > 0.0 {
-        data.task_cholesky.copy_from(a);
-        for i in 0..6 {
-            data.task_cholesky[(i, i)] += delta;
-        }
-        if !cholesky_in_place::<U6>(&mut data.task_cholesky) {
-            return Err(Error::NotPositiveDefinite { what: "J·M⁻¹·Jᵀ + δI" });
-        }
-        cholesky_inverse_to::<U6>(&data.task_cholesky, &mut data.task_inertia);
+    if delta > 0.0 && !invert_spd6(a, delta, &mut data.task_cholesky, &mut data.task_inertia) {
+        return Err(Error::NotPositiveDefinite { what: "J·M⁻¹·Jᵀ + δI" });
     }
     data.conditioning = TaskConditioning { min_eigenvalue_estimate: lambda_min, damping: delta, damped: delta > 0.0 };
 
@@ -632,6 +671,43 @@ where
     Ok(())
 }
 
+/// `out = (a + δI)⁻¹` for a symmetric positive definite 6×6 `a`, via `a + δI = L·Lᵀ`,
+/// `W = L⁻¹` and `out = Wᵀ·W` (exactly symmetric). `work` receives W. False when not SPD.
+fn invert_spd6(a: &Matrix6<f64>, delta: f64, work: &mut Matrix6<f64>, out: &mut Matrix6<f64>) -> bool {
+    let mut l = *a;
+    for i in 0..6 {
+        l[(i, i)] += delta;
+    }
+    if !cholesky_in_place::<U6>(&mut l) {
+        return false;
+    }
+    // W = L⁻¹, lower triangular: W[i][i] = 1/L[i][i]; W[i][k] = −(Σ_{m=k}^{i−1} L[i][m]·W[m][k]) / L[i][i]
+    work.fill(0.0);
+    for i in 0..6 {
+        let inv = 1.0 / l[(i, i)];
+        work[(i, i)] = inv;
+        for k in 0..i {
+            let mut s = 0.0;
+            for m in k..i {
+                s += l[(i, m)] * work[(m, k)];
+            }
+            work[(i, k)] = -s * inv;
+        }
+    }
+    // out = Wᵀ·W: out[r][c] = Σ_{m ≥ max(r,c)} W[m][r]·W[m][c]
+    for r in 0..6 {
+        for c in r..6 {
+            let mut s = 0.0;
+            for m in c..6 {
+                s += work[(m, r)] * work[(m, c)];
+            }
+            out[(r, c)] = s;
+            out[(c, r)] = s;
+        }
+    }
+    true
+}
+
 /// Four power-iteration steps from a fixed start, then the Rayleigh quotient: a lower bound on
 /// λ_max(Λ) that is accurate when one eigenvalue dominates (i.e. near a singularity).
 fn largest_eigenvalue_estimate(lambda: &Matrix6<f64>) -> f64 {
@@ -642,7 +718,7 @@ fn largest_eigenvalue_estimate(lambda: &Matrix6<f64>) -> f64 {
         if !(n > 0.0) || !n.is_finite() {
             return n;
         }
-        y = z / n;
+        y = z * (1.0 / n);
     }
     y.dot(&(lambda * y))
 }
@@ -658,6 +734,7 @@ where
     check_vec(model, "dq", dq)?;
     kinematics_unchecked(model, data, q);
     jacobian_unchecked(model, data);
+    inertias_unchecked(model, data);
     composites_unchecked(data);
     crba_unchecked(model, data);
     gravity_unchecked(model, data);
