@@ -1,0 +1,497 @@
+//! Composite Cartesian DMP: a position DMP and a unit-quaternion orientation DMP sharing one
+//! integrated canonical system (thesis §4.3.1, eqs. 4.11–4.16), with phase stopping, temporal
+//! coupling for moving goals (eqs. 4.20–4.22), a non-zero goal (junction) velocity and an additive
+//! coupling term for the human correction H (eq. 5.10).
+//!
+//! Model/state split: [`CartesianModel`] holds what learning produced (basis, weights, gains,
+//! demonstrated geometry) and is never mutated by a rollout; [`CartesianDmp`] holds the phase, τ,
+//! the pose and the spatial scaling, is sized at construction and steps without allocating.
+//!
+//! A position-only skill is a composite skill whose orientation weights are zero and whose
+//! demonstrated orientation is constant: it keeps the start orientation (or rotates to a new goal
+//! orientation as a plain critically damped system).
+
+use crate::basis::{Basis, CanonicalSystem};
+use crate::error::{check_finite, Error};
+use crate::quat;
+use crate::transform::{critically_damped_step, spatial_scaling3, validate_alpha_z, ScalingMode, MIN_DISPLACEMENT};
+use nalgebra::{Matrix3, Quaternion, Vector3, Vector6};
+
+
+/// A Cartesian pose: position [m] and unit quaternion (w, x, y, z), both in the base frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// Position [m], base frame.
+    pub position: Vector3<f64>,
+    /// Orientation, unit quaternion (Hamilton), base frame.
+    pub orientation: Quaternion<f64>,
+}
+
+impl Pose {
+    /// A pose from position and `[w, x, y, z]`.
+    pub fn new(position: Vector3<f64>, wxyz: [f64; 4]) -> Pose {
+        Pose { position, orientation: quat::from_wxyz(&wxyz) }
+    }
+}
+
+/// Gains the weights were learned with; stored with the model because the weights depend on them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DmpGains {
+    /// α_z of the transformation system (β_z = α_z/4, critical damping). Thesis Table 4.1: 60.
+    pub alpha_z: f64,
+    /// Canonical-system gain α_x.
+    pub alpha_x: f64,
+    /// Spatial scaling of the forcing term for new starts/goals.
+    pub scaling: ScalingMode,
+}
+
+impl Default for DmpGains {
+    fn default() -> Self {
+        DmpGains { alpha_z: 60.0, alpha_x: CanonicalSystem::default().alpha_x, scaling: ScalingMode::RotationScale }
+    }
+}
+
+impl DmpGains {
+    /// Validates every gain.
+    pub fn validate(&self) -> Result<(), Error> {
+        validate_alpha_z(self.alpha_z)?;
+        CanonicalSystem { alpha_x: self.alpha_x, phase_stop_gain: 0.0 }.validate()
+    }
+}
+
+/// A learned composite Cartesian skill (immutable during rollouts).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CartesianModel {
+    /// Gains used for learning.
+    pub gains: DmpGains,
+    /// Basis functions (N).
+    pub basis: Basis,
+    /// Weights, N rows of (position x,y,z | orientation x,y,z) in the demonstration's units/frame.
+    pub weights: Vec<Vector6<f64>>,
+    /// Demonstrated start pose.
+    pub demo_start: Pose,
+    /// Demonstrated goal pose.
+    pub demo_goal: Pose,
+    /// Demonstrated duration τ_d [s].
+    pub demo_duration: f64,
+    /// Demonstrated goal (junction) velocity [m/s], base frame; zero for a movement ending at rest.
+    pub demo_goal_velocity: Vector3<f64>,
+    /// Whether the demonstration carried orientation.
+    pub has_orientation: bool,
+}
+
+impl CartesianModel {
+    /// Demonstrated displacement `g_d − p₀_d` [m].
+    pub fn demo_displacement(&self) -> Vector3<f64> {
+        self.demo_goal.position - self.demo_start.position
+    }
+
+    /// Demonstrated orientation displacement `2 log(q_g,d * q̄₀,d)` [rad].
+    pub fn demo_rotation(&self) -> Vector3<f64> {
+        quat::orientation_error(&self.demo_goal.orientation, &self.demo_start.orientation)
+    }
+
+    /// Checks sizes and finiteness (used after loading from a file).
+    pub fn validate(&self) -> Result<(), Error> {
+        self.gains.validate()?;
+        if self.weights.len() != self.basis.len() {
+            return Err(Error::SizeMismatch { field: "weights", expected: self.basis.len(), got: self.weights.len() });
+        }
+        for w in &self.weights {
+            check_finite("weights", w.as_slice())?;
+        }
+        if !(self.demo_duration.is_finite() && self.demo_duration > 0.0) {
+            return Err(Error::InvalidConfig { field: "demo_duration", reason: format!("must be > 0, got {}", self.demo_duration) });
+        }
+        for (name, q) in [("demo_start", &self.demo_start), ("demo_goal", &self.demo_goal)] {
+            check_finite(name, q.position.as_slice())?;
+            check_finite(name, &quat::to_wxyz(&q.orientation))?;
+            if (q.orientation.norm() - 1.0).abs() > 1e-6 {
+                return Err(Error::InvalidConfig { field: "orientation", reason: format!("{name} quaternion is not unit") });
+            }
+        }
+        check_finite("demo_goal_velocity", self.demo_goal_velocity.as_slice())
+    }
+}
+
+/// Rollout settings, validated once by [`CartesianDmp::new`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DmpConfig {
+    /// Control period [s] (> 0).
+    pub dt: f64,
+    /// Nominal duration τ [s] for a motion the size of the demonstration (> 0); `None` = the demo's.
+    pub duration: Option<f64>,
+    /// Phase-stopping gain α_e [1/m²] (Ijspeert et al. 2013); 0 disables it.
+    pub phase_stop_gain: f64,
+    /// Temporal coupling gain γ [1/s] of eq. 4.20; 0 keeps τ fixed.
+    pub temporal_coupling_gain: f64,
+}
+
+impl Default for DmpConfig {
+    fn default() -> Self {
+        DmpConfig { dt: 1e-3, duration: None, phase_stop_gain: 0.0, temporal_coupling_gain: 0.0 }
+    }
+}
+
+impl DmpConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(Error::InvalidConfig { field: "dt", reason: format!("must be > 0, got {}", self.dt) });
+        }
+        if let Some(d) = self.duration {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(Error::InvalidConfig { field: "duration", reason: format!("must be > 0, got {d}") });
+            }
+        }
+        CanonicalSystem { alpha_x: 1.0, phase_stop_gain: self.phase_stop_gain }.validate()?;
+        if !(self.temporal_coupling_gain.is_finite() && self.temporal_coupling_gain >= 0.0) {
+            return Err(Error::InvalidConfig {
+                field: "temporal_coupling_gain",
+                reason: format!("must be ≥ 0, got {}", self.temporal_coupling_gain),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What may change every cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CartesianInput {
+    /// Goal position g [m] (may move every step).
+    pub goal_position: Vector3<f64>,
+    /// Goal velocity ġ [m/s] (feed-forward for a moving goal; zero for a fixed goal).
+    pub goal_velocity: Vector3<f64>,
+    /// Goal orientation q_g (unit); changing it re-anchors the orientation error at the current pose.
+    pub goal_orientation: Quaternion<f64>,
+    /// Tracking error ε [m] of the robot w.r.t. the last reference, for phase stopping.
+    pub tracking_error: f64,
+    /// Additive coupling on the forcing term (position x,y,z | orientation x,y,z), e.g. the human
+    /// correction H(·) of eq. 5.10; zero in autonomous mode (eq. 5.11).
+    pub coupling: Vector6<f64>,
+}
+
+impl CartesianInput {
+    /// A fixed goal, no tracking error, no coupling.
+    pub fn fixed(goal: &Pose) -> CartesianInput {
+        CartesianInput {
+            goal_position: goal.position,
+            goal_velocity: Vector3::zeros(),
+            goal_orientation: goal.orientation,
+            tracking_error: 0.0,
+            coupling: Vector6::zeros(),
+        }
+    }
+}
+
+/// What a step produces (the reference for the controller).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CartesianOutput {
+    /// Reference position [m].
+    pub position: Vector3<f64>,
+    /// Reference velocity [m/s].
+    pub velocity: Vector3<f64>,
+    /// Reference acceleration [m/s²].
+    pub acceleration: Vector3<f64>,
+    /// Reference orientation (unit quaternion).
+    pub orientation: Quaternion<f64>,
+    /// Reference angular velocity [rad/s], base frame.
+    pub angular_velocity: Vector3<f64>,
+    /// Phase x ∈ (0, 1].
+    pub phase: f64,
+    /// Normalised canonical time s = t/τ (1 at the demonstrated end).
+    pub canonical_time: f64,
+    /// Current temporal scale τ [s].
+    pub tau: f64,
+}
+
+impl Default for CartesianOutput {
+    fn default() -> Self {
+        CartesianOutput {
+            position: Vector3::zeros(),
+            velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
+            orientation: Quaternion::identity(),
+            angular_velocity: Vector3::zeros(),
+            phase: 1.0,
+            canonical_time: 0.0,
+            tau: 1.0,
+        }
+    }
+}
+
+/// Step result; numbers are stable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(i32)]
+pub enum Status {
+    /// The primitive is running (s < 1).
+    Working = 0,
+    /// The demonstrated duration has elapsed (s ≥ 1); stepping further converges to the goal.
+    Finished = 1,
+    /// An input or the state was not finite; the state was left unchanged.
+    NonFinite = -1,
+}
+
+/// Rollout state of a composite Cartesian DMP (phase, τ, pose, scaling).
+#[derive(Debug, Clone)]
+pub struct CartesianDmp {
+    config: DmpConfig,
+    canonical: CanonicalSystem,
+    nominal_tau: f64,
+    tau: f64,
+    s: f64,
+    x: f64,
+    start: Pose,
+    position: Vector3<f64>,
+    velocity: Vector3<f64>,
+    acceleration: Vector3<f64>,
+    orientation: Quaternion<f64>,
+    angular_velocity: Vector3<f64>,
+    e_o: Vector3<f64>,
+    z_o: Vector3<f64>,
+    goal_orientation: Quaternion<f64>,
+    goal_position: Vector3<f64>,
+    scale_p: Matrix3<f64>,
+    scale_o: Matrix3<f64>,
+}
+
+impl CartesianDmp {
+    /// A rollout state for `model`, at the demonstrated start, aimed at the demonstrated goal.
+    pub fn new(model: &CartesianModel, config: &DmpConfig) -> Result<CartesianDmp, Error> {
+        config.validate()?;
+        model.validate()?;
+        let nominal_tau = config.duration.unwrap_or(model.demo_duration);
+        let mut dmp = CartesianDmp {
+            config: *config,
+            canonical: CanonicalSystem { alpha_x: model.gains.alpha_x, phase_stop_gain: config.phase_stop_gain },
+            nominal_tau,
+            tau: nominal_tau,
+            s: 0.0,
+            x: 1.0,
+            start: model.demo_start,
+            position: model.demo_start.position,
+            velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
+            orientation: model.demo_start.orientation,
+            angular_velocity: Vector3::zeros(),
+            e_o: Vector3::zeros(),
+            z_o: Vector3::zeros(),
+            goal_orientation: model.demo_goal.orientation,
+            goal_position: model.demo_goal.position,
+            scale_p: Matrix3::identity(),
+            scale_o: Matrix3::identity(),
+        };
+        dmp.reset(model, &model.demo_start, &Vector3::zeros(), &Vector3::zeros(), &model.demo_goal)?;
+        Ok(dmp)
+    }
+
+    /// Restarts at `start` with velocity `velocity` [m/s] and angular velocity `angular_velocity`
+    /// [rad/s] (non-zero when sequencing, eqs. 5.12–5.13), aimed at `goal`. Does not allocate.
+    pub fn reset(
+        &mut self,
+        model: &CartesianModel,
+        start: &Pose,
+        velocity: &Vector3<f64>,
+        angular_velocity: &Vector3<f64>,
+        goal: &Pose,
+    ) -> Result<(), Error> {
+        check_finite("start", start.position.as_slice())?;
+        check_finite("goal", goal.position.as_slice())?;
+        check_finite("velocity", velocity.as_slice())?;
+        check_finite("angular_velocity", angular_velocity.as_slice())?;
+        for q in [&start.orientation, &goal.orientation] {
+            check_finite("orientation", &quat::to_wxyz(q))?;
+            if (q.norm() - 1.0).abs() > 1e-6 {
+                return Err(Error::InvalidConfig { field: "orientation", reason: "quaternion is not unit".into() });
+            }
+        }
+        self.start = *start;
+        self.position = start.position;
+        self.velocity = *velocity;
+        self.acceleration = Vector3::zeros();
+        self.orientation = start.orientation;
+        self.angular_velocity = *angular_velocity;
+        self.goal_position = goal.position;
+        self.goal_orientation = goal.orientation;
+        self.scale_p = spatial_scaling3(model.gains.scaling, &model.demo_displacement(), &(goal.position - start.position));
+        let rotation = quat::orientation_error(&goal.orientation, &start.orientation);
+        self.scale_o = spatial_scaling3(model.gains.scaling, &model.demo_rotation(), &rotation);
+        self.s = 0.0;
+        self.x = 1.0;
+        self.tau = if self.config.temporal_coupling_gain > 0.0 {
+            self.tau_attractor(model, &goal.position)
+        } else {
+            self.nominal_tau
+        };
+        self.e_o = rotation;
+        self.z_o = quat::error_rate_from_angular_velocity(&self.e_o, angular_velocity) * self.tau;
+        Ok(())
+    }
+
+    /// τ_a = ‖e‖/‖e_d‖ · τ_d (eqs. 4.21–4.22) with e the current goal-minus-start displacement
+    /// (position and orientation stacked) and e_d the demonstrated one.
+    fn tau_attractor(&self, model: &CartesianModel, goal: &Vector3<f64>) -> f64 {
+        let e = (goal - self.start.position).norm_squared()
+            + quat::orientation_error(&self.goal_orientation, &self.start.orientation).norm_squared();
+        let ed = model.demo_displacement().norm_squared() + model.demo_rotation().norm_squared();
+        if ed < MIN_DISPLACEMENT * MIN_DISPLACEMENT {
+            self.nominal_tau
+        } else {
+            (e / ed).sqrt() * self.nominal_tau
+        }
+    }
+
+    /// Advances one control period: canonical system, position and orientation transformation
+    /// systems, temporal coupling. Writes the reference into `out`. Allocation-free.
+    ///
+    /// Position (eqs. 4.11–4.12, with the moving/junction goal of Mülling et al. 2013):
+    /// `e = g_m − p`, `τ²ë = −α_z(β_z e + τė) + S_p f(x) + H_p`, where the virtual goal
+    /// `g_m = g + S_p ġ_d τ_d (s − 1)` moves at the demonstrated junction velocity until s = 1.
+    /// Orientation (eqs. 4.13–4.16): `e_o = 2 log(q_g * q̄)`, same dynamics with `S_o`.
+    pub fn step(&mut self, model: &CartesianModel, input: &CartesianInput, out: &mut CartesianOutput) -> Status {
+        let finite = input.goal_position.iter().chain(input.goal_velocity.iter()).chain(input.coupling.iter()).all(|v| v.is_finite())
+            && [input.goal_orientation.w, input.goal_orientation.i, input.goal_orientation.j, input.goal_orientation.k]
+                .iter()
+                .all(|v| v.is_finite())
+            && input.tracking_error.is_finite()
+            && input.goal_orientation.norm() > 0.5;
+        if !finite {
+            self.write(out);
+            return Status::NonFinite;
+        }
+        let dt = self.config.dt;
+        let gains = &model.gains;
+
+        // Goal changes: re-anchor the orientation error at the current pose, rescale.
+        if input.goal_orientation != self.goal_orientation {
+            let q_g = input.goal_orientation.normalize();
+            self.e_o = quat::orientation_error(&q_g, &self.orientation);
+            self.z_o = quat::error_rate_from_angular_velocity(&self.e_o, &self.angular_velocity) * self.tau;
+            self.goal_orientation = q_g;
+            let rotation = quat::orientation_error(&q_g, &self.start.orientation);
+            self.scale_o = spatial_scaling3(gains.scaling, &model.demo_rotation(), &rotation);
+        }
+        if input.goal_position != self.goal_position {
+            self.goal_position = input.goal_position;
+            self.scale_p =
+                spatial_scaling3(gains.scaling, &model.demo_displacement(), &(input.goal_position - self.start.position));
+        }
+
+        // Canonical system (integrated, with phase stopping).
+        let ds = self.canonical.advance(dt, self.tau, input.tracking_error);
+        let x_mid = self.x * (-0.5 * gains.alpha_x * ds).exp();
+        let f = model.basis.forcing(x_mid, &model.weights);
+        let f_p = self.scale_p * f.fixed_rows::<3>(0) + input.coupling.fixed_rows::<3>(0);
+        let f_o = self.scale_o * f.fixed_rows::<3>(3) + input.coupling.fixed_rows::<3>(3);
+
+        // Virtual goal moving at the (scaled) junction velocity until the demonstrated end.
+        let (g_m, g_m_dot) = if self.s < 1.0 {
+            let v = self.scale_p * model.demo_goal_velocity * model.demo_duration;
+            (input.goal_position + v * (self.s - 1.0), input.goal_velocity + v * (ds / dt))
+        } else {
+            (input.goal_position, input.goal_velocity)
+        };
+
+        let tau = self.tau;
+        let h = dt / tau;
+        let e_p = g_m - self.position;
+        let z_p = (g_m_dot - self.velocity) * tau;
+        let (e_p1, z_p1) = critically_damped_step(&e_p, &z_p, &f_p, gains.alpha_z, h);
+        let (e_o1, z_o1) = critically_damped_step(&self.e_o, &self.z_o, &f_o, gains.alpha_z, h);
+
+        let beta = 0.25 * gains.alpha_z;
+        let e_p_dd = (f_p - (e_p1 * beta + z_p1) * gains.alpha_z) / (tau * tau);
+        let position = g_m + g_m_dot * dt - e_p1;
+        let velocity = g_m_dot - z_p1 / tau;
+        let orientation = quat::orientation_from_error(&e_o1, &self.goal_orientation);
+        let angular_velocity = quat::angular_velocity_from_error_rate(&e_o1, &(z_o1 / tau));
+        if !(position.iter().chain(velocity.iter()).chain(angular_velocity.iter()).all(|v| v.is_finite())
+            && orientation.w.is_finite())
+        {
+            self.write(out);
+            return Status::NonFinite;
+        }
+        self.position = position;
+        self.velocity = velocity;
+        self.acceleration = -e_p_dd;
+        self.orientation = orientation;
+        self.angular_velocity = angular_velocity;
+        self.e_o = e_o1;
+        self.z_o = z_o1;
+        self.s += ds;
+        self.x *= (-gains.alpha_x * ds).exp();
+
+        // Temporal coupling τ̇ = −γ(τ − τ_a) + τ̇_a (eq. 4.20).
+        let gamma = self.config.temporal_coupling_gain;
+        if gamma > 0.0 {
+            let tau_a = self.tau_attractor(model, &input.goal_position);
+            let d = input.goal_position - self.start.position;
+            let ed = (model.demo_displacement().norm_squared() + model.demo_rotation().norm_squared()).sqrt();
+            let en = (d.norm_squared() + self.scale_o_rotation_norm2(model)).sqrt();
+            let tau_a_dot = if ed > MIN_DISPLACEMENT && en > MIN_DISPLACEMENT {
+                self.nominal_tau * d.dot(&input.goal_velocity) / (en * ed)
+            } else {
+                0.0
+            };
+            self.tau = (self.tau + dt * (-gamma * (self.tau - tau_a) + tau_a_dot)).max(1e-3);
+        }
+        self.write(out);
+        if self.s >= 1.0 {
+            Status::Finished
+        } else {
+            Status::Working
+        }
+    }
+
+    fn scale_o_rotation_norm2(&self, _model: &CartesianModel) -> f64 {
+        quat::orientation_error(&self.goal_orientation, &self.start.orientation).norm_squared()
+    }
+
+    fn write(&self, out: &mut CartesianOutput) {
+        out.position = self.position;
+        out.velocity = self.velocity;
+        out.acceleration = self.acceleration;
+        out.orientation = self.orientation;
+        out.angular_velocity = self.angular_velocity;
+        out.phase = self.x;
+        out.canonical_time = self.s;
+        out.tau = self.tau;
+    }
+
+    /// The current reference (as the last `step` wrote it).
+    pub fn output(&self) -> CartesianOutput {
+        let mut o = CartesianOutput::default();
+        self.write(&mut o);
+        o
+    }
+
+    /// Normalised canonical time s (1 at the demonstrated end).
+    pub fn canonical_time(&self) -> f64 {
+        self.s
+    }
+
+    /// Current phase x.
+    pub fn phase(&self) -> f64 {
+        self.x
+    }
+
+    /// Current τ [s].
+    pub fn tau(&self) -> f64 {
+        self.tau
+    }
+
+    /// Spatial scaling of the position forcing term S_p (3×3).
+    pub fn position_scaling(&self) -> &Matrix3<f64> {
+        &self.scale_p
+    }
+
+    /// Spatial scaling of the orientation forcing term S_o (3×3).
+    pub fn orientation_scaling(&self) -> &Matrix3<f64> {
+        &self.scale_o
+    }
+
+    /// The rollout configuration.
+    pub fn config(&self) -> &DmpConfig {
+        &self.config
+    }
+}

@@ -1,0 +1,383 @@
+//! Learning forcing-term weights from a demonstration.
+//!
+//! Batch: the demonstration is resampled on a uniform grid, smoothed by a zero-phase low-pass
+//! (2nd-order Butterworth run forward and backward) and differentiated by central differences —
+//! the smoothing differentiator that keeps 1 mm-noise demos from producing metre-per-second²
+//! accelerations. The desired forcing term (thesis eqs. 4.27–4.28, written on the error e = g − y)
+//! `f_d = τ_d² ë + α_z(β_z e + τ_d ė)` is then fitted by one ridge regression over the normalised,
+//! phase-gated basis (the minimiser of eq. 4.29 over all samples), with a sparse Gram accumulation.
+//!
+//! Online: the gradient law of eqs. 4.30–4.34, `w_i ← w_i + λ (f_d − f) ∂f/∂w_i`.
+
+use crate::basis::Basis;
+use crate::cartesian::{CartesianModel, DmpGains, Pose};
+use crate::demo::Demo;
+use crate::error::Error;
+use crate::quat;
+use crate::transform::{ScalingMode, MIN_DISPLACEMENT};
+use nalgebra::{DMatrix, Quaternion, Vector3, Vector6};
+
+/// Default number of basis functions per DoF.
+pub const DEFAULT_BASIS: usize = 50;
+/// Default smoothing cutoff, in basis functions per demonstrated second (`f_c = k · N / T_d`):
+/// the basis cannot represent faster content anyway, so filtering above it only removes noise.
+pub const DEFAULT_CUTOFF_PER_BASIS_RATE: f64 = 0.5;
+
+/// Whether the learned primitive ends at rest or keeps the demonstrated end (junction) velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EndVelocity {
+    /// Keep the demonstrated end velocity if it exceeds 10 % of the peak speed, else rest.
+    Auto,
+    /// Always end at rest.
+    Rest,
+    /// Always keep the (smoothed) demonstrated end velocity.
+    FromDemo,
+}
+
+/// Learning settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LearnConfig {
+    /// Basis functions per DoF N (≥ 2).
+    pub n_basis: usize,
+    /// Gains of the transformation and canonical systems and the scaling mode.
+    pub gains: DmpGains,
+    /// Smoothing cutoff [Hz]; `None` = `DEFAULT_CUTOFF_PER_BASIS_RATE · N / T_d`; `Some(0.0)` = no smoothing.
+    pub cutoff_hz: Option<f64>,
+    /// Ridge factor relative to the mean diagonal of the Gram matrix.
+    pub ridge: f64,
+    /// End velocity handling.
+    pub end_velocity: EndVelocity,
+}
+
+impl Default for LearnConfig {
+    fn default() -> Self {
+        LearnConfig { n_basis: DEFAULT_BASIS, gains: DmpGains::default(), cutoff_hz: None, ridge: 1e-9, end_velocity: EndVelocity::Auto }
+    }
+}
+
+impl LearnConfig {
+    /// Validates every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.gains.validate()?;
+        Basis::new(self.n_basis, self.gains.alpha_x)?;
+        if let Some(c) = self.cutoff_hz {
+            if !(c.is_finite() && c >= 0.0) {
+                return Err(Error::InvalidConfig { field: "cutoff_hz", reason: format!("must be ≥ 0, got {c}") });
+            }
+        }
+        if !(self.ridge.is_finite() && self.ridge >= 0.0) {
+            return Err(Error::InvalidConfig { field: "ridge", reason: format!("must be ≥ 0, got {}", self.ridge) });
+        }
+        Ok(())
+    }
+}
+
+/// Zero-phase 2nd-order Butterworth low-pass (bilinear transform with pre-warping), applied
+/// forward then backward with odd-reflection padding (so linear trends pass unchanged at the ends).
+pub fn zero_phase_lowpass(signal: &mut [f64], cutoff_hz: f64, sample_rate_hz: f64) {
+    let n = signal.len();
+    if n < 3 || cutoff_hz <= 0.0 || cutoff_hz >= 0.45 * sample_rate_hz {
+        return;
+    }
+    let k = (std::f64::consts::PI * cutoff_hz / sample_rate_hz).tan();
+    let sq2 = std::f64::consts::SQRT_2;
+    let norm = 1.0 / (1.0 + sq2 * k + k * k);
+    let b0 = k * k * norm;
+    let (b1, b2) = (2.0 * b0, b0);
+    let a1 = 2.0 * (k * k - 1.0) * norm;
+    let a2 = (1.0 - sq2 * k + k * k) * norm;
+    let pad = ((3.0 * sample_rate_hz / cutoff_hz) as usize).clamp(3, n - 1);
+    // Reflect about a local linear fit of the end (one cutoff period long), not about the end
+    // sample itself: odd reflection about a noisy sample would pin the output to that sample.
+    let window = ((sample_rate_hz / cutoff_hz) as usize).clamp(2, n);
+    let (head, _) = edge_line(signal.iter().copied().take(window));
+    let (tail, _) = edge_line(signal.iter().rev().copied().take(window));
+    let mut buf = Vec::with_capacity(n + 2 * pad);
+    for i in (1..=pad).rev() {
+        buf.push(2.0 * head - signal[i]);
+    }
+    buf.extend_from_slice(signal);
+    for i in 1..=pad {
+        buf.push(2.0 * tail - signal[n - 1 - i]);
+    }
+    let run = |buf: &mut Vec<f64>, forward: bool| {
+        let len = buf.len();
+        let first = if forward { buf[0] } else { buf[len - 1] };
+        // Start at the steady state for a constant input equal to the first sample.
+        let mut z2 = (b2 - a2) * first;
+        let mut z1 = (b1 - a1) * first + z2;
+        for j in 0..len {
+            let i = if forward { j } else { len - 1 - j };
+            let x = buf[i];
+            let y = b0 * x + z1;
+            z1 = b1 * x - a1 * y + z2;
+            z2 = b2 * x - a2 * y;
+            buf[i] = y;
+        }
+    };
+    run(&mut buf, true);
+    run(&mut buf, false);
+    signal.copy_from_slice(&buf[pad..pad + n]);
+}
+
+/// Least-squares line through samples `y_0, y_1, …` (unit spacing): value and slope at sample 0.
+pub fn edge_line(samples: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut n, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (i, y) in samples.enumerate() {
+        let x = i as f64;
+        n += 1.0;
+        sx += x;
+        sy += y;
+        sxx += x * x;
+        sxy += x * y;
+    }
+    let det = n * sxx - sx * sx;
+    if det.abs() < 1e-300 {
+        return (sy / n.max(1.0), 0.0);
+    }
+    let slope = (n * sxy - sx * sy) / det;
+    ((sy - slope * sx) / n, slope)
+}
+
+/// First and second derivatives of a uniformly sampled signal by central differences
+/// (second-order one-sided at the ends).
+pub fn differentiate(y: &[f64], dt: f64, yd: &mut [f64], ydd: &mut [f64]) {
+    let n = y.len();
+    for i in 1..n - 1 {
+        yd[i] = (y[i + 1] - y[i - 1]) / (2.0 * dt);
+        ydd[i] = (y[i + 1] - 2.0 * y[i] + y[i - 1]) / (dt * dt);
+    }
+    yd[0] = (-3.0 * y[0] + 4.0 * y[1] - y[2]) / (2.0 * dt);
+    yd[n - 1] = (3.0 * y[n - 1] - 4.0 * y[n - 2] + y[n - 3]) / (2.0 * dt);
+    ydd[0] = if n > 3 { 2.0 * ydd[1] - ydd[2] } else { ydd[1] };
+    ydd[n - 1] = if n > 3 { 2.0 * ydd[n - 2] - ydd[n - 3] } else { ydd[n - 2] };
+}
+
+/// Linear resampling of vector channels onto a uniform grid with the same number of samples.
+fn resample_uniform(t: &[f64], channels: &[[f64; 6]]) -> Vec<[f64; 6]> {
+    let n = t.len();
+    let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
+    let uniform = t.windows(2).all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-6 * dt);
+    if uniform {
+        return channels.to_vec();
+    }
+    let mut out = Vec::with_capacity(n);
+    let mut j = 0;
+    for k in 0..n {
+        let tk = t[0] + dt * k as f64;
+        while j + 2 < n && t[j + 1] < tk {
+            j += 1;
+        }
+        let a = ((tk - t[j]) / (t[j + 1] - t[j])).clamp(0.0, 1.0);
+        let mut v = [0.0; 6];
+        for c in 0..6 {
+            v[c] = channels[j][c] * (1.0 - a) + channels[j + 1][c] * a;
+        }
+        out.push(v);
+    }
+    out
+}
+
+/// Learns a composite Cartesian DMP from `demo` (batch regression with a smoothing differentiator).
+pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, Error> {
+    cfg.validate()?;
+    let n = demo.len();
+    let duration = demo.duration();
+    let basis = Basis::new(cfg.n_basis, cfg.gains.alpha_x)?;
+    let q_last = demo.orientation.as_ref().map(|q| q[n - 1]).unwrap_or_else(Quaternion::identity);
+
+    // Raw channels: position and orientation relative to the last sample, 2 log(q_last q̄).
+    let mut raw = Vec::with_capacity(n);
+    for i in 0..n {
+        let p = demo.position[i];
+        let e = match &demo.orientation {
+            Some(q) => quat::orientation_error(&q_last, &q[i]),
+            None => Vector3::zeros(),
+        };
+        raw.push([p.x, p.y, p.z, e.x, e.y, e.z]);
+    }
+    let mut chan = resample_uniform(&demo.t, &raw);
+    let dt = duration / (n - 1) as f64;
+    let cutoff = cfg.cutoff_hz.unwrap_or(DEFAULT_CUTOFF_PER_BASIS_RATE * cfg.n_basis as f64 / duration);
+    let mut col = vec![0.0; n];
+    let mut smooth = vec![[0.0f64; 6]; n];
+    for c in 0..6 {
+        for i in 0..n {
+            col[i] = chan[i][c];
+        }
+        zero_phase_lowpass(&mut col, cutoff, 1.0 / dt);
+        for i in 0..n {
+            smooth[i][c] = col[i];
+        }
+    }
+    chan.clear();
+
+    // Smoothed orientation, its goal/start, and the orientation error to the smoothed goal.
+    let q_s: Vec<Quaternion<f64>> =
+        smooth.iter().map(|s| quat::orientation_from_error(&Vector3::new(s[3], s[4], s[5]), &q_last)).collect();
+    let q_goal = q_s[n - 1];
+    let q_start = q_s[0];
+    let mut e = vec![[0.0f64; 6]; n];
+    let p_start = Vector3::new(smooth[0][0], smooth[0][1], smooth[0][2]);
+    let p_goal = Vector3::new(smooth[n - 1][0], smooth[n - 1][1], smooth[n - 1][2]);
+
+    let mut d1 = vec![[0.0f64; 6]; n];
+    let mut d2 = vec![[0.0f64; 6]; n];
+    let (mut yd, mut ydd) = (vec![0.0; n], vec![0.0; n]);
+    for c in 0..3 {
+        for i in 0..n {
+            col[i] = smooth[i][c];
+        }
+        differentiate(&col, dt, &mut yd, &mut ydd);
+        for i in 0..n {
+            d1[i][c] = yd[i];
+            d2[i][c] = ydd[i];
+        }
+    }
+    let v_end = Vector3::new(d1[n - 1][0], d1[n - 1][1], d1[n - 1][2]);
+    let v_peak = d1.iter().map(|d| Vector3::new(d[0], d[1], d[2]).norm()).fold(0.0, f64::max);
+    let v_f = match cfg.end_velocity {
+        EndVelocity::Rest => Vector3::zeros(),
+        EndVelocity::FromDemo => v_end,
+        EndVelocity::Auto => {
+            if v_end.norm() > 0.1 * v_peak {
+                v_end
+            } else {
+                Vector3::zeros()
+            }
+        }
+    };
+    for i in 0..n {
+        let t = dt * i as f64;
+        let g_m = p_goal + v_f * (t - duration);
+        for c in 0..3 {
+            e[i][c] = g_m[c] - smooth[i][c];
+            d1[i][c] = v_f[c] - d1[i][c];
+            d2[i][c] = -d2[i][c];
+        }
+        let eo = quat::orientation_error(&q_goal, &q_s[i]);
+        e[i][3] = eo.x;
+        e[i][4] = eo.y;
+        e[i][5] = eo.z;
+    }
+    for c in 3..6 {
+        for i in 0..n {
+            col[i] = e[i][c];
+        }
+        differentiate(&col, dt, &mut yd, &mut ydd);
+        for i in 0..n {
+            d1[i][c] = yd[i];
+            d2[i][c] = ydd[i];
+        }
+    }
+
+    // Desired forcing term f_d = τ² ë + α(β e + τ ė), in the demo frame.
+    let alpha = cfg.gains.alpha_z;
+    let beta = 0.25 * alpha;
+    let tau = duration;
+    let demo_disp = p_goal - p_start;
+    let demo_rot = quat::orientation_error(&q_goal, &q_start);
+    let mut divisor = [1.0f64; 6];
+    if cfg.gains.scaling == ScalingMode::Diagonal {
+        for c in 0..3 {
+            if demo_disp[c].abs() > MIN_DISPLACEMENT {
+                divisor[c] = demo_disp[c];
+            }
+            if demo_rot[c].abs() > MIN_DISPLACEMENT {
+                divisor[c + 3] = demo_rot[c];
+            }
+        }
+    }
+
+    // Ridge regression with a sparse (banded) Gram accumulation.
+    let nb = basis.len();
+    let mut gram = DMatrix::<f64>::zeros(nb, nb);
+    let mut rhs = DMatrix::<f64>::zeros(nb, 6);
+    let mut phi = vec![0.0; nb];
+    for i in 0..n {
+        let t = dt * i as f64;
+        let x = (-cfg.gains.alpha_x * t / duration).exp();
+        let (lo, hi) = basis.normalized_into(x, &mut phi);
+        let mut f = [0.0; 6];
+        for c in 0..6 {
+            f[c] = (tau * tau * d2[i][c] + alpha * (beta * e[i][c] + tau * d1[i][c])) / divisor[c];
+        }
+        for a in lo..hi {
+            let pa = phi[a] * x;
+            if pa == 0.0 {
+                continue;
+            }
+            for b in a..hi {
+                gram[(a, b)] += pa * phi[b] * x;
+            }
+            for c in 0..6 {
+                rhs[(a, c)] += pa * f[c];
+            }
+        }
+    }
+    for a in 0..nb {
+        for b in 0..a {
+            gram[(a, b)] = gram[(b, a)];
+        }
+    }
+    let mean_diag = (0..nb).map(|a| gram[(a, a)]).sum::<f64>() / nb as f64;
+    let lambda = cfg.ridge.max(1e-12) * mean_diag.max(1e-300);
+    for a in 0..nb {
+        gram[(a, a)] += lambda;
+    }
+    let chol = gram.cholesky().ok_or(Error::InvalidDemo { reason: "regression is singular (too few samples for the basis count?)".into() })?;
+    let w = chol.solve(&rhs);
+    let weights: Vec<Vector6<f64>> = (0..nb).map(|a| Vector6::from_fn(|c, _| w[(a, c)])).collect();
+    if weights.iter().any(|w| !w.iter().all(|v| v.is_finite())) {
+        return Err(Error::InvalidDemo { reason: "learning produced non-finite weights".into() });
+    }
+    Ok(CartesianModel {
+        gains: cfg.gains,
+        basis,
+        weights,
+        demo_start: Pose { position: p_start, orientation: q_start },
+        demo_goal: Pose { position: p_goal, orientation: q_goal },
+        demo_duration: duration,
+        demo_goal_velocity: v_f,
+        has_orientation: demo.orientation.is_some(),
+    })
+}
+
+/// Online weight adaptation by the RBF-network gradient law (thesis eqs. 4.30–4.34):
+/// `w_i ← w_i + λ (f_d(x) − f(x)) · x ψ_i(x)/Σψ` per DoF, with separate rates for position (λ₁)
+/// and orientation (λ₂). The activation buffer is allocated once; `update` does not allocate.
+#[derive(Debug, Clone)]
+pub struct IncrementalLearner {
+    /// Learning rate for the position DoFs λ₁.
+    pub rate_position: f64,
+    /// Learning rate for the orientation DoFs λ₂.
+    pub rate_orientation: f64,
+    activations: Vec<f64>,
+}
+
+impl IncrementalLearner {
+    /// A learner for `basis` with rates λ₁, λ₂ (thesis Table 4.1: 0.1, 0.15).
+    pub fn new(basis: &Basis, rate_position: f64, rate_orientation: f64) -> Result<IncrementalLearner, Error> {
+        for (field, r) in [("rate_position", rate_position), ("rate_orientation", rate_orientation)] {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(Error::InvalidConfig { field, reason: format!("must be > 0, got {r}") });
+            }
+        }
+        Ok(IncrementalLearner { rate_position, rate_orientation, activations: vec![0.0; basis.len()] })
+    }
+
+    /// One gradient step at phase `x` towards the desired forcing `target`; updates `weights` in
+    /// place and returns the prediction error before the update.
+    pub fn update(&mut self, basis: &Basis, weights: &mut [Vector6<f64>], x: f64, target: &Vector6<f64>) -> Vector6<f64> {
+        let err = target - basis.forcing(x, weights);
+        let (lo, hi) = basis.normalized_into(x, &mut self.activations);
+        for i in lo..hi {
+            let g = self.activations[i] * x;
+            for c in 0..6 {
+                let rate = if c < 3 { self.rate_position } else { self.rate_orientation };
+                weights[i][c] += rate * err[c] * g;
+            }
+        }
+        err
+    }
+}

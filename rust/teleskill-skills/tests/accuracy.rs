@@ -1,0 +1,55 @@
+//! Reproduction and generalisation accuracy on generated demos (the Python tests repeat these
+//! against movement_primitives).
+mod common;
+
+use nalgebra::Vector3;
+use teleskill_skills::cartesian::*;
+use teleskill_skills::learn::{fit_cartesian, LearnConfig};
+use teleskill_skills::quat;
+
+fn rollout(model: &CartesianModel, start: &Pose, goal: &Pose, steps: usize) -> Vec<CartesianOutput> {
+    let mut dmp = CartesianDmp::new(model, &DmpConfig::default()).unwrap();
+    dmp.reset(model, start, &Vector3::zeros(), &Vector3::zeros(), goal).unwrap();
+    let input = CartesianInput::fixed(goal);
+    let mut out = dmp.output();
+    let mut v = vec![out];
+    for _ in 1..steps {
+        dmp.step(model, &input, &mut out);
+        v.push(out);
+    }
+    v
+}
+
+fn errors(demo: &teleskill_skills::demo::Demo, traj: &[CartesianOutput]) -> (f64, f64) {
+    let mut ep: f64 = 0.0;
+    let mut eo: f64 = 0.0;
+    for (i, o) in traj.iter().enumerate() {
+        ep = ep.max((o.position - demo.position[i]).norm());
+        eo = eo.max(quat::angle_between(&o.orientation, &demo.orientation.as_ref().unwrap()[i]));
+    }
+    (ep, eo)
+}
+
+#[test]
+fn clean_and_noisy_reproduction() {
+    let (clean, noisy) = common::curved_demo(2001, 2.0, 1e-3, 2e-3, 7);
+    let m = fit_cartesian(&clean, &LearnConfig::default()).unwrap();
+    let tr = rollout(&m, &m.demo_start, &m.demo_goal, clean.len());
+    let (ep, eo) = errors(&clean, &tr);
+    println!("clean: {:.4} mm {:.4} mrad", ep * 1e3, eo * 1e3);
+    let mn = fit_cartesian(&noisy, &LearnConfig::default()).unwrap();
+    let tr = rollout(&mn, &mn.demo_start, &mn.demo_goal, clean.len());
+    let (ep2, eo2) = errors(&clean, &tr);
+    println!("noisy vs clean: {:.4} mm {:.4} mrad", ep2 * 1e3, eo2 * 1e3);
+    assert!(ep < 0.3e-3 && eo < 1.5e-3);
+    assert!(ep2 < 1e-3 && eo2 < 2e-3);
+}
+
+#[test]
+fn smoothing_does_not_pin_edges_to_noisy_samples() {
+    let mut g = common::Gauss::new(3);
+    let mut v: Vec<f64> = (0..2001).map(|_| g.sample() * 1e-3).collect();
+    teleskill_skills::learn::zero_phase_lowpass(&mut v, 12.5, 1000.0);
+    // Truth is 0; a 1 mm-noise sample must not survive at either edge.
+    assert!(v[0].abs() < 0.4e-3 && v[2000].abs() < 0.4e-3, "{} {}", v[0], v[2000]);
+}
