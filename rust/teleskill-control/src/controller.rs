@@ -189,6 +189,9 @@ pub struct ControllerConfig {
     pub coriolis_compensation: bool,
     /// Add g(q) (for a robot that does not compensate gravity itself; the Panda does).
     pub gravity_compensation: bool,
+    /// Add Jᵀ·(−Λ·J̇q̇) (thesis eq 7.21's f_c, which eq 7.26 drops): cancels the task
+    /// acceleration that joint motion — e.g. null-space motion — produces through J̇.
+    pub jdot_compensation: bool,
 }
 
 impl ControllerConfig {
@@ -203,6 +206,7 @@ impl ControllerConfig {
             blend_time: 0.5,
             coriolis_compensation: true,
             gravity_compensation: false,
+            jdot_compensation: true,
         }
     }
 
@@ -546,10 +550,13 @@ impl TaskController {
     }
 
     fn law_torque(&mut self, mode: Mode, t: &LawTerms, integrate: bool, dt: f64, target_acc: &Vector6, out: &mut Vector7) {
-        let f = match mode {
+        let mut f = match mode {
             Mode::Impedance => self.impedance_force(t, integrate, dt, target_acc),
             Mode::Hybrid => self.hybrid_force(t, integrate, dt, target_acc),
         };
+        if self.cfg.jdot_compensation {
+            f -= self.data.task_inertia * self.data.jdot_qdot;
+        }
         out.gemv_tr(1.0, &self.data.jacobian.matrix, &f, 0.0);
     }
 
@@ -667,7 +674,9 @@ impl TaskController {
             applied_task: rotate6_t(&rf, &applied),
             desired_task: rotate6_t(&rf, &desired_wrench),
         };
-        let integrate = !self.freeze_integrators && self.ramp >= 1.0;
+        // conditional integration (anti-windup): not while the last command was clipped, not
+        // during a ramp-down, and not during a mode blend (the law is only partly applied)
+        let integrate = !self.freeze_integrators && self.ramp >= 1.0 && self.blend >= 1.0;
 
         // --- law(s)
         let mut tau_task = Vector7::zeros();

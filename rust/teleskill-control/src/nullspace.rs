@@ -6,8 +6,13 @@ use crate::{check_nonneg, ConfigError, Matrix7, Vector7, DOF};
 /// Gains of the null-space task. All zero = no null-space torque.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NullspaceConfig {
-    /// Joint-centring gain K_o of eq 7.12 [1/s²]: τ_n = M·K_o·∂Q/∂q.
+    /// Joint-centring gain K_o: τ_n = K_o·∂Q/∂q [N·m] (default), or τ_n = M·K_o·∂Q/∂q [1/s²]
+    /// as in thesis eq 7.12 when `centring_mass_weighted`.
     pub centring_gain: f64,
+    /// Use eq 7.12's M-weighted form. Its equilibrium is Nᵀ·M·∇Q = 0, which is *not* the
+    /// maximum of Q on the task's self-motion manifold (that needs Nᵀ·∇Q = 0, i.e. the
+    /// unweighted form), so it can settle at a pose with a lower Q than it started from.
+    pub centring_mass_weighted: bool,
     /// Posture stiffness k_ns [N·m/rad] towards [`crate::ControlInput::posture`].
     pub posture_stiffness: f64,
     /// Joint damping d_ns of the null-space motion [N·m·s/rad].
@@ -26,7 +31,7 @@ impl NullspaceConfig {
             lower[i] = lo;
             upper[i] = hi;
         }
-        NullspaceConfig { centring_gain: 0.0, posture_stiffness: 0.0, damping: 2.0, joint_lower: lower, joint_upper: upper }
+        NullspaceConfig { centring_gain: 0.0, centring_mass_weighted: false, posture_stiffness: 0.0, damping: 2.0, joint_lower: lower, joint_upper: upper }
     }
 
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -61,14 +66,19 @@ pub fn centring_gradient_to(cfg: &NullspaceConfig, q: &Vector7, out: &mut Vector
     }
 }
 
-/// The unprojected null-space torque τ₀ = M·K_o·∂Q/∂q (eq 7.12) + k_ns·(q_ns − q) − d_ns·q̇,
+/// The unprojected null-space torque τ₀ = K_o·∂Q/∂q (or M·K_o·∂Q/∂q, eq 7.12)
+/// + k_ns·(q_ns − q) − d_ns·q̇,
 /// written into `out`; `posture` None drops the posture PD.
 pub fn task_torque_to(cfg: &NullspaceConfig, mass: &Matrix7, q: &Vector7, dq: &Vector7, posture: Option<&Vector7>, out: &mut Vector7) {
     let mut grad = Vector7::zeros();
     if cfg.centring_gain != 0.0 {
         centring_gradient_to(cfg, q, &mut grad);
         grad *= cfg.centring_gain;
-        out.gemv(1.0, mass, &grad, 0.0);
+        if cfg.centring_mass_weighted {
+            out.gemv(1.0, mass, &grad, 0.0);
+        } else {
+            *out = grad;
+        }
     } else {
         out.fill(0.0);
     }
