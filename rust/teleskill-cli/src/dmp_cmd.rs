@@ -1,9 +1,193 @@
-//! `teleskill dmp …` and `teleskill bench dmp` (skills crate front-end).
+//! `teleskill dmp fit|rollout` and `teleskill bench dmp` (front-end of `teleskill-skills`).
 
-pub fn run(_argv: &[String]) -> Result<(), String> {
-    Err("dmp: not built yet".into())
+use crate::args::{median, time_per_call, Args};
+use nalgebra::{Quaternion, Vector3};
+use std::path::Path;
+use teleskill_skills::cartesian::{CartesianDmp, CartesianInput, CartesianModel, CartesianOutput, DmpConfig, Pose, Status};
+use teleskill_skills::demo::{format_csv, Demo};
+use teleskill_skills::learn::{fit_cartesian, LearnConfig};
+use teleskill_skills::library::{write_atomic, Metadata, Skill};
+use teleskill_skills::{quat, ScalingMode};
+
+const USAGE: &str = "usage:
+  teleskill dmp fit --demo DEMO.csv --out SKILL.json [--basis N] [--name NAME]
+                    [--scaling rotation_scale|diagonal|identity] [--cutoff HZ]
+  teleskill dmp rollout --skill SKILL.json [--start x,y,z[,qw,qx,qy,qz]] [--goal x,y,z[,qw,qx,qy,qz]]
+                        [--duration S] [--dt S] [--hold S] --out TRAJ.csv
+CSV columns: t,x,y,z,qw,qx,qy,qz (or t,x,y,z); SI units, quaternion w first.";
+
+/// Entry point of `teleskill dmp …`.
+pub fn run(argv: &[String]) -> Result<(), String> {
+    match argv.first().map(String::as_str) {
+        Some("fit") => fit(&argv[1..]),
+        Some("rollout") => rollout(&argv[1..]),
+        Some("help") | Some("--help") | None => Err(USAGE.into()),
+        Some(other) => Err(format!("unknown dmp command '{other}'\n{USAGE}")),
+    }
 }
 
+fn fit(argv: &[String]) -> Result<(), String> {
+    let a = Args::parse(argv, &["demo", "out", "basis", "name", "scaling", "cutoff"])?;
+    let demo_path = a.require("demo")?;
+    let out = a.require("out")?;
+    let text = std::fs::read_to_string(demo_path).map_err(|e| format!("{demo_path}: {e}"))?;
+    let demo = Demo::parse_csv(&text).map_err(|e| format!("{demo_path}: {e}"))?;
+    let mut cfg = LearnConfig::default();
+    if let Some(b) = a.get("basis") {
+        cfg.n_basis = b.parse().map_err(|_| format!("--basis: '{b}' is not a positive integer"))?;
+    }
+    if let Some(s) = a.get("scaling") {
+        cfg.gains.scaling = match s {
+            "rotation_scale" => ScalingMode::RotationScale,
+            "diagonal" => ScalingMode::Diagonal,
+            "identity" => ScalingMode::Identity,
+            _ => return Err(format!("--scaling: unknown mode '{s}' (rotation_scale, diagonal, identity)")),
+        };
+    }
+    if let Some(c) = a.get("cutoff") {
+        cfg.cutoff_hz = Some(c.parse().map_err(|_| format!("--cutoff: '{c}' is not a number"))?);
+    }
+    let model = fit_cartesian(&demo, &cfg).map_err(|e| format!("{demo_path}: {e}"))?;
+    let name = a.get("name").map(str::to_string).unwrap_or_else(|| {
+        Path::new(demo_path).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "skill".into())
+    });
+    let skill = Skill { name, metadata: Metadata::new(demo_path, demo.len()), model };
+    skill.save(Path::new(out)).map_err(|e| e.to_string())
+}
+
+fn parse_pose(flag: &str, text: &str, default: &Pose) -> Result<Pose, String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>().map_err(|_| format!("--{flag}: '{s}' is not a number")))
+        .collect::<Result<_, _>>()?;
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(format!("--{flag}: non-finite value"));
+    }
+    match v.len() {
+        3 => Ok(Pose { position: Vector3::new(v[0], v[1], v[2]), orientation: default.orientation }),
+        7 => {
+            let q = Quaternion::new(v[3], v[4], v[5], v[6]);
+            let n = q.norm();
+            if (n - 1.0).abs() > teleskill_skills::demo::UNIT_TOLERANCE {
+                return Err(format!("--{flag}: quaternion is not unit (norm {n:.6})"));
+            }
+            Ok(Pose { position: Vector3::new(v[0], v[1], v[2]), orientation: q / n })
+        }
+        n => Err(format!("--{flag}: expected 3 (x,y,z) or 7 (x,y,z,qw,qx,qy,qz) values, got {n}")),
+    }
+}
+
+fn positive(a: &Args, flag: &str) -> Result<Option<f64>, String> {
+    match a.get(flag) {
+        None => Ok(None),
+        Some(s) => {
+            let v: f64 = s.parse().map_err(|_| format!("--{flag}: '{s}' is not a number"))?;
+            if v.is_finite() && v > 0.0 {
+                Ok(Some(v))
+            } else {
+                Err(format!("--{flag}: must be > 0, got {s}"))
+            }
+        }
+    }
+}
+
+fn rollout(argv: &[String]) -> Result<(), String> {
+    let a = Args::parse(argv, &["skill", "start", "goal", "duration", "dt", "hold", "out"])?;
+    let skill_path = a.require("skill")?;
+    let out = a.require("out")?;
+    let skill = Skill::load(Path::new(skill_path)).map_err(|e| e.to_string())?;
+    let model = &skill.model;
+    let start = match a.get("start") {
+        Some(s) => parse_pose("start", s, &model.demo_start)?,
+        None => model.demo_start,
+    };
+    let goal = match a.get("goal") {
+        Some(s) => parse_pose("goal", s, &model.demo_goal)?,
+        None => model.demo_goal,
+    };
+    let duration = positive(&a, "duration")?.unwrap_or(model.demo_duration);
+    let dt = positive(&a, "dt")?.unwrap_or(1e-3);
+    let hold = match a.get("hold") {
+        None => 0.0,
+        Some(_) => positive(&a, "hold")?.unwrap_or(0.0),
+    };
+    let cfg = DmpConfig { dt, duration: Some(duration), ..DmpConfig::default() };
+    let (t, p, q) = simulate(model, &cfg, &start, &goal, duration + hold).map_err(|e| e.to_string())?;
+    let text = format_csv(&t, &p, if model.has_orientation { Some(&q) } else { None });
+    write_atomic(Path::new(out), text.as_bytes()).map_err(|e| e.to_string())
+}
+
+type Trajectory = (Vec<f64>, Vec<Vector3<f64>>, Vec<Quaternion<f64>>);
+
+fn simulate(model: &CartesianModel, cfg: &DmpConfig, start: &Pose, goal: &Pose, total: f64) -> Result<Trajectory, teleskill_skills::Error> {
+    let mut dmp = CartesianDmp::new(model, cfg)?;
+    dmp.reset(model, start, &Vector3::zeros(), &Vector3::zeros(), goal)?;
+    let steps = (total / cfg.dt).round() as usize;
+    let input = CartesianInput::fixed(goal);
+    let mut o = dmp.output();
+    let (mut t, mut p, mut q) = (Vec::with_capacity(steps + 1), Vec::with_capacity(steps + 1), Vec::with_capacity(steps + 1));
+    t.push(0.0);
+    p.push(o.position);
+    q.push(o.orientation);
+    for k in 1..=steps {
+        if dmp.step(model, &input, &mut o) == Status::NonFinite {
+            return Err(teleskill_skills::Error::NonFinite { field: format!("rollout at step {k}") });
+        }
+        t.push(k as f64 * cfg.dt);
+        p.push(o.position);
+        q.push(o.orientation);
+    }
+    Ok((t, p, q))
+}
+
+/// A curved reach with a 150° rotation, `n` samples over 2 s (bench input).
+fn bench_demo(n: usize) -> Demo {
+    let (mut t, mut p, mut q) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let axis = Vector3::new(0.2, 0.3, 1.0).normalize();
+    for i in 0..n {
+        let ti = 2.0 * i as f64 / (n - 1) as f64;
+        let s = ti / 2.0;
+        let s = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+        let bump = (std::f64::consts::PI * s).sin();
+        t.push(ti);
+        p.push(Vector3::new(0.4 + 0.2 * s, -0.2 + 0.35 * s, 0.3 - 0.05 * s + 0.08 * bump));
+        q.push(quat::exp_half(&(axis * (0.5 * 150f64.to_radians() * s))));
+    }
+    Demo::new(t, p, Some(q)).expect("bench demo is valid")
+}
+
+/// Entry point of `teleskill bench dmp`: one JSON object on stdout.
 pub fn bench() -> Result<(), String> {
-    Err("bench dmp: not built yet".into())
+    let demo = bench_demo(10_000);
+    let cfg = LearnConfig::default();
+    let mut learn = Vec::new();
+    for _ in 0..7 {
+        let t0 = std::time::Instant::now();
+        let m = fit_cartesian(&demo, &cfg).map_err(|e| e.to_string())?;
+        learn.push(t0.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(&m);
+    }
+    let learn_ms = median(&mut learn);
+    let model = fit_cartesian(&bench_demo(2001), &cfg).map_err(|e| e.to_string())?;
+    let mut dmp = CartesianDmp::new(&model, &DmpConfig::default()).map_err(|e| e.to_string())?;
+    let goal = Pose { position: model.demo_goal.position + Vector3::new(0.05, -0.02, 0.03), orientation: model.demo_goal.orientation };
+    let start = model.demo_start;
+    dmp.reset(&model, &start, &Vector3::zeros(), &Vector3::zeros(), &goal).map_err(|e| e.to_string())?;
+    let input = CartesianInput::fixed(&goal);
+    let mut out = CartesianOutput::default();
+    let step_ns = time_per_call(
+        || {
+            if dmp.step(&model, &input, &mut out) != Status::Working {
+                let _ = dmp.reset(&model, &start, &Vector3::zeros(), &Vector3::zeros(), &goal);
+            }
+            std::hint::black_box(&out);
+        },
+        31,
+        2000,
+    );
+    println!(
+        "{{\"cartesian_step_ns\": {step_ns:.1}, \"learn_10000_ms\": {learn_ms:.3}, \"basis\": {}, \"learn_samples\": 10000}}",
+        cfg.n_basis
+    );
+    Ok(())
 }
