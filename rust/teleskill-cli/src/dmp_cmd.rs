@@ -14,6 +14,9 @@ const USAGE: &str = "usage:
                     [--scaling rotation_scale|diagonal|identity] [--cutoff HZ]
   teleskill dmp rollout --skill SKILL.json [--start x,y,z[,qw,qx,qy,qz]] [--goal x,y,z[,qw,qx,qy,qz]]
                         [--duration S] [--dt S] [--hold S] --out TRAJ.csv
+  teleskill dmp sequence --skill A.json --skill B.json ... [--start POSE] [--goal POSE ...]
+                         [--dt S] [--hold S] --out TRAJ.csv
+    (primitives chained with continuous pose/velocity; the i-th --goal is the i-th skill's goal)
 CSV columns: t,x,y,z,qw,qx,qy,qz (or t,x,y,z); SI units, quaternion w first.";
 
 /// Entry point of `teleskill dmp …`.
@@ -21,6 +24,7 @@ pub fn run(argv: &[String]) -> Result<(), String> {
     match argv.first().map(String::as_str) {
         Some("fit") => fit(&argv[1..]),
         Some("rollout") => rollout(&argv[1..]),
+        Some("sequence") => sequence(&argv[1..]),
         Some("help") | Some("--help") | None => Err(USAGE.into()),
         Some(other) => Err(format!("unknown dmp command '{other}'\n{USAGE}")),
     }
@@ -114,6 +118,66 @@ fn rollout(argv: &[String]) -> Result<(), String> {
     let cfg = DmpConfig { dt, duration: Some(duration), ..DmpConfig::default() };
     let (t, p, q) = simulate(model, &cfg, &start, &goal, duration + hold).map_err(|e| e.to_string())?;
     let text = format_csv(&t, &p, if model.has_orientation { Some(&q) } else { None });
+    write_atomic(Path::new(out), text.as_bytes()).map_err(|e| e.to_string())
+}
+
+fn sequence(argv: &[String]) -> Result<(), String> {
+    use teleskill_skills::sequence::{Sequence, SequenceItem, SequenceStatus};
+    let a = Args::parse(argv, &["skill", "start", "goal", "dt", "hold", "out"])?;
+    let out = a.require("out")?;
+    let skills: Vec<Skill> = a.all("skill").map(|p| Skill::load(Path::new(p)).map_err(|e| e.to_string())).collect::<Result<_, _>>()?;
+    if skills.is_empty() {
+        return Err("--skill is required (one per primitive, in order)".into());
+    }
+    let goals: Vec<&str> = a.all("goal").collect();
+    if goals.len() > skills.len() {
+        return Err(format!("{} --goal values for {} skills", goals.len(), skills.len()));
+    }
+    let models: Vec<CartesianModel> = skills.iter().map(|s| s.model.clone()).collect();
+    let mut items = Vec::with_capacity(models.len());
+    for (i, m) in models.iter().enumerate() {
+        let goal = match goals.get(i) {
+            Some(g) => parse_pose("goal", g, &m.demo_goal)?,
+            None => m.demo_goal,
+        };
+        items.push(SequenceItem { model: i, goal });
+    }
+    let start = match a.get("start") {
+        Some(s) => parse_pose("start", s, &models[0].demo_start)?,
+        None => models[0].demo_start,
+    };
+    let dt = positive(&a, "dt")?.unwrap_or(1e-3);
+    let hold = positive(&a, "hold")?.unwrap_or(0.0);
+    let cfg = DmpConfig { dt, ..DmpConfig::default() };
+    let mut seq = Sequence::new(&models, &items, &start, &cfg).map_err(|e| e.to_string())?;
+    let limit = ((models.iter().map(|m| m.demo_duration).sum::<f64>() * 4.0 + hold) / dt) as usize + 10;
+    let mut o = CartesianOutput { position: start.position, orientation: start.orientation, ..CartesianOutput::default() };
+    let (mut t, mut p, mut q) = (vec![0.0], vec![start.position], vec![start.orientation]);
+    let mut k = 0usize;
+    let mut hold_steps: Option<usize> = None;
+    loop {
+        k += 1;
+        if k > limit {
+            return Err("sequence did not finish".into());
+        }
+        let st = seq.step(&models, &mut o);
+        if st == SequenceStatus::NonFinite {
+            return Err(format!("non-finite state at step {k}"));
+        }
+        t.push(k as f64 * dt);
+        p.push(o.position);
+        q.push(o.orientation);
+        if st == SequenceStatus::Finished && hold_steps.is_none() {
+            hold_steps = Some((hold / dt).round() as usize);
+        }
+        match hold_steps.as_mut() {
+            Some(0) => break,
+            Some(n) => *n -= 1,
+            None => {}
+        }
+    }
+    let any_q = models.iter().any(|m| m.has_orientation);
+    let text = format_csv(&t, &p, if any_q { Some(&q) } else { None });
     write_atomic(Path::new(out), text.as_bytes()).map_err(|e| e.to_string())
 }
 
