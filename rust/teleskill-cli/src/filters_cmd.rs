@@ -136,16 +136,16 @@ fn tlx(argv: &[String]) -> Result<(), String> {
     println!("\nper interface (mean±sd)");
     let mut header = format!("{:<14}{:>4}", "interface", "n");
     for s in TLX_SUBSCALES {
-        header.push_str(&format!("{s:>12}"));
+        header.push_str(&format!("{s:>14}"));
     }
-    println!("{header}{:>12}{:>12}{:>12}{:>12}{:>12}{:>12}", "raw", "weighted", "learn_s", "exec_s", "force_mean", "force_var");
+    println!("{header}{:>14}{:>14}{:>14}{:>14}{:>14}{:>14}", "raw", "weighted", "learn_s", "exec_s", "force_mean", "force_var");
     for s in &summaries {
         let mut line = format!("{:<14}{:>4}", s.interface, s.raw_tlx.n);
         for sub in &s.subscales {
-            line.push_str(&format!("{:>12}", fmt_summary(sub)));
+            line.push_str(&format!("{:>14}", fmt_summary(sub)));
         }
         for v in [&s.raw_tlx, &s.weighted_tlx, &s.learning_time_s, &s.execution_time_s, &s.force_mean, &s.force_variance] {
-            line.push_str(&format!("{:>12}", fmt_summary(v)));
+            line.push_str(&format!("{:>14}", fmt_summary(v)));
         }
         println!("{line}");
     }
