@@ -97,6 +97,9 @@ pub struct ImpedanceConfig {
     pub gain_filter_time: f64,
     /// Add Λ·ẍ_d (target acceleration feed-forward).
     pub inertia_feedforward: bool,
+    /// Bound on the norms of the model-based task forces Λ·ẍ_d and −Λ·J̇q̇, linear [N] and
+    /// angular [N·m]: near a singularity Λ grows without bound and these would whip the arm.
+    pub max_model_force: [f64; 2],
 }
 
 impl Default for ImpedanceConfig {
@@ -114,6 +117,7 @@ impl Default for ImpedanceConfig {
             max_orientation_error: 0.3,
             gain_filter_time: 0.05,
             inertia_feedforward: true,
+            max_model_force: [30.0, 5.0],
         }
     }
 }
@@ -129,6 +133,7 @@ impl ImpedanceConfig {
         check_pos("impedance.max_position_error", self.max_position_error)?;
         check_pos("impedance.max_orientation_error", self.max_orientation_error)?;
         check_pos("impedance.gain_filter_time", self.gain_filter_time)?;
+        check_nonneg("impedance.max_model_force", &self.max_model_force)?;
         if let GainFrame::Task(r) = &self.frame {
             if !r.iter().all(|v| v.is_finite()) || (r.transpose() * r - Matrix3::identity()).amax() > 1e-6 {
                 return Err(ConfigError { field: "impedance.frame".into(), reason: "task frame must be a rotation matrix" });
@@ -366,6 +371,14 @@ fn clamp_norm(v: Vector3<f64>, max: f64) -> Vector3<f64> {
     }
 }
 
+/// Clamps the linear and angular parts of a wrench to the norms `max` [N, N·m].
+#[inline]
+fn clamp_wrench(w: Vector6, max: &[f64; 2]) -> Vector6 {
+    let f = clamp_norm(Vector3::new(w[0], w[1], w[2]), max[0]);
+    let m = clamp_norm(Vector3::new(w[3], w[4], w[5]), max[1]);
+    Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z)
+}
+
 /// Symmetric square root (and inverse square root) of a symmetric positive semi-definite 6×6
 /// matrix through its eigen-decomposition; eigenvalues are floored at `floor`.
 fn sym_sqrt(m: &Matrix6<f64>, floor: f64, inverse: bool) -> Matrix6<f64> {
@@ -376,6 +389,17 @@ fn sym_sqrt(m: &Matrix6<f64>, floor: f64, inverse: bool) -> Matrix6<f64> {
         *v = if inverse { 1.0 / x } else { x };
     }
     eig.eigenvectors * Matrix6::from_diagonal(&d) * eig.eigenvectors.transpose()
+}
+
+/// Λ-aware damping matrix D = 2ζ·Λ^½·(Λ^-½·K·Λ^-½)^½·Λ^½ (the matrix generalisation of
+/// d = 2ζ√(λ·k), D = 2ζ·Λ^½K^½ of the issue when Λ and K commute); it satisfies
+/// D·Λ⁻¹·D = 4ζ²·K and is symmetric positive (semi-)definite. Eigenvalues of Λ are floored
+/// at 1e-9. Allocation-free (fixed 6×6 eigen-decompositions).
+pub fn lambda_aware_damping(task_inertia: &Matrix6<f64>, stiffness_base: &Matrix6<f64>, zeta: f64) -> Matrix6<f64> {
+    let ls = sym_sqrt(task_inertia, 1e-9, false);
+    let lis = sym_sqrt(task_inertia, 1e-9, true);
+    let inner = sym_sqrt(&(lis * stiffness_base * lis), 0.0, false);
+    ls * inner * ls * (2.0 * zeta)
 }
 
 impl TaskController {
@@ -495,15 +519,12 @@ impl TaskController {
             let ko = t.rf * Matrix3::from_diagonal(&self.stiffness.fixed_rows::<3>(3).into_owned()) * t.rf.transpose();
             kb.fixed_view_mut::<3, 3>(0, 0).copy_from(&kp);
             kb.fixed_view_mut::<3, 3>(3, 3).copy_from(&ko);
-            let ls = sym_sqrt(lam, 1e-9, false);
-            let lis = sym_sqrt(lam, 1e-9, true);
-            let inner = sym_sqrt(&(lis * kb * lis), 0.0, false);
-            let d = ls * inner * ls * (2.0 * self.damping_ratio[0]);
+            let d = lambda_aware_damping(lam, &kb, self.damping_ratio[0]);
             let edot_base = rotate6(&t.rf, &t.edot_task);
             f -= d * edot_base;
         }
         if ic.inertia_feedforward {
-            f += self.data.task_inertia * target_acc;
+            f += clamp_wrench(self.data.task_inertia * target_acc, &ic.max_model_force);
         }
         f
     }
@@ -544,7 +565,7 @@ impl TaskController {
                     a_sel[i] = a_task[i];
                 }
             }
-            f += self.data.task_inertia * rotate6(&t.rf, &a_sel);
+            f += clamp_wrench(self.data.task_inertia * rotate6(&t.rf, &a_sel), &ic.max_model_force);
         }
         f
     }
@@ -555,7 +576,7 @@ impl TaskController {
             Mode::Hybrid => self.hybrid_force(t, integrate, dt, target_acc),
         };
         if self.cfg.jdot_compensation {
-            f -= self.data.task_inertia * self.data.jdot_qdot;
+            f -= clamp_wrench(self.data.task_inertia * self.data.jdot_qdot, &self.cfg.impedance.max_model_force);
         }
         out.gemv_tr(1.0, &self.data.jacobian.matrix, &f, 0.0);
     }

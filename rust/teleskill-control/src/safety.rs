@@ -61,6 +61,9 @@ pub struct SafetyConfig {
     pub joint_margin: f64,
     /// Repulsion stiffness inside the margin [N·m/rad].
     pub joint_repulsion_stiffness: f64,
+    /// Additional stiffness past the limit itself [N·m/rad] (a joint that was pushed or
+    /// started beyond its limit is driven back hard; still subject to saturation).
+    pub joint_beyond_limit_stiffness: f64,
     /// Damping of velocity *towards* a limit inside the margin, at the limit [N·m·s/rad];
     /// scaled linearly from 0 at the margin. Motion away from the limit is never damped.
     pub joint_limit_damping: f64,
@@ -99,6 +102,7 @@ impl SafetyConfig {
             joint_upper: upper,
             joint_margin: 0.1,
             joint_repulsion_stiffness: 30.0,
+            joint_beyond_limit_stiffness: 300.0,
             joint_limit_damping: 5.0,
             stale_after: 0.1,
             max_contact_force: 60.0,
@@ -119,7 +123,7 @@ impl SafetyConfig {
                 return Err(ConfigError { field: format!("safety.joint_lower/upper[{i}]"), reason: "need finite lower < upper" });
             }
         }
-        check_nonneg("safety.joint_margin", &[self.joint_margin, self.joint_repulsion_stiffness, self.joint_limit_damping])?;
+        check_nonneg("safety.joint_margin", &[self.joint_margin, self.joint_repulsion_stiffness, self.joint_beyond_limit_stiffness, self.joint_limit_damping])?;
         check_pos("safety.stale_after", self.stale_after)?;
         check_pos("safety.max_contact_force", self.max_contact_force)?;
         check_pos("safety.max_contact_torque", self.max_contact_torque)?;
@@ -235,6 +239,9 @@ impl SafetyLayer {
                 if d < m {
                     let depth = m - d;
                     let mut t = dir * self.cfg.joint_repulsion_stiffness * depth;
+                    if d < 0.0 {
+                        t -= dir * self.cfg.joint_beyond_limit_stiffness * d;
+                    }
                     if dir * dq[i] < 0.0 {
                         t -= self.cfg.joint_limit_damping * (depth / m).min(1.0) * dq[i];
                     }

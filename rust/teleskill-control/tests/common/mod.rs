@@ -4,7 +4,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use teleskill::panda::{panda, Q_READY, TAU_MAX};
 use teleskill_control::orientation::quaternion_from_matrix;
-use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, SimConfig, Simulator, Status, TaskController, Vector6, Vector7};
+use teleskill_control::{Mode, PlaneContact, ControlInput, ControlOutput, ControllerConfig, SimConfig, Simulator, Status, TaskController, Vector6, Vector7};
 
 pub struct Rig {
     pub ctrl: TaskController,
@@ -104,3 +104,44 @@ pub fn min_jerk(t: f64, t_end: f64) -> (f64, f64, f64) {
 pub fn lin6(v: Vector3<f64>) -> Vector6 {
     Vector6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0)
 }
+
+/// Presses on a plane 1 cm below the tip: impedance brings it into light contact, then the
+/// controller switches (blend) to hybrid with 10 N down; returns (overshoot over 10 N after
+/// the switch [N], mean |error| over the last second [N]).
+pub fn press(force: f64) -> (f64, f64, Rig) {
+    let mut cfg = default_config();
+    cfg.hybrid.position_axes = [true, true, false, true, true, true];
+    let q0 = Q_READY;
+    let model = panda();
+    let mut probe = teleskill::dynamics::DynamicsData7::new(&model).unwrap();
+    teleskill::dynamics::pipeline(&model, &mut probe, &q0, &[0.0; 7]).unwrap();
+    let z_plane = probe.o_t_tip.p.z - 0.01;
+    let sim_cfg = SimConfig { plane: Some(PlaneContact::horizontal(z_plane)), ..SimConfig::default() };
+    let mut rig = Rig::new(cfg, sim_cfg, &q0);
+    let (p0, q_0) = rig.tip();
+    // approach: min-jerk to 1 mm below the plane
+    let delta = Vector3::new(0.0, 0.0, -0.011);
+    for _ in 0..1500 {
+        let (s, ds, dds) = min_jerk(rig.sim.time, 1.0);
+        rig.set_target(p0 + delta * s, q_0, lin6(delta * ds), lin6(delta * dds));
+        rig.tick();
+    }
+    let f_contact = rig.sim.contact_wrench()[2];
+    assert!(f_contact > 0.5, "no contact before switching: {f_contact}");
+    rig.input.mode = Mode::Hybrid;
+    rig.input.desired_wrench = Vector6::new(0.0, 0.0, -force, 0.0, 0.0, 0.0);
+    let mut max_f: f64 = 0.0;
+    let mut tail = 0.0;
+    let n = 3000;
+    for k in 0..n {
+        rig.refresh_target();
+        rig.tick();
+        let f = rig.sim.contact_wrench()[2];
+        max_f = max_f.max(f);
+        if k >= n - 1000 {
+            tail += (f - force).abs() / 1000.0;
+        }
+    }
+    (max_f - force, tail, rig)
+}
+
