@@ -1,0 +1,92 @@
+//! Zero heap allocations per step: controller (impedance, Λ-aware, hybrid, blend, null space,
+//! safety), simulator, target bridge and SpaceMouse integrator, counted by a global allocator.
+//! One test in this binary, so no other test allocates concurrently.
+
+use nalgebra::Vector3;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use teleskill::panda::{panda, Q_READY};
+use teleskill_control::bridge::{BridgeConfig, TargetBridge};
+use teleskill_control::controller::DampingMode;
+use teleskill_control::orientation::quaternion_from_matrix;
+use teleskill_control::teleop::SpaceMouseIntegrator;
+use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, PlaneContact, SimConfig, Simulator, TaskController, Vector6};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        System.alloc(layout)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        System.realloc(ptr, layout, new_size)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn no_allocation_in_the_loop() {
+    let model = panda();
+    for lambda_aware in [false, true] {
+        let mut cfg = ControllerConfig::panda(&model);
+        cfg.nullspace.centring_gain = 100.0;
+        cfg.nullspace.posture_stiffness = 5.0;
+        cfg.impedance.integral_gain = [100.0; 6];
+        if lambda_aware {
+            cfg.impedance.damping = DampingMode::LambdaAware;
+        }
+        let mut ctrl = TaskController::new(&model, cfg).unwrap();
+        let z = 0.45;
+        let sim_cfg = SimConfig { plane: Some(PlaneContact::horizontal(z)), ..SimConfig::default() };
+        let mut sim = Simulator::new(&model, sim_cfg, &Q_READY).unwrap();
+        let (r, p) = sim.tip();
+        let q0 = quaternion_from_matrix(r);
+        let mut input = ControlInput::at_rest(&Q_READY, *p, q0);
+        input.posture = Some(input.q);
+        let mut bridge = TargetBridge::new(BridgeConfig::default(), *p, q0).unwrap();
+        let mut mouse = SpaceMouseIntegrator::new(*p, q0);
+        let mut out = ControlOutput::default();
+        let n = 3000;
+        let before = ALLOCS.load(Ordering::SeqCst);
+        for k in 0..n {
+            let (mp, mq) = mouse.update(&Vector6::new(0.3, 0.0, -0.8, 0.0, 0.0, 0.2), 1e-3);
+            if k % 50 == 0 {
+                bridge.set_target(mp, mq);
+            }
+            let rf = bridge.step(1e-3);
+            input.time = sim.time;
+            input.q = sim.q;
+            input.dq = sim.dq;
+            input.wrench_ext = sim.measured_wrench();
+            input.target_position = rf.position;
+            input.target_orientation = rf.orientation;
+            input.target_velocity = rf.velocity;
+            input.target_acceleration = rf.acceleration;
+            input.target_time = sim.time;
+            input.mode = if (k / 1000) % 2 == 1 { Mode::Hybrid } else { Mode::Impedance };
+            input.desired_wrench = Vector6::new(0.0, 0.0, -5.0, 0.0, 0.0, 0.0);
+            if k == 2900 {
+                input.q[1] = f64::NAN;
+            }
+            ctrl.step(&input, &mut out);
+            sim.step(&out.tau).unwrap();
+        }
+        input.stop = true;
+        for _ in 0..100 {
+            input.time += 1e-3;
+            ctrl.step(&input, &mut out);
+        }
+        let count = ALLOCS.load(Ordering::SeqCst) - before;
+        println!("lambda_aware={lambda_aware}: {count} allocations over {} steps (tip moved to {:.3?})", n + 100, Vector3::from(sim.tip().1.xyz()));
+        assert_eq!(count, 0);
+        assert!(out.safety_counters.non_finite >= 1);
+    }
+}
