@@ -53,7 +53,8 @@ impl EmgConfig {
         if !self.agonist.iter().any(|&b| b) || !self.antagonist.iter().any(|&b| b) {
             return Err(Error::OutOfRange { field: "agonist/antagonist", reason: "each group needs at least one channel" });
         }
-        if !(0.0..1.0).contains(&self.cocontraction_low) || !(self.cocontraction_high > self.cocontraction_low && self.cocontraction_high <= 1.0) {
+        let (low, high) = (self.cocontraction_low, self.cocontraction_high);
+        if !((0.0..1.0).contains(&low) && high > low && high <= 1.0) {
             return Err(Error::OutOfRange { field: "cocontraction_low/high", reason: "need 0 ≤ low < high ≤ 1" });
         }
         check_positive(self.min_scale, "min_scale")?;

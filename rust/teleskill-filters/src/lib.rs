@@ -12,6 +12,10 @@
 //! | [`perception`] | homography (normalised DLT), pixel→table, contour/mask moments, Table 6.1/6.2 metrics, eq 8.1 |
 //! | [`metrics`] | NASA-TLX, study summaries, contact-force statistics |
 
+// `!(x > 0.0)` is deliberate throughout: it is also true for NaN. Index loops over `0..N`
+// walk several fixed-size arrays in lock-step, which reads clearer than nested zips.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
 pub mod emg;
 pub mod error;
 pub mod kalman;

@@ -52,7 +52,7 @@ pub fn raw_tlx(ratings: &[f64; 6], scale_max: f64) -> Result<f64> {
 pub fn weighted_tlx(ratings: &[f64; 6], weights: &[f64; 6], scale_max: f64) -> Result<f64> {
     check_ratings(ratings, scale_max)?;
     for &w in weights {
-        if !(w.is_finite() && w >= 0.0 && w <= 5.0 && w.fract() == 0.0) {
+        if !((0.0..=5.0).contains(&w) && w.fract() == 0.0) {
             return Err(Error::OutOfRange { field: "TLX weight", reason: "must be an integer tally in 0…5" });
         }
     }

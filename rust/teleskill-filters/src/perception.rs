@@ -442,7 +442,7 @@ mod tests {
         assert_eq!(mp.centroid, [2.5, 1.5]);
         assert!(matches!(contour_properties(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]), Err(Error::Degenerate { .. })));
         assert!(matches!(contour_properties(&[]), Err(Error::TooFew { .. })));
-        assert!(matches!(mask_properties(&vec![0; 48], 8, 6), Err(Error::Degenerate { .. })));
+        assert!(matches!(mask_properties(&[0; 48], 8, 6), Err(Error::Degenerate { .. })));
         assert!(matches!(mask_properties(&[1; 5], 8, 6), Err(Error::SizeMismatch { .. })));
     }
 

@@ -228,22 +228,17 @@ impl<const NX: usize> WrenchPipeline<NX> {
     }
 
     /// One cycle; the result is stored in [`Self::output`]. A non-finite reading or pose, or
-    /// an outlier, is not fused (see [`KalmanFilter::step`]) and the outputs are recomputed from
-    /// the predicted state.
+    /// an outlier, is not fused (see [`KalmanFilter::step`]: the time update still runs) and is
+    /// counted by the filter. With a non-finite pose the base-frame output keeps its last value.
     pub fn step(&mut self, input: &WrenchInput) -> Status {
-        let status = if input.o_r_ee.iter().any(|v| !v.is_finite()) {
-            self.kalman.predict();
-            Status::RejectedNonFinite
-        } else {
+        let pose_ok = input.o_r_ee.iter().all(|v| v.is_finite());
+        let status = if pose_ok {
             let z = self.compensate(input);
             self.kalman.step(&z)
-        };
-        let o_r_ee = if status == Status::RejectedNonFinite && input.o_r_ee.iter().any(|v| !v.is_finite()) {
-            // Keep the last good base-frame rotation implicit in the previous output.
-            None
         } else {
-            Some(input.o_r_ee)
+            self.kalman.step(&Vector6::repeat(f64::NAN))
         };
+        let o_r_ee = if pose_ok { Some(input.o_r_ee) } else { None };
         let st = self.kalman.state();
         let w_s: Vector6<f64> = st.x.fixed_rows::<6>(0).into_owned();
         let cov_s: Matrix6<f64> = st.p.fixed_view::<6, 6>(0, 0).into_owned();
