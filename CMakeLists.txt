@@ -1,4 +1,89 @@
-# teleskill — CMake entry point for C and C++ users.
-# Builds the Rust libraries through cargo and exports teleskill::teleskill (grows with the C ABI issue).
+# teleskill — CMake package for C and C++ users.
+#
+# Builds the Rust C ABI (rust/teleskill-ffi) through cargo and exposes
+#   teleskill::teleskill          shared library + C header + C++17 Eigen wrapper
+#   teleskill::teleskill_static   static library (link only ONE Rust static library per binary:
+#                                 two would bring two copies of Rust's std and clash)
+# Installs headers, libraries, teleskillConfig.cmake (+ version file) and teleskill.pc.
 cmake_minimum_required(VERSION 3.16)
 project(teleskill VERSION 0.1.0 LANGUAGES C CXX)
+
+option(TELESKILL_BUILD_TESTS "Build and register the C/C++ tests" ON)
+option(TELESKILL_BUILD_EXAMPLES "Build the C/C++ examples" ON)
+option(TELESKILL_BUILD_DRIVERS "Build the hardware drivers (need their SDKs)" OFF)
+
+include(GNUInstallDirs)
+find_program(CARGO cargo REQUIRED)
+
+set(TELESKILL_ABI_VERSION "${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}")
+set(TELESKILL_CARGO_TARGET_DIR "${CMAKE_CURRENT_SOURCE_DIR}/target" CACHE PATH "cargo target directory")
+set(_cargo_out "${TELESKILL_CARGO_TARGET_DIR}/release")
+set(_lib_dir "${CMAKE_CURRENT_BINARY_DIR}/lib")
+set(_so_real "${_lib_dir}/libteleskill.so.${PROJECT_VERSION}")
+set(_so_abi "libteleskill.so.${TELESKILL_ABI_VERSION}")
+set(_a "${_lib_dir}/libteleskill.a")
+
+add_custom_command(
+  OUTPUT "${_so_real}" "${_a}"
+  COMMAND ${CMAKE_COMMAND} -E env CARGO_TARGET_DIR=${TELESKILL_CARGO_TARGET_DIR}
+          ${CARGO} build --release -p teleskill-ffi --manifest-path ${CMAKE_CURRENT_SOURCE_DIR}/Cargo.toml
+  COMMAND ${CMAKE_COMMAND} -E make_directory "${_lib_dir}"
+  COMMAND ${CMAKE_COMMAND} -E copy "${_cargo_out}/libteleskill.so" "${_so_real}"
+  COMMAND ${CMAKE_COMMAND} -E copy "${_cargo_out}/libteleskill.a" "${_a}"
+  COMMAND ${CMAKE_COMMAND} -E create_symlink "libteleskill.so.${PROJECT_VERSION}" "${_lib_dir}/${_so_abi}"
+  COMMAND ${CMAKE_COMMAND} -E create_symlink "${_so_abi}" "${_lib_dir}/libteleskill.so"
+  WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
+  COMMENT "cargo build -p teleskill-ffi"
+  USES_TERMINAL
+  VERBATIM)
+add_custom_target(teleskill_cargo ALL DEPENDS "${_so_real}" "${_a}")
+
+set(_include_dir "${CMAKE_CURRENT_SOURCE_DIR}/include")
+find_package(Eigen3 3.3 NO_MODULE)
+
+add_library(teleskill SHARED IMPORTED GLOBAL)
+set_target_properties(teleskill PROPERTIES
+  IMPORTED_LOCATION "${_so_real}"
+  IMPORTED_SONAME "${_so_abi}"
+  INTERFACE_INCLUDE_DIRECTORIES "${_include_dir}")
+add_library(teleskill_static STATIC IMPORTED GLOBAL)
+set_target_properties(teleskill_static PROPERTIES
+  IMPORTED_LOCATION "${_a}"
+  INTERFACE_INCLUDE_DIRECTORIES "${_include_dir}"
+  INTERFACE_LINK_LIBRARIES "pthread;dl;m")
+if(TARGET Eigen3::Eigen)
+  set_property(TARGET teleskill APPEND PROPERTY INTERFACE_LINK_LIBRARIES Eigen3::Eigen)
+  set_property(TARGET teleskill_static APPEND PROPERTY INTERFACE_LINK_LIBRARIES Eigen3::Eigen)
+endif()
+add_dependencies(teleskill teleskill_cargo)
+add_dependencies(teleskill_static teleskill_cargo)
+add_library(teleskill::teleskill ALIAS teleskill)
+add_library(teleskill::teleskill_static ALIAS teleskill_static)
+
+# ---- install ---------------------------------------------------------------------------
+install(FILES "${_so_real}" "${_lib_dir}/${_so_abi}" "${_lib_dir}/libteleskill.so" "${_a}"
+        DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/teleskill DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h" PATTERN "*.hpp")
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/teleskillConfig.cmake.in "${CMAKE_CURRENT_BINARY_DIR}/teleskillConfig.cmake"
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/teleskill
+  PATH_VARS CMAKE_INSTALL_INCLUDEDIR CMAKE_INSTALL_LIBDIR)
+write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/teleskillConfigVersion.cmake"
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/teleskillConfig.cmake" "${CMAKE_CURRENT_BINARY_DIR}/teleskillConfigVersion.cmake"
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/teleskill)
+configure_file(cmake/teleskill.pc.in "${CMAKE_CURRENT_BINARY_DIR}/teleskill.pc" @ONLY)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/teleskill.pc" DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+
+# ---- tests and examples ----------------------------------------------------------------
+if(TELESKILL_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests/c)
+  add_subdirectory(tests/cpp)
+endif()
+if(TELESKILL_BUILD_EXAMPLES)
+  add_subdirectory(cpp/examples)
+endif()
+if(TELESKILL_BUILD_DRIVERS)
+  message(STATUS "teleskill: no hardware driver is part of this version yet")
+endif()

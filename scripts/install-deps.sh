@@ -23,3 +23,9 @@ fi
 
 PYTHON="${PYTHON:-python3}"
 "$PYTHON" -m pip install -q --disable-pip-version-check -r tests/requirements.txt
+
+# cbindgen, pinned: the committed C header must equal its output (tests/python/test_c_header.py).
+CBINDGEN_VERSION=0.29.0
+if ! command -v cbindgen >/dev/null 2>&1 || [ "$(cbindgen --version)" != "cbindgen $CBINDGEN_VERSION" ]; then
+  cargo install --quiet --locked cbindgen --version "$CBINDGEN_VERSION"
+fi

@@ -1,0 +1,237 @@
+// teleskill C++17 wrapper over the C ABI (teleskill.h): RAII handles and Eigen types.
+//
+// Every call returns tsk_status; the *_or_throw variants throw teleskill::Error and are meant
+// for set-up code only — the 1 kHz path uses the status-returning calls, which neither
+// allocate nor throw when given fixed-size Eigen objects.
+#ifndef TELESKILL_HPP
+#define TELESKILL_HPP
+
+#include <teleskill/teleskill.h>
+
+#include <Eigen/Core>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace teleskill {
+
+/// Exception carrying a tsk_status and the library's message (set-up code only).
+class Error : public std::runtime_error {
+ public:
+  Error(tsk_status status, const std::string& what) : std::runtime_error(what), status_(status) {}
+  tsk_status status() const noexcept { return status_; }
+
+ private:
+  tsk_status status_;
+};
+
+/// The detail of the last failed call on this thread (model loading, payloads).
+inline std::string last_error_message() {
+  char buf[1024];
+  size_t n = 0;
+  if (tsk_last_error_message(buf, sizeof buf, &n) != TSK_OK) return {};
+  return std::string(buf);
+}
+
+/// Throws Error unless `s` is TSK_OK.
+inline void check(tsk_status s) {
+  if (s != TSK_OK) {
+    std::string msg = tsk_status_str(static_cast<int32_t>(s));
+    const std::string detail = last_error_message();
+    if (!detail.empty()) msg += ": " + detail;
+    throw Error(s, msg);
+  }
+}
+
+/// A robot model (owning). Movable, not copyable. Reading is thread-safe; payload setters
+/// need exclusive access between control cycles.
+class Model {
+ public:
+  Model() = default;
+  explicit Model(tsk_model* h) noexcept : h_(h) {}
+  Model(Model&& o) noexcept : h_(std::exchange(o.h_, nullptr)) {}
+  Model& operator=(Model&& o) noexcept {
+    if (this != &o) {
+      tsk_model_free(h_);
+      h_ = std::exchange(o.h_, nullptr);
+    }
+    return *this;
+  }
+  Model(const Model&) = delete;
+  Model& operator=(const Model&) = delete;
+  ~Model() { tsk_model_free(h_); }
+
+  /// The built-in Panda (flange panda_link8, Franka Hand, fingers closed).
+  static tsk_status panda(Model& out) noexcept {
+    tsk_model* h = nullptr;
+    tsk_status s = tsk_model_new_panda(&h);
+    if (s == TSK_OK) out = Model(h);
+    return s;
+  }
+  static Model panda_or_throw() {
+    Model m;
+    check(panda(m));
+    return m;
+  }
+
+  /// Loads a URDF file reduced to the chain root→tip, with joints frozen at `locks`.
+  static tsk_status from_urdf_file(const std::string& path, const std::string& tip,
+                                   const std::vector<std::pair<std::string, double>>& locks, Model& out) {
+    std::vector<const char*> names;
+    std::vector<double> values;
+    for (const auto& l : locks) {
+      names.push_back(l.first.c_str());
+      values.push_back(l.second);
+    }
+    tsk_model* h = nullptr;
+    tsk_status s = tsk_model_new_from_urdf_file(path.c_str(), tip.c_str(), names.data(), values.data(), locks.size(), &h);
+    if (s == TSK_OK) out = Model(h);
+    return s;
+  }
+  static Model from_urdf_file_or_throw(const std::string& path, const std::string& tip,
+                                       const std::vector<std::pair<std::string, double>>& locks = {}) {
+    Model m;
+    check(from_urdf_file(path, tip, locks, m));
+    return m;
+  }
+  /// As from_urdf_file, from URDF text in memory.
+  static tsk_status from_urdf_string(const std::string& urdf, const std::string& tip,
+                                     const std::vector<std::pair<std::string, double>>& locks, Model& out) {
+    std::vector<const char*> names;
+    std::vector<double> values;
+    for (const auto& l : locks) {
+      names.push_back(l.first.c_str());
+      values.push_back(l.second);
+    }
+    tsk_model* h = nullptr;
+    tsk_status s = tsk_model_new_from_urdf_string(urdf.c_str(), tip.c_str(), names.data(), values.data(), locks.size(), &h);
+    if (s == TSK_OK) out = Model(h);
+    return s;
+  }
+
+  /// Number of generalised coordinates (0 for an empty handle).
+  size_t nq() const noexcept {
+    size_t n = 0;
+    if (h_) tsk_model_nq(h_, &n);
+    return n;
+  }
+
+  /// libfranka-style load payload: mass [kg], centre of mass in the tip frame [m], inertia about it [kg·m²].
+  tsk_status set_load(double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& inertia) noexcept {
+    return tsk_model_set_load(h_, mass, com.data(), inertia.data());
+  }
+  tsk_status set_end_effector(double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& inertia) noexcept {
+    return tsk_model_set_end_effector(h_, mass, com.data(), inertia.data());
+  }
+
+  const tsk_model* get() const noexcept { return h_; }
+  tsk_model* get() noexcept { return h_; }
+  explicit operator bool() const noexcept { return h_ != nullptr; }
+
+ private:
+  tsk_model* h_ = nullptr;
+};
+
+/// Dynamics workspace for one model. N = 7 gives fixed-size Eigen outputs (Panda fast path);
+/// Eigen::Dynamic works for any model. Not thread-safe: one per thread.
+template <int N = Eigen::Dynamic>
+class Dynamics {
+ public:
+  using Vector = Eigen::Matrix<double, N, 1>;
+  using Matrix = Eigen::Matrix<double, N, N>;
+  using Jacobian = Eigen::Matrix<double, 6, N>;
+  using JacobianInverse = Eigen::Matrix<double, N, 6>;
+  using Matrix6 = Eigen::Matrix<double, 6, 6>;
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+
+  Dynamics() = default;
+  Dynamics(Dynamics&& o) noexcept : h_(std::exchange(o.h_, nullptr)), nq_(o.nq_) {}
+  Dynamics& operator=(Dynamics&& o) noexcept {
+    if (this != &o) {
+      tsk_dynamics_free(h_);
+      h_ = std::exchange(o.h_, nullptr);
+      nq_ = o.nq_;
+    }
+    return *this;
+  }
+  Dynamics(const Dynamics&) = delete;
+  Dynamics& operator=(const Dynamics&) = delete;
+  ~Dynamics() { tsk_dynamics_free(h_); }
+
+  /// Creates a workspace for `model`; TSK_ERR_SIZE_MISMATCH when N is fixed and differs from nq.
+  static tsk_status create(const Model& model, Dynamics& out) noexcept {
+    const size_t nq = model.nq();
+    if (N != Eigen::Dynamic && static_cast<size_t>(N) != nq) return TSK_ERR_SIZE_MISMATCH;
+    tsk_dynamics* h = nullptr;
+    tsk_status s = tsk_dynamics_new(model.get(), &h);
+    if (s == TSK_OK) {
+      out = Dynamics();
+      out.h_ = h;
+      out.nq_ = nq;
+    }
+    return s;
+  }
+  static Dynamics create_or_throw(const Model& model) {
+    Dynamics d;
+    check(create(model, d));
+    return d;
+  }
+
+  /// Everything from (q, q̇): allocation-free. Read the results with the getters below.
+  tsk_status pipeline(const Model& model, const Eigen::Ref<const Vector>& q, const Eigen::Ref<const Vector>& dq) noexcept {
+    return tsk_dynamics_pipeline(h_, model.get(), q.data(), static_cast<size_t>(q.size()), dq.data(), static_cast<size_t>(dq.size()));
+  }
+  void pipeline_or_throw(const Model& model, const Eigen::Ref<const Vector>& q, const Eigen::Ref<const Vector>& dq) {
+    check(pipeline(model, q, dq));
+  }
+  tsk_status inverse_dynamics(const Model& model, const Eigen::Ref<const Vector>& q, const Eigen::Ref<const Vector>& dq,
+                              const Eigen::Ref<const Vector>& ddq, Vector& tau) noexcept {
+    if (q.size() != dq.size() || q.size() != ddq.size()) return TSK_ERR_SIZE_MISMATCH;
+    tsk_status s = tsk_dynamics_inverse_dynamics(h_, model.get(), q.data(), dq.data(), ddq.data(), static_cast<size_t>(q.size()));
+    return s == TSK_OK ? fetch(TSK_TAU, tau) : s;
+  }
+
+  tsk_status mass_matrix(Matrix& out) const noexcept { return fetch(TSK_MASS_MATRIX, out); }
+  tsk_status gravity(Vector& out) const noexcept { return fetch(TSK_GRAVITY_TORQUE, out); }
+  tsk_status coriolis(Vector& out) const noexcept { return fetch(TSK_CORIOLIS_TORQUE, out); }
+  /// Base-frame (libfranka zeroJacobian / Pinocchio LOCAL_WORLD_ALIGNED) tip Jacobian.
+  tsk_status jacobian_base(Jacobian& out) const noexcept { return fetch(TSK_JACOBIAN_BASE, out); }
+  /// Tip-frame (libfranka bodyJacobian / Pinocchio LOCAL) tip Jacobian.
+  tsk_status jacobian_end_effector(Jacobian& out) const noexcept { return fetch(TSK_JACOBIAN_EE, out); }
+  tsk_status jdot_qdot(Vector6& out) const noexcept { return fetch(TSK_JDOT_QDOT, out); }
+  tsk_status task_inertia(Matrix6& out) const noexcept { return fetch(TSK_TASK_INERTIA, out); }
+  tsk_status jbar(JacobianInverse& out) const noexcept { return fetch(TSK_JBAR, out); }
+  tsk_status nullspace_t(Matrix& out) const noexcept { return fetch(TSK_NULLSPACE_T, out); }
+  tsk_status task_coriolis(Vector6& out) const noexcept { return fetch(TSK_TASK_CORIOLIS, out); }
+  tsk_status task_gravity(Vector6& out) const noexcept { return fetch(TSK_TASK_GRAVITY, out); }
+  tsk_status tip_pose(Eigen::Matrix4d& out) const noexcept { return fetch(TSK_O_T_TIP, out); }
+  tsk_status conditioning(tsk_task_conditioning& out) const noexcept { return tsk_dynamics_conditioning(h_, &out); }
+
+  size_t nq() const noexcept { return nq_; }
+  tsk_dynamics* get() noexcept { return h_; }
+
+ private:
+  template <class M>
+  tsk_status fetch(tsk_quantity q, M& out) const noexcept {
+    size_t rows = 0, cols = 0;
+    tsk_status s = tsk_dynamics_quantity_shape(h_, static_cast<int32_t>(q), &rows, &cols);
+    if (s != TSK_OK) return s;
+    if (M::RowsAtCompileTime == Eigen::Dynamic || M::ColsAtCompileTime == Eigen::Dynamic) {
+      if (static_cast<size_t>(out.rows()) != rows || static_cast<size_t>(out.cols()) != cols) {
+        out.resize(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));  // allocates only when sizes change
+      }
+    } else if (static_cast<size_t>(out.rows()) != rows || static_cast<size_t>(out.cols()) != cols) {
+      return TSK_ERR_SIZE_MISMATCH;
+    }
+    static_assert(!M::IsRowMajor, "pass column-major Eigen matrices");
+    return tsk_dynamics_get(h_, static_cast<int32_t>(q), static_cast<int32_t>(TSK_COLUMN_MAJOR), out.data(), rows * cols);
+  }
+
+  tsk_dynamics* h_ = nullptr;
+  size_t nq_ = 0;
+};
+
+}  // namespace teleskill
+
+#endif  // TELESKILL_HPP

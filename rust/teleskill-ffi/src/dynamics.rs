@@ -1,0 +1,407 @@
+//! `tsk_dynamics`: the per-cycle dynamics workspace (FK, Jacobians, M, g, C·q̇, Λ, J̄, Nᵀ, μ).
+
+use crate::model::tsk_model;
+use crate::{f64_slice, f64_slice_mut, guard, tsk_status};
+use nalgebra::{Dim, Dyn, Matrix, RawStorage, U7};
+use teleskill::dynamics::{self, DynamicsData, EndEffector, Jacobian};
+
+/// Matrix layout of an output buffer.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum tsk_layout {
+    /// Rows one after another (C arrays, NumPy default).
+    TSK_ROW_MAJOR = 0,
+    /// Columns one after another (Eigen default, libfranka's `O_T_EE` and `zeroJacobian` arrays).
+    TSK_COLUMN_MAJOR = 1,
+}
+
+/// Quantities a `tsk_dynamics` workspace holds after `tsk_dynamics_pipeline`. Shapes (nq = model
+/// coordinates): see `tsk_dynamics_quantity_shape`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum tsk_quantity {
+    /// M(q), nq×nq [kg·m²].
+    TSK_MASS_MATRIX = 0,
+    /// g(q), nq [N·m].
+    TSK_GRAVITY_TORQUE = 1,
+    /// C(q,q̇)·q̇, nq [N·m].
+    TSK_CORIOLIS_TORQUE = 2,
+    /// Tip Jacobian in base axes, 6×nq, rows linear then angular.
+    TSK_JACOBIAN_BASE = 3,
+    /// Tip Jacobian in tip-frame axes, 6×nq.
+    TSK_JACOBIAN_EE = 4,
+    /// J̇·q̇, classical tip acceleration for q̈ = 0, 6 [m/s², rad/s²].
+    TSK_JDOT_QDOT = 5,
+    /// Task-space inertia Λ, 6×6.
+    TSK_TASK_INERTIA = 6,
+    /// Dynamically consistent inverse J̄ = M⁻¹·Jᵀ·Λ, nq×6.
+    TSK_JBAR = 7,
+    /// Null-space projector Nᵀ = I − Jᵀ·J̄ᵀ, nq×nq.
+    TSK_NULLSPACE_T = 8,
+    /// Task-space Coriolis/centrifugal force μ, 6.
+    TSK_TASK_CORIOLIS = 9,
+    /// Task-space gravity J̄ᵀ·g, 6.
+    TSK_TASK_GRAVITY = 10,
+    /// Tip pose O_T_tip, 4×4 homogeneous.
+    TSK_O_T_TIP = 11,
+    /// Output of tsk_dynamics_inverse_dynamics, nq [N·m].
+    TSK_TAU = 12,
+}
+
+/// Conditioning of the last task-space inversion (see the core's `TaskDamping`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct tsk_task_conditioning {
+    /// Estimate of λ_min(J·M⁻¹·Jᵀ).
+    pub min_eigenvalue_estimate: f64,
+    /// Damping δ added before inversion (0 = exact).
+    pub damping: f64,
+    /// True when δ > 0.
+    pub damped: bool,
+}
+
+/// σ_min(J), manipulability √det(J·Jᵀ) and cond(J·M⁻¹·Jᵀ) (infinity when singular).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct tsk_singularity_metrics {
+    pub sigma_min_jacobian: f64,
+    pub manipulability: f64,
+    pub condition_task_inverse: f64,
+}
+
+enum Workspace {
+    Seven(Box<DynamicsData<U7>>, Jacobian<EndEffector, U7>),
+    General(Box<DynamicsData<Dyn>>, Jacobian<EndEffector, Dyn>),
+}
+
+/// A dynamics workspace sized for one model (the fixed-size 7-DoF path when nq = 7).
+/// Thread safety: not thread-safe; use one workspace per thread (they may share a model).
+/// Every call takes the model it was made for; another model gives TSK_ERR_WRONG_MODEL.
+/// Ownership: `tsk_dynamics_new`, released by `tsk_dynamics_free`. No call allocates after creation.
+pub struct tsk_dynamics {
+    ws: Workspace,
+    nq: usize,
+    n_bodies: usize,
+}
+
+macro_rules! with_data {
+    ($h:expr, $d:ident, $j:ident => $body:expr) => {
+        match &mut $h.ws {
+            Workspace::Seven($d, $j) => $body,
+            Workspace::General($d, $j) => $body,
+        }
+    };
+}
+
+macro_rules! with_data_ref {
+    ($h:expr, $d:ident, $j:ident => $body:expr) => {
+        match &$h.ws {
+            Workspace::Seven($d, $j) => $body,
+            Workspace::General($d, $j) => $body,
+        }
+    };
+}
+
+/// Creates a workspace for `model`; `*out` receives it.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_dynamics_new(model: *const tsk_model, out: *mut *mut tsk_dynamics) -> tsk_status {
+    guard(|| {
+        if model.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let m = unsafe { &(*model).inner };
+        let ws = if m.nq() == 7 {
+            let d = match DynamicsData::<U7>::new(m) {
+                Ok(d) => Box::new(d),
+                Err(e) => return tsk_status::from(&e),
+            };
+            let j = d.new_jacobian_end_effector();
+            Workspace::Seven(d, j)
+        } else {
+            let d = match DynamicsData::<Dyn>::new(m) {
+                Ok(d) => Box::new(d),
+                Err(e) => return tsk_status::from(&e),
+            };
+            let j = d.new_jacobian_end_effector();
+            Workspace::General(d, j)
+        };
+        let handle = tsk_dynamics { ws, nq: m.nq(), n_bodies: m.n_bodies() };
+        unsafe { *out = Box::into_raw(Box::new(handle)) };
+        tsk_status::TSK_OK
+    })
+}
+
+/// Releases a workspace. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_dynamics_free(dynamics: *mut tsk_dynamics) {
+    if dynamics.is_null() {
+        return;
+    }
+    let _ = std::panic::catch_unwind(|| {
+        // SAFETY: made by Box::into_raw in this crate.
+        drop(unsafe { Box::from_raw(dynamics) });
+    });
+}
+
+unsafe fn handles<'a>(dynamics: *mut tsk_dynamics, model: *const tsk_model) -> Result<(&'a mut tsk_dynamics, &'a teleskill::RobotModel), tsk_status> {
+    if dynamics.is_null() || model.is_null() {
+        return Err(tsk_status::TSK_ERR_NULL_POINTER);
+    }
+    let (h, m) = unsafe { (&mut *dynamics, &(*model).inner) };
+    if h.nq != m.nq() || h.n_bodies != m.n_bodies() {
+        return Err(tsk_status::TSK_ERR_WRONG_MODEL);
+    }
+    Ok((h, m))
+}
+
+fn status_of(r: teleskill::Result<()>) -> tsk_status {
+    match r {
+        Ok(()) => tsk_status::TSK_OK,
+        Err(e) => tsk_status::from(&e),
+    }
+}
+
+/// The whole per-cycle computation from (q, q̇), each `nq` doubles: FK, J, J̇q̇, M, g, C·q̇,
+/// Λ, J̄, Nᵀ, μ, J̄ᵀg. Read results with `tsk_dynamics_get`. Allocation-free.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_dynamics_pipeline(
+    dynamics: *mut tsk_dynamics,
+    model: *const tsk_model,
+    q: *const f64,
+    nq: usize,
+    dq: *const f64,
+    ndq: usize,
+) -> tsk_status {
+    guard(|| {
+        let (h, m) = match unsafe { handles(dynamics, model) } {
+            Ok(x) => x,
+            Err(s) => return s,
+        };
+        let (q, dq) = match unsafe { (f64_slice(q, nq), f64_slice(dq, ndq)) } {
+            (Ok(a), Ok(b)) => (a, b),
+            (Err(e), _) | (_, Err(e)) => return e,
+        };
+        with_data!(h, d, j => {
+            let r = dynamics::pipeline(m, d, q, dq);
+            if r.is_ok() {
+                d.jacobian_end_effector(j);
+            }
+            status_of(r)
+        })
+    })
+}
+
+/// Forward kinematics only (fills the tip pose and every frame pose).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_dynamics_forward_kinematics(dynamics: *mut tsk_dynamics, model: *const tsk_model, q: *const f64, nq: usize) -> tsk_status {
+    guard(|| {
+        let (h, m) = match unsafe { handles(dynamics, model) } {
+            Ok(x) => x,
+            Err(s) => return s,
+        };
+        let q = match unsafe { f64_slice(q, nq) } {
+            Ok(q) => q,
+            Err(e) => return e,
+        };
+        with_data!(h, d, _j => status_of(dynamics::forward_kinematics(m, d, q).map(|_| ())))
+    })
+}
+
+/// Inverse dynamics τ = M q̈ + C q̇ + g (RNEA); result in TSK_TAU. Each array holds nq doubles.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_dynamics_inverse_dynamics(
+    dynamics: *mut tsk_dynamics,
+    model: *const tsk_model,
+    q: *const f64,
+    dq: *const f64,
+    ddq: *const f64,
+    nq: usize,
+) -> tsk_status {
+    guard(|| {
+        let (h, m) = match unsafe { handles(dynamics, model) } {
+            Ok(x) => x,
+            Err(s) => return s,
+        };
+        let (q, dq, ddq) = match unsafe { (f64_slice(q, nq), f64_slice(dq, nq), f64_slice(ddq, nq)) } {
+            (Ok(a), Ok(b), Ok(c)) => (a, b, c),
+            (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => return e,
+        };
+        with_data!(h, d, _j => status_of(dynamics::inverse_dynamics(m, d, q, dq, ddq)))
+    })
+}
+
+fn quantity_from(q: i32) -> Option<tsk_quantity> {
+    use tsk_quantity::*;
+    Some(match q {
+        0 => TSK_MASS_MATRIX,
+        1 => TSK_GRAVITY_TORQUE,
+        2 => TSK_CORIOLIS_TORQUE,
+        3 => TSK_JACOBIAN_BASE,
+        4 => TSK_JACOBIAN_EE,
+        5 => TSK_JDOT_QDOT,
+        6 => TSK_TASK_INERTIA,
+        7 => TSK_JBAR,
+        8 => TSK_NULLSPACE_T,
+        9 => TSK_TASK_CORIOLIS,
+        10 => TSK_TASK_GRAVITY,
+        11 => TSK_O_T_TIP,
+        12 => TSK_TAU,
+        _ => return None,
+    })
+}
+
+fn shape(q: tsk_quantity, nq: usize) -> (usize, usize) {
+    use tsk_quantity::*;
+    match q {
+        TSK_MASS_MATRIX | TSK_NULLSPACE_T => (nq, nq),
+        TSK_GRAVITY_TORQUE | TSK_CORIOLIS_TORQUE | TSK_TAU => (nq, 1),
+        TSK_JACOBIAN_BASE | TSK_JACOBIAN_EE => (6, nq),
+        TSK_JDOT_QDOT | TSK_TASK_CORIOLIS | TSK_TASK_GRAVITY => (6, 1),
+        TSK_TASK_INERTIA => (6, 6),
+        TSK_JBAR => (nq, 6),
+        TSK_O_T_TIP => (4, 4),
+    }
+}
+
+/// Rows and columns of `quantity` (a `tsk_quantity` value) for this workspace; vectors have 1 column.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_dynamics_quantity_shape(dynamics: *const tsk_dynamics, quantity: i32, rows: *mut usize, cols: *mut usize) -> tsk_status {
+    guard(|| {
+        if dynamics.is_null() || rows.is_null() || cols.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let Some(q) = quantity_from(quantity) else { return tsk_status::TSK_ERR_INVALID_PARAMETER };
+        let (r, c) = shape(q, unsafe { (*dynamics).nq });
+        unsafe {
+            *rows = r;
+            *cols = c;
+        }
+        tsk_status::TSK_OK
+    })
+}
+
+fn copy_out<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(m: &Matrix<f64, R, C, S>, layout: tsk_layout, out: &mut [f64]) {
+    let (rows, cols) = m.shape();
+    for r in 0..rows {
+        for c in 0..cols {
+            let k = match layout {
+                tsk_layout::TSK_ROW_MAJOR => r * cols + c,
+                tsk_layout::TSK_COLUMN_MAJOR => c * rows + r,
+            };
+            out[k] = m[(r, c)];
+        }
+    }
+}
+
+/// Copies `quantity` (a `tsk_quantity`) into `out`, which holds `len` = rows·cols doubles, in
+/// `layout` (a `tsk_layout`). Values are those of the last successful computation.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_dynamics_get(dynamics: *const tsk_dynamics, quantity: i32, layout: i32, out: *mut f64, len: usize) -> tsk_status {
+    guard(|| {
+        if dynamics.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let Some(q) = quantity_from(quantity) else { return tsk_status::TSK_ERR_INVALID_PARAMETER };
+        let layout = match layout {
+            0 => tsk_layout::TSK_ROW_MAJOR,
+            1 => tsk_layout::TSK_COLUMN_MAJOR,
+            _ => return tsk_status::TSK_ERR_INVALID_PARAMETER,
+        };
+        let h = unsafe { &*dynamics };
+        let (r, c) = shape(q, h.nq);
+        if len != r * c {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let out = match unsafe { f64_slice_mut(out, len) } {
+            Ok(o) => o,
+            Err(e) => return e,
+        };
+        use tsk_quantity::*;
+        with_data_ref!(h, d, j => match q {
+            TSK_MASS_MATRIX => copy_out(&d.mass_matrix, layout, out),
+            TSK_GRAVITY_TORQUE => copy_out(&d.gravity_torque, layout, out),
+            TSK_CORIOLIS_TORQUE => copy_out(&d.coriolis_torque, layout, out),
+            TSK_JACOBIAN_BASE => copy_out(&d.jacobian.matrix, layout, out),
+            TSK_JACOBIAN_EE => copy_out(&j.matrix, layout, out),
+            TSK_JDOT_QDOT => copy_out(&d.jdot_qdot, layout, out),
+            TSK_TASK_INERTIA => copy_out(&d.task_inertia, layout, out),
+            TSK_JBAR => copy_out(&d.jbar, layout, out),
+            TSK_NULLSPACE_T => copy_out(&d.nullspace_t, layout, out),
+            TSK_TASK_CORIOLIS => copy_out(&d.task_coriolis, layout, out),
+            TSK_TASK_GRAVITY => copy_out(&d.task_gravity, layout, out),
+            TSK_O_T_TIP => copy_out(&d.o_t_tip.to_homogeneous(), layout, out),
+            TSK_TAU => copy_out(&d.tau, layout, out),
+        });
+        tsk_status::TSK_OK
+    })
+}
+
+/// Pose of frame `frame` (from `tsk_model_frame_index`) after the last FK, as a 4×4 matrix in `layout`.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_dynamics_frame_pose(
+    dynamics: *const tsk_dynamics,
+    model: *const tsk_model,
+    frame: usize,
+    layout: i32,
+    out: *mut f64,
+    len: usize,
+) -> tsk_status {
+    guard(|| {
+        let (h, m) = match unsafe { handles(dynamics as *mut tsk_dynamics, model) } {
+            Ok(x) => x,
+            Err(s) => return s,
+        };
+        let layout = match layout {
+            0 => tsk_layout::TSK_ROW_MAJOR,
+            1 => tsk_layout::TSK_COLUMN_MAJOR,
+            _ => return tsk_status::TSK_ERR_INVALID_PARAMETER,
+        };
+        if len != 16 {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let out = match unsafe { f64_slice_mut(out, len) } {
+            Ok(o) => o,
+            Err(e) => return e,
+        };
+        let pose = with_data_ref!(h, d, _j => dynamics::frame_pose(m, d, frame));
+        match pose {
+            Ok(p) => {
+                copy_out(&p.to_homogeneous(), layout, out);
+                tsk_status::TSK_OK
+            }
+            Err(e) => tsk_status::from(&e),
+        }
+    })
+}
+
+/// Conditioning of the last task-space inversion.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_dynamics_conditioning(dynamics: *const tsk_dynamics, out: *mut tsk_task_conditioning) -> tsk_status {
+    guard(|| {
+        if dynamics.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let c = with_data_ref!(unsafe { &*dynamics }, d, _j => d.conditioning);
+        unsafe { *out = tsk_task_conditioning { min_eigenvalue_estimate: c.min_eigenvalue_estimate, damping: c.damping, damped: c.damped } };
+        tsk_status::TSK_OK
+    })
+}
+
+/// Singularity measures of the last pipeline call (costs two 6×6 eigen-decompositions).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_dynamics_singularity_metrics(dynamics: *const tsk_dynamics, out: *mut tsk_singularity_metrics) -> tsk_status {
+    guard(|| {
+        if dynamics.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let s = with_data_ref!(unsafe { &*dynamics }, d, _j => dynamics::singularity_metrics(&**d));
+        unsafe {
+            *out = tsk_singularity_metrics {
+                sigma_min_jacobian: s.sigma_min_jacobian,
+                manipulability: s.manipulability,
+                condition_task_inverse: s.condition_task_inverse,
+            }
+        };
+        tsk_status::TSK_OK
+    })
+}

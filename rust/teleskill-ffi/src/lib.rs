@@ -1,0 +1,103 @@
+//! The C ABI of teleskill, following the rustls-ffi conventions:
+//! - one prefix (`tsk_`), opaque handles with `tsk_<type>_new…` / `tsk_<type>_free` pairs
+//!   (`free(NULL)` is a no-op);
+//! - self pointer first, inputs next, outputs last; a buffer is followed by its element count;
+//! - every fallible call returns [`tsk_status`]; outputs are written only on success;
+//! - every exported body runs inside a panic boundary (an escaping panic would abort the host);
+//! - the 1 kHz calls never format strings or allocate; error details for the slow calls
+//!   (model loading) are kept per thread and read with [`tsk_last_error_message`].
+//!
+//! The header `include/teleskill/teleskill.h` is generated from this crate by cbindgen.
+#![allow(non_camel_case_types)]
+#![allow(clippy::missing_safety_doc)]
+
+mod dynamics;
+mod model;
+mod status;
+
+pub use dynamics::*;
+pub use model::*;
+pub use status::*;
+
+use std::cell::RefCell;
+use std::ffi::{c_char, CStr};
+
+thread_local! {
+    static LAST_ERROR: RefCell<String> = const { RefCell::new(String::new()) };
+}
+
+/// Records the detail of the last error on this thread (slow paths only).
+pub(crate) fn set_last_error(message: String) {
+    LAST_ERROR.with(|e| *e.borrow_mut() = message);
+}
+
+/// Runs `body` behind a panic boundary; a panic becomes `TSK_ERR_PANIC`.
+pub(crate) fn guard<F: FnOnce() -> tsk_status>(body: F) -> tsk_status {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(body)) {
+        Ok(status) => status,
+        Err(_) => {
+            set_last_error("internal error: a panic was caught at the C ABI boundary".into());
+            tsk_status::TSK_ERR_PANIC
+        }
+    }
+}
+
+/// Library version as a NUL-terminated string ("0.1.0"), static storage; equals
+/// TELESKILL_VERSION_STRING of the header the caller compiled against when they match.
+#[no_mangle]
+pub extern "C" fn tsk_version() -> *const c_char {
+    concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr() as *const c_char
+}
+
+/// Copies the message of the last failed call on this thread into `buf` (NUL-terminated,
+/// truncated to `len` bytes) and stores the full length (without NUL) in `*written` when
+/// `written` is not NULL. Thread-safe: each thread has its own last error.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_last_error_message(buf: *mut c_char, len: usize, written: *mut usize) -> tsk_status {
+    guard(|| {
+        if buf.is_null() || len == 0 {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        LAST_ERROR.with(|e| {
+            let e = e.borrow();
+            let bytes = e.as_bytes();
+            let n = bytes.len().min(len - 1);
+            // SAFETY: the caller guarantees `buf` holds `len` bytes.
+            unsafe {
+                std::ptr::copy_nonoverlapping(bytes.as_ptr(), buf as *mut u8, n);
+                *buf.add(n) = 0;
+                if !written.is_null() {
+                    *written = bytes.len();
+                }
+            }
+        });
+        tsk_status::TSK_OK
+    })
+}
+
+/// Borrows a C string as UTF-8.
+pub(crate) unsafe fn c_str<'a>(p: *const c_char) -> Result<&'a str, tsk_status> {
+    if p.is_null() {
+        return Err(tsk_status::TSK_ERR_NULL_POINTER);
+    }
+    // SAFETY: NUL-terminated by the caller's contract.
+    unsafe { CStr::from_ptr(p) }.to_str().map_err(|_| tsk_status::TSK_ERR_INVALID_UTF8)
+}
+
+/// Borrows `len` doubles at `p` (NULL is allowed only when `len == 0`).
+pub(crate) unsafe fn f64_slice<'a>(p: *const f64, len: usize) -> Result<&'a [f64], tsk_status> {
+    if p.is_null() {
+        return if len == 0 { Ok(&[]) } else { Err(tsk_status::TSK_ERR_NULL_POINTER) };
+    }
+    // SAFETY: the caller guarantees `len` readable doubles.
+    Ok(unsafe { std::slice::from_raw_parts(p, len) })
+}
+
+/// Mutable variant of [`f64_slice`].
+pub(crate) unsafe fn f64_slice_mut<'a>(p: *mut f64, len: usize) -> Result<&'a mut [f64], tsk_status> {
+    if p.is_null() {
+        return Err(tsk_status::TSK_ERR_NULL_POINTER);
+    }
+    // SAFETY: the caller guarantees `len` writable doubles.
+    Ok(unsafe { std::slice::from_raw_parts_mut(p, len) })
+}

@@ -1,0 +1,69 @@
+//! Status codes, numbered in blocks per subsystem. Retired numbers stay reserved.
+
+use std::ffi::c_char;
+
+/// Result of every fallible call. 0 = success; 100s: arguments; 200s: models and files;
+/// 300s: dynamics; 400s: control; 500s: skills; 600s: filters. Numbers never change meaning.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum tsk_status {
+    /// Success.
+    TSK_OK = 0,
+    /// A required pointer was NULL.
+    TSK_ERR_NULL_POINTER = 100,
+    /// An array had the wrong number of elements.
+    TSK_ERR_SIZE_MISMATCH = 101,
+    /// An input contained NaN or infinity.
+    TSK_ERR_NON_FINITE = 102,
+    /// A parameter or enum value was out of range.
+    TSK_ERR_INVALID_PARAMETER = 103,
+    /// A string was not valid UTF-8.
+    TSK_ERR_INVALID_UTF8 = 104,
+    /// A handle was used with a model it was not made for.
+    TSK_ERR_WRONG_MODEL = 105,
+    /// Internal error: a Rust panic was stopped at the boundary (please report it).
+    TSK_ERR_PANIC = 199,
+    /// The URDF was malformed or unsupported (details: tsk_last_error_message).
+    TSK_ERR_URDF = 200,
+    /// A model request was inconsistent (unknown frame, invalid payload, …).
+    TSK_ERR_MODEL = 201,
+    /// A file could not be read.
+    TSK_ERR_IO = 202,
+    /// A matrix that must be positive definite was not (M(q), J·M⁻¹·Jᵀ).
+    TSK_ERR_NOT_POSITIVE_DEFINITE = 300,
+}
+
+impl From<&teleskill::Error> for tsk_status {
+    fn from(e: &teleskill::Error) -> Self {
+        use teleskill::Error as E;
+        match e {
+            E::SizeMismatch { .. } => tsk_status::TSK_ERR_SIZE_MISMATCH,
+            E::NonFinite { .. } => tsk_status::TSK_ERR_NON_FINITE,
+            E::Urdf { .. } => tsk_status::TSK_ERR_URDF,
+            E::Model { .. } => tsk_status::TSK_ERR_MODEL,
+            E::NotPositiveDefinite { .. } => tsk_status::TSK_ERR_NOT_POSITIVE_DEFINITE,
+            E::InvalidParameter { .. } => tsk_status::TSK_ERR_INVALID_PARAMETER,
+        }
+    }
+}
+
+/// A static, NUL-terminated description of `status` ("unknown status" for unassigned numbers).
+#[no_mangle]
+pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
+    let s: &'static str = match status {
+        0 => "ok\0",
+        100 => "a required pointer was NULL\0",
+        101 => "an array had the wrong number of elements\0",
+        102 => "an input contained NaN or infinity\0",
+        103 => "a parameter was out of range\0",
+        104 => "a string was not valid UTF-8\0",
+        105 => "handle used with a different model than it was made for\0",
+        199 => "internal error (panic caught at the ABI boundary)\0",
+        200 => "malformed or unsupported URDF\0",
+        201 => "inconsistent model request\0",
+        202 => "file could not be read\0",
+        300 => "matrix is not positive definite\0",
+        _ => "unknown status\0",
+    };
+    s.as_ptr() as *const c_char
+}

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# C/C++ side: configure and build the CMake package (Rust C ABI via cargo, C and C++ tests,
+# examples), run ctest (incl. valgrind runs), install into a scratch prefix, then build and run
+# two consumer projects against the installed package: find_package(teleskill) and pkg-config.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=build/cmake
+PREFIX="$PWD/build/install"
+cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DCMAKE_INSTALL_PREFIX="$PREFIX" -DTELESKILL_BUILD_TESTS=ON -DTELESKILL_BUILD_EXAMPLES=ON > "$BUILD.configure.log" 2>&1 || { cat "$BUILD.configure.log"; exit 1; }
+cmake --build "$BUILD" -j2
+(cd "$BUILD" && ctest --output-on-failure)
+rm -rf "$PREFIX"
+cmake --install "$BUILD" > /dev/null
+
+echo "== consumer: find_package(teleskill CONFIG REQUIRED)"
+rm -rf build/consumer-cmake
+cmake -S tests/consumer/cmake -B build/consumer-cmake -DCMAKE_PREFIX_PATH="$PREFIX" > /dev/null
+cmake --build build/consumer-cmake -j2 > /dev/null
+LD_LIBRARY_PATH="$PREFIX/lib" build/consumer-cmake/consumer_shared
+build/consumer-cmake/consumer_static
+
+echo "== consumer: pkg-config"
+export PKG_CONFIG_PATH="$PREFIX/lib/pkgconfig"
+cc tests/consumer/pkgconfig/main.c -o build/consumer-pkgconfig $(pkg-config --cflags --libs teleskill)
+LD_LIBRARY_PATH="$(pkg-config --variable=libdir teleskill)" build/consumer-pkgconfig

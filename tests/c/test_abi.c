@@ -1,0 +1,213 @@
+/* C ABI contract test: every exported function with bad inputs (NULL, wrong lengths, NaN,
+ * bad enums, wrong model) returns the documented status and leaves outputs untouched; the
+ * good paths return the values Pinocchio gives for the same pose. Run under valgrind in CI. */
+#include <teleskill/teleskill.h>
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+static int passed = 0, failed = 0;
+#define CHECK(cond)                                                   \
+  do {                                                                \
+    if (cond) {                                                       \
+      ++passed;                                                       \
+    } else {                                                          \
+      ++failed;                                                       \
+      fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond); \
+    }                                                                 \
+  } while (0)
+
+static const double READY[7] = {0.0, -0.78539816339744830962, 0.0, -2.35619449019234492885, 0.0, 1.57079632679489661923, 0.78539816339744830962};
+static const double ZERO7[7] = {0};
+
+static int all_equal(const double* a, double v, size_t n) {
+  for (size_t i = 0; i < n; ++i)
+    if (a[i] != v) return 0;
+  return 1;
+}
+
+static const char* MINI_URDF =
+    "<robot name='two'><link name='a'/><link name='b'><inertial><mass value='1'/>"
+    "<inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/></inertial></link>"
+    "<link name='c'><inertial><origin xyz='0.1 0 0'/><mass value='1'/>"
+    "<inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/></inertial></link>"
+    "<joint name='j1' type='revolute'><parent link='a'/><child link='b'/><axis xyz='0 0 1'/>"
+    "<limit lower='-1' upper='1' effort='1' velocity='1'/></joint>"
+    "<joint name='j2' type='continuous'><parent link='b'/><child link='c'/><origin xyz='0.3 0 0'/><axis xyz='0 1 0'/></joint>"
+    "</robot>";
+
+int main(void) {
+  /* version and status strings */
+  CHECK(strcmp(tsk_version(), TELESKILL_VERSION_STRING) == 0);
+  CHECK(strcmp(tsk_status_str(TSK_OK), "ok") == 0);
+  CHECK(strcmp(tsk_status_str(12345), "unknown status") == 0);
+  CHECK(strcmp(tsk_status_str(-1), "unknown status") == 0);
+  CHECK(strlen(tsk_status_str(TSK_ERR_URDF)) > 0);
+  char msg[256];
+  size_t written = 0;
+  CHECK(tsk_last_error_message(NULL, 10, &written) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_last_error_message(msg, 0, &written) == TSK_ERR_NULL_POINTER);
+
+  /* models: NULL and malformed inputs */
+  tsk_model_free(NULL);
+  tsk_dynamics_free(NULL);
+  CHECK(tsk_model_new_panda(NULL) == TSK_ERR_NULL_POINTER);
+  tsk_model* bad = (tsk_model*)0x1;
+  CHECK(tsk_model_new_from_urdf_string("<robot", "x", NULL, NULL, 0, &bad) == TSK_ERR_URDF);
+  CHECK(bad == (tsk_model*)0x1); /* untouched on failure */
+  CHECK(tsk_last_error_message(msg, sizeof msg, &written) == TSK_OK);
+  CHECK(strstr(msg, "document") != NULL && written == strlen(msg));
+  CHECK(tsk_last_error_message(msg, 5, &written) == TSK_OK); /* truncation */
+  CHECK(strlen(msg) == 4 && written > 4);
+  CHECK(tsk_model_new_from_urdf_string(MINI_URDF, "nope", NULL, NULL, 0, &bad) == TSK_ERR_URDF);
+  CHECK(tsk_model_new_from_urdf_string(NULL, "c", NULL, NULL, 0, &bad) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_model_new_from_urdf_string(MINI_URDF, NULL, NULL, NULL, 0, &bad) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_model_new_from_urdf_string(MINI_URDF, "c", NULL, NULL, 1, &bad) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_model_new_from_urdf_string(MINI_URDF, "\xff\xfe", NULL, NULL, 0, &bad) == TSK_ERR_INVALID_UTF8);
+  CHECK(tsk_model_new_from_urdf_string(MINI_URDF, "c", NULL, NULL, 0, NULL) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_model_new_from_urdf_file("/nonexistent/teleskill.urdf", "c", NULL, NULL, 0, &bad) == TSK_ERR_IO);
+  const char* lock_names[] = {"j2"};
+  const double lock_nan[] = {NAN};
+  CHECK(tsk_model_new_from_urdf_string(MINI_URDF, "c", lock_names, lock_nan, 1, &bad) == TSK_ERR_URDF);
+  CHECK(bad == (tsk_model*)0x1);
+
+  tsk_model* mini = NULL;
+  CHECK(tsk_model_new_from_urdf_string(MINI_URDF, "c", NULL, NULL, 0, &mini) == TSK_OK);
+  size_t nq = 0;
+  CHECK(tsk_model_nq(mini, &nq) == TSK_OK && nq == 2);
+  CHECK(tsk_model_nq(NULL, &nq) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_model_nq(mini, NULL) == TSK_ERR_NULL_POINTER);
+  const double lock_val[] = {0.5};
+  tsk_model* locked = NULL;
+  CHECK(tsk_model_new_from_urdf_string(MINI_URDF, "c", lock_names, lock_val, 1, &locked) == TSK_OK);
+  CHECK(tsk_model_nq(locked, &nq) == TSK_OK && nq == 1);
+  tsk_model_free(locked);
+
+  tsk_model* panda = NULL;
+  CHECK(tsk_model_new_panda(&panda) == TSK_OK);
+  CHECK(tsk_model_nq(panda, &nq) == TSK_OK && nq == 7);
+  double lo[7], hi[7];
+  CHECK(tsk_model_position_limits(panda, lo, hi, 6) == TSK_ERR_SIZE_MISMATCH);
+  CHECK(tsk_model_position_limits(panda, lo, NULL, 7) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_model_position_limits(panda, lo, hi, 7) == TSK_OK && fabs(hi[3] + 0.0698) < 1e-15);
+  size_t frame = 999;
+  CHECK(tsk_model_frame_index(panda, "no_such_frame", &frame) == TSK_ERR_MODEL && frame == 999);
+  CHECK(tsk_model_frame_index(panda, NULL, &frame) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_model_frame_index(panda, "panda_link8", &frame) == TSK_OK);
+
+  /* dynamics: NULLs, sizes, NaN, wrong model, bad enums */
+  tsk_dynamics* dyn = NULL;
+  CHECK(tsk_dynamics_new(NULL, &dyn) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_dynamics_new(panda, NULL) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_dynamics_new(panda, &dyn) == TSK_OK && dyn != NULL);
+  CHECK(tsk_dynamics_pipeline(NULL, panda, READY, 7, ZERO7, 7) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_dynamics_pipeline(dyn, NULL, READY, 7, ZERO7, 7) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_dynamics_pipeline(dyn, panda, NULL, 7, ZERO7, 7) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_dynamics_pipeline(dyn, panda, READY, 6, ZERO7, 7) == TSK_ERR_SIZE_MISMATCH);
+  CHECK(tsk_dynamics_pipeline(dyn, panda, READY, 7, ZERO7, 8) == TSK_ERR_SIZE_MISMATCH);
+  double qnan[7];
+  memcpy(qnan, READY, sizeof qnan);
+  qnan[4] = NAN;
+  CHECK(tsk_dynamics_pipeline(dyn, panda, qnan, 7, ZERO7, 7) == TSK_ERR_NON_FINITE);
+  qnan[4] = INFINITY;
+  CHECK(tsk_dynamics_pipeline(dyn, panda, READY, 7, qnan, 7) == TSK_ERR_NON_FINITE);
+  CHECK(tsk_dynamics_pipeline(dyn, mini, READY, 2, ZERO7, 2) == TSK_ERR_WRONG_MODEL);
+  CHECK(tsk_dynamics_forward_kinematics(dyn, panda, READY, 3) == TSK_ERR_SIZE_MISMATCH);
+  CHECK(tsk_dynamics_inverse_dynamics(dyn, panda, READY, ZERO7, NULL, 7) == TSK_ERR_NULL_POINTER);
+
+  CHECK(tsk_dynamics_pipeline(dyn, panda, READY, 7, ZERO7, 7) == TSK_OK);
+  double g[7];
+  for (int i = 0; i < 7; ++i) g[i] = -1.0;
+  CHECK(tsk_dynamics_get(dyn, 99, TSK_ROW_MAJOR, g, 7) == TSK_ERR_INVALID_PARAMETER);
+  CHECK(tsk_dynamics_get(dyn, TSK_GRAVITY_TORQUE, 7, g, 7) == TSK_ERR_INVALID_PARAMETER);
+  CHECK(tsk_dynamics_get(dyn, TSK_GRAVITY_TORQUE, TSK_ROW_MAJOR, g, 6) == TSK_ERR_SIZE_MISMATCH);
+  CHECK(tsk_dynamics_get(dyn, TSK_GRAVITY_TORQUE, TSK_ROW_MAJOR, NULL, 7) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_dynamics_get(NULL, TSK_GRAVITY_TORQUE, TSK_ROW_MAJOR, g, 7) == TSK_ERR_NULL_POINTER);
+  CHECK(all_equal(g, -1.0, 7)); /* untouched by every failure */
+  CHECK(tsk_dynamics_get(dyn, TSK_GRAVITY_TORQUE, TSK_ROW_MAJOR, g, 7) == TSK_OK);
+  /* Pinocchio on example-robot-data's URDF (fingers locked), ready pose:
+   * g = [0, -3.9878158574, -0.64400031967, 22.021020591, 0.63384618549, 2.2781645301, 3e-18] */
+  CHECK(fabs(g[1] + 3.9878158574) < 1e-9 && fabs(g[3] - 22.021020591) < 1e-8 && fabs(g[5] - 2.2781645301) < 1e-9);
+
+  size_t rows = 0, cols = 0;
+  CHECK(tsk_dynamics_quantity_shape(dyn, TSK_JBAR, &rows, &cols) == TSK_OK && rows == 7 && cols == 6);
+  CHECK(tsk_dynamics_quantity_shape(dyn, 42, &rows, &cols) == TSK_ERR_INVALID_PARAMETER);
+  CHECK(tsk_dynamics_quantity_shape(dyn, TSK_JBAR, NULL, &cols) == TSK_ERR_NULL_POINTER);
+  double j_row[42], j_col[42];
+  CHECK(tsk_dynamics_get(dyn, TSK_JACOBIAN_BASE, TSK_ROW_MAJOR, j_row, 42) == TSK_OK);
+  CHECK(tsk_dynamics_get(dyn, TSK_JACOBIAN_BASE, TSK_COLUMN_MAJOR, j_col, 42) == TSK_OK);
+  int layout_ok = 1;
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 7; ++c) layout_ok &= j_row[r * 7 + c] == j_col[c * 6 + r];
+  CHECK(layout_ok);
+  double t_tip[16], t_frame[16];
+  CHECK(tsk_dynamics_get(dyn, TSK_O_T_TIP, TSK_COLUMN_MAJOR, t_tip, 16) == TSK_OK);
+  CHECK(fabs(t_tip[12] - 0.30689) < 1e-4 && fabs(t_tip[14] - 0.59028) < 1e-4); /* libfranka-style column-major O_T_EE */
+  CHECK(tsk_dynamics_frame_pose(dyn, panda, frame, TSK_COLUMN_MAJOR, t_frame, 16) == TSK_OK);
+  CHECK(memcmp(t_tip, t_frame, sizeof t_tip) == 0);
+  CHECK(tsk_dynamics_frame_pose(dyn, panda, 9999, TSK_COLUMN_MAJOR, t_frame, 16) == TSK_ERR_INVALID_PARAMETER);
+  CHECK(tsk_dynamics_frame_pose(dyn, panda, frame, TSK_COLUMN_MAJOR, t_frame, 12) == TSK_ERR_SIZE_MISMATCH);
+  double lambda[36], jbar[42], nt[49];
+  CHECK(tsk_dynamics_get(dyn, TSK_TASK_INERTIA, TSK_ROW_MAJOR, lambda, 36) == TSK_OK);
+  CHECK(tsk_dynamics_get(dyn, TSK_JBAR, TSK_ROW_MAJOR, jbar, 42) == TSK_OK);
+  CHECK(tsk_dynamics_get(dyn, TSK_NULLSPACE_T, TSK_ROW_MAJOR, nt, 49) == TSK_OK);
+  /* J·J̄ = I */
+  double worst = 0.0;
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c) {
+      double s = 0.0;
+      for (int k = 0; k < 7; ++k) s += j_row[r * 7 + k] * jbar[k * 6 + c];
+      worst = fmax(worst, fabs(s - (r == c)));
+    }
+  CHECK(worst < 1e-10);
+  tsk_task_conditioning cond;
+  CHECK(tsk_dynamics_conditioning(dyn, &cond) == TSK_OK && !cond.damped && cond.damping == 0.0);
+  CHECK(tsk_dynamics_conditioning(dyn, NULL) == TSK_ERR_NULL_POINTER);
+  tsk_singularity_metrics sm;
+  CHECK(tsk_dynamics_singularity_metrics(dyn, &sm) == TSK_OK && sm.sigma_min_jacobian > 0.1 && sm.condition_task_inverse > 1.0);
+  double tau[7];
+  double ddq[7] = {0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7};
+  CHECK(tsk_dynamics_inverse_dynamics(dyn, panda, READY, ZERO7, ddq, 7) == TSK_OK);
+  CHECK(tsk_dynamics_get(dyn, TSK_TAU, TSK_ROW_MAJOR, tau, 7) == TSK_OK);
+  CHECK(isfinite(tau[0]) && fabs(tau[3] - g[3]) > 1e-3);
+
+  /* payloads: NaN and negative mass refused, set then clear restores g bit for bit */
+  const double com[3] = {0.0, 0.0, 0.05};
+  const double inertia[9] = {1e-3, 0, 0, 0, 1e-3, 0, 0, 0, 1e-3};
+  const double zero9[9] = {0};
+  CHECK(tsk_model_set_load(panda, NAN, com, inertia) == TSK_ERR_NON_FINITE);
+  CHECK(tsk_model_set_load(panda, -1.0, com, inertia) == TSK_ERR_MODEL);
+  CHECK(tsk_model_set_load(panda, 1.0, NULL, inertia) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_model_set_load(NULL, 1.0, com, inertia) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_model_set_load(panda, 1.0, com, inertia) == TSK_OK);
+  double g_loaded[7], g_again[7];
+  CHECK(tsk_dynamics_pipeline(dyn, panda, READY, 7, ZERO7, 7) == TSK_OK);
+  CHECK(tsk_dynamics_get(dyn, TSK_GRAVITY_TORQUE, TSK_ROW_MAJOR, g_loaded, 7) == TSK_OK);
+  CHECK(fabs(g_loaded[3] - g[3]) > 1.0);
+  CHECK(tsk_model_set_load(panda, 0.0, ZERO7, zero9) == TSK_OK);
+  CHECK(tsk_dynamics_pipeline(dyn, panda, READY, 7, ZERO7, 7) == TSK_OK);
+  CHECK(tsk_dynamics_get(dyn, TSK_GRAVITY_TORQUE, TSK_ROW_MAJOR, g_again, 7) == TSK_OK);
+  CHECK(memcmp(g, g_again, sizeof g) == 0);
+  CHECK(tsk_model_set_end_effector(panda, 0.0, ZERO7, zero9) == TSK_OK);
+
+  /* the general (non-7) path */
+  tsk_dynamics* dmini = NULL;
+  CHECK(tsk_dynamics_new(mini, &dmini) == TSK_OK);
+  const double q2[2] = {0.3, -0.4}, dq2[2] = {0.5, 0.1};
+  CHECK(tsk_dynamics_pipeline(dmini, mini, q2, 2, dq2, 2) == TSK_OK); /* rank-2 task: damped, finite */
+  double lam2[36];
+  CHECK(tsk_dynamics_get(dmini, TSK_TASK_INERTIA, TSK_ROW_MAJOR, lam2, 36) == TSK_OK);
+  int finite = 1;
+  for (int i = 0; i < 36; ++i) finite &= isfinite(lam2[i]);
+  CHECK(finite);
+  CHECK(tsk_dynamics_conditioning(dmini, &cond) == TSK_OK && cond.damped);
+  CHECK(tsk_dynamics_pipeline(dmini, panda, READY, 7, ZERO7, 7) == TSK_ERR_WRONG_MODEL);
+
+  tsk_dynamics_free(dmini);
+  tsk_dynamics_free(dyn);
+  tsk_model_free(mini);
+  tsk_model_free(panda);
+  printf("%d passed, %d failed\n", passed, failed);
+  return failed == 0 ? 0 : 1;
+}
