@@ -12,7 +12,7 @@ use teleskill_filters::emg::{EmgConfig, EmgProcessor};
 use teleskill_filters::kalman::{ft_constant_model, ft_constant_rate_model, Gate, KalmanFilter, KalmanModel, KalmanState, CHI2_999};
 use teleskill_filters::lowpass::{BiquadFilter, BiquadInit, FrankaLowPass, MovingAverage};
 use teleskill_filters::metrics::{force_statistics, parse_study_csv, summarise, Summary, THESIS_TLX_SCALE_MAX, TLX_SUBSCALES};
-use teleskill_filters::perception::{contour_properties, mask_properties, shape_metrics, thickness_statistics, ultrasound_centre_deviation, Homography, RegionProperties};
+use teleskill_filters::perception::{contour_properties, mask_properties, shape_metrics, thickness_statistics, ultrasound_centre_deviation, Homography, RegionProperties, TableMapping};
 use teleskill_filters::smoothing::{savgol_filter, CriticallyDampedConfig, CriticallyDampedFilter};
 use teleskill_filters::wrench::{default_ft_kalman, FrankaWrenchFilter, ToolPayload, WrenchInput, WrenchPipeline, WrenchPipelineConfig};
 use teleskill_filters::Status;
@@ -22,7 +22,7 @@ const METRICS_USAGE: &str = "usage:
       columns: participant,interface,MD,PD,TD,PE,EF,FR [,w_MD..w_FR] [,learning_time_s]
                [,execution_time_s] [,force_mean,force_var | ,force_file]
   teleskill metrics homography --in POINTS.csv          (columns x,y,u,v; prints JSON)
-  teleskill metrics contour --in CONTOUR.csv [--circle cx,cy,r]
+  teleskill metrics contour --in CONTOUR.csv [--markers x0,y0,..,x3,y3] [--circle cx,cy,r]
   teleskill metrics mask --in MASK.u8 --width W --height H
   teleskill metrics ultrasound --width L --centre-x R   (thesis eq 8.1)
   teleskill metrics thickness --in HEIGHTS.csv          (first column)";
@@ -353,16 +353,33 @@ fn homography(argv: &[String]) -> Result<(), String> {
     Ok(())
 }
 
+fn parse_list(text: &str, n: usize, flag: &str) -> Result<Vec<f64>, String> {
+    let v: Vec<f64> = text.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| format!("--{flag} needs {n} comma-separated numbers"))?;
+    if v.len() != n {
+        return Err(format!("--{flag} needs {n} comma-separated numbers, got {}", v.len()));
+    }
+    Ok(v)
+}
+
+/// `metrics contour --in C.csv [--markers x0,y0,…,x3,y3] [--circle cx,cy,r]`. With `--markers`
+/// (image pixels of the four table markers, in the order of the rectified corners (0,0),
+/// (0,500), (500,500), (500,0)) the contour is first mapped to table metres (thesis §6.3.1:
+/// 500 px ↔ 12.5 cm), and `--circle` is then in metres too.
 fn contour(argv: &[String]) -> Result<(), String> {
-    let args = Args::parse(argv, &["in", "circle"])?;
+    let args = Args::parse(argv, &["in", "circle", "markers"])?;
     let rows = read_numeric_csv(args.require("in")?)?;
-    let pts = points2(&rows, 0, "contour")?;
+    let mut pts = points2(&rows, 0, "contour")?;
+    if let Some(m) = args.get("markers") {
+        let v = parse_list(m, 8, "markers")?;
+        let markers = [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
+        let map = TableMapping::thesis(&markers).map_err(err)?;
+        pts = pts.iter().map(|&p| map.table(p).ok_or_else(|| format!("contour point {p:?} maps to infinity"))).collect::<Result<_, _>>()?;
+    }
     let props = contour_properties(&pts).map_err(err)?;
     let mut doc = region_json(&props);
     if let Some(c) = args.get("circle") {
-        let v: Vec<f64> = c.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| "--circle needs cx,cy,r")?;
-        let [cx, cy, r] = v[..] else { return Err("--circle needs cx,cy,r".into()) };
-        let s = shape_metrics(&pts, [cx, cy], r).map_err(err)?;
+        let v = parse_list(c, 3, "circle")?;
+        let s = shape_metrics(&pts, [v[0], v[1]], v[2]).map_err(err)?;
         doc["shape"] = json!({"x_error": s.x_error, "y_error": s.y_error, "x_over_y": s.x_over_y, "area_ratio": s.area_ratio,
                               "centre_offset": s.centre_offset, "x_extent": s.x_extent, "y_extent": s.y_extent});
     }
