@@ -1,17 +1,28 @@
 #!/usr/bin/env bash
-# The test command: installs what the tests need, builds everything, runs every test suite
-# (Rust, Python peers, C/C++ when present). Exit status is non-zero when anything fails.
+# The test command: installs what the tests need, builds everything, runs every test suite —
+# Rust (cargo test), C/C++ (CMake + ctest, valgrind, installed-package consumers), Python
+# bindings and peer tests (pytest). Exit status is non-zero when anything fails.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON="${PYTHON:-python3}"
+export PATH="$HOME/.cargo/bin:$PATH"
 
 scripts/install-deps.sh
 
 echo "== cargo build (release)"
-cargo build --release --workspace --locked 2>&1 | tail -n 3
+cargo build --release --workspace --locked
 
 echo "== cargo test"
 cargo test --release --workspace --locked
 
-echo "== python peer tests"
+echo "== Rust examples"
+cargo run --release --locked -q -p teleskill --example 01_dynamics
+
+echo "== C / C++ (CMake package, ctest, consumers)"
+scripts/test-cmake.sh
+
+echo "== Python bindings"
+"$PYTHON" -m pip install -q --disable-pip-version-check ./python
+
+echo "== Python peer tests"
 TELESKILL_BIN="$PWD/target/release/teleskill" "$PYTHON" -m pytest -q tests/python

@@ -1,0 +1,84 @@
+"""Python bindings (cffi over the C ABI, `pip install ./python`): the same dynamics case as
+Pinocchio from Python, NumPy in and out, and clear exceptions for bad input."""
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import teleskill
+from conftest import PANDA_FINGER_LOCKS, REPO
+
+
+@pytest.fixture(scope="module")
+def pin_panda(panda_urdf):
+    full = pin.buildModelFromUrdf(str(panda_urdf))
+    locked = [full.getJointId("panda_finger_joint1"), full.getJointId("panda_finger_joint2")]
+    model = pin.buildReducedModel(full, locked, pin.neutral(full))
+    return model, model.createData(), model.getFrameId("panda_link8")
+
+
+@pytest.mark.parametrize("source", ["builtin", "urdf"])
+def test_dynamics_match_pinocchio(source, panda_urdf, pin_panda):
+    model = teleskill.Model.panda() if source == "builtin" else teleskill.Model.from_urdf(
+        panda_urdf, "panda_link8", {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0})
+    dyn = teleskill.Dynamics(model)
+    pm, pd, fid = pin_panda
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = rng.uniform(pm.lowerPositionLimit, pm.upperPositionLimit)
+        dq = rng.uniform(-1, 1, 7)
+        dyn.pipeline(q, dq)
+        M = pin.crba(pm, pd, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        g = pin.computeGeneralizedGravity(pm, pd, q)
+        c = pin.nonLinearEffects(pm, pd, q, dq) - g
+        J = pin.computeFrameJacobian(pm, pd, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        assert np.max(np.abs(dyn.mass_matrix - M)) <= 1e-12
+        assert np.max(np.abs(dyn.gravity - g)) <= 1e-12
+        assert np.max(np.abs(dyn.coriolis - c)) <= 1e-12
+        assert np.max(np.abs(dyn.jacobian - J)) <= 1e-12
+        lam = np.linalg.inv(J @ np.linalg.solve(M, J.T))
+        assert np.max(np.abs(dyn.task_inertia - lam)) / max(1.0, np.max(np.abs(lam))) <= 1e-9
+        tau = dyn.inverse_dynamics(q, dq, np.ones(7))
+        assert np.max(np.abs(tau - pin.rnea(pm, pd, q, dq, np.ones(7)))) <= 1e-12
+
+
+def test_bad_inputs_raise_clear_errors(tmp_path):
+    dyn = teleskill.Dynamics(teleskill.Model.panda())
+    with pytest.raises(teleskill.TeleskillError, match="expected 7 values"):
+        dyn.pipeline(np.zeros(6), np.zeros(7))
+    q = np.zeros(7)
+    q[2] = np.nan
+    with pytest.raises(teleskill.TeleskillError, match="NaN") as e:
+        dyn.pipeline(q, np.zeros(7))
+    assert e.value.status == teleskill.lib.TSK_ERR_NON_FINITE
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'/><joint name='j' type='fixed'><parent link='a'/><child link='zz'/></joint></robot>")
+    with pytest.raises(teleskill.TeleskillError, match="child link 'zz' does not exist"):
+        teleskill.Model.from_urdf(bad, "a")
+    with pytest.raises(teleskill.TeleskillError, match="cannot read"):
+        teleskill.Model.from_urdf(tmp_path / "missing.urdf", "a")
+    with pytest.raises(teleskill.TeleskillError, match="negative mass"):
+        teleskill.Model.panda().set_load(-1.0, [0, 0, 0], np.eye(3) * 1e-3)
+
+
+def test_load_set_and_cleared(pin_panda):
+    model = teleskill.Model.panda()
+    dyn = teleskill.Dynamics(model)
+    q = np.array([0.1, -0.3, 0.2, -2.0, 0.1, 1.8, 0.5])
+    dyn.pipeline(q, np.zeros(7))
+    g0 = dyn.gravity
+    model.set_load(0.5, [0.0, 0.0, 0.1], np.eye(3) * 1e-4)
+    dyn.pipeline(q, np.zeros(7))
+    assert np.max(np.abs(dyn.gravity - g0)) > 0.5
+    model.set_load(0.0, [0, 0, 0], np.zeros((3, 3)))
+    dyn.pipeline(q, np.zeros(7))
+    assert np.array_equal(dyn.gravity, g0)
+
+
+def test_python_example_runs():
+    out = subprocess.run([sys.executable, str(REPO / "python" / "examples" / "01_dynamics.py")],
+                         capture_output=True, text=True, check=True).stdout
+    assert "g(q): [ 0.     -3.9878 -0.644  22.021" in out
