@@ -379,27 +379,33 @@ fn clamp_wrench(w: Vector6, max: &[f64; 2]) -> Vector6 {
     Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z)
 }
 
-/// Symmetric square root (and inverse square root) of a symmetric positive semi-definite 6×6
-/// matrix through its eigen-decomposition; eigenvalues are floored at `floor`.
-fn sym_sqrt(m: &Matrix6<f64>, floor: f64, inverse: bool) -> Matrix6<f64> {
-    let eig = SymmetricEigen::new(*m);
+/// Symmetric square root (or inverse square root) of a symmetric positive semi-definite 6×6
+/// matrix through its eigen-decomposition; eigenvalues are floored at `floor`. `None` when
+/// the iteration does not converge (never seen for finite input; bounded so it cannot hang).
+fn sym_sqrt(m: &Matrix6<f64>, floor: f64, inverse: bool) -> Option<Matrix6<f64>> {
+    let eig = SymmetricEigen::try_new(*m, f64::EPSILON, 200)?;
     let mut d = eig.eigenvalues;
     for v in d.iter_mut() {
         let x = v.max(floor).sqrt();
         *v = if inverse { 1.0 / x } else { x };
     }
-    eig.eigenvectors * Matrix6::from_diagonal(&d) * eig.eigenvectors.transpose()
+    Some(eig.eigenvectors * Matrix6::from_diagonal(&d) * eig.eigenvectors.transpose())
 }
 
 /// Λ-aware damping matrix D = 2ζ·Λ^½·(Λ^-½·K·Λ^-½)^½·Λ^½ (the matrix generalisation of
 /// d = 2ζ√(λ·k), D = 2ζ·Λ^½K^½ of the issue when Λ and K commute); it satisfies
 /// D·Λ⁻¹·D = 4ζ²·K and is symmetric positive (semi-)definite. Eigenvalues of Λ are floored
 /// at 1e-9. Allocation-free (fixed 6×6 eigen-decompositions).
-pub fn lambda_aware_damping(task_inertia: &Matrix6<f64>, stiffness_base: &Matrix6<f64>, zeta: f64) -> Matrix6<f64> {
-    let ls = sym_sqrt(task_inertia, 1e-9, false);
-    let lis = sym_sqrt(task_inertia, 1e-9, true);
-    let inner = sym_sqrt(&(lis * stiffness_base * lis), 0.0, false);
-    ls * inner * ls * (2.0 * zeta)
+/// Returns `None` (the caller then falls back to the diagonal `Ratio` damping) if an
+/// eigen-decomposition does not converge or the input is not finite.
+pub fn lambda_aware_damping(task_inertia: &Matrix6<f64>, stiffness_base: &Matrix6<f64>, zeta: f64) -> Option<Matrix6<f64>> {
+    if !(task_inertia.iter().all(|v| v.is_finite()) && stiffness_base.iter().all(|v| v.is_finite())) {
+        return None;
+    }
+    let ls = sym_sqrt(task_inertia, 1e-9, false)?;
+    let lis = sym_sqrt(task_inertia, 1e-9, true)?;
+    let inner = sym_sqrt(&(lis * stiffness_base * lis), 0.0, false)?;
+    Some(ls * inner * ls * (2.0 * zeta))
 }
 
 impl TaskController {
@@ -498,7 +504,16 @@ impl TaskController {
     /// F = R_f·(−K·e − D·ė − I·i) [+ −D_Λ·ė for the Λ-aware damping] [+ Λ·ẍ_d].
     fn impedance_force(&mut self, t: &LawTerms, integrate: bool, dt: f64, target_acc: &Vector6) -> Vector6 {
         let ic = &self.cfg.impedance;
-        let lambda_aware = matches!(ic.damping, DampingMode::LambdaAware);
+        let mut lambda_d = None;
+        if matches!(ic.damping, DampingMode::LambdaAware) {
+            let mut kb = Matrix6::zeros();
+            let kp = t.rf * Matrix3::from_diagonal(&self.stiffness.fixed_rows::<3>(0).into_owned()) * t.rf.transpose();
+            let ko = t.rf * Matrix3::from_diagonal(&self.stiffness.fixed_rows::<3>(3).into_owned()) * t.rf.transpose();
+            kb.fixed_view_mut::<3, 3>(0, 0).copy_from(&kp);
+            kb.fixed_view_mut::<3, 3>(3, 3).copy_from(&ko);
+            lambda_d = lambda_aware_damping(&self.data.task_inertia, &kb, self.damping_ratio[0]);
+        }
+        let lambda_aware = lambda_d.is_some();
         let mut f_task = Vector6::zeros();
         for i in 0..6 {
             let k = self.stiffness[i];
@@ -511,17 +526,8 @@ impl TaskController {
             f_task[i] = -k * t.e_task[i] - d * t.edot_task[i] - gain_i * self.integ.pose[i];
         }
         let mut f = rotate6(&t.rf, &f_task);
-        if lambda_aware {
-            // D = 2ζ·Λ^½·(Λ^-½ K Λ^-½)^½·Λ^½ with K in base axes.
-            let lam = &self.data.task_inertia;
-            let mut kb = Matrix6::zeros();
-            let kp = t.rf * Matrix3::from_diagonal(&self.stiffness.fixed_rows::<3>(0).into_owned()) * t.rf.transpose();
-            let ko = t.rf * Matrix3::from_diagonal(&self.stiffness.fixed_rows::<3>(3).into_owned()) * t.rf.transpose();
-            kb.fixed_view_mut::<3, 3>(0, 0).copy_from(&kp);
-            kb.fixed_view_mut::<3, 3>(3, 3).copy_from(&ko);
-            let d = lambda_aware_damping(lam, &kb, self.damping_ratio[0]);
-            let edot_base = rotate6(&t.rf, &t.edot_task);
-            f -= d * edot_base;
+        if let Some(d) = lambda_d {
+            f -= d * rotate6(&t.rf, &t.edot_task);
         }
         if ic.inertia_feedforward {
             f += clamp_wrench(self.data.task_inertia * target_acc, &ic.max_model_force);

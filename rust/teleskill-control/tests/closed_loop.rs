@@ -87,6 +87,8 @@ fn hybrid_force_10n_on_plane_settles_without_overshoot() {
     assert!(overshoot < 2.0, "{overshoot}");
     assert!(err < 0.5, "{err}");
     assert_eq!(rig.ctrl.mode(), Mode::Hybrid);
+    // the impedance → hybrid blend never needed the rate limiter
+    assert_eq!(rig.out.safety_counters.rate_limited, 0);
     // position axes still hold: x, y within 1 mm of the start
     assert!(rig.out.pose_error[0].abs() < 1e-3 && rig.out.pose_error[1].abs() < 1e-3, "{}", rig.out.pose_error);
 }
@@ -177,4 +179,27 @@ fn zero_stiffness_axis_is_free_guidance_while_others_hold() {
     println!("guidance: moved x {:.1} mm, y {:.3} mm, z {:.3} mm", d.x * 1e3, d.y * 1e3, d.z * 1e3);
     assert!(d.x > 0.05, "x should move freely: {}", d.x);
     assert!(d.y.abs() < 1e-3 && d.z.abs() < 1e-3, "{d}");
+}
+
+#[test]
+fn stiffness_in_the_end_effector_frame_is_rotated_to_the_base() {
+    // At the ready pose the tool z axis points down (−z base). Soft along tool z only.
+    let mut cfg = default_config();
+    cfg.impedance.frame = teleskill_control::controller::GainFrame::EndEffector;
+    cfg.impedance.stiffness = [3000.0, 3000.0, 300.0, 150.0, 150.0, 150.0];
+    let push = |w: Vector6| {
+        let mut rig = Rig::ready(cfg.clone());
+        let (p0, _) = rig.tip();
+        rig.sim.external_wrench = w;
+        for _ in 0..3000 {
+            rig.refresh_target();
+            rig.tick();
+        }
+        rig.tip().0 - p0
+    };
+    let dz = push(Vector6::new(0.0, 0.0, 6.0, 0.0, 0.0, 0.0));
+    let dx = push(Vector6::new(6.0, 0.0, 0.0, 0.0, 0.0, 0.0));
+    println!("EE-frame stiffness: 6 N along base z → {:.2} mm (expect 20), along base x → {:.2} mm (expect 2)", dz.z * 1e3, dx.x * 1e3);
+    assert!((dz.z - 6.0 / 300.0).abs() < 0.5e-3, "{dz}");
+    assert!((dx.x - 6.0 / 3000.0).abs() < 0.2e-3, "{dx}");
 }

@@ -141,13 +141,13 @@ fn lambda_aware_damping_satisfies_its_defining_identity() {
     let lam = data.task_inertia;
     let k = Matrix6::from_diagonal(&nalgebra::Vector6::new(2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0));
     let zeta = 0.7;
-    let d = teleskill_control::controller::lambda_aware_damping(&lam, &k, zeta);
+    let d = teleskill_control::controller::lambda_aware_damping(&lam, &k, zeta).unwrap();
     let prop = d * lam.try_inverse().unwrap() * d;
     let rel = (prop - k * (4.0 * zeta * zeta)).amax() / (4.0 * zeta * zeta * 2000.0);
     println!("Λ-aware damping: |DΛ⁻¹D − 4ζ²K|/|4ζ²K| = {rel:e}");
     assert!(rel < 1e-9, "{rel}");
     assert!((d - d.transpose()).amax() < 1e-8 * d.amax());
     assert!(nalgebra::SymmetricEigen::new(d).eigenvalues.min() > 0.0);
-    let scalar = teleskill_control::controller::lambda_aware_damping(&(Matrix6::identity() * 3.0), &(Matrix6::identity() * 2000.0), zeta);
+    let scalar = teleskill_control::controller::lambda_aware_damping(&(Matrix6::identity() * 3.0), &(Matrix6::identity() * 2000.0), zeta).unwrap();
     assert!((scalar - Matrix6::identity() * (2.0 * zeta * (3.0f64 * 2000.0).sqrt())).amax() < 1e-9);
 }
