@@ -144,47 +144,23 @@ impl<const NX: usize, const NZ: usize> KalmanFilter<NX, NZ> {
         Ok(())
     }
 
-    /// Time update `x = F x`, `P = F P Fᵀ + Q`.
+    /// Time update, see [`predict`].
     pub fn predict(&mut self) {
-        let m = &self.model;
-        self.state.x = m.f * self.state.x;
-        self.state.p = m.f * self.state.p * m.f.transpose() + m.q;
+        predict(&self.model, &mut self.state);
     }
 
-    /// Measurement update with Joseph-form covariance. A non-finite `z` or one failing the
-    /// gate leaves the state untouched and is counted.
+    /// Measurement update with Joseph-form covariance, see [`update`]; rejections are counted.
     pub fn update(&mut self, z: &SVector<f64, NZ>) -> Status {
-        if z.iter().any(|v| !v.is_finite()) {
-            self.counters.rejected_non_finite += 1;
-            return Status::RejectedNonFinite;
+        let outcome = update(&self.model, &mut self.state, z, self.gate);
+        if outcome.mahalanobis_sq.is_finite() {
+            self.last_mahalanobis_sq = outcome.mahalanobis_sq;
         }
-        let m = &self.model;
-        let st = &mut self.state;
-        let innovation = z - m.h * st.x;
-        let ph_t = st.p * m.h.transpose();
-        let s = m.h * ph_t + m.r;
-        // S = H P Hᵀ + R is SPD because R is; a failure means P lost definiteness numerically.
-        let Some(chol) = Cholesky::new(s) else {
-            self.counters.rejected_non_finite += 1;
-            return Status::RejectedNonFinite;
-        };
-        let s_inv_nu = chol.solve(&innovation);
-        let d2 = innovation.dot(&s_inv_nu);
-        self.last_mahalanobis_sq = d2;
-        if let Gate::Mahalanobis(threshold) = self.gate {
-            if d2 > threshold {
-                self.counters.rejected_outlier += 1;
-                return Status::RejectedOutlier;
-            }
+        match outcome.status {
+            Status::Updated => self.counters.updated += 1,
+            Status::RejectedNonFinite => self.counters.rejected_non_finite += 1,
+            Status::RejectedOutlier => self.counters.rejected_outlier += 1,
         }
-        // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P (S and P symmetric).
-        let gain: SMatrix<f64, NX, NZ> = chol.solve(&ph_t.transpose()).transpose();
-        st.x += gain * innovation;
-        let i_kh = SMatrix::<f64, NX, NX>::identity() - gain * m.h;
-        let p = i_kh * st.p * i_kh.transpose() + gain * m.r * gain.transpose();
-        st.p = (p + p.transpose()) * 0.5;
-        self.counters.updated += 1;
-        Status::Updated
+        outcome.status
     }
 
     /// One cycle: [`Self::predict`] then [`Self::update`]. A rejected sample is treated as a
@@ -194,6 +170,51 @@ impl<const NX: usize, const NZ: usize> KalmanFilter<NX, NZ> {
         self.predict();
         self.update(z)
     }
+}
+
+/// Time update on a state of `model`: `x = F x`, `P = F P Fᵀ + Q` (result in `state`).
+/// The free functions let one validated model drive many states (e.g. one per finger sensor).
+pub fn predict<const NX: usize, const NZ: usize>(model: &KalmanModel<NX, NZ>, state: &mut KalmanState<NX>) {
+    state.x = model.f * state.x;
+    state.p = model.f * state.p * model.f.transpose() + model.q;
+}
+
+/// What [`update`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateOutcome {
+    pub status: Status,
+    /// `νᵀS⁻¹ν` (NaN when the sample was non-finite).
+    pub mahalanobis_sq: f64,
+}
+
+/// Measurement update with the Joseph form (module docs); the result is stored in `state`.
+/// A non-finite `z`, a non-SPD innovation covariance, or a sample failing `gate` leaves
+/// `state` untouched.
+pub fn update<const NX: usize, const NZ: usize>(model: &KalmanModel<NX, NZ>, state: &mut KalmanState<NX>, z: &SVector<f64, NZ>, gate: Gate) -> UpdateOutcome {
+    let rejected = |status, mahalanobis_sq| UpdateOutcome { status, mahalanobis_sq };
+    if z.iter().any(|v| !v.is_finite()) {
+        return rejected(Status::RejectedNonFinite, f64::NAN);
+    }
+    let innovation = z - model.h * state.x;
+    let ph_t = state.p * model.h.transpose();
+    let s = model.h * ph_t + model.r;
+    // S = H P Hᵀ + R is SPD because R is; a failure means P lost definiteness numerically.
+    let Some(chol) = Cholesky::new(s) else {
+        return rejected(Status::RejectedNonFinite, f64::NAN);
+    };
+    let d2 = innovation.dot(&chol.solve(&innovation));
+    if let Gate::Mahalanobis(threshold) = gate {
+        if d2 > threshold {
+            return rejected(Status::RejectedOutlier, d2);
+        }
+    }
+    // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P (S and P symmetric).
+    let gain: SMatrix<f64, NX, NZ> = chol.solve(&ph_t.transpose()).transpose();
+    state.x += gain * innovation;
+    let i_kh = SMatrix::<f64, NX, NX>::identity() - gain * model.h;
+    let p = i_kh * state.p * i_kh.transpose() + gain * model.r * gain.transpose();
+    state.p = (p + p.transpose()) * 0.5;
+    UpdateOutcome { status: Status::Updated, mahalanobis_sq: d2 }
 }
 
 /// Constant-wrench model of a 6-axis F/T sensor: `x = w` (N, N·m), `F = H = I`,
@@ -284,6 +305,24 @@ mod tests {
         let x = &kf.state().x;
         assert!((x[0] - slope * 3.0).abs() < 1e-6, "{}", x[0]);
         assert!((x[6] - slope).abs() < 1e-4, "{}", x[6]);
+    }
+
+    #[test]
+    fn free_functions_share_one_model_across_states() {
+        let model = ft_constant_model(0.001, &[1e-2; 6], &[0.04; 6]).unwrap();
+        let mut a = KalmanState { x: SVector::zeros(), p: SMatrix::identity() };
+        let mut b = a.clone();
+        let mut kf = KalmanFilter::new(model.clone(), a.clone(), Gate::Off).unwrap();
+        for k in 0..100 {
+            let z = SVector::from_element(k as f64 * 0.01);
+            predict(&model, &mut a);
+            assert_eq!(update(&model, &mut a, &z, Gate::Off).status, Status::Updated);
+            predict(&model, &mut b);
+            update(&model, &mut b, &(z * 2.0), Gate::Off);
+            kf.step(&z);
+        }
+        assert_eq!(&a, kf.state());
+        assert!((b.x - a.x * 2.0).amax() < 1e-12);
     }
 
     #[test]

@@ -495,6 +495,7 @@ mod tests {
         }
         pipe.tare(&WrenchInput { raw_in_sensor: mean, o_r_ee: tilted }).unwrap();
         assert!((pipe.bias() - sensor.bias).fixed_rows::<3>(0).norm() < 0.02);
+        let mut worst = 0.0f64;
         for _ in 0..20 {
             let o_r_ee = rng.rotation();
             for _ in 0..500 {
@@ -504,10 +505,12 @@ mod tests {
             let out = pipe.output();
             for w in [out.in_sensor, out.in_ee, out.in_base] {
                 assert!(w.fixed_rows::<3>(0).amax() <= 0.05, "force {w}");
+                worst = worst.max(w.fixed_rows::<3>(0).amax());
             }
             // Uncompensated, the weight alone would read ~6.9 N.
             assert!((pipe.compensate(&WrenchInput { raw_in_sensor: sensor.read(&o_r_s_of(&o_r_ee), &mut rng), o_r_ee }) - (sensor.read(&o_r_s_of(&o_r_ee), &mut rng) - sensor.bias)).norm() > 1.0);
         }
+        eprintln!("tared 0.7 kg tool, 20 orientations: worst |f| component {worst:.4} N");
     }
 
     #[test]
