@@ -108,9 +108,15 @@ def test_contour_moments_match_opencv(tmp_path, axes, angle):
     ours = teleskill("metrics", "contour", "--in", path)
     ref = cv2.moments(contour)
     assert abs(ours["area"] - cv2.contourArea(contour)) <= 1e-9 * ref["m00"]
+    worst = 0.0
     for key in ["m00", "m10", "m01", "m20", "m11", "m02", "mu20", "mu11", "mu02"]:
-        rel = abs(ours["moments"][key] - ref[key]) / max(abs(ref["m00"]) * 1e4, abs(ref[key]))
+        # Relative to the moment itself, or for central moments near 0 (μ11 of an axis-aligned
+        # shape) to the scale of the second moments, m00·(extent)².
+        scale = max(abs(ref[key]), abs(ref["mu20"]) + abs(ref["mu02"])) if key.startswith("mu") else abs(ref[key])
+        rel = abs(ours["moments"][key] - ref[key]) / scale
+        worst = max(worst, rel)
         assert rel <= 1e-9, (key, ours["moments"][key], ref[key])
+    print(f"contour moments {axes} {angle}: max rel err vs OpenCV {worst:.3e}")
     # Principal axis: the drawn ellipse's rotation (OpenCV angle is clockwise-positive in image
     # coordinates, which is counter-clockwise in the x-right/y-down frame used here).
     if axes[0] != axes[1]:
@@ -126,8 +132,12 @@ def test_mask_moments_match_opencv(tmp_path):
     mask.tofile(path)
     ours = teleskill("metrics", "mask", "--in", path, "--width", 300, "--height", 300)
     ref = cv2.moments(mask, binaryImage=True)
+    worst = 0.0
     for key in ["m00", "m10", "m01", "m20", "m11", "m02", "mu20", "mu11", "mu02"]:
-        assert abs(ours["moments"][key] - ref[key]) <= 1e-9 * abs(ref[key]) + 1e-6, key
+        rel = abs(ours["moments"][key] - ref[key]) / abs(ref[key])
+        worst = max(worst, rel)
+        assert rel <= 1e-9, key
+    print(f"mask moments: max rel err vs OpenCV {worst:.3e}")
     assert abs(ours["centroid"][0] - ref["m10"] / ref["m00"]) < 1e-9
 
 
