@@ -241,19 +241,24 @@ def test_pick_place_new_goal(tmp_path):
     C = np.array([0.55, 0.30, 0.25])
     goal = np.r_[C, goal_q]
     start = np.r_[P[0], Q[0]]
-    _, Pr, Qr = rollout(tmp_path, skill, start=start, goal=goal)
-    end_p = np.linalg.norm(Pr[-1] - C)
-    end_o = qangle(Qr[-1], goal_q)
+    _, Pr, Qr = rollout(tmp_path, skill, start=start, goal=goal, hold=1.0)
+    k = len(t) - 1  # the demonstrated end; the rollout holds 1 s longer
+    end_p = np.linalg.norm(Pr[k] - C)
+    end_o = qangle(Qr[k], goal_q)
+    settle_p = np.linalg.norm(Pr[k:] - C, axis=1)
+    ours_acc = peak_accel(Pr[: k + 1])
     scale = np.linalg.norm(C - P[0]) / np.linalg.norm(P[-1] - P[0])
     demo_acc = peak_accel(P)
-    ours_acc = peak_accel(Pr)
     _, Pp, Qp = peer(t, P, Q, start=start, goal=goal)
     _, Ps, Qs = peer(t, P, Q, start=start, goal=goal, smooth_scaling=True)
-    print(f"\n[pick-place A→B, new goal C] teleskill end error {end_p*1e3:.4f} mm / {end_o*1e3:.4f} mrad,"
+    print(f"\n[pick-place A→B, new goal C] teleskill end error {end_p*1e3:.4f} mm / {end_o*1e3:.4f} mrad"
+          f" (after the end: max {settle_p.max()*1e3:.4f} mm, final {settle_p[-1]*1e3:.4f} mm),"
           f" peak accel {ours_acc:.2f} m/s² vs demo×scale {demo_acc*scale:.2f};"
           f" movement_primitives: plain peak accel {peak_accel(Pp):.2f} m/s² end error {np.linalg.norm(Pp[-1]-C)*1e3:.2f} mm;"
           f" smooth_scaling end error {np.linalg.norm(Ps[-1]-C)*1e3:.2f} mm")
     assert end_p <= 0.01e-3 and end_o <= 0.1e-3
+    # It stays at the goal afterwards (no drift from a forcing term still acting).
+    assert settle_p.max() <= 0.1e-3 and settle_p[-1] <= 0.01e-3
     assert ours_acc <= 1.5 * demo_acc * scale
     # The shape is kept: the rollout is the demo rotated and scaled about the start.
     assert np.all(np.isfinite(Pr))

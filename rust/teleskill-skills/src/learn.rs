@@ -15,13 +15,21 @@ use crate::demo::Demo;
 use crate::error::Error;
 use crate::quat;
 use crate::transform::{ScalingMode, MIN_DISPLACEMENT};
-use nalgebra::{DMatrix, Quaternion, Vector3, Vector6};
+use nalgebra::{DMatrix, Quaternion, SVector, Vector3, Vector6};
 
 /// Default number of basis functions per DoF.
 pub const DEFAULT_BASIS: usize = 50;
 /// Default smoothing cutoff, in basis functions per demonstrated second (`f_c = k · N / T_d`):
 /// the basis cannot represent faster content anyway, so filtering above it only removes noise.
 pub const DEFAULT_CUTOFF_PER_BASIS_RATE: f64 = 0.5;
+
+/// Length of the rest tail appended to every regression, in demonstrated durations.
+pub const REST_TAIL: f64 = 0.5;
+/// Weight of the rest tail relative to a demonstrated sample (3: the skill settles at its goal
+/// within 0.1 mm after the end instead of drifting by ~1 mm; measured on the peer-test demos).
+pub const REST_TAIL_WEIGHT: f64 = 3.0;
+/// Samples representing the rest tail (weighted to the demo's sample density).
+const TAIL_SAMPLES: usize = 256;
 
 /// Whether the learned primitive ends at rest or keeps the demonstrated end (junction) velocity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -289,45 +297,10 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         }
     }
 
-    // Ridge regression with a sparse (banded) Gram accumulation.
-    let nb = basis.len();
-    let mut gram = DMatrix::<f64>::zeros(nb, nb);
-    let mut rhs = DMatrix::<f64>::zeros(nb, 6);
-    let mut phi = vec![0.0; nb];
-    for i in 0..n {
-        let t = dt * i as f64;
-        let x = (-cfg.gains.alpha_x * t / duration).exp();
-        let (lo, hi) = basis.normalized_into(x, &mut phi);
-        let mut f = [0.0; 6];
-        for c in 0..6 {
-            f[c] = (tau * tau * d2[i][c] + alpha * (beta * e[i][c] + tau * d1[i][c])) / divisor[c];
-        }
-        for a in lo..hi {
-            let pa = phi[a] * x;
-            if pa == 0.0 {
-                continue;
-            }
-            for b in a..hi {
-                gram[(a, b)] += pa * phi[b] * x;
-            }
-            for c in 0..6 {
-                rhs[(a, c)] += pa * f[c];
-            }
-        }
-    }
-    for a in 0..nb {
-        for b in 0..a {
-            gram[(a, b)] = gram[(b, a)];
-        }
-    }
-    let mean_diag = (0..nb).map(|a| gram[(a, a)]).sum::<f64>() / nb as f64;
-    let lambda = cfg.ridge.max(1e-12) * mean_diag.max(1e-300);
-    for a in 0..nb {
-        gram[(a, a)] += lambda;
-    }
-    let chol = gram.cholesky().ok_or(Error::InvalidDemo { reason: "regression is singular (too few samples for the basis count?)".into() })?;
-    let w = chol.solve(&rhs);
-    let weights: Vec<Vector6<f64>> = (0..nb).map(|a| Vector6::from_fn(|c, _| w[(a, c)])).collect();
+    let targets: Vec<Vector6<f64>> = (0..n)
+        .map(|i| Vector6::from_fn(|c, _| (tau * tau * d2[i][c] + alpha * (beta * e[i][c] + tau * d1[i][c])) / divisor[c]))
+        .collect();
+    let weights = ridge_fit(&basis, cfg.gains.alpha_x, &targets, cfg.ridge)?;
     if weights.iter().any(|w| !w.iter().all(|v| v.is_finite())) {
         return Err(Error::InvalidDemo { reason: "learning produced non-finite weights".into() });
     }
@@ -341,6 +314,88 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         demo_goal_velocity: v_f,
         has_orientation: demo.orientation.is_some(),
     })
+}
+
+/// Ridge regression of forcing targets sampled uniformly over the demonstrated duration onto the
+/// phase-gated normalised basis `x ψ_i(x)/Σψ` (minimiser of eq. 4.29 over all samples, plus
+/// `ridge · mean(diag G)` on the diagonal). The Gram matrix is accumulated only over each sample's
+/// non-negligible band of basis functions, so the cost is O(n·band²), not O(n·N²).
+pub fn ridge_fit<const D: usize>(basis: &Basis, alpha_x: f64, targets: &[SVector<f64, D>], ridge: f64) -> Result<Vec<SVector<f64, D>>, Error> {
+    let n = targets.len();
+    let nb = basis.len();
+    let mut gram = DMatrix::<f64>::zeros(nb, nb);
+    let mut rhs = DMatrix::<f64>::zeros(nb, D);
+    let mut phi = vec![0.0; nb];
+    for (i, f) in targets.iter().enumerate() {
+        let x = (-alpha_x * i as f64 / (n - 1) as f64).exp();
+        let (lo, hi) = basis.normalized_into(x, &mut phi);
+        for a in lo..hi {
+            let pa = phi[a] * x;
+            if pa == 0.0 {
+                continue;
+            }
+            for b in a..hi {
+                gram[(a, b)] += pa * phi[b] * x;
+            }
+            for c in 0..D {
+                rhs[(a, c)] += pa * f[c];
+            }
+        }
+    }
+    // Rest tail: after the demonstrated end the skill is at its goal (e = ė = ë = 0, so f_d = 0)
+    // for half a duration. Without it the last weights are unconstrained beyond s = 1 and can
+    // grow large with opposite signs, and the forcing term keeps pushing after the end.
+    let tail = TAIL_SAMPLES.min(n);
+    let tail_weight = REST_TAIL_WEIGHT * REST_TAIL * (n - 1) as f64 / tail as f64;
+    for j in 1..=tail {
+        let s = 1.0 + REST_TAIL * j as f64 / tail as f64;
+        let x = (-alpha_x * s).exp();
+        let (lo, hi) = basis.normalized_into(x, &mut phi);
+        for a in lo..hi {
+            let pa = phi[a] * x * tail_weight;
+            for b in a..hi {
+                gram[(a, b)] += pa * phi[b] * x;
+            }
+        }
+    }
+    for a in 0..nb {
+        for b in 0..a {
+            gram[(a, b)] = gram[(b, a)];
+        }
+    }
+    let mean_diag = (0..nb).map(|a| gram[(a, a)]).sum::<f64>() / nb as f64;
+    let lambda = ridge.max(1e-12) * mean_diag.max(1e-300);
+    for a in 0..nb {
+        gram[(a, a)] += lambda;
+    }
+    let chol = gram.cholesky().ok_or(Error::InvalidDemo { reason: "regression is singular (too few samples for the basis count?)".into() })?;
+    let w = chol.solve(&rhs);
+    Ok((0..nb).map(|a| SVector::<f64, D>::from_fn(|c, _| w[(a, c)])).collect())
+}
+
+/// Smooths each channel of uniformly sampled vectors with [`zero_phase_lowpass`] and returns the
+/// smoothed values with their first and second derivatives (the smoothing differentiator).
+pub fn smooth_differentiate<const D: usize>(
+    y: &[SVector<f64, D>],
+    dt: f64,
+    cutoff_hz: f64,
+) -> (Vec<SVector<f64, D>>, Vec<SVector<f64, D>>, Vec<SVector<f64, D>>) {
+    let n = y.len();
+    let (mut s, mut d1, mut d2) = (vec![SVector::<f64, D>::zeros(); n], vec![SVector::<f64, D>::zeros(); n], vec![SVector::<f64, D>::zeros(); n]);
+    let (mut col, mut yd, mut ydd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for c in 0..D {
+        for i in 0..n {
+            col[i] = y[i][c];
+        }
+        zero_phase_lowpass(&mut col, cutoff_hz, 1.0 / dt);
+        differentiate(&col, dt, &mut yd, &mut ydd);
+        for i in 0..n {
+            s[i][c] = col[i];
+            d1[i][c] = yd[i];
+            d2[i][c] = ydd[i];
+        }
+    }
+    (s, d1, d2)
 }
 
 /// Online weight adaptation by the RBF-network gradient law (thesis eqs. 4.30–4.34):
