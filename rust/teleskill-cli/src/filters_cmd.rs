@@ -322,7 +322,40 @@ fn filter(argv: &[String]) -> Result<(), String> {
             }
             out
         }
-        other => return Err(format!("spec: unknown kind '{other}' (kalman, butterworth, franka_lowpass, moving_average, savgol, critically_damped)")),
+        "emg" => {
+            let flags = |key: &str| -> Result<[bool; 8], String> {
+                let v: Vec<bool> = spec.get(key).and_then(Value::as_array).ok_or(format!("spec: '{key}' (8 booleans) is required"))?.iter().map(|b| b.as_bool().unwrap_or(false)).collect();
+                v.try_into().map_err(|_| format!("spec: '{key}' needs 8 booleans"))
+            };
+            let eight = |key: &str| -> Result<[f64; 8], String> {
+                let v: Vec<f64> = spec.get(key).and_then(Value::as_array).ok_or(format!("spec: '{key}' (8 numbers) is required"))?.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect();
+                v.try_into().map_err(|_| format!("spec: '{key}' needs 8 numbers"))
+            };
+            let mut emg = EmgProcessor::new(EmgConfig {
+                sample_time: spec_f64(&spec, "dt")?,
+                envelope_cutoff_hz: spec_f64(&spec, "cutoff_hz")?,
+                rest: eight("rest")?,
+                mvc: eight("mvc")?,
+                agonist: flags("agonist")?,
+                antagonist: flags("antagonist")?,
+                cocontraction_low: spec_f64(&spec, "cocontraction_low")?,
+                cocontraction_high: spec_f64(&spec, "cocontraction_high")?,
+                min_scale: spec_f64(&spec, "min_scale")?,
+                max_scale: spec_f64(&spec, "max_scale")?,
+            })
+            .map_err(err)?;
+            let mut out = Vec::with_capacity(input.len());
+            for row in &input {
+                let raw: [f64; 8] = row.as_slice().try_into().map_err(|_| format!("emg input needs 8 columns, got {}", row.len()))?;
+                let status = emg.step(&raw);
+                let o = emg.output();
+                let mut r: Vec<f64> = o.envelope.iter().chain(o.normalised.iter()).copied().collect();
+                r.extend([o.agonist, o.antagonist, o.cocontraction, o.stiffness_scale, status_code(status)]);
+                out.push(r);
+            }
+            out
+        }
+        other => return Err(format!("spec: unknown kind '{other}' (kalman, butterworth, franka_lowpass, moving_average, savgol, critically_damped, emg)")),
     };
     write_csv(args.require("out")?, &out)
 }
