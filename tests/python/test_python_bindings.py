@@ -39,6 +39,8 @@ def test_dynamics_match_pinocchio(source, panda_urdf, pin_panda):
         assert np.max(np.abs(dyn.gravity - g)) <= 1e-12
         assert np.max(np.abs(dyn.coriolis - c)) <= 1e-12
         assert np.max(np.abs(dyn.jacobian - J)) <= 1e-12
+        J_local = pin.computeFrameJacobian(pm, pd, q, fid, pin.LOCAL)
+        assert np.max(np.abs(dyn.jacobian_ee - J_local)) <= 1e-12
         lam = np.linalg.inv(J @ np.linalg.solve(M, J.T))
         assert np.max(np.abs(dyn.task_inertia - lam)) / max(1.0, np.max(np.abs(lam))) <= 1e-9
         tau = dyn.inverse_dynamics(q, dq, np.ones(7))

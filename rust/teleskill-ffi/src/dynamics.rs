@@ -3,7 +3,7 @@
 use crate::model::tsk_model;
 use crate::{f64_slice, f64_slice_mut, guard, tsk_status};
 use nalgebra::{Dim, Dyn, Matrix, RawStorage, U7};
-use teleskill::dynamics::{self, DynamicsData, EndEffector, Jacobian};
+use teleskill_core::dynamics::{self, DynamicsData};
 
 /// Matrix layout of an output buffer.
 #[repr(C)]
@@ -70,8 +70,8 @@ pub struct tsk_singularity_metrics {
 }
 
 enum Workspace {
-    Seven(Box<DynamicsData<U7>>, Jacobian<EndEffector, U7>),
-    General(Box<DynamicsData<Dyn>>, Jacobian<EndEffector, Dyn>),
+    Seven(Box<DynamicsData<U7>>),
+    General(Box<DynamicsData<Dyn>>),
 }
 
 /// A dynamics workspace sized for one model (the fixed-size 7-DoF path when nq = 7).
@@ -85,19 +85,19 @@ pub struct tsk_dynamics {
 }
 
 macro_rules! with_data {
-    ($h:expr, $d:ident, $j:ident => $body:expr) => {
+    ($h:expr, $d:ident => $body:expr) => {
         match &mut $h.ws {
-            Workspace::Seven($d, $j) => $body,
-            Workspace::General($d, $j) => $body,
+            Workspace::Seven($d) => $body,
+            Workspace::General($d) => $body,
         }
     };
 }
 
 macro_rules! with_data_ref {
-    ($h:expr, $d:ident, $j:ident => $body:expr) => {
+    ($h:expr, $d:ident => $body:expr) => {
         match &$h.ws {
-            Workspace::Seven($d, $j) => $body,
-            Workspace::General($d, $j) => $body,
+            Workspace::Seven($d) => $body,
+            Workspace::General($d) => $body,
         }
     };
 }
@@ -111,19 +111,15 @@ pub unsafe extern "C" fn tsk_dynamics_new(model: *const tsk_model, out: *mut *mu
         }
         let m = unsafe { &(*model).inner };
         let ws = if m.nq() == 7 {
-            let d = match DynamicsData::<U7>::new(m) {
-                Ok(d) => Box::new(d),
+            match DynamicsData::<U7>::new(m) {
+                Ok(d) => Workspace::Seven(Box::new(d)),
                 Err(e) => return tsk_status::from(&e),
-            };
-            let j = d.new_jacobian_end_effector();
-            Workspace::Seven(d, j)
+            }
         } else {
-            let d = match DynamicsData::<Dyn>::new(m) {
-                Ok(d) => Box::new(d),
+            match DynamicsData::<Dyn>::new(m) {
+                Ok(d) => Workspace::General(Box::new(d)),
                 Err(e) => return tsk_status::from(&e),
-            };
-            let j = d.new_jacobian_end_effector();
-            Workspace::General(d, j)
+            }
         };
         let handle = tsk_dynamics { ws, nq: m.nq(), n_bodies: m.n_bodies() };
         unsafe { *out = Box::into_raw(Box::new(handle)) };
@@ -143,7 +139,7 @@ pub unsafe extern "C" fn tsk_dynamics_free(dynamics: *mut tsk_dynamics) {
     });
 }
 
-unsafe fn handles<'a>(dynamics: *mut tsk_dynamics, model: *const tsk_model) -> Result<(&'a mut tsk_dynamics, &'a teleskill::RobotModel), tsk_status> {
+unsafe fn handles<'a>(dynamics: *mut tsk_dynamics, model: *const tsk_model) -> Result<(&'a mut tsk_dynamics, &'a teleskill_core::RobotModel), tsk_status> {
     if dynamics.is_null() || model.is_null() {
         return Err(tsk_status::TSK_ERR_NULL_POINTER);
     }
@@ -154,7 +150,7 @@ unsafe fn handles<'a>(dynamics: *mut tsk_dynamics, model: *const tsk_model) -> R
     Ok((h, m))
 }
 
-fn status_of(r: teleskill::Result<()>) -> tsk_status {
+fn status_of(r: teleskill_core::Result<()>) -> tsk_status {
     match r {
         Ok(()) => tsk_status::TSK_OK,
         Err(e) => tsk_status::from(&e),
@@ -181,13 +177,7 @@ pub unsafe extern "C" fn tsk_dynamics_pipeline(
             (Ok(a), Ok(b)) => (a, b),
             (Err(e), _) | (_, Err(e)) => return e,
         };
-        with_data!(h, d, j => {
-            let r = dynamics::pipeline(m, d, q, dq);
-            if r.is_ok() {
-                d.jacobian_end_effector(j);
-            }
-            status_of(r)
-        })
+        with_data!(h, d => status_of(dynamics::pipeline(m, d, q, dq)))
     })
 }
 
@@ -203,7 +193,7 @@ pub unsafe extern "C" fn tsk_dynamics_forward_kinematics(dynamics: *mut tsk_dyna
             Ok(q) => q,
             Err(e) => return e,
         };
-        with_data!(h, d, _j => status_of(dynamics::forward_kinematics(m, d, q).map(|_| ())))
+        with_data!(h, d => status_of(dynamics::forward_kinematics(m, d, q).map(|_| ())))
     })
 }
 
@@ -226,7 +216,7 @@ pub unsafe extern "C" fn tsk_dynamics_inverse_dynamics(
             (Ok(a), Ok(b), Ok(c)) => (a, b, c),
             (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => return e,
         };
-        with_data!(h, d, _j => status_of(dynamics::inverse_dynamics(m, d, q, dq, ddq)))
+        with_data!(h, d => status_of(dynamics::inverse_dynamics(m, d, q, dq, ddq)))
     })
 }
 
@@ -293,6 +283,24 @@ fn copy_out<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(m: &Matrix<f64, R, C, S>, 
     }
 }
 
+/// Writes diag(Rᵀ, Rᵀ)·J (the tip-frame Jacobian) without a temporary.
+fn copy_out_rotated<C: Dim, S: RawStorage<f64, nalgebra::U6, C>>(j: &Matrix<f64, nalgebra::U6, C, S>, r: &nalgebra::Matrix3<f64>, layout: tsk_layout, out: &mut [f64]) {
+    let cols = j.ncols();
+    for c in 0..cols {
+        for block in [0usize, 3] {
+            for i in 0..3 {
+                let v = r[(0, i)] * j[(block, c)] + r[(1, i)] * j[(block + 1, c)] + r[(2, i)] * j[(block + 2, c)];
+                let row = block + i;
+                let k = match layout {
+                    tsk_layout::TSK_ROW_MAJOR => row * cols + c,
+                    tsk_layout::TSK_COLUMN_MAJOR => c * 6 + row,
+                };
+                out[k] = v;
+            }
+        }
+    }
+}
+
 /// Copies `quantity` (a `tsk_quantity`) into `out`, which holds `len` = rows·cols doubles, in
 /// `layout` (a `tsk_layout`). Values are those of the last successful computation.
 #[no_mangle]
@@ -317,12 +325,12 @@ pub unsafe extern "C" fn tsk_dynamics_get(dynamics: *const tsk_dynamics, quantit
             Err(e) => return e,
         };
         use tsk_quantity::*;
-        with_data_ref!(h, d, j => match q {
+        with_data_ref!(h, d => match q {
             TSK_MASS_MATRIX => copy_out(&d.mass_matrix, layout, out),
             TSK_GRAVITY_TORQUE => copy_out(&d.gravity_torque, layout, out),
             TSK_CORIOLIS_TORQUE => copy_out(&d.coriolis_torque, layout, out),
             TSK_JACOBIAN_BASE => copy_out(&d.jacobian.matrix, layout, out),
-            TSK_JACOBIAN_EE => copy_out(&j.matrix, layout, out),
+            TSK_JACOBIAN_EE => copy_out_rotated(&d.jacobian.matrix, &d.o_t_tip.r, layout, out),
             TSK_JDOT_QDOT => copy_out(&d.jdot_qdot, layout, out),
             TSK_TASK_INERTIA => copy_out(&d.task_inertia, layout, out),
             TSK_JBAR => copy_out(&d.jbar, layout, out),
@@ -363,7 +371,7 @@ pub unsafe extern "C" fn tsk_dynamics_frame_pose(
             Ok(o) => o,
             Err(e) => return e,
         };
-        let pose = with_data_ref!(h, d, _j => dynamics::frame_pose(m, d, frame));
+        let pose = with_data_ref!(h, d => dynamics::frame_pose(m, d, frame));
         match pose {
             Ok(p) => {
                 copy_out(&p.to_homogeneous(), layout, out);
@@ -381,7 +389,7 @@ pub unsafe extern "C" fn tsk_dynamics_conditioning(dynamics: *const tsk_dynamics
         if dynamics.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let c = with_data_ref!(unsafe { &*dynamics }, d, _j => d.conditioning);
+        let c = with_data_ref!(unsafe { &*dynamics }, d => d.conditioning);
         unsafe { *out = tsk_task_conditioning { min_eigenvalue_estimate: c.min_eigenvalue_estimate, damping: c.damping, damped: c.damped } };
         tsk_status::TSK_OK
     })
@@ -394,7 +402,7 @@ pub unsafe extern "C" fn tsk_dynamics_singularity_metrics(dynamics: *const tsk_d
         if dynamics.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let s = with_data_ref!(unsafe { &*dynamics }, d, _j => dynamics::singularity_metrics(&**d));
+        let s = with_data_ref!(unsafe { &*dynamics }, d => dynamics::singularity_metrics(&**d));
         unsafe {
             *out = tsk_singularity_metrics {
                 sigma_min_jacobian: s.sigma_min_jacobian,

@@ -3,9 +3,9 @@
 use crate::{c_str, f64_slice, guard, set_last_error, tsk_status};
 use nalgebra::{Matrix3, Vector3};
 use std::ffi::c_char;
-use teleskill::spatial::Inertia;
-use teleskill::urdf::{load_chain, ChainOptions};
-use teleskill::RobotModel;
+use teleskill_core::spatial::Inertia;
+use teleskill_core::urdf::{load_chain, ChainOptions};
+use teleskill_core::RobotModel;
 
 /// A robot model. Thread safety: the model may be read from several threads at once
 /// (every function taking `const tsk_model*`); the payload setters need exclusive access and
@@ -21,7 +21,7 @@ fn store(model: RobotModel, out: *mut *mut tsk_model) -> tsk_status {
     tsk_status::TSK_OK
 }
 
-fn fail(e: teleskill::Error) -> tsk_status {
+fn fail(e: teleskill_core::Error) -> tsk_status {
     let status = tsk_status::from(&e);
     set_last_error(e.to_string());
     status
@@ -35,7 +35,7 @@ pub unsafe extern "C" fn tsk_model_new_panda(out: *mut *mut tsk_model) -> tsk_st
         if out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        store(teleskill::panda::panda(), out)
+        store(teleskill_core::panda::panda(), out)
     })
 }
 

@@ -33,9 +33,9 @@ pub enum tsk_status {
     TSK_ERR_NOT_POSITIVE_DEFINITE = 300,
 }
 
-impl From<&teleskill::Error> for tsk_status {
-    fn from(e: &teleskill::Error) -> Self {
-        use teleskill::Error as E;
+impl From<&teleskill_core::Error> for tsk_status {
+    fn from(e: &teleskill_core::Error) -> Self {
+        use teleskill_core::Error as E;
         match e {
             E::SizeMismatch { .. } => tsk_status::TSK_ERR_SIZE_MISMATCH,
             E::NonFinite { .. } => tsk_status::TSK_ERR_NON_FINITE,

@@ -1,0 +1,46 @@
+//! C ABI overhead: the dynamics pipeline on the built-in Panda called directly in Rust and
+//! through the exported `tsk_dynamics_pipeline` (same process, interleaved rounds, medians).
+//! Prints one JSON object; the ratio is recorded in BENCHMARKS.md.
+//! Run: `cargo run --release -p teleskill-ffi --example abi_overhead`.
+use std::hint::black_box;
+use std::time::Instant;
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+fn main() {
+    let q = [0.3, -0.5, 0.2, -2.0, 0.4, 1.6, 0.7];
+    let dq = [0.2, -0.3, 0.1, 0.4, -0.2, 0.5, -0.1];
+    let model = teleskill_core::panda::panda();
+    let mut data = teleskill_core::dynamics::DynamicsData7::new(&model).unwrap();
+    let mut cm: *mut teleskill::tsk_model = std::ptr::null_mut();
+    let mut cd: *mut teleskill::tsk_dynamics = std::ptr::null_mut();
+    unsafe {
+        assert_eq!(teleskill::tsk_model_new_panda(&mut cm), teleskill::tsk_status::TSK_OK);
+        assert_eq!(teleskill::tsk_dynamics_new(cm, &mut cd), teleskill::tsk_status::TSK_OK);
+    }
+    let (rounds, batch) = (300, 1000);
+    let (mut direct, mut abi) = (Vec::new(), Vec::new());
+    for _ in 0..rounds {
+        let t = Instant::now();
+        for _ in 0..batch {
+            teleskill_core::dynamics::pipeline(&model, &mut data, black_box(&q), black_box(&dq)).unwrap();
+            black_box(&data.nullspace_t);
+        }
+        direct.push(t.elapsed().as_nanos() as f64 / batch as f64);
+        let t = Instant::now();
+        for _ in 0..batch {
+            let s = unsafe { teleskill::tsk_dynamics_pipeline(cd, cm, black_box(q.as_ptr()), 7, black_box(dq.as_ptr()), 7) };
+            assert_eq!(s, teleskill::tsk_status::TSK_OK);
+        }
+        abi.push(t.elapsed().as_nanos() as f64 / batch as f64);
+    }
+    let (d, a) = (median(&mut direct), median(&mut abi));
+    println!("{{\"pipeline_direct_ns\":{d:.1},\"pipeline_c_abi_ns\":{a:.1},\"overhead_ratio\":{:.4}}}", a / d);
+    unsafe {
+        teleskill::tsk_dynamics_free(cd);
+        teleskill::tsk_model_free(cm);
+    }
+}
