@@ -406,51 +406,86 @@ fn sim(argv: &[String]) -> Result<(), String> {
     Ok(())
 }
 
+/// Median ns per call of `a` and of `b`, measured in alternating batches so that load from
+/// other processes affects both alike; also the median of the per-round ratios b/a.
+fn interleaved<A: FnMut(), B: FnMut()>(mut a: A, mut b: B, rounds: usize, batch: usize) -> (f64, f64, f64) {
+    for _ in 0..batch {
+        a();
+        b();
+    }
+    let (mut ta, mut tb, mut ratio) = (Vec::with_capacity(rounds), Vec::with_capacity(rounds), Vec::with_capacity(rounds));
+    for _ in 0..rounds {
+        let t = std::time::Instant::now();
+        for _ in 0..batch {
+            a();
+        }
+        let x = t.elapsed().as_nanos() as f64 / batch as f64;
+        let t = std::time::Instant::now();
+        for _ in 0..batch {
+            b();
+        }
+        let y = t.elapsed().as_nanos() as f64 / batch as f64;
+        ta.push(x);
+        tb.push(y);
+        ratio.push(y / x);
+    }
+    (crate::args::median(&mut ta), crate::args::median(&mut tb), crate::args::median(&mut ratio))
+}
+
 pub fn bench() -> Result<(), String> {
     let model = panda();
     let mut data = teleskill::dynamics::DynamicsData7::new(&model).map_err(|e| e.to_string())?;
     let q = Q_READY;
     let dq = [0.1, -0.2, 0.15, 0.1, -0.3, 0.2, 0.25];
-    let pipeline_ns = time_per_call(
-        || {
-            teleskill::dynamics::pipeline(&model, &mut data, std::hint::black_box(&q), std::hint::black_box(&dq)).unwrap();
-        },
-        31,
-        2000,
-    );
-    let mut step_ns = |cfg: ControllerConfig| -> Result<f64, String> {
-        let mut ctrl = TaskController::new(&model, cfg).map_err(|e| e.to_string())?;
-        teleskill::dynamics::forward_kinematics(&model, &mut data, &q).map_err(|e| e.to_string())?;
-        let mut input = ControlInput::at_rest(&q, data.o_t_tip.p + Vector3::new(0.01, -0.005, 0.002), quaternion_from_matrix(&data.o_t_tip.r));
+    teleskill::dynamics::forward_kinematics(&model, &mut data, &q).map_err(|e| e.to_string())?;
+    let target_p = data.o_t_tip.p + Vector3::new(0.01, -0.005, 0.002);
+    let target_q = quaternion_from_matrix(&data.o_t_tip.r);
+    let make = |cfg: ControllerConfig| -> Result<(TaskController, ControlInput), String> {
+        let ctrl = TaskController::new(&model, cfg).map_err(|e| e.to_string())?;
+        let mut input = ControlInput::at_rest(&q, target_p, target_q);
         input.dq = Vector7::from_column_slice(&dq);
         input.posture = Some(Vector7::from_column_slice(&q));
-        let mut out = ControlOutput::default();
-        let mut t = 0.0;
-        Ok(time_per_call(
-            || {
-                t += 1e-3;
-                input.time = t;
-                input.target_time = t;
-                ctrl.step(std::hint::black_box(&input), &mut out);
-            },
-            31,
-            2000,
-        ))
+        Ok((ctrl, input))
     };
     let mut cfg = ControllerConfig::panda(&model);
     cfg.nullspace.centring_gain = 100.0;
     cfg.nullspace.posture_stiffness = 5.0;
-    let impedance = step_ns(cfg.clone())?;
     let mut la = cfg.clone();
     la.impedance.damping = DampingMode::LambdaAware;
-    let lambda_aware = step_ns(la)?;
+    let mut out = ControlOutput::default();
+    let (mut ctrl, mut input) = make(cfg)?;
+    let mut t = 0.0;
+    let (pipeline_ns, impedance, ratio) = interleaved(
+        || {
+            teleskill::dynamics::pipeline(&model, &mut data, std::hint::black_box(&q), std::hint::black_box(&dq)).unwrap();
+        },
+        || {
+            t += 1e-3;
+            input.time = t;
+            input.target_time = t;
+            ctrl.step(std::hint::black_box(&input), &mut out);
+        },
+        41,
+        1000,
+    );
+    let (mut ctrl, mut input) = make(la)?;
+    let lambda_aware = time_per_call(
+        || {
+            t += 1e-3;
+            input.time = t;
+            input.target_time = t;
+            ctrl.step(std::hint::black_box(&input), &mut out);
+        },
+        21,
+        1000,
+    );
     let mut sim = Simulator::new(&model, SimConfig::default(), &q).map_err(|e| e.to_string())?;
     let tau = Vector7::zeros();
     let sim_ns = time_per_call(
         || {
             sim.step(std::hint::black_box(&tau)).unwrap();
         },
-        31,
+        21,
         1000,
     );
     println!(
@@ -458,11 +493,12 @@ pub fn bench() -> Result<(), String> {
         json!({
             "impedance_step": impedance,
             "pipeline": pipeline_ns,
-            "ratio": impedance / pipeline_ns,
+            "ratio": ratio,
             "impedance_step_lambda_aware": lambda_aware,
             "sim_step": sim_ns,
-            "unit": "ns (median)",
-            "model": "built-in panda (tip panda_link8, hand payload)"
+            "unit": "ns (median); ratio = median over rounds of step/pipeline, measured interleaved",
+            "model": "built-in panda (tip panda_link8, hand payload)",
+            "step_includes": "pipeline + impedance (ratio damping) + null-space centring/posture + safety"
         })
     );
     Ok(())

@@ -379,17 +379,15 @@ fn clamp_wrench(w: Vector6, max: &[f64; 2]) -> Vector6 {
     Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z)
 }
 
-/// Symmetric square root (or inverse square root) of a symmetric positive semi-definite 6×6
-/// matrix through its eigen-decomposition; eigenvalues are floored at `floor`. `None` when
-/// the iteration does not converge (never seen for finite input; bounded so it cannot hang).
-fn sym_sqrt(m: &Matrix6<f64>, floor: f64, inverse: bool) -> Option<Matrix6<f64>> {
+/// Symmetric square root and inverse square root of a symmetric positive semi-definite 6×6
+/// matrix from one eigen-decomposition; eigenvalues are floored at `floor` (> 0 for the
+/// inverse). `None` when the bounded iteration does not converge.
+fn sym_sqrt_pair(m: &Matrix6<f64>, floor: f64) -> Option<(Matrix6<f64>, Matrix6<f64>)> {
     let eig = SymmetricEigen::try_new(*m, f64::EPSILON, 200)?;
-    let mut d = eig.eigenvalues;
-    for v in d.iter_mut() {
-        let x = v.max(floor).sqrt();
-        *v = if inverse { 1.0 / x } else { x };
-    }
-    Some(eig.eigenvectors * Matrix6::from_diagonal(&d) * eig.eigenvectors.transpose())
+    let root = eig.eigenvalues.map(|v| v.max(floor).sqrt());
+    let inv = root.map(|v| if v > 0.0 { 1.0 / v } else { 0.0 });
+    let u = &eig.eigenvectors;
+    Some((u * Matrix6::from_diagonal(&root) * u.transpose(), u * Matrix6::from_diagonal(&inv) * u.transpose()))
 }
 
 /// Λ-aware damping matrix D = 2ζ·Λ^½·(Λ^-½·K·Λ^-½)^½·Λ^½ (the matrix generalisation of
@@ -402,9 +400,8 @@ pub fn lambda_aware_damping(task_inertia: &Matrix6<f64>, stiffness_base: &Matrix
     if !(task_inertia.iter().all(|v| v.is_finite()) && stiffness_base.iter().all(|v| v.is_finite())) {
         return None;
     }
-    let ls = sym_sqrt(task_inertia, 1e-9, false)?;
-    let lis = sym_sqrt(task_inertia, 1e-9, true)?;
-    let inner = sym_sqrt(&(lis * stiffness_base * lis), 0.0, false)?;
+    let (ls, lis) = sym_sqrt_pair(task_inertia, 1e-9)?;
+    let (inner, _) = sym_sqrt_pair(&(lis * stiffness_base * lis), 0.0)?;
     Some(ls * inner * ls * (2.0 * zeta))
 }
 
