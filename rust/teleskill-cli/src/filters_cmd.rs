@@ -13,7 +13,7 @@ use teleskill_filters::kalman::{ft_constant_model, ft_constant_rate_model, Gate,
 use teleskill_filters::lowpass::{BiquadFilter, BiquadInit, FrankaLowPass, MovingAverage};
 use teleskill_filters::metrics::{force_statistics, parse_study_csv, summarise, Summary, THESIS_TLX_SCALE_MAX, TLX_SUBSCALES};
 use teleskill_filters::perception::{contour_properties, mask_properties, shape_metrics, thickness_statistics, ultrasound_centre_deviation, Homography, RegionProperties, TableMapping};
-use teleskill_filters::smoothing::{savgol_filter, CriticallyDampedConfig, CriticallyDampedFilter};
+use teleskill_filters::smoothing::{savgol_filter, CriticallyDampedConfig, CriticallyDampedFilter, JerkLimitedConfig, JerkLimitedFilter};
 use teleskill_filters::wrench::{default_ft_kalman, FrankaWrenchFilter, ToolPayload, WrenchInput, WrenchPipeline, WrenchPipelineConfig};
 use teleskill_filters::Status;
 
@@ -484,6 +484,8 @@ pub fn bench() -> Result<(), String> {
     record("franka_wrench_filter", time_per_call(|| { let s = next(); franka.step(&Vector6::repeat(s), &rotation); std::hint::black_box(franka.output()); }, ROUNDS, BATCH));
     let mut smooth = CriticallyDampedFilter::<7>::new(CriticallyDampedConfig { dt: 0.001, natural_frequency: 30.0, max_velocity: 1.0, max_acceleration: 10.0 }, SVector::zeros()).map_err(err)?;
     record("critically_damped_7", time_per_call(|| { let s = next(); smooth.step(&SVector::repeat(s)); std::hint::black_box(smooth.position()); }, ROUNDS, BATCH));
+    let mut jerk = JerkLimitedFilter::<7>::new(JerkLimitedConfig { dt: 0.001, natural_frequency: 10.0, max_velocity: 1.0, max_acceleration: 5.0, max_jerk: 100.0 }, SVector::zeros()).map_err(err)?;
+    record("jerk_limited_7", time_per_call(|| { let s = next(); jerk.step(&SVector::repeat(s)); std::hint::black_box(jerk.position()); }, ROUNDS, BATCH));
     let mut emg = EmgProcessor::new(EmgConfig {
         sample_time: 0.005,
         envelope_cutoff_hz: 4.0,

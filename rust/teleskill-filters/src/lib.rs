@@ -7,7 +7,7 @@
 //! | [`lowpass`] | libfranka first-order low-pass, 2nd-order Butterworth, moving average |
 //! | [`kalman`] | fixed-size Kalman filter (Joseph form, χ² gate), F/T constant / constant-rate models |
 //! | [`wrench`] | F/T pipeline: tare, tool gravity, frames, covariance; `O_F_ext_hat_K` front-end; tool identification |
-//! | [`smoothing`] | critically-damped reference filter, Savitzky–Golay |
+//! | [`smoothing`] | critically-damped and jerk-limited online reference filters, Savitzky–Golay |
 //! | [`emg`] | Myo 8-channel envelope, MVC normalisation, co-contraction → stiffness scale |
 //! | [`perception`] | homography (normalised DLT), pixel→table, contour/mask moments, Table 6.1/6.2 metrics, eq 8.1 |
 //! | [`metrics`] | NASA-TLX, study summaries, contact-force statistics |

@@ -1,7 +1,7 @@
 //! Reference smoothing between a learned policy and the controller (thesis Ch. 8, the
 //! "trajectory smooth process" that raised the phantom success rate from 75 % to 90 %):
-//! an online critically-damped second-order reference filter with velocity/acceleration
-//! limits, and an offline Savitzky–Golay smoother.
+//! online, a critically-damped second-order reference filter with velocity/acceleration
+//! limits and a jerk-limited third-order one; offline, a Savitzky–Golay smoother.
 
 use crate::error::{check_positive, Error, Result, Status};
 use nalgebra::{DMatrix, SVector};
@@ -86,6 +86,92 @@ impl<const N: usize> CriticallyDampedFilter<N> {
                 self.position[i] += 0.5 * (v + v_limited) * dt;
                 self.velocity[i] = v_limited;
             }
+        }
+        Status::Updated
+    }
+}
+
+/// Configuration of [`JerkLimitedFilter`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JerkLimitedConfig {
+    /// Sample time [s].
+    pub dt: f64,
+    /// Triple-pole frequency ω [rad/s] of the unconstrained response.
+    pub natural_frequency: f64,
+    /// Per-axis limits [unit/s, unit/s², unit/s³]; `f64::INFINITY` for none (jerk must be finite).
+    pub max_velocity: f64,
+    pub max_acceleration: f64,
+    pub max_jerk: f64,
+}
+
+impl JerkLimitedConfig {
+    pub fn validate(&self) -> Result<()> {
+        check_positive(self.dt, "dt")?;
+        check_positive(self.natural_frequency, "natural_frequency")?;
+        check_positive(self.max_jerk, "max_jerk")?;
+        for (v, field) in [(self.max_velocity, "max_velocity"), (self.max_acceleration, "max_acceleration")] {
+            if v.is_nan() || v <= 0.0 {
+                return Err(Error::OutOfRange { field, reason: "must be > 0 (or infinite for no limit)" });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Online jerk-limited reference filter on `N` axes: a third-order tracker with a triple pole
+/// at −ω, `j = −ω³(x − r) − 3ω² ẋ − 3ω ẍ`, whose jerk is saturated to ±`max_jerk` and further
+/// bounded so that the acceleration stays within ±`max_acceleration` and within the braking
+/// envelope `|ẍ| ≤ √(2·j_max·(v_max ∓ ẋ))` — the acceleration from which full jerk brings ẍ
+/// to zero exactly at the speed limit (the time-optimal braking curve of third-order
+/// trajectory generators, e.g. Kröger & Wahl 2010, Reflexxes). Each sample integrates the
+/// constant jerk exactly: `x += v dt + a dt²/2 + j dt³/6`, `v += a dt + j dt²/2`, `a += j dt`.
+#[derive(Debug, Clone)]
+pub struct JerkLimitedFilter<const N: usize> {
+    config: JerkLimitedConfig,
+    position: SVector<f64, N>,
+    velocity: SVector<f64, N>,
+    acceleration: SVector<f64, N>,
+}
+
+impl<const N: usize> JerkLimitedFilter<N> {
+    /// Starts at rest at `initial`.
+    pub fn new(config: JerkLimitedConfig, initial: SVector<f64, N>) -> Result<Self> {
+        config.validate()?;
+        if initial.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { field: "initial" });
+        }
+        Ok(Self { config, position: initial, velocity: SVector::zeros(), acceleration: SVector::zeros() })
+    }
+
+    pub fn position(&self) -> &SVector<f64, N> {
+        &self.position
+    }
+    pub fn velocity(&self) -> &SVector<f64, N> {
+        &self.velocity
+    }
+    pub fn acceleration(&self) -> &SVector<f64, N> {
+        &self.acceleration
+    }
+
+    /// Advances one sample towards `target`; a non-finite target is rejected and the state kept.
+    pub fn step(&mut self, target: &SVector<f64, N>) -> Status {
+        if target.iter().any(|v| !v.is_finite()) {
+            return Status::RejectedNonFinite;
+        }
+        let c = &self.config;
+        let (w, dt, jmax) = (c.natural_frequency, c.dt, c.max_jerk);
+        for i in 0..N {
+            let (x, v, a) = (self.position[i], self.velocity[i], self.acceleration[i]);
+            let j_des = -w * w * w * (x - target[i]) - 3.0 * w * w * v - 3.0 * w * a;
+            let a_hi = c.max_acceleration.min((2.0 * jmax * (c.max_velocity - v).max(0.0)).sqrt());
+            let a_lo = -c.max_acceleration.min((2.0 * jmax * (c.max_velocity + v).max(0.0)).sqrt());
+            // Jerk that keeps the next acceleration inside [a_lo, a_hi], within ±j_max.
+            let j_hi = ((a_hi - a) / dt).min(jmax).max(-jmax);
+            let j_lo = ((a_lo - a) / dt).max(-jmax).min(jmax);
+            let j = j_des.clamp(j_lo.min(j_hi), j_hi.max(j_lo));
+            self.position[i] = x + v * dt + a * dt * dt / 2.0 + j * dt * dt * dt / 6.0;
+            self.velocity[i] = v + a * dt + j * dt * dt / 2.0;
+            self.acceleration[i] = a + j * dt;
         }
         Status::Updated
     }
@@ -201,6 +287,56 @@ mod tests {
         assert_eq!(f.step(&SVector::from([f64::NAN, 0.0])), Status::RejectedNonFinite);
         assert_eq!((*f.position(), *f.velocity()), (p, v));
         assert!(CriticallyDampedFilter::<1>::new(cfg((0.0, 1.0)), SVector::zeros()).is_err());
+    }
+
+    fn jerk_cfg(v: f64, a: f64, j: f64) -> JerkLimitedConfig {
+        JerkLimitedConfig { dt: 0.001, natural_frequency: 10.0, max_velocity: v, max_acceleration: a, max_jerk: j }
+    }
+
+    #[test]
+    fn jerk_filter_unconstrained_follows_the_triple_pole() {
+        let mut f = JerkLimitedFilter::<1>::new(jerk_cfg(f64::INFINITY, f64::INFINITY, 1e9), SVector::zeros()).unwrap();
+        let r = SVector::from_element(1.0);
+        let mut worst = 0.0f64;
+        let mut last = 0.0;
+        for k in 1..=3000 {
+            f.step(&r);
+            let wt = 10.0 * k as f64 * 0.001;
+            let exact = 1.0 - (-wt).exp() * (1.0 + wt + wt * wt / 2.0);
+            worst = worst.max((f.position()[0] - exact).abs());
+            assert!(f.position()[0] >= last - 1e-15 && f.position()[0] <= 1.0 + 1e-9, "k={k} {} {last}", f.position()[0]);
+            last = f.position()[0];
+        }
+        // Forward (constant-jerk) discretisation at ω·dt = 0.01: first-order error ~ ω·dt, and
+        // its poles are not exactly real, hence the 1e-9 overshoot allowance above.
+        assert!(worst < 2e-3, "{worst}");
+        assert!((f.position()[0] - 1.0).abs() < 1e-4);
+    }
+
+    #[test]
+    fn jerk_filter_respects_limits() {
+        let (vmax, amax, jmax) = (0.4, 1.5, 20.0);
+        let mut f = JerkLimitedFilter::<2>::new(jerk_cfg(vmax, amax, jmax), SVector::zeros()).unwrap();
+        let r = SVector::from([1.0, -0.3]);
+        let (mut peak_v, mut peak_a) = (0.0f64, 0.0f64);
+        for _ in 0..8000 {
+            let a0 = *f.acceleration();
+            f.step(&r);
+            for i in 0..2 {
+                assert!(((f.acceleration()[i] - a0[i]) / 0.001).abs() <= jmax * (1.0 + 1e-12));
+                assert!(f.acceleration()[i].abs() <= amax + 1e-12);
+                assert!(f.velocity()[i].abs() <= vmax + 0.02 * vmax, "{}", f.velocity()[i]);
+                peak_v = peak_v.max(f.velocity()[i].abs());
+                peak_a = peak_a.max(f.acceleration()[i].abs());
+            }
+        }
+        assert!((f.position() - r).amax() < 1e-3, "{}", f.position());
+        // The limits were active, not vacuous.
+        assert!(peak_v > 0.9 * vmax && peak_a > 0.9 * amax, "{peak_v} {peak_a}");
+        let (p, v) = (*f.position(), *f.velocity());
+        assert_eq!(f.step(&SVector::from([0.0, f64::INFINITY])), Status::RejectedNonFinite);
+        assert_eq!((*f.position(), *f.velocity()), (p, v));
+        assert!(JerkLimitedFilter::<1>::new(jerk_cfg(1.0, 1.0, f64::INFINITY), SVector::zeros()).is_err());
     }
 
     #[test]

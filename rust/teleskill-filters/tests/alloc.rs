@@ -8,7 +8,7 @@ use teleskill_filters::emg::{EmgConfig, EmgProcessor};
 use teleskill_filters::kalman::{ft_constant_rate_model, Gate, KalmanFilter, KalmanState, CHI2_999};
 use teleskill_filters::lowpass::{BiquadFilter, BiquadInit, FrankaLowPass, MovingAverage};
 use teleskill_filters::perception::TableMapping;
-use teleskill_filters::smoothing::{CriticallyDampedConfig, CriticallyDampedFilter};
+use teleskill_filters::smoothing::{CriticallyDampedConfig, CriticallyDampedFilter, JerkLimitedConfig, JerkLimitedFilter};
 use teleskill_filters::wrench::{default_ft_kalman, FrankaWrenchFilter, ToolPayload, WrenchInput, WrenchPipeline, WrenchPipelineConfig};
 
 struct Counting;
@@ -71,6 +71,11 @@ fn filter_steps_do_not_allocate() {
         SVector::zeros(),
     )
     .unwrap();
+    let mut jerk = JerkLimitedFilter::<7>::new(
+        JerkLimitedConfig { dt: 0.001, natural_frequency: 10.0, max_velocity: 1.0, max_acceleration: 5.0, max_jerk: 100.0 },
+        SVector::zeros(),
+    )
+    .unwrap();
     let mut emg = EmgProcessor::new(EmgConfig {
         sample_time: 0.005,
         envelope_cutoff_hz: 4.0,
@@ -101,12 +106,13 @@ fn filter_steps_do_not_allocate() {
         pipe.step(&WrenchInput { raw_in_sensor: z, o_r_ee: rotation });
         franka.step(&z, &rotation);
         smooth.step(&SVector::repeat(s));
+        jerk.step(&SVector::repeat(s));
         emg.step(&[s * 30.0; 8]);
         if let Some(p) = table.table([300.0 + s, 200.0]) {
             checksum += p[0];
         }
         checksum += lp.output()[0] + bw.output()[0] + ma.output()[0] + kf6.state().x[0] + kf12.state().x[0];
-        checksum += pipe.output().in_base[2] + franka.output().in_ee[0] + smooth.position()[0] + emg.output().stiffness_scale;
+        checksum += pipe.output().in_base[2] + franka.output().in_ee[0] + smooth.position()[0] + jerk.position()[0] + emg.output().stiffness_scale;
     }
     let during = allocations() - before;
     std::hint::black_box(checksum);
