@@ -279,7 +279,7 @@ def test_mujoco_force_10n_on_plane(tmp_path):
     overshoot = forces.max() - 10.0
     steady = float(np.mean(np.abs(forces[-1000:] - 10.0)))
     print(f"MuJoCo 10 N: contact before switch {f_before:.2f} N, overshoot {overshoot:.3f} N, "
-          f"steady |error| {steady:.4f} N, max Δτ {rig.max_rate:.3f}")
+          f"steady |error| {steady:.2e} N, max Δτ {rig.max_rate:.3f}")
     assert overshoot < 2.0
     assert steady < 0.5
     assert abs(rig.last["pose_error"][0]) < 2e-3 and abs(rig.last["pose_error"][1]) < 2e-3

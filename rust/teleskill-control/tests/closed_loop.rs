@@ -83,7 +83,7 @@ fn rolling_stroke_back_and_forth_tracks_within_2mm() {
 #[test]
 fn hybrid_force_10n_on_plane_settles_without_overshoot() {
     let (overshoot, err, rig) = press(10.0);
-    println!("force 10 N: overshoot {overshoot:.3} N, steady |error| {err:.4} N");
+    println!("force 10 N: overshoot {overshoot:.3} N, steady |error| {err:.1e} N");
     assert!(overshoot < 2.0, "{overshoot}");
     assert!(err < 0.5, "{err}");
     assert_eq!(rig.ctrl.mode(), Mode::Hybrid);
