@@ -12,17 +12,19 @@ URDF="$PREFIX/share/example-robot-data/robots/panda_description/urdf/panda.urdf"
 OUT=build/bench
 mkdir -p "$OUT"
 EXE="$OUT/pinocchio_pipeline"
-if [ ! -x "$EXE" ] || [ bench/pinocchio_pipeline.cpp -nt "$EXE" ]; then
+"$PYTHON" bench/pinocchio_panda_model.py "$URDF" "$OUT/panda_model.hpp.new"
+cmp -s "$OUT/panda_model.hpp.new" "$OUT/panda_model.hpp" || mv "$OUT/panda_model.hpp.new" "$OUT/panda_model.hpp"
+if [ ! -x "$EXE" ] || [ bench/pinocchio_pipeline.cpp -nt "$EXE" ] || [ "$OUT/panda_model.hpp" -nt "$EXE" ]; then
   echo "compiling Pinocchio benchmark (takes a few minutes)..." >&2
-  g++ -O3 -march=native -DNDEBUG -std=c++17 bench/pinocchio_pipeline.cpp -o "$EXE" -w \
-    -I"$PREFIX/include" -I"$PREFIX/include/eigen3" -I/usr/include/eigen3 \
+  # header-only: the model is built by generated code (see bench/pinocchio_panda_model.py)
+  g++ -O3 -march=native -DNDEBUG -std=c++17 bench/pinocchio_pipeline.cpp -o "$EXE" -w -I"$OUT" \
+    -I"$PREFIX/include" -I/usr/include/eigen3 \
     -DBOOST_MPL_LIMIT_LIST_SIZE=30 -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 -DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS \
-    -DBOOST_FUSION_INVOKE_MAX_ARITY=12 -DPINOCCHIO_WITH_URDFDOM \
-    -L"$PREFIX/lib" -Wl,-rpath,"$PREFIX/lib" -lpinocchio_parsers -lpinocchio_default -lurdfdom_model -lconsole_bridge -ltinyxml2
+    -DBOOST_FUSION_INVOKE_MAX_ARITY=12
 fi
 cargo build --release -q -p teleskill-cli
 OURS=$(./target/release/teleskill bench dynamics)
-THEIRS=$("$EXE" "$URDF")
+THEIRS=$("$EXE")
 echo "teleskill: $OURS"
 echo "pinocchio: $THEIRS"
 "$PYTHON" - "$OURS" "$THEIRS" <<'PY'
@@ -31,3 +33,13 @@ ours, theirs = json.loads(sys.argv[1]), json.loads(sys.argv[2])
 for k in ("mass_matrix", "nonlinear_effects", "jacobian", "pipeline"):
     print(f"{k:>18}: teleskill {ours[k]:8.1f} ns  pinocchio {theirs[k]:8.1f} ns  ratio {ours[k] / theirs[k]:.2f}")
 PY
+
+# Load-independent second opinion: instructions per pipeline call under callgrind.
+if command -v valgrind >/dev/null 2>&1; then
+  N=2000
+  cargo build --release -q -p teleskill --example profile_pipeline
+  count() { valgrind --tool=callgrind --callgrind-out-file=/dev/null "$@" 2>&1 | sed -n 's/.*Collected : \([0-9]*\).*/\1/p'; }
+  ours1=$(count target/release/examples/profile_pipeline pipeline 1); ours=$(count target/release/examples/profile_pipeline pipeline $((N + 1)))
+  theirs1=$(count "$EXE" count 1); theirs=$(count "$EXE" count $((N + 1)))
+  "$PYTHON" -c "o=($ours-$ours1)/$N; t=($theirs-$theirs1)/$N; print(f'instructions per pipeline call: teleskill {o:.0f}  pinocchio {t:.0f}  ratio {o/t:.2f}')"
+fi

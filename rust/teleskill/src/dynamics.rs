@@ -574,7 +574,8 @@ pub fn task_space<D: Dim>(data: &mut DynamicsData<D>) -> Result<()>
 where
     DefaultAllocator: Allocator<D> + Allocator<D, D> + Allocator<U6, D> + Allocator<D, U6>,
 {
-    let n = data.nq;
+    // nrows() is a compile-time constant for fixed sizes, which lets the loops below unroll.
+    let n = data.mass_matrix.nrows();
     data.mass_cholesky.copy_from(&data.mass_matrix);
     if !cholesky_in_place(&mut data.mass_cholesky) {
         return Err(Error::NotPositiveDefinite { what: "M(q)" });
