@@ -12,9 +12,9 @@ use crate::lowpass::{BiquadFilter, BiquadInit};
 
 /// Myo armband channel count.
 pub const MYO_CHANNELS: usize = 8;
-/// Myo armband sample rate [Hz].
+/// Myo armband sample rate \[Hz\].
 pub const MYO_SAMPLE_RATE_HZ: f64 = 200.0;
-/// Envelope cutoff [Hz]; 2–6 Hz is the usual linear-envelope range for muscle force.
+/// Envelope cutoff \[Hz\]; 2–6 Hz is the usual linear-envelope range for muscle force.
 pub const DEFAULT_ENVELOPE_CUTOFF_HZ: f64 = 4.0;
 
 /// Static configuration, validated by [`EmgProcessor::new`].
@@ -70,12 +70,12 @@ impl EmgConfig {
 pub struct EmgOutput {
     /// Low-passed rectified signal per channel.
     pub envelope: [f64; MYO_CHANNELS],
-    /// `(envelope − rest)/(mvc − rest)` clamped to [0, 1].
+    /// `(envelope − rest)/(mvc − rest)` clamped to \[0, 1\].
     pub normalised: [f64; MYO_CHANNELS],
     /// Mean normalised activation of the agonist / antagonist channels.
     pub agonist: f64,
     pub antagonist: f64,
-    /// `min(agonist, antagonist)` ∈ [0, 1].
+    /// `min(agonist, antagonist)` ∈ \[0, 1\].
     pub cocontraction: f64,
     /// Linear map of the co-contraction onto `[min_scale, max_scale]`.
     pub stiffness_scale: f64,

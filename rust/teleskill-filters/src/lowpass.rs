@@ -8,11 +8,11 @@
 use crate::error::{check_finite, check_positive, Error, Result, Status};
 use std::f64::consts::{PI, SQRT_2};
 
-/// libfranka's default cutoff frequency `kDefaultCutoffFrequency` [Hz].
+/// libfranka's default cutoff frequency `kDefaultCutoffFrequency` \[Hz\].
 pub const DEFAULT_CUTOFF_HZ: f64 = 100.0;
-/// libfranka's maximum cutoff frequency `kMaxCutoffFrequency` [Hz].
+/// libfranka's maximum cutoff frequency `kMaxCutoffFrequency` \[Hz\].
 pub const MAX_CUTOFF_HZ: f64 = 1000.0;
-/// The Franka control period [s].
+/// The Franka control period \[s\].
 pub const FRANKA_SAMPLE_TIME_S: f64 = 0.001;
 
 /// Gain of libfranka's first-order low-pass, `gain = T / (T + 1/(2π f_c))`
@@ -47,7 +47,7 @@ pub struct FrankaLowPass<const N: usize> {
 }
 
 impl<const N: usize> FrankaLowPass<N> {
-    /// `sample_time` [s] > 0, `0 < cutoff_hz ≤` [`MAX_CUTOFF_HZ`] (libfranka's limit).
+    /// `sample_time` \[s\] > 0, `0 < cutoff_hz ≤` [`MAX_CUTOFF_HZ`] (libfranka's limit).
     pub fn new(sample_time: f64, cutoff_hz: f64) -> Result<Self> {
         check_positive(sample_time, "sample_time")?;
         check_positive(cutoff_hz, "cutoff_hz")?;

@@ -66,7 +66,7 @@ pub fn weighted_tlx(ratings: &[f64; 6], weights: &[f64; 6], scale_max: f64) -> R
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceStatistics {
     pub mean: f64,
-    /// Unbiased sample variance [N²].
+    /// Unbiased sample variance \[N²\].
     pub variance: f64,
     /// Mean absolute error against the desired force (NaN without one).
     pub mean_abs_error: f64,

@@ -163,7 +163,7 @@ impl TableMapping {
         self.image_to_rectified.map(pixel)
     }
 
-    /// Table coordinates [m] of an image pixel (origin at the first marker).
+    /// Table coordinates \[m\] of an image pixel (origin at the first marker).
     pub fn table(&self, pixel: [f64; 2]) -> Option<[f64; 2]> {
         self.rectified(pixel).map(|r| [r[0] * self.metres_per_px, r[1] * self.metres_per_px])
     }
@@ -189,7 +189,7 @@ pub struct RegionProperties {
     pub moments: Moments,
     pub area: f64,
     pub centroid: [f64; 2],
-    /// Angle of the major axis from +x [rad], in (−π/2, π/2].
+    /// Angle of the major axis from +x \[rad\], in (−π/2, π/2].
     pub orientation: f64,
     /// Full lengths `4√λ` of the equal-moment ellipse along the major/minor axes.
     pub major_axis: f64,
@@ -291,7 +291,7 @@ pub fn mask_properties(mask: &[u8], width: usize, height: usize) -> Result<Regio
 /// Shape similarity against a desired circle (thesis Table 6.1; X/Y axes of Fig. 6.4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShapeMetrics {
-    /// Extent along x (`max x − min x`) minus the desired diameter, absolute [unit of input].
+    /// Extent along x (`max x − min x`) minus the desired diameter, absolute \[unit of input\].
     pub x_error: f64,
     pub y_error: f64,
     /// x extent / y extent.

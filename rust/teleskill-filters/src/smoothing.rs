@@ -9,13 +9,13 @@ use nalgebra::{DMatrix, SVector};
 /// Configuration of [`CriticallyDampedFilter`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CriticallyDampedConfig {
-    /// Sample time [s].
+    /// Sample time \[s\].
     pub dt: f64,
-    /// Natural frequency ω [rad/s]; the step response reaches 95 % after ≈ 4.74/ω.
+    /// Natural frequency ω \[rad/s\]; the step response reaches 95 % after ≈ 4.74/ω.
     pub natural_frequency: f64,
-    /// Per-axis speed limit [unit/s]; `f64::INFINITY` for none.
+    /// Per-axis speed limit \[unit/s\]; `f64::INFINITY` for none.
     pub max_velocity: f64,
-    /// Per-axis acceleration limit [unit/s²]; `f64::INFINITY` for none.
+    /// Per-axis acceleration limit \[unit/s²\]; `f64::INFINITY` for none.
     pub max_acceleration: f64,
 }
 
@@ -94,11 +94,11 @@ impl<const N: usize> CriticallyDampedFilter<N> {
 /// Configuration of [`JerkLimitedFilter`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JerkLimitedConfig {
-    /// Sample time [s].
+    /// Sample time \[s\].
     pub dt: f64,
-    /// Triple-pole frequency ω [rad/s] of the unconstrained response.
+    /// Triple-pole frequency ω \[rad/s\] of the unconstrained response.
     pub natural_frequency: f64,
-    /// Per-axis limits [unit/s, unit/s², unit/s³]; `f64::INFINITY` for none (jerk must be finite).
+    /// Per-axis limits \[unit/s, unit/s², unit/s³\]; `f64::INFINITY` for none (jerk must be finite).
     pub max_velocity: f64,
     pub max_acceleration: f64,
     pub max_jerk: f64,

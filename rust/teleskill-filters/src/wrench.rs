@@ -14,14 +14,14 @@ use crate::error::{check_finite, Error, Result, Status};
 use crate::kalman::{Gate, KalmanFilter, KalmanModel, KalmanState};
 use nalgebra::{Matrix3, Matrix4, Matrix6, SMatrix, SVector, Vector3, Vector4, Vector6};
 
-/// Gravity magnitude used by the dynamics model (`teleskill::model::STANDARD_GRAVITY`) [m/s²].
+/// Gravity magnitude used by the dynamics model (`teleskill::model::STANDARD_GRAVITY`) \[m/s²\].
 pub const STANDARD_GRAVITY: f64 = 9.81;
 /// Orthonormality tolerance for rotation matrices given in configurations.
 const ROTATION_TOLERANCE: f64 = 1e-9;
 /// Smallest admissible ratio of singular values in [`identify_tool`]'s normal equations.
 const IDENTIFICATION_MIN_CONDITION: f64 = 1e-6;
 
-/// A rigid transform: rotation (orthonormal, det +1) and translation [m].
+/// A rigid transform: rotation (orthonormal, det +1) and translation \[m\].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Transform {
     pub rotation: Matrix3<f64>,
@@ -52,7 +52,7 @@ fn validate_rotation(r: &Matrix3<f64>, field: &'static str) -> Result<()> {
 }
 
 /// The tool beyond the sensor, in the dynamics model's (libfranka's) payload convention:
-/// mass [kg] and centre of mass in the flange frame `F_x_Cee` [m].
+/// mass \[kg\] and centre of mass in the flange frame `F_x_Cee` \[m\].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ToolPayload {
     pub mass: f64,
@@ -68,7 +68,7 @@ pub struct WrenchPipelineConfig {
     pub flange_t_ee: Transform,
     /// Tool mass and centre of mass (flange frame).
     pub tool: ToolPayload,
-    /// Gravity acceleration in the base frame [m/s²], normally `(0, 0, −9.81)`.
+    /// Gravity acceleration in the base frame \[m/s²\], normally `(0, 0, −9.81)`.
     pub gravity_in_base: Vector3<f64>,
 }
 
@@ -121,7 +121,7 @@ pub struct WrenchInput {
     pub o_r_ee: Matrix3<f64>,
 }
 
-/// Filtered contact wrench in three frames, with covariances (6×6, same frames, [N², N²m, N²m²]).
+/// Filtered contact wrench in three frames, with covariances (6×6, same frames, \[N², N²m, N²m²\]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WrenchOutput {
     pub in_sensor: Vector6<f64>,
@@ -336,11 +336,11 @@ pub struct StaticReading {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IdentifiedTool {
     pub mass: f64,
-    /// Centre of mass in the sensor frame [m].
+    /// Centre of mass in the sensor frame \[m\].
     pub com_in_sensor: Vector3<f64>,
     /// Sensor bias `[f; τ]` in the sensor frame.
     pub bias: Vector6<f64>,
-    /// RMS force and torque residuals of the fit [N], [N·m].
+    /// RMS force and torque residuals of the fit \[N\], \[N·m\].
     pub rms_force_residual: f64,
     pub rms_torque_residual: f64,
 }
