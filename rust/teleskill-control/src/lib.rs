@@ -30,7 +30,7 @@ pub mod teleop;
 
 pub use controller::{ControlInput, ControlOutput, ControllerConfig, Mode, Status, TaskController};
 pub use safety::{SafetyConfig, SafetyCounters, SafetyLayer};
-pub use sim::{PlaneContact, SimConfig, Simulator};
+pub use sim::{PlaneContact, SimConfig, Simulator, SimulatorN};
 
 /// Degrees of freedom of the fixed-size fast path (Franka Panda).
 pub const DOF: usize = 7;

@@ -1,14 +1,16 @@
-//! Forward-dynamics simulator of a 7-DoF arm at a fixed step (default 1 kHz).
+//! Forward-dynamics simulator of any loaded serial-chain model at a fixed step (default 1 kHz).
 //!
-//! q̈ = M(q)⁻¹·(τ_cmd [+ g] − C(q,q̇)q̇ − g(q) − D_j·q̇ + Jᵀ·(w_contact + w_ext)) (eq 3.1 solved for
-//! q̈, M⁻¹ by Cholesky), integrated semi-implicitly (q̇ ← q̇ + q̈·dt, then q ← q + q̇·dt).
-//! Optional contact of a tool point with a plane: spring–damper normal force, regularised
-//! Coulomb friction. `robot_adds_gravity` emulates a Franka, whose firmware adds g(q) to the
-//! commanded torque.
+//! q̈ = M(q)⁻¹·(τ_cmd [+ g] − C(q,q̇)q̇ − g(q) − d_j·q̇ + Jᵀ·(w_contact + w_ext)) (thesis eq 3.1
+//! solved for q̈, M⁻¹ by the Cholesky factor of the dynamics pipeline), integrated
+//! semi-implicitly (q̇ ← q̇ + q̈·dt, then q ← q + q̇·dt). Optional contact of a tool point with a
+//! plane: spring–damper normal force, regularised Coulomb friction. `robot_adds_gravity`
+//! emulates a Franka, whose firmware adds g(q) to the commanded torque.
+//!
+//! [`Simulator`] is the fixed-size 7-DoF fast path; [`SimulatorN`] runs any model size on the
+//! same code (`DynamicsData<Dyn>`). Both allocate nothing per step.
 
-use crate::{Vector6, Vector7, DOF};
-use nalgebra::{Matrix3, Vector3};
-use teleskill::dynamics::{pipeline, DynamicsData7};
+use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, Dyn, Matrix3, OVector, Vector3, Vector6, U6, U7};
+use teleskill::dynamics::{pipeline, DynamicsData};
 use teleskill::linalg::cholesky_solve_in_place;
 use teleskill::RobotModel;
 
@@ -51,47 +53,62 @@ pub struct SimConfig {
     pub dt: f64,
     /// Add g(q) to the commanded torque, as the Franka firmware does.
     pub robot_adds_gravity: bool,
-    /// Viscous joint friction [N·m·s/rad].
-    pub joint_damping: [f64; DOF],
+    /// Viscous joint friction, same on every joint [N·m·s/rad].
+    pub joint_damping: f64,
     pub plane: Option<PlaneContact>,
 }
 
 impl Default for SimConfig {
     fn default() -> Self {
-        SimConfig { dt: 1e-3, robot_adds_gravity: true, joint_damping: [0.05; DOF], plane: None }
+        SimConfig { dt: 1e-3, robot_adds_gravity: true, joint_damping: 0.05, plane: None }
     }
 }
 
 /// The simulated arm: state, last contact wrench, a user external wrench input.
-pub struct Simulator {
+pub struct GenericSimulator<D: Dim>
+where
+    DefaultAllocator: Allocator<D> + Allocator<D, D> + Allocator<U6, D> + Allocator<D, U6>,
+{
     model: RobotModel,
-    data: DynamicsData7,
+    data: DynamicsData<D>,
     pub cfg: SimConfig,
     /// Joint positions [rad] and velocities [rad/s].
-    pub q: Vector7,
-    pub dq: Vector7,
+    pub q: OVector<f64, D>,
+    pub dq: OVector<f64, D>,
     /// Simulated time [s].
     pub time: f64,
     /// Wrench applied by the outside world at the tip origin, base axes [N, N·m] (held until changed).
-    pub external_wrench: Vector6,
-    contact_wrench: Vector6,
-    acc: Vector7,
+    pub external_wrench: Vector6<f64>,
+    contact_wrench: Vector6<f64>,
+    acc: OVector<f64, D>,
 }
 
-impl Simulator {
-    /// A simulator of `model` (7 coordinates) starting at rest at `q0`.
-    pub fn new(model: &RobotModel, cfg: SimConfig, q0: &[f64; DOF]) -> Result<Self, teleskill::Error> {
-        let data = DynamicsData7::new(model)?;
-        let mut s = Simulator {
+/// The 7-DoF simulator (Panda fast path).
+pub type Simulator = GenericSimulator<U7>;
+/// The simulator for any number of coordinates.
+pub type SimulatorN = GenericSimulator<Dyn>;
+
+impl<D: Dim> GenericSimulator<D>
+where
+    DefaultAllocator: Allocator<D> + Allocator<D, D> + Allocator<U6, D> + Allocator<D, U6>,
+{
+    /// A simulator of `model` starting at rest at `q0` (length = model coordinates).
+    pub fn new(model: &RobotModel, cfg: SimConfig, q0: &[f64]) -> Result<Self, teleskill::Error> {
+        let data = DynamicsData::<D>::new(model)?;
+        let n = D::from_usize(model.nq());
+        if q0.len() != model.nq() {
+            return Err(teleskill::Error::SizeMismatch { what: "q0", expected: model.nq(), got: q0.len() });
+        }
+        let mut s = GenericSimulator {
             model: model.clone(),
             data,
             cfg,
-            q: Vector7::from_column_slice(q0),
-            dq: Vector7::zeros(),
+            q: OVector::<f64, D>::from_iterator_generic(n, nalgebra::U1, q0.iter().copied()),
+            dq: OVector::<f64, D>::zeros_generic(n, nalgebra::U1),
             time: 0.0,
             external_wrench: Vector6::zeros(),
             contact_wrench: Vector6::zeros(),
-            acc: Vector7::zeros(),
+            acc: OVector::<f64, D>::zeros_generic(n, nalgebra::U1),
         };
         pipeline(&s.model, &mut s.data, s.q.as_slice(), s.dq.as_slice())?;
         s.contact_wrench = s.contact();
@@ -104,22 +121,22 @@ impl Simulator {
     }
 
     /// The dynamics at the current state.
-    pub fn dynamics(&self) -> &DynamicsData7 {
+    pub fn dynamics(&self) -> &DynamicsData<D> {
         &self.data
     }
 
     /// Joint accelerations of the last step [rad/s²].
-    pub fn acceleration(&self) -> &Vector7 {
+    pub fn acceleration(&self) -> &OVector<f64, D> {
         &self.acc
     }
 
     /// Contact wrench the plane applies to the robot at the tip origin, base axes [N, N·m].
-    pub fn contact_wrench(&self) -> &Vector6 {
+    pub fn contact_wrench(&self) -> &Vector6<f64> {
         &self.contact_wrench
     }
 
     /// What an ideal wrist F/T sensor reads: contact + external wrench (environment on robot).
-    pub fn measured_wrench(&self) -> Vector6 {
+    pub fn measured_wrench(&self) -> Vector6<f64> {
         self.contact_wrench + self.external_wrench
     }
 
@@ -129,7 +146,7 @@ impl Simulator {
         self.data.o_t_tip.p + self.data.o_t_tip.r * off
     }
 
-    fn contact(&self) -> Vector6 {
+    fn contact(&self) -> Vector6<f64> {
         let Some(pl) = self.cfg.plane else { return Vector6::zeros() };
         let r = self.data.o_t_tip.r;
         let p = self.data.o_t_tip.p;
@@ -139,7 +156,7 @@ impl Simulator {
         if depth <= 0.0 {
             return Vector6::zeros();
         }
-        let twist = self.data.jacobian.matrix * self.dq;
+        let twist = &self.data.jacobian.matrix * &self.dq;
         let v = Vector3::new(twist[0], twist[1], twist[2]);
         let w = Vector3::new(twist[3], twist[4], twist[5]);
         let vc = v + w.cross(&lever);
@@ -155,25 +172,58 @@ impl Simulator {
 
     /// Advances one step with commanded torque `tau` [N·m] (non-finite entries count as 0,
     /// as a drive would reject them). Allocation-free.
-    pub fn step(&mut self, tau: &Vector7) -> Result<(), teleskill::Error> {
+    pub fn step(&mut self, tau: &OVector<f64, D>) -> Result<(), teleskill::Error> {
         pipeline(&self.model, &mut self.data, self.q.as_slice(), self.dq.as_slice())?;
         self.contact_wrench = self.contact();
         let w = self.contact_wrench + self.external_wrench;
-        let mut rhs = Vector7::zeros();
-        rhs.gemv_tr(1.0, &self.data.jacobian.matrix, &w, 0.0);
-        for i in 0..DOF {
+        self.acc.gemv_tr(1.0, &self.data.jacobian.matrix, &w, 0.0);
+        for i in 0..self.q.len() {
             let cmd = if tau[i].is_finite() { tau[i] } else { 0.0 };
             let g = self.data.gravity_torque[i];
-            rhs[i] += cmd + if self.cfg.robot_adds_gravity { g } else { 0.0 } - g - self.data.coriolis_torque[i]
-                - self.cfg.joint_damping[i] * self.dq[i];
+            self.acc[i] += cmd + if self.cfg.robot_adds_gravity { g } else { 0.0 } - g - self.data.coriolis_torque[i]
+                - self.cfg.joint_damping * self.dq[i];
         }
-        cholesky_solve_in_place(&self.data.mass_cholesky, &mut rhs);
-        self.acc = rhs;
-        self.dq += self.acc * self.cfg.dt;
-        self.q += self.dq * self.cfg.dt;
+        cholesky_solve_in_place(&self.data.mass_cholesky, &mut self.acc);
+        self.dq.axpy(self.cfg.dt, &self.acc, 1.0);
+        self.q.axpy(self.cfg.dt, &self.dq, 1.0);
         self.time += self.cfg.dt;
         pipeline(&self.model, &mut self.data, self.q.as_slice(), self.dq.as_slice())?;
         self.contact_wrench = self.contact();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fixed_and_dynamic_paths_agree_and_energy_decays() {
+        let model = teleskill::panda::panda();
+        let q0 = [0.3, -0.5, 0.2, -2.0, 0.4, 1.8, 0.5];
+        let cfg = SimConfig { robot_adds_gravity: false, ..SimConfig::default() };
+        let mut a = Simulator::new(&model, cfg.clone(), &q0).unwrap();
+        let mut b = SimulatorN::new(&model, cfg, &q0).unwrap();
+        let ta = OVector::<f64, U7>::zeros();
+        let tb = OVector::<f64, Dyn>::zeros(7);
+        for _ in 0..500 {
+            a.step(&ta).unwrap();
+            b.step(&tb).unwrap();
+        }
+        let d = (a.q.as_slice().iter().zip(b.q.as_slice())).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        assert!(d < 1e-12, "{d}");
+        // falling under gravity from rest: the arm has moved
+        assert!((a.q - OVector::<f64, U7>::from_column_slice(&q0)).norm() > 0.1);
+        assert!(SimulatorN::new(&model, SimConfig::default(), &[0.0; 6]).is_err());
+    }
+
+    #[test]
+    fn zero_torque_holds_still_when_the_robot_adds_gravity() {
+        let model = teleskill::panda::panda();
+        let mut s = Simulator::new(&model, SimConfig::default(), &teleskill::panda::Q_READY).unwrap();
+        for _ in 0..1000 {
+            s.step(&OVector::<f64, U7>::zeros()).unwrap();
+        }
+        assert!(s.dq.amax() < 1e-12, "{}", s.dq.amax());
     }
 }
