@@ -225,7 +225,7 @@ pub fn bench() -> Result<(), String> {
     let demo = bench_demo(10_000);
     let cfg = LearnConfig::default();
     let mut learn = Vec::new();
-    for _ in 0..7 {
+    for _ in 0..11 {
         let t0 = std::time::Instant::now();
         let m = fit_cartesian(&demo, &cfg).map_err(|e| e.to_string())?;
         learn.push(t0.elapsed().as_secs_f64() * 1e3);

@@ -4,8 +4,8 @@ use crate::error::Error;
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
-/// Arguments `h(x−c)²` beyond this (relative to the nearest basis) contribute < e⁻⁴⁰ and are skipped.
-const NEGLIGIBLE_EXPONENT: f64 = 40.0;
+/// Arguments `h(x−c)²` beyond this (relative to the nearest basis) contribute < e⁻³⁰ (1e-13) and are skipped.
+const NEGLIGIBLE_EXPONENT: f64 = 30.0;
 
 /// The canonical system `τ ẋ = −α_x x / (1 + α_e ε²)` (thesis eq. 4.8 with the phase-stopping
 /// coupling of Ijspeert et al. 2013, §3.1, where ε is the tracking error).
@@ -141,7 +141,7 @@ impl Basis {
     }
 
     /// Normalised activations `ψ_i(x)/Σψ` into `out` (len N); returns the index range `[lo, hi)`
-    /// outside which they are negligible (< e⁻⁴⁰). Allocation-free.
+    /// outside which they are negligible (< e⁻³⁰). Allocation-free.
     pub fn normalized_into(&self, x: f64, out: &mut [f64]) -> (usize, usize) {
         let m = self.min_exponent(x);
         let mut den = 0.0;

@@ -53,3 +53,15 @@ fn smoothing_does_not_pin_edges_to_noisy_samples() {
     // Truth is 0; a 1 mm-noise sample must not survive at either edge.
     assert!(v[0].abs() < 0.4e-3 && v[2000].abs() < 0.4e-3, "{} {}", v[0], v[2000]);
 }
+
+#[test]
+#[ignore]
+fn timing_breakdown() {
+    let (clean, _) = common::curved_demo(10000, 2.0, 0.0, 0.0, 7);
+    for _ in 0..3 {
+        let t0 = std::time::Instant::now();
+        let m = fit_cartesian(&clean, &LearnConfig::default()).unwrap();
+        println!("fit {:.3} ms", t0.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(m);
+    }
+}
