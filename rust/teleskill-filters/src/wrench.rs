@@ -582,6 +582,31 @@ mod tests {
     }
 
     #[test]
+    fn constant_rate_pipeline_tracks_a_force_ramp_in_base_frame() {
+        let model = crate::kalman::ft_constant_rate_model(0.001, &[50.0; 6], &[0.01; 6]).unwrap();
+        let kf = KalmanFilter::new(model, KalmanState { x: SVector::zeros(), p: SMatrix::identity() }, Gate::Mahalanobis(crate::kalman::CHI2_999[5])).unwrap();
+        let tool = ToolPayload { mass: 0.7, com_in_flange: Vector3::new(0.0, 0.0, 0.04) };
+        let cfg = WrenchPipelineConfig::new(tool);
+        let mut pipe = WrenchPipeline::<12>::new(cfg.clone(), kf).unwrap();
+        let o_r_ee = *Rotation3::from_euler_angles(std::f64::consts::PI, 0.0, 0.0).matrix();
+        let bias = Vector6::new(0.5, -0.3, 1.0, 0.01, 0.02, -0.01);
+        pipe.tare(&WrenchInput { raw_in_sensor: cfg.tool_gravity_in_sensor(&o_r_ee) + bias, o_r_ee }).unwrap();
+        // Pressing down on a surface: base-frame contact force −z growing at 5 N/s.
+        let mut last = Vector6::zeros();
+        for k in 1..=2000 {
+            let contact_base = Vector3::new(0.0, 0.0, -5.0 * k as f64 * 0.001);
+            let contact_sensor = o_r_ee.transpose() * contact_base;
+            let c = Vector6::new(contact_sensor.x, contact_sensor.y, contact_sensor.z, 0.0, 0.0, 0.0);
+            // Contact applied at the sensor origin: no moment.
+            let raw = cfg.tool_gravity_in_sensor(&o_r_ee) + bias + c;
+            assert_eq!(pipe.step(&WrenchInput { raw_in_sensor: raw, o_r_ee }), Status::Updated);
+            last = Vector6::new(0.0, 0.0, contact_base.z, 0.0, 0.0, 0.0);
+        }
+        assert!((pipe.output().in_base - last).amax() < 1e-3, "{}", pipe.output().in_base);
+        assert!((pipe.kalman().state().x[8] - 5.0).abs() < 0.05); // sensor z points down: +5 N/s
+    }
+
+    #[test]
     fn franka_offset_is_removed() {
         let mut ff = FrankaWrenchFilter::new(default_ft_kalman(0.001, &[1e-2; 6], &[0.01; 6], Gate::Off).unwrap()).unwrap();
         let offset = Vector6::new(1.2, -0.7, 2.5, 0.1, 0.0, -0.2);
