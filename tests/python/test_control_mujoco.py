@@ -248,7 +248,10 @@ def test_mujoco_rolling_stroke(tmp_path):
     rig.srv.close()
 
 
-def test_mujoco_force_10n_on_plane(tmp_path):
+def press(tmp_path, force):
+    """Impedance approach to light contact with a plane 1 cm below the tool, then a switch
+    (blend) to hybrid force control pressing `force` N; returns (rig, contact-force trace after
+    the switch, contact force before it, hold target)."""
     m0 = build_model()
     d0 = mujoco.MjData(m0)
     d0.qpos[:7] = Q_READY
@@ -257,7 +260,8 @@ def test_mujoco_force_10n_on_plane(tmp_path):
     z_plane = d0.geom_xpos[tool][2] - 0.01 - 0.01  # 1 cm gap below the sphere
     # no integral action during the approach (it would keep pushing into the plane)
     cfg = dict(CONFIG, integral_gain=[0.0] * 6, hybrid={"position_axes": [True, True, False, True, True, True],
-                               "force_p": [0.3] * 6, "force_i": [8.0] * 6, "force_damping": [60, 60, 60, 3, 3, 3]})
+                                                       "force_p": [0.3] * 6, "force_i": [8.0] * 6,
+                                                       "force_damping": [60, 60, 60, 3, 3, 3]})
     rig = Rig(tmp_path, cfg, plane_z=z_plane)
     p0, r0 = rig.tip()
     q0 = quat_wxyz(r0)
@@ -267,15 +271,19 @@ def test_mujoco_force_10n_on_plane(tmp_path):
         rig.step(target=target_msg(p0 + delta * s, q0, delta * ds, delta * dds))
     f_before = rig.contact_wrench()[2]
     assert f_before > 0.5, f"no contact before the switch: {f_before}"
-    p_hold = p0 + delta
+    hold = target_msg(p0 + delta, q0)
     forces = []
     for k in range(3000):
-        fields = {"target": target_msg(p_hold, q0)}
+        fields = {"target": hold}
         if k == 0:
-            fields.update(mode="hybrid", desired_wrench=[0, 0, -10.0, 0, 0, 0])
+            fields.update(mode="hybrid", desired_wrench=[0, 0, -float(force), 0, 0, 0])
         rig.step(**fields)
         forces.append(rig.contact_wrench()[2])
-    forces = np.array(forces)
+    return rig, np.array(forces), f_before, hold
+
+
+def test_mujoco_force_10n_on_plane(tmp_path):
+    rig, forces, f_before, _ = press(tmp_path, 10.0)
     overshoot = forces.max() - 10.0
     steady = float(np.mean(np.abs(forces[-1000:] - 10.0)))
     print(f"MuJoCo 10 N: contact before switch {f_before:.2f} N, overshoot {overshoot:.3f} N, "
@@ -283,7 +291,34 @@ def test_mujoco_force_10n_on_plane(tmp_path):
     assert overshoot < 2.0
     assert steady < 0.5
     assert abs(rig.last["pose_error"][0]) < 2e-3 and abs(rig.last["pose_error"][1]) < 2e-3
+    assert rig.last["counters"]["rate_limited"] == 0
     rig.srv.close()
+
+
+def test_mujoco_stop_and_switch_while_pressing_35n(tmp_path):
+    for action in ("stop", "switch"):
+        rig, forces, _, hold = press(tmp_path, 35.0)
+        assert abs(forces[-1] - 35.0) < 0.5, forces[-1]
+        limited = rig.last["counters"]["rate_limited"]
+        prev = forces[-1]
+        max_df = 0.0
+        for k in range(1200):
+            fields = {"target": hold}
+            if k == 0:
+                fields.update({"stop": True} if action == "stop" else {"mode": "impedance"})
+            out = rig.step(**fields)
+            f = rig.contact_wrench()[2]
+            max_df = max(max_df, abs(f - prev))
+            prev = f
+        print(f"MuJoCo 35 N {action}: final force {prev:.2f} N, max force change {max_df:.3f} N/tick, "
+              f"status {out['status_name']}, max Δτ {rig.max_rate:.3f}")
+        assert out["counters"]["rate_limited"] == limited, "the ramp/blend itself must not need the rate limiter"
+        assert max_df < 0.5
+        if action == "stop":
+            assert out["status_name"] == "stopped" and prev < 3.0
+        else:
+            assert out["status_name"] == "working" and out["blend"] == 1.0 and prev < 10.0
+        rig.srv.close()
 
 
 def test_mujoco_nullspace_centring(tmp_path):
