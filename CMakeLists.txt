@@ -23,8 +23,9 @@ set(_so_real "${_lib_dir}/libteleskill.so.${PROJECT_VERSION}")
 set(_so_abi "libteleskill.so.${TELESKILL_ABI_VERSION}")
 set(_a "${_lib_dir}/libteleskill.a")
 
-add_custom_command(
-  OUTPUT "${_so_real}" "${_a}"
+# A custom target always runs: cargo decides what is stale (it is incremental), and the
+# copies below refresh the libraries CMake links.
+add_custom_target(teleskill_cargo ALL
   COMMAND ${CMAKE_COMMAND} -E env CARGO_TARGET_DIR=${TELESKILL_CARGO_TARGET_DIR}
           ${CARGO} build --release -p teleskill-ffi --manifest-path ${CMAKE_CURRENT_SOURCE_DIR}/Cargo.toml
   COMMAND ${CMAKE_COMMAND} -E make_directory "${_lib_dir}"
@@ -32,11 +33,11 @@ add_custom_command(
   COMMAND ${CMAKE_COMMAND} -E copy "${_cargo_out}/libteleskill.a" "${_a}"
   COMMAND ${CMAKE_COMMAND} -E create_symlink "libteleskill.so.${PROJECT_VERSION}" "${_lib_dir}/${_so_abi}"
   COMMAND ${CMAKE_COMMAND} -E create_symlink "${_so_abi}" "${_lib_dir}/libteleskill.so"
+  BYPRODUCTS "${_so_real}" "${_a}"
   WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
   COMMENT "cargo build -p teleskill-ffi"
   USES_TERMINAL
   VERBATIM)
-add_custom_target(teleskill_cargo ALL DEPENDS "${_so_real}" "${_a}")
 
 set(_include_dir "${CMAKE_CURRENT_SOURCE_DIR}/include")
 find_package(Eigen3 3.3 NO_MODULE)

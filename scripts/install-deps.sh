@@ -22,7 +22,7 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 
 PYTHON="${PYTHON:-python3}"
-"$PYTHON" -m pip install -q --disable-pip-version-check -r tests/requirements.txt
+"$PYTHON" -m pip install -q --disable-pip-version-check --root-user-action=ignore -r tests/requirements.txt
 
 # cbindgen, pinned: the committed C header must equal its output (tests/python/test_c_header.py).
 CBINDGEN_VERSION=0.29.0

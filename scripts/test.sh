@@ -22,7 +22,7 @@ echo "== C / C++ (CMake package, ctest, consumers)"
 scripts/test-cmake.sh
 
 echo "== Python bindings"
-"$PYTHON" -m pip install -q --disable-pip-version-check ./python
+"$PYTHON" -m pip install -q --disable-pip-version-check --root-user-action=ignore ./python
 
 echo "== Python peer tests"
 TELESKILL_BIN="$PWD/target/release/teleskill" "$PYTHON" -m pytest -q tests/python

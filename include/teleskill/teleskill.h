@@ -144,7 +144,17 @@ typedef enum {
    * A matrix that must be positive definite was not (M(q), J·M⁻¹·Jᵀ).
    */
   TSK_ERR_NOT_POSITIVE_DEFINITE = 300,
+  /**
+   * A controller configuration or gain was invalid (details: tsk_last_error_message).
+   */
+  TSK_ERR_CONFIG = 400,
 } tsk_status;
+
+/**
+ * A 7-DoF task controller with its own dynamics workspace and safety layer. Not thread-safe;
+ * `tsk_controller_step` allocates nothing. Ownership: `tsk_controller_new_panda`, `tsk_controller_free`.
+ */
+typedef struct tsk_controller tsk_controller;
 
 /**
  * A dynamics workspace sized for one model (the fixed-size 7-DoF path when nq = 7).
@@ -161,6 +171,102 @@ typedef struct tsk_dynamics tsk_dynamics;
  * `tsk_model_new_*`, released by `tsk_model_free`.
  */
 typedef struct tsk_model tsk_model;
+
+/**
+ * A simulated 7-DoF arm. Not thread-safe. Ownership: `tsk_simulator_new`, `tsk_simulator_free`.
+ */
+typedef struct tsk_simulator tsk_simulator;
+
+/**
+ * One control cycle's input (all arrays fixed size; base frame; SI units).
+ */
+typedef struct {
+  /**
+   * Robot clock [s].
+   */
+  double time;
+  /**
+   * Joint positions [rad] and velocities [rad/s].
+   */
+  double q[7];
+  double dq[7];
+  /**
+   * Wrench the environment applies to the tip, base axes, at the tip origin [N, N·m].
+   */
+  double wrench_ext[6];
+  /**
+   * Target tip position [m] and orientation quaternion (w, x, y, z; either sign, normalised here).
+   */
+  double target_position[3];
+  double target_orientation[4];
+  /**
+   * Target twist [m/s, rad/s] and acceleration (feed-forward).
+   */
+  double target_velocity[6];
+  double target_acceleration[6];
+  /**
+   * Robot-clock time of the last target update [s] (stale-input watchdog).
+   */
+  double target_time;
+  /**
+   * Wrench the robot should apply in hybrid mode [N, N·m].
+   */
+  double desired_wrench[6];
+  /**
+   * Null-space posture target [rad], used when `use_posture` is true (else joint centring).
+   */
+  double posture[7];
+  bool use_posture;
+  /**
+   * 0 = impedance, 1 = hybrid force/position (a change starts the blend of eq 5.20).
+   */
+  int32_t mode;
+  /**
+   * Request a soft ramp-down (latched until tsk_controller_reset).
+   */
+  bool stop;
+} tsk_control_input;
+
+/**
+ * One control cycle's output.
+ */
+typedef struct {
+  /**
+   * Torque to send [N·m]: the command that left the safety layer.
+   */
+  double tau[7];
+  /**
+   * What the law asked for before the safety layer [N·m].
+   */
+  double tau_requested[7];
+  /**
+   * Tip position [m] and orientation (w, x, y, z).
+   */
+  double position[3];
+  double orientation[4];
+  /**
+   * Pose error (p − p_d, orientation error) [m, -].
+   */
+  double pose_error[6];
+  /**
+   * Wrench the robot applies to the environment [N, N·m].
+   */
+  double applied_wrench[6];
+  /**
+   * Blend progress β ∈ [0, 1] and ramp-down level s ∈ [0, 1].
+   */
+  double blend;
+  double ramp;
+  /**
+   * Safety stages that acted this step (bit flags of the control crate's `safety::flags`).
+   */
+  uint32_t safety_flags;
+  /**
+   * Controller status: 0 working, 1 stopped, 2 holding (stale target), 3 compliant stop,
+   * 4 non-finite input (damping-only hold), 5 ramping down.
+   */
+  int32_t status;
+} tsk_control_output;
 
 /**
  * Conditioning of the last task-space inversion (see the core's `TaskDamping`).
@@ -205,6 +311,73 @@ const char *tsk_version(void);
  * `written` is not NULL. Thread-safe: each thread has its own last error.
  */
 tsk_status tsk_last_error_message(char *buf, size_t len, size_t *written);
+
+/**
+ * A controller for a 7-DoF `model` with the control crate's Panda defaults
+ * (`ControllerConfig::panda`: impedance gains, critical damping, joint centring, Panda torque
+ * and torque-rate limits). Errors: TSK_ERR_SIZE_MISMATCH for a model that is not 7-DoF.
+ */
+tsk_status tsk_controller_new_panda(const tsk_model *model, tsk_controller **out);
+
+/**
+ * Releases a controller. NULL is a no-op.
+ */
+void tsk_controller_free(tsk_controller *controller);
+
+/**
+ * Sets the per-axis stiffness target (6 doubles, [N/m ×3, N·m/rad ×3]); the controller
+ * filters the change so the torque never steps. Unchanged on error.
+ */
+tsk_status tsk_controller_set_stiffness(tsk_controller *controller,
+                                        const double *stiffness,
+                                        size_t len);
+
+/**
+ * Clears latched stops, integrators and filters.
+ */
+tsk_status tsk_controller_reset(tsk_controller *controller);
+
+/**
+ * One control step. Returns TSK_OK whenever `out` was written (the controller's own state —
+ * e.g. a NaN input answered with a damping-only hold — is in `out->status`); `out` always
+ * holds finite torques within the torque and rate limits. Allocation-free.
+ */
+tsk_status tsk_controller_step(tsk_controller *controller,
+                               const tsk_control_input *input,
+                               tsk_control_output *out);
+
+/**
+ * The built-in simulator of a 7-DoF `model`: 1 kHz semi-implicit Euler on M(q)q̈ = τ − Cq̇ − g
+ * + Jᵀw, gravity added by the "robot" like the Franka firmware, optional horizontal plane at
+ * height `plane_z` [m] (pass NaN for none). Starts at rest at `q0` (7 doubles).
+ */
+tsk_status tsk_simulator_new(const tsk_model *model,
+                             const double *q0,
+                             size_t n,
+                             double plane_z,
+                             tsk_simulator **out);
+
+/**
+ * Releases a simulator. NULL is a no-op.
+ */
+void tsk_simulator_free(tsk_simulator *sim);
+
+/**
+ * Advances one step with torque `tau` (7 doubles [N·m]); NaN entries count as 0 like a drive rejecting them.
+ */
+tsk_status tsk_simulator_step(tsk_simulator *sim,
+                              const double *tau,
+                              size_t n);
+
+/**
+ * Reads the state: q, dq (7 doubles each), the time [s] and the measured tip wrench (6 doubles,
+ * what the environment applies to the tip; contact plus external). Any output pointer may be NULL.
+ */
+tsk_status tsk_simulator_state(const tsk_simulator *sim,
+                               double *q,
+                               double *dq,
+                               double *time,
+                               double *wrench);
 
 /**
  * Creates a workspace for `model`; `*out` receives it.

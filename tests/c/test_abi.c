@@ -204,6 +204,50 @@ int main(void) {
   CHECK(tsk_dynamics_conditioning(dmini, &cond) == TSK_OK && cond.damped);
   CHECK(tsk_dynamics_pipeline(dmini, panda, READY, 7, ZERO7, 7) == TSK_ERR_WRONG_MODEL);
 
+  /* controller and simulator */
+  tsk_controller* ctrl = NULL;
+  CHECK(tsk_controller_new_panda(NULL, &ctrl) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_controller_new_panda(mini, &ctrl) == TSK_ERR_SIZE_MISMATCH);
+  CHECK(tsk_controller_new_panda(panda, &ctrl) == TSK_OK);
+  const double k_bad[6] = {100, 100, -5, 10, 10, 10};
+  const double k_ok[6] = {400, 400, 400, 20, 20, 20};
+  CHECK(tsk_controller_set_stiffness(ctrl, k_bad, 6) == TSK_ERR_CONFIG);
+  CHECK(tsk_controller_set_stiffness(ctrl, k_ok, 5) == TSK_ERR_SIZE_MISMATCH);
+  CHECK(tsk_controller_set_stiffness(ctrl, NULL, 6) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_controller_set_stiffness(ctrl, k_ok, 6) == TSK_OK);
+  tsk_control_input cin;
+  tsk_control_output cout;
+  memset(&cin, 0, sizeof cin);
+  memcpy(cin.q, READY, sizeof cin.q);
+  cin.target_orientation[0] = 1.0;
+  CHECK(tsk_controller_step(ctrl, NULL, &cout) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_controller_step(ctrl, &cin, NULL) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_controller_step(ctrl, &cin, &cout) == TSK_OK);
+  cin.q[3] = NAN; /* NaN state: damping-only hold, status 4, finite torque */
+  CHECK(tsk_controller_step(ctrl, &cin, &cout) == TSK_OK && cout.status == 4);
+  int torque_finite = 1;
+  for (int i = 0; i < 7; ++i) torque_finite &= isfinite(cout.tau[i]);
+  CHECK(torque_finite);
+  CHECK(tsk_controller_reset(ctrl) == TSK_OK && tsk_controller_reset(NULL) == TSK_ERR_NULL_POINTER);
+  tsk_controller_free(ctrl);
+  tsk_controller_free(NULL);
+  tsk_simulator* simu = NULL;
+  CHECK(tsk_simulator_new(panda, READY, 6, NAN, &simu) == TSK_ERR_SIZE_MISMATCH);
+  CHECK(tsk_simulator_new(panda, qnan, 7, NAN, &simu) == TSK_ERR_NON_FINITE);
+  CHECK(tsk_simulator_new(panda, READY, 7, INFINITY, &simu) == TSK_ERR_NON_FINITE);
+  CHECK(tsk_simulator_new(panda, READY, 7, 0.2, &simu) == TSK_OK);
+  CHECK(tsk_simulator_step(simu, ZERO7, 6) == TSK_ERR_SIZE_MISMATCH);
+  CHECK(tsk_simulator_step(simu, NULL, 7) == TSK_ERR_NULL_POINTER);
+  for (int k = 0; k < 10; ++k) CHECK(tsk_simulator_step(simu, ZERO7, 7) == TSK_OK);
+  double sq[7], st = 0.0;
+  CHECK(tsk_simulator_state(simu, sq, NULL, &st, NULL) == TSK_OK && fabs(st - 0.01) < 1e-12);
+  /* zero torque with the robot adding gravity: the arm barely moves in 10 ms */
+  double drift = 0.0;
+  for (int i = 0; i < 7; ++i) drift = fmax(drift, fabs(sq[i] - READY[i]));
+  CHECK(drift < 1e-3);
+  tsk_simulator_free(simu);
+  tsk_simulator_free(NULL);
+
   tsk_dynamics_free(dmini);
   tsk_dynamics_free(dyn);
   tsk_model_free(mini);

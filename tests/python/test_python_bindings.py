@@ -84,3 +84,20 @@ def test_python_example_runs():
     out = subprocess.run([sys.executable, str(REPO / "python" / "examples" / "01_dynamics.py")],
                          capture_output=True, text=True, check=True).stdout
     assert "g(q): [ 0.     -3.9878 -0.644  22.021" in out
+
+
+def test_controller_and_simulator_from_python():
+    out = subprocess.run([sys.executable, str(REPO / "python" / "examples" / "02_impedance.py")],
+                         capture_output=True, text=True, check=True).stdout
+    assert out.startswith("moved 0.1000 m along x"), out
+    model = teleskill.Model.panda()
+    ctrl = teleskill.Controller(model)
+    q = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+    q_bad = q.copy()
+    q_bad[1] = np.nan
+    res = ctrl.step(q=q_bad, dq=np.zeros(7))
+    assert res["status"] == 4 and np.all(np.isfinite(res["tau"]))
+    with pytest.raises(teleskill.TeleskillError, match="expected 7 values"):
+        ctrl.step(q=np.zeros(6))
+    with pytest.raises(teleskill.TeleskillError, match="invalid controller configuration"):
+        ctrl.set_stiffness([1, 1, -1, 1, 1, 1])

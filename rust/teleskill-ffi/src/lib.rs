@@ -11,10 +11,12 @@
 #![allow(non_camel_case_types)]
 #![allow(clippy::missing_safety_doc)]
 
+mod control;
 mod dynamics;
 mod model;
 mod status;
 
+pub use control::*;
 pub use dynamics::*;
 pub use model::*;
 pub use status::*;

@@ -31,6 +31,8 @@ pub enum tsk_status {
     TSK_ERR_IO = 202,
     /// A matrix that must be positive definite was not (M(q), J·M⁻¹·Jᵀ).
     TSK_ERR_NOT_POSITIVE_DEFINITE = 300,
+    /// A controller configuration or gain was invalid (details: tsk_last_error_message).
+    TSK_ERR_CONFIG = 400,
 }
 
 impl From<&teleskill_core::Error> for tsk_status {
@@ -63,6 +65,7 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         201 => "inconsistent model request\0",
         202 => "file could not be read\0",
         300 => "matrix is not positive definite\0",
+        400 => "invalid controller configuration\0",
         _ => "unknown status\0",
     };
     s.as_ptr() as *const c_char
