@@ -160,7 +160,8 @@ fn gain_changes_mid_run_are_filtered() {
 
 #[test]
 fn target_one_metre_away_in_one_tick() {
-    // base turned by 1 rad: the tip at y ≈ +0.26; target 1 m away at y ≈ −0.74 (reachable)
+    // base turned by 1 rad: the tip at y ≈ +0.26; target 1 m away at y ≈ −0.74, at the edge of
+    // the reach with the orientation held (the arm ends stretched, q4 ≈ −0.4, a few cm short)
     let mut q = teleskill::panda::Q_READY;
     q[0] = 1.0;
     let mut rig = Rig::new(default_config(), SimConfig::default(), &q);
@@ -175,9 +176,9 @@ fn target_one_metre_away_in_one_tick() {
         max_speed = max_speed.max(rig.out.velocity.fixed_rows::<3>(0).norm());
     }
     let err = (rig.tip().0 - goal).norm();
-    println!("1 m step (reachable): max EE speed {max_speed:.3} m/s, final error {:.3} mm, saturated ticks {}", err * 1e3, rig.out.safety_counters.saturated);
+    println!("1 m step (edge of reach): max EE speed {max_speed:.3} m/s, final error {:.3} mm, saturated ticks {}, joint-limit ticks {}, q {:.3?}", err * 1e3, rig.out.safety_counters.saturated, rig.out.safety_counters.joint_limit, rig.sim.q.as_slice());
     assert!(max_speed < 1.0, "{max_speed}");
-    // the arm covers > 95 % of the way (the rest is limited by joint-limit repulsion)
+    // the arm covers > 95 % of the way without whipping
     assert!(err < 0.05, "{err}");
 }
 
