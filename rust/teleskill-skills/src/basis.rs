@@ -60,7 +60,13 @@ impl CanonicalSystem {
 pub struct Basis {
     centres: Vec<f64>,
     widths: Vec<f64>,
+    /// (N−1)/α_x: maps −ln x to the (fractional) index of the nearest centre.
+    index_per_log: f64,
 }
+
+/// Basis functions further than this many indices from the nearest centre are never evaluated
+/// (their exponent exceeds the cut-off by construction: neighbours k apart have h(x−c)² ≳ k²/1.3).
+const WINDOW: usize = 8;
 
 impl Basis {
     /// `n` basis functions (n ≥ 2) for a canonical system with gain `alpha_x`.
@@ -78,7 +84,7 @@ impl Basis {
             widths.push(1.0 / (d * d));
         }
         widths.push(widths[n - 2]);
-        Ok(Basis { centres, widths })
+        Ok(Basis { centres, widths, index_per_log: (n - 1) as f64 / alpha_x })
     }
 
     /// Number of basis functions N.
@@ -91,26 +97,32 @@ impl Basis {
         false
     }
 
-    /// The smallest exponent h_i(x−c_i)² (the nearest basis); used to rescale so the normalised
-    /// activations never underflow to 0/0 far beyond the last centre.
+    /// Index range around the nearest centre that can contribute, and the smallest exponent
+    /// h_i(x−c_i)² in it (used to rescale so the normalised activations never underflow to 0/0
+    /// far beyond the last centre). Centres are evenly spaced in ln x, so the nearest index is
+    /// found with one logarithm instead of a scan.
     #[inline]
-    fn min_exponent(&self, x: f64) -> f64 {
+    fn window(&self, x: f64) -> (usize, usize, f64) {
+        let n = self.centres.len();
+        let k = if x > 0.0 { (-x.ln() * self.index_per_log).round().clamp(0.0, (n - 1) as f64) as usize } else { n - 1 };
+        let lo = k.saturating_sub(WINDOW);
+        let hi = (k + WINDOW + 1).min(n);
         let mut m = f64::INFINITY;
-        for (c, h) in self.centres.iter().zip(&self.widths) {
-            let d = x - c;
-            m = m.min(h * d * d);
+        for i in lo..hi {
+            let d = x - self.centres[i];
+            m = m.min(self.widths[i] * d * d);
         }
-        m
+        (lo, hi, m)
     }
 
     /// Forcing term `x · Σψ_i w_i / Σψ_i` (thesis eq. 4.6 without the goal scaling, which the
     /// caller applies). Allocation-free; `weights.len()` must equal `len()`.
     #[inline]
     pub fn forcing<const D: usize>(&self, x: f64, weights: &[SVector<f64, D>]) -> SVector<f64, D> {
-        let m = self.min_exponent(x);
+        let (lo, hi, m) = self.window(x);
         let mut num = SVector::<f64, D>::zeros();
         let mut den = 0.0;
-        for ((c, h), w) in self.centres.iter().zip(&self.widths).zip(weights) {
+        for ((c, h), w) in self.centres[lo..hi].iter().zip(&self.widths[lo..hi]).zip(&weights[lo..hi]) {
             let d = x - c;
             let a = h * d * d - m;
             if a < NEGLIGIBLE_EXPONENT {
@@ -125,10 +137,10 @@ impl Basis {
     /// Scalar-weight variant of [`Basis::forcing`] for one DoF.
     #[inline]
     pub fn forcing_scalar(&self, x: f64, weights: &[f64]) -> f64 {
-        let m = self.min_exponent(x);
+        let (lo, hi, m) = self.window(x);
         let mut num = 0.0;
         let mut den = 0.0;
-        for ((c, h), w) in self.centres.iter().zip(&self.widths).zip(weights) {
+        for ((c, h), w) in self.centres[lo..hi].iter().zip(&self.widths[lo..hi]).zip(&weights[lo..hi]) {
             let d = x - c;
             let a = h * d * d - m;
             if a < NEGLIGIBLE_EXPONENT {
@@ -143,10 +155,12 @@ impl Basis {
     /// Normalised activations `ψ_i(x)/Σψ` into `out` (len N); returns the index range `[lo, hi)`
     /// outside which they are negligible (< e⁻³⁰). Allocation-free.
     pub fn normalized_into(&self, x: f64, out: &mut [f64]) -> (usize, usize) {
-        let m = self.min_exponent(x);
+        let (wlo, whi, m) = self.window(x);
         let mut den = 0.0;
         let (mut lo, mut hi) = (usize::MAX, 0);
-        for (i, (c, h)) in self.centres.iter().zip(&self.widths).enumerate() {
+        out.iter_mut().for_each(|v| *v = 0.0);
+        for i in wlo..whi {
+            let (c, h) = (self.centres[i], self.widths[i]);
             let d = x - c;
             let a = h * d * d - m;
             if a < NEGLIGIBLE_EXPONENT {
@@ -182,6 +196,27 @@ mod tests {
         // Constant weights give x · w exactly (partition of unity).
         let w1: Vec<Vector1<f64>> = vec![Vector1::new(2.0); 400];
         assert!((b.forcing(0.3, &w1)[0] - 0.6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn window_matches_a_full_scan() {
+        for &n in &[2usize, 5, 50, 300] {
+            let b = Basis::new(n, 100f64.ln()).unwrap();
+            let w: Vec<Vector1<f64>> = (0..n).map(|i| Vector1::new((i as f64 * 0.7).sin())).collect();
+            for k in 0..=200 {
+                let x = (-(k as f64) * 0.03).exp();
+                // Full scan reference.
+                let (mut num, mut den) = (0.0, 0.0);
+                let m = (0..n).map(|i| b.widths[i] * (x - b.centres[i]).powi(2)).fold(f64::INFINITY, f64::min);
+                for i in 0..n {
+                    let p = (-(b.widths[i] * (x - b.centres[i]).powi(2) - m)).exp();
+                    num += p * w[i][0];
+                    den += p;
+                }
+                let reference = x * num / den;
+                assert!((b.forcing(x, &w)[0] - reference).abs() < 1e-9, "n {n} x {x}");
+            }
+        }
     }
 
     #[test]

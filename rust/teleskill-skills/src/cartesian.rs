@@ -76,6 +76,9 @@ pub struct CartesianModel {
     pub demo_duration: f64,
     /// Demonstrated goal (junction) velocity [m/s], base frame; zero for a movement ending at rest.
     pub demo_goal_velocity: Vector3<f64>,
+    /// Demonstrated orientation displacement at the start, `2 log(q_g,d * q̄₀,d)` [rad], on the
+    /// branch the demonstration actually took (its norm exceeds π for rotations beyond 180°).
+    pub demo_rotation: Vector3<f64>,
     /// Whether the demonstration carried orientation.
     pub has_orientation: bool,
 }
@@ -86,9 +89,25 @@ impl CartesianModel {
         self.demo_goal.position - self.demo_start.position
     }
 
-    /// Demonstrated orientation displacement `2 log(q_g,d * q̄₀,d)` [rad].
+    /// Demonstrated orientation displacement (see the `demo_rotation` field) [rad].
     pub fn demo_rotation(&self) -> Vector3<f64> {
-        quat::orientation_error(&self.demo_goal.orientation, &self.demo_start.orientation)
+        self.demo_rotation
+    }
+
+    /// `2 log(q_g * q̄₀)` for a new start/goal, on the branch closest to the demonstrated rotation:
+    /// at (or beyond) 180° the shortest path is ambiguous, and the demo's direction is kept.
+    pub fn rotation_like_demo(&self, goal: &Quaternion<f64>, start: &Quaternion<f64>) -> Vector3<f64> {
+        let e = quat::orientation_error(goal, start);
+        let theta = e.norm();
+        if theta < 1e-9 {
+            return e;
+        }
+        let alt = e * ((theta - 2.0 * std::f64::consts::PI) / theta);
+        if (alt - self.demo_rotation).norm() < (e - self.demo_rotation).norm() {
+            alt
+        } else {
+            e
+        }
     }
 
     /// Checks sizes and finiteness (used after loading from a file).
@@ -110,6 +129,7 @@ impl CartesianModel {
                 return Err(Error::InvalidConfig { field: "orientation", reason: format!("{name} quaternion is not unit") });
             }
         }
+        check_finite("demo_rotation", self.demo_rotation.as_slice())?;
         check_finite("demo_goal_velocity", self.demo_goal_velocity.as_slice())
     }
 }
@@ -314,7 +334,7 @@ impl CartesianDmp {
         self.goal_position = goal.position;
         self.goal_orientation = goal.orientation;
         self.scale_p = spatial_scaling3(model.gains.scaling, &model.demo_displacement(), &(goal.position - start.position));
-        let rotation = quat::orientation_error(&goal.orientation, &start.orientation);
+        let rotation = model.rotation_like_demo(&goal.orientation, &start.orientation);
         self.scale_o = spatial_scaling3(model.gains.scaling, &model.demo_rotation(), &rotation);
         self.s = 0.0;
         self.x = 1.0;
@@ -368,7 +388,7 @@ impl CartesianDmp {
             self.e_o = quat::orientation_error(&q_g, &self.orientation);
             self.z_o = quat::error_rate_from_angular_velocity(&self.e_o, &self.angular_velocity) * self.tau;
             self.goal_orientation = q_g;
-            let rotation = quat::orientation_error(&q_g, &self.start.orientation);
+            let rotation = model.rotation_like_demo(&q_g, &self.start.orientation);
             self.scale_o = spatial_scaling3(gains.scaling, &model.demo_rotation(), &rotation);
         }
         if input.goal_position != self.goal_position {

@@ -186,6 +186,28 @@ fn resample_uniform(t: &[f64], channels: &[[f64; 6]]) -> Vec<[f64; 6]> {
     out
 }
 
+/// Makes a sequence of rotation vectors (channels 3..6, relative to the final orientation)
+/// continuous: the shortest-path log is ambiguous at 180°, where `θu` and `(θ − 2π)u` describe
+/// the same rotation. Walking back from the end (where the error is ≈ 0), each sample takes the
+/// representative closest to its successor, so a demo passing through 180° from its goal has no
+/// jump in its error signal.
+fn unwrap_rotation_vectors(v: &mut [[f64; 6]]) {
+    for i in (0..v.len().saturating_sub(1)).rev() {
+        let next = Vector3::new(v[i + 1][3], v[i + 1][4], v[i + 1][5]);
+        let cur = Vector3::new(v[i][3], v[i][4], v[i][5]);
+        let theta = cur.norm();
+        if theta < 1e-9 {
+            continue;
+        }
+        let alt = cur * ((theta - 2.0 * std::f64::consts::PI) / theta);
+        if (alt - next).norm() < (cur - next).norm() {
+            v[i][3] = alt.x;
+            v[i][4] = alt.y;
+            v[i][5] = alt.z;
+        }
+    }
+}
+
 /// Learns a composite Cartesian DMP from `demo` (batch regression with a smoothing differentiator).
 pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, Error> {
     cfg.validate()?;
@@ -204,6 +226,7 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         };
         raw.push([p.x, p.y, p.z, e.x, e.y, e.z]);
     }
+    unwrap_rotation_vectors(&mut raw);
     let mut chan = resample_uniform(&demo.t, &raw);
     let dt = duration / (n - 1) as f64;
     let cutoff = cfg.cutoff_hz.unwrap_or(DEFAULT_CUTOFF_PER_BASIS_RATE * cfg.n_basis as f64 / duration);
@@ -268,6 +291,7 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         e[i][4] = eo.y;
         e[i][5] = eo.z;
     }
+    unwrap_rotation_vectors(&mut e);
     for c in 3..6 {
         for i in 0..n {
             col[i] = e[i][c];
@@ -284,7 +308,7 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
     let beta = 0.25 * alpha;
     let tau = duration;
     let demo_disp = p_goal - p_start;
-    let demo_rot = quat::orientation_error(&q_goal, &q_start);
+    let demo_rot = Vector3::new(e[0][3], e[0][4], e[0][5]);
     let mut divisor = [1.0f64; 6];
     if cfg.gains.scaling == ScalingMode::Diagonal {
         for c in 0..3 {
@@ -312,6 +336,7 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         demo_goal: Pose { position: p_goal, orientation: q_goal },
         demo_duration: duration,
         demo_goal_velocity: v_f,
+        demo_rotation: demo_rot,
         has_orientation: demo.orientation.is_some(),
     })
 }

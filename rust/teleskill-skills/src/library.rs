@@ -8,10 +8,11 @@
 //!                 "created_by": "teleskill 0.1.0", "notes": "" },
 //!   "gains": { "alpha_z": 60.0, "beta_z": 15.0, "alpha_x": 4.605, "basis": 50, "scaling": "rotation_scale" },
 //!   "demo": { "start": [x,y,z,qw,qx,qy,qz], "goal": [...], "duration_s": 2.0,
-//!             "goal_velocity": [vx,vy,vz], "has_orientation": true },
+//!             "goal_velocity": [vx,vy,vz], "rotation": [rx,ry,rz], "has_orientation": true },
 //!   "weights": { "position": [[w_1..w_N] ×3], "orientation": [[w_1..w_N] ×3] } }
 //! ```
-//! Weights are in the demonstration's units and frame (forcing term of the error dynamics, see
+//! `rotation` is the demonstrated `2 log(q_g q̄₀)` on the branch the demo took (norm > π for
+//! rotations beyond 180°). Weights are in the demonstration's units and frame (forcing term of the error dynamics, see
 //! [`crate::cartesian`]). A library file (`teleskill-skill-library`, version 1) holds
 //! `{ "skills": { name: <skill object> } }`.
 //!
@@ -87,6 +88,7 @@ struct DemoV1 {
     goal: [f64; 7],
     duration_s: f64,
     goal_velocity: [f64; 3],
+    rotation: [f64; 3],
     has_orientation: bool,
 }
 
@@ -148,6 +150,7 @@ impl Skill {
                 goal: pose7(&m.demo_goal),
                 duration_s: m.demo_duration,
                 goal_velocity: [m.demo_goal_velocity.x, m.demo_goal_velocity.y, m.demo_goal_velocity.z],
+                rotation: [m.demo_rotation.x, m.demo_rotation.y, m.demo_rotation.z],
                 has_orientation: m.has_orientation,
             },
             weights: WeightsV1 { position: [col(0), col(1), col(2)], orientation: [col(3), col(4), col(5)] },
@@ -191,6 +194,7 @@ impl Skill {
             demo_goal: pose_from7(&v.demo.goal),
             demo_duration: v.demo.duration_s,
             demo_goal_velocity: Vector3::new(gv[0], gv[1], gv[2]),
+            demo_rotation: Vector3::new(v.demo.rotation[0], v.demo.rotation[1], v.demo.rotation[2]),
             has_orientation: v.demo.has_orientation,
         };
         model.validate().map_err(|e| bad(format!("inconsistent content: {e}")))?;

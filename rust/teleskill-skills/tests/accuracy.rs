@@ -65,3 +65,27 @@ fn timing_breakdown() {
         std::hint::black_box(m);
     }
 }
+
+#[test]
+fn rotations_of_exactly_180_degrees_are_learned_without_jumps() {
+    for &deg in &[180.0f64, 179.9, 180.1, 200.0] {
+        let n = 2001;
+        let axis = Vector3::new(0.3, -0.4, 1.0).normalize();
+        let (mut t, mut p, mut q) = (vec![], vec![], vec![]);
+        for i in 0..n {
+            let ti = 2.0 * i as f64 / (n - 1) as f64;
+            let s = common::min_jerk(ti / 2.0);
+            t.push(ti);
+            p.push(Vector3::new(0.5, 0.0, 0.3 + 0.05 * s));
+            let qi = quat::exp_half(&(axis * (0.5 * deg.to_radians() * s)));
+            q.push(if qi.w < 0.0 { -qi } else { qi });
+        }
+        let demo = teleskill_skills::demo::Demo::new(t, p, Some(q)).unwrap();
+        let m = fit_cartesian(&demo, &LearnConfig::default()).unwrap();
+        assert!(m.weights.iter().all(|w| w.iter().all(|v| v.is_finite())));
+        let tr = rollout(&m, &m.demo_start, &m.demo_goal, n);
+        let (ep, eo) = errors(&demo, &tr);
+        println!("{deg}°: {:.4} mm {:.4} mrad", ep * 1e3, eo * 1e3);
+        assert!(ep < 0.3e-3 && eo < 1.5e-3, "{deg}°: {ep} {eo}");
+    }
+}
