@@ -148,6 +148,14 @@ typedef enum {
    * A controller configuration or gain was invalid (details: tsk_last_error_message).
    */
   TSK_ERR_CONFIG = 400,
+  /**
+   * A filter parameter was out of range (details: tsk_last_error_message).
+   */
+  TSK_ERR_FILTER_CONFIG = 600,
+  /**
+   * Geometry with no unique answer (collinear points, zero-area contour).
+   */
+  TSK_ERR_DEGENERATE = 601,
 } tsk_status;
 
 /**
@@ -163,6 +171,17 @@ typedef struct tsk_controller tsk_controller;
  * Ownership: `tsk_dynamics_new`, released by `tsk_dynamics_free`. No call allocates after creation.
  */
 typedef struct tsk_dynamics tsk_dynamics;
+
+/**
+ * Kalman filter for a 6-axis force/torque signal (constant-wrench model, Joseph-form update,
+ * optional χ² innovation gate). Not thread-safe; `tsk_ft_filter_step` allocates nothing.
+ */
+typedef struct tsk_ft_filter tsk_ft_filter;
+
+/**
+ * libfranka's first-order low-pass (`lowpassFilter` convention) on 6 channels.
+ */
+typedef struct tsk_lowpass6 tsk_lowpass6;
 
 /**
  * A robot model. Thread safety: the model may be read from several threads at once
@@ -456,6 +475,56 @@ tsk_status tsk_dynamics_conditioning(const tsk_dynamics *dynamics, tsk_task_cond
  */
 tsk_status tsk_dynamics_singularity_metrics(const tsk_dynamics *dynamics,
                                             tsk_singularity_metrics *out);
+
+/**
+ * Creates the filter: sample time `dt` [s], process noise `q` and measurement noise `r`
+ * (6 variances each [N², (N·m)²]), initial variance `p0` of every axis, and a gate threshold on
+ * the squared Mahalanobis distance (≤ 0 disables gating). The state starts at zero wrench.
+ */
+tsk_status tsk_ft_filter_new(double dt,
+                             const double *q,
+                             const double *r,
+                             double p0,
+                             double gate,
+                             tsk_ft_filter **out);
+
+/**
+ * Releases the filter. NULL is a no-op.
+ */
+void tsk_ft_filter_free(tsk_ft_filter *filter);
+
+/**
+ * One sample `z` (6 doubles): predict, then update. `estimate` (6 doubles) receives the
+ * filtered wrench; `*sample_status` (may be NULL) 0 = fused, 1 = rejected as non-finite (state
+ * kept, time update ran), 2 = rejected by the gate.
+ */
+tsk_status tsk_ft_filter_step(tsk_ft_filter *filter,
+                              const double *z,
+                              double *estimate,
+                              int32_t *sample_status);
+
+/**
+ * `sample_time` [s] > 0 and 0 < `cutoff_hz` ≤ 1000 (libfranka's limit).
+ */
+tsk_status tsk_lowpass6_new(double sample_time, double cutoff_hz, tsk_lowpass6 **out);
+
+/**
+ * Releases the filter. NULL is a no-op.
+ */
+void tsk_lowpass6_free(tsk_lowpass6 *filter);
+
+/**
+ * Filters one 6-channel sample into `y`. A non-finite sample is rejected with
+ * TSK_ERR_NON_FINITE; the state is kept and `y` is not written.
+ */
+tsk_status tsk_lowpass6_step(tsk_lowpass6 *filter, const double *x, double *y);
+
+/**
+ * Homography from 4 point correspondences by normalised DLT (thesis eqs 6.1–6.5): `src` and
+ * `dst` hold 8 doubles (x0, y0, x1, y1, …); `h` receives the 3×3 matrix row-major with h33 = 1.
+ * Collinear or repeated points give TSK_ERR_DEGENERATE.
+ */
+tsk_status tsk_homography_from_points(const double *src, const double *dst, double *h);
 
 /**
  * The built-in Franka Panda (franka_description parameters, flange `panda_link8`, Franka

@@ -248,6 +248,47 @@ int main(void) {
   tsk_simulator_free(simu);
   tsk_simulator_free(NULL);
 
+  /* filters and perception geometry */
+  const double fq[6] = {1e-4, 1e-4, 1e-4, 1e-6, 1e-6, 1e-6}, fr[6] = {0.01, 0.01, 0.01, 1e-4, 1e-4, 1e-4};
+  tsk_ft_filter* ft = NULL;
+  CHECK(tsk_ft_filter_new(-1e-3, fq, fr, 1.0, 0.0, &ft) != TSK_OK && ft == NULL);
+  CHECK(tsk_ft_filter_new(1e-3, NULL, fr, 1.0, 0.0, &ft) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_ft_filter_new(1e-3, fq, fr, NAN, 0.0, &ft) == TSK_ERR_FILTER_CONFIG);
+  CHECK(tsk_ft_filter_new(1e-3, fq, fr, 1.0, 30.0, &ft) == TSK_OK);
+  double z[6] = {1.0, -2.0, 3.0, 0.1, 0.2, 0.3}, est[6];
+  int sample = -1;
+  for (int k = 0; k < 500; ++k) CHECK(tsk_ft_filter_step(ft, z, est, &sample) == TSK_OK && sample == 0);
+  CHECK(fabs(est[0] - 1.0) < 1e-2 && fabs(est[2] - 3.0) < 1e-2);
+  double z_nan[6] = {NAN, 0, 0, 0, 0, 0}, kept[6];
+  memcpy(kept, est, sizeof kept);
+  CHECK(tsk_ft_filter_step(ft, z_nan, est, &sample) == TSK_OK && sample == 1);
+  CHECK(memcmp(kept, est, sizeof kept) == 0);
+  double z_out[6] = {500.0, -2.0, 3.0, 0.1, 0.2, 0.3};
+  CHECK(tsk_ft_filter_step(ft, z_out, est, &sample) == TSK_OK && sample == 2); /* gated outlier */
+  tsk_ft_filter_free(ft);
+  tsk_ft_filter_free(NULL);
+  tsk_lowpass6* lp = NULL;
+  CHECK(tsk_lowpass6_new(1e-3, 2000.0, &lp) == TSK_ERR_FILTER_CONFIG);
+  CHECK(tsk_lowpass6_new(1e-3, 100.0, &lp) == TSK_OK);
+  double x0[6] = {0}, x1[6] = {1, 1, 1, 1, 1, 1}, y[6];
+  CHECK(tsk_lowpass6_step(lp, x0, y) == TSK_OK);
+  CHECK(tsk_lowpass6_step(lp, x1, y) == TSK_OK);
+  /* libfranka: gain = dt / (dt + 1/(2π fc)) */
+  const double gain = 1e-3 / (1e-3 + 1.0 / (2.0 * 3.14159265358979323846 * 100.0));
+  CHECK(fabs(y[0] - gain) < 1e-15);
+  double y_before[6];
+  memcpy(y_before, y, sizeof y);
+  CHECK(tsk_lowpass6_step(lp, z_nan, y) == TSK_ERR_NON_FINITE && memcmp(y, y_before, sizeof y) == 0);
+  tsk_lowpass6_free(lp);
+  const double src[8] = {0, 0, 500, 0, 500, 500, 0, 500};
+  const double dst[8] = {0, 0, 0.125, 0, 0.125, 0.125, 0, 0.125};
+  const double collinear[8] = {0, 0, 1, 1, 2, 2, 3, 3};
+  double h[9];
+  CHECK(tsk_homography_from_points(src, collinear, h) == TSK_ERR_DEGENERATE);
+  CHECK(tsk_homography_from_points(src, dst, NULL) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_homography_from_points(src, dst, h) == TSK_OK);
+  CHECK(fabs(h[0] - 0.125 / 500) < 1e-15 && fabs(h[4] - 0.125 / 500) < 1e-15 && fabs(h[8] - 1.0) < 1e-15 && fabs(h[1]) < 1e-15);
+
   tsk_dynamics_free(dmini);
   tsk_dynamics_free(dyn);
   tsk_model_free(mini);

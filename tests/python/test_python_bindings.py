@@ -101,3 +101,30 @@ def test_controller_and_simulator_from_python():
         ctrl.step(q=np.zeros(6))
     with pytest.raises(teleskill.TeleskillError, match="invalid controller configuration"):
         ctrl.set_stiffness([1, 1, -1, 1, 1, 1])
+
+
+def test_homography_matches_opencv():
+    cv2 = pytest.importorskip("cv2")
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        # markers at the corners of a 500 px square, seen by a tilted camera (convex quads)
+        src = (np.array([[0, 0], [500, 0], [500, 500], [0, 500]]) + rng.uniform(-40, 40, (4, 2))).astype(np.float32).astype(np.float64)
+        dst = (np.array([[0, 0], [0.125, 0], [0.125, 0.125], [0, 0.125]]) + rng.uniform(-0.01, 0.01, (4, 2))).astype(np.float32).astype(np.float64)
+        ours = teleskill.homography(src, dst)
+        ref, _ = cv2.findHomography(src, dst, 0)
+        assert np.max(np.abs(ours - ref)) / np.max(np.abs(ref)) <= 1e-9
+    with pytest.raises(teleskill.TeleskillError, match="degenerate"):
+        teleskill.homography([[0, 0], [1, 1], [2, 2], [3, 3]], [[0, 0], [1, 0], [1, 1], [0, 1]])
+
+
+def test_ft_filter_from_python():
+    f = teleskill.FtFilter(1e-3, [1e-4] * 6, [1e-2] * 6, gate=30.0)
+    truth = np.array([2.0, -1.0, 5.0, 0.1, 0.0, -0.2])
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        est, st = f.step(truth + rng.normal(0, 0.1, 6))
+    assert np.max(np.abs(est - truth)) < 0.05
+    kept, st = f.step([np.nan] * 6)
+    assert st == 1 and np.array_equal(kept, est)
+    _, st = f.step(truth + 100.0)
+    assert st == 2

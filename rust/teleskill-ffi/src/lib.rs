@@ -13,11 +13,13 @@
 
 mod control;
 mod dynamics;
+mod filters;
 mod model;
 mod status;
 
 pub use control::*;
 pub use dynamics::*;
+pub use filters::*;
 pub use model::*;
 pub use status::*;
 

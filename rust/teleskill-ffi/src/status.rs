@@ -33,6 +33,10 @@ pub enum tsk_status {
     TSK_ERR_NOT_POSITIVE_DEFINITE = 300,
     /// A controller configuration or gain was invalid (details: tsk_last_error_message).
     TSK_ERR_CONFIG = 400,
+    /// A filter parameter was out of range (details: tsk_last_error_message).
+    TSK_ERR_FILTER_CONFIG = 600,
+    /// Geometry with no unique answer (collinear points, zero-area contour).
+    TSK_ERR_DEGENERATE = 601,
 }
 
 impl From<&teleskill_core::Error> for tsk_status {
@@ -66,6 +70,8 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         202 => "file could not be read\0",
         300 => "matrix is not positive definite\0",
         400 => "invalid controller configuration\0",
+        600 => "filter parameter out of range\0",
+        601 => "degenerate geometry\0",
         _ => "unknown status\0",
     };
     s.as_ptr() as *const c_char

@@ -1,0 +1,175 @@
+//! Filters and perception geometry over the C ABI: the 6-axis F/T Kalman filter, the
+//! libfranka-convention low-pass (6 channels) and the 4-point homography.
+
+use crate::{f64_slice, f64_slice_mut, guard, set_last_error, tsk_status};
+use nalgebra::{SMatrix, SVector};
+use teleskill_filters::kalman::{ft_constant_model, Gate, KalmanFilter, KalmanState};
+use teleskill_filters::lowpass::FrankaLowPass;
+use teleskill_filters::perception::Homography;
+
+fn filter_error(e: teleskill_filters::Error) -> tsk_status {
+    use teleskill_filters::Error as E;
+    let status = match &e {
+        E::NonFinite { .. } => tsk_status::TSK_ERR_NON_FINITE,
+        E::SizeMismatch { .. } => tsk_status::TSK_ERR_SIZE_MISMATCH,
+        E::Degenerate { .. } => tsk_status::TSK_ERR_DEGENERATE,
+        E::NotPositiveDefinite { .. } => tsk_status::TSK_ERR_NOT_POSITIVE_DEFINITE,
+        _ => tsk_status::TSK_ERR_FILTER_CONFIG,
+    };
+    set_last_error(e.to_string());
+    status
+}
+
+/// Kalman filter for a 6-axis force/torque signal (constant-wrench model, Joseph-form update,
+/// optional χ² innovation gate). Not thread-safe; `tsk_ft_filter_step` allocates nothing.
+pub struct tsk_ft_filter {
+    inner: KalmanFilter<6, 6>,
+}
+
+/// Creates the filter: sample time `dt` [s], process noise `q` and measurement noise `r`
+/// (6 variances each [N², (N·m)²]), initial variance `p0` of every axis, and a gate threshold on
+/// the squared Mahalanobis distance (≤ 0 disables gating). The state starts at zero wrench.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_ft_filter_new(dt: f64, q: *const f64, r: *const f64, p0: f64, gate: f64, out: *mut *mut tsk_ft_filter) -> tsk_status {
+    guard(|| {
+        if out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let (q, r) = match unsafe { (f64_slice(q, 6), f64_slice(r, 6)) } {
+            (Ok(a), Ok(b)) => (a, b),
+            (Err(e), _) | (_, Err(e)) => return e,
+        };
+        if !(p0.is_finite() && p0 > 0.0) || !gate.is_finite() {
+            return tsk_status::TSK_ERR_FILTER_CONFIG;
+        }
+        let (mut qa, mut ra) = ([0.0; 6], [0.0; 6]);
+        qa.copy_from_slice(q);
+        ra.copy_from_slice(r);
+        let model = match ft_constant_model(dt, &qa, &ra) {
+            Ok(m) => m,
+            Err(e) => return filter_error(e),
+        };
+        let initial = KalmanState { x: SVector::<f64, 6>::zeros(), p: SMatrix::<f64, 6, 6>::identity() * p0 };
+        let gate = if gate > 0.0 { Gate::Mahalanobis(gate) } else { Gate::Off };
+        match KalmanFilter::new(model, initial, gate) {
+            Ok(f) => {
+                unsafe { *out = Box::into_raw(Box::new(tsk_ft_filter { inner: f })) };
+                tsk_status::TSK_OK
+            }
+            Err(e) => filter_error(e),
+        }
+    })
+}
+
+/// Releases the filter. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_ft_filter_free(filter: *mut tsk_ft_filter) {
+    if filter.is_null() {
+        return;
+    }
+    let _ = std::panic::catch_unwind(|| drop(unsafe { Box::from_raw(filter) }));
+}
+
+/// One sample `z` (6 doubles): predict, then update. `estimate` (6 doubles) receives the
+/// filtered wrench; `*sample_status` (may be NULL) 0 = fused, 1 = rejected as non-finite (state
+/// kept, time update ran), 2 = rejected by the gate.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_ft_filter_step(filter: *mut tsk_ft_filter, z: *const f64, estimate: *mut f64, sample_status: *mut i32) -> tsk_status {
+    guard(|| {
+        if filter.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let (z, est) = match unsafe { (f64_slice(z, 6), f64_slice_mut(estimate, 6)) } {
+            (Ok(a), Ok(b)) => (a, b),
+            (Err(e), _) | (_, Err(e)) => return e,
+        };
+        let f = unsafe { &mut (*filter).inner };
+        let s = f.step(&SVector::<f64, 6>::from_column_slice(z));
+        est.copy_from_slice(f.state().x.as_slice());
+        if !sample_status.is_null() {
+            unsafe { *sample_status = s as i32 };
+        }
+        tsk_status::TSK_OK
+    })
+}
+
+/// libfranka's first-order low-pass (`lowpassFilter` convention) on 6 channels.
+pub struct tsk_lowpass6 {
+    inner: FrankaLowPass<6>,
+}
+
+/// `sample_time` [s] > 0 and 0 < `cutoff_hz` ≤ 1000 (libfranka's limit).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lowpass6_new(sample_time: f64, cutoff_hz: f64, out: *mut *mut tsk_lowpass6) -> tsk_status {
+    guard(|| {
+        if out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        match FrankaLowPass::<6>::new(sample_time, cutoff_hz) {
+            Ok(f) => {
+                unsafe { *out = Box::into_raw(Box::new(tsk_lowpass6 { inner: f })) };
+                tsk_status::TSK_OK
+            }
+            Err(e) => filter_error(e),
+        }
+    })
+}
+
+/// Releases the filter. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lowpass6_free(filter: *mut tsk_lowpass6) {
+    if filter.is_null() {
+        return;
+    }
+    let _ = std::panic::catch_unwind(|| drop(unsafe { Box::from_raw(filter) }));
+}
+
+/// Filters one 6-channel sample into `y`. A non-finite sample is rejected with
+/// TSK_ERR_NON_FINITE; the state is kept and `y` is not written.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lowpass6_step(filter: *mut tsk_lowpass6, x: *const f64, y: *mut f64) -> tsk_status {
+    guard(|| {
+        if filter.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let (x, y) = match unsafe { (f64_slice(x, 6), f64_slice_mut(y, 6)) } {
+            (Ok(a), Ok(b)) => (a, b),
+            (Err(e), _) | (_, Err(e)) => return e,
+        };
+        let mut xa = [0.0; 6];
+        xa.copy_from_slice(x);
+        let f = unsafe { &mut (*filter).inner };
+        match f.step(&xa) {
+            teleskill_filters::Status::Updated => {
+                y.copy_from_slice(f.output());
+                tsk_status::TSK_OK
+            }
+            _ => tsk_status::TSK_ERR_NON_FINITE,
+        }
+    })
+}
+
+/// Homography from 4 point correspondences by normalised DLT (thesis eqs 6.1–6.5): `src` and
+/// `dst` hold 8 doubles (x0, y0, x1, y1, …); `h` receives the 3×3 matrix row-major with h33 = 1.
+/// Collinear or repeated points give TSK_ERR_DEGENERATE.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_homography_from_points(src: *const f64, dst: *const f64, h: *mut f64) -> tsk_status {
+    guard(|| {
+        let (s, d, h) = match unsafe { (f64_slice(src, 8), f64_slice(dst, 8), f64_slice_mut(h, 9)) } {
+            (Ok(a), Ok(b), Ok(c)) => (a, b, c),
+            (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => return e,
+        };
+        let pts = |v: &[f64]| [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
+        match Homography::from_points(&pts(s), &pts(d)) {
+            Ok(hm) => {
+                for r in 0..3 {
+                    for c in 0..3 {
+                        h[r * 3 + c] = hm.matrix[(r, c)];
+                    }
+                }
+                tsk_status::TSK_OK
+            }
+            Err(e) => filter_error(e),
+        }
+    })
+}
