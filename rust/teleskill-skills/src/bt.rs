@@ -346,21 +346,25 @@ pub mod algorithm1 {
             })
         }
 
-        fn plan(&mut self, id: u16) {
-            let (p_st, dir, axis) = self.dough.feedback();
-            let q = quat::exp_half(&(Vector3::z() * (0.5 * dir))) * self.home.orientation;
+        /// Goal of a primitive: APPROACH reads the vision feedback (P_st, direction) for the pass;
+        /// the rolling strokes keep that direction; RETURN goes home.
+        fn plan(&mut self, id: u16) -> Pose {
+            if id == APPROACH {
+                self.axis = self.dough.feedback().2;
+            }
+            let p_st = self.dough.feedback().0;
+            let dir = if self.axis == 0 { 0.0 } else { std::f64::consts::FRAC_PI_2 };
             let along = Vector3::new(dir.cos(), dir.sin(), 0.0);
             let contact = p_st + Vector3::new(0.0, 0.0, self.press_depth);
-            let goal = match id {
-                APPROACH => {
-                    self.axis = axis;
-                    Pose { position: contact - along * (0.5 * self.stroke), orientation: q }
-                }
+            match id {
+                APPROACH => Pose {
+                    position: contact - along * (0.5 * self.stroke),
+                    orientation: quat::exp_half(&(Vector3::z() * (0.5 * dir))) * self.home.orientation,
+                },
                 ROLL_FORWARD => Pose { position: contact + along * (0.5 * self.stroke), orientation: self.reference.orientation },
                 ROLL_BACK => Pose { position: contact - along * (0.5 * self.stroke), orientation: self.reference.orientation },
                 _ => self.home,
-            };
-            self.goals[id as usize] = goal;
+            }
         }
     }
 
@@ -376,17 +380,7 @@ pub mod algorithm1 {
             }
             self.ticks += 1;
             if !self.active[k] {
-                if id == ROLL_FORWARD || id == ROLL_BACK {
-                    // Keep the pass' direction: vision is read once per pass, at APPROACH.
-                    let (p_st, _, _) = self.dough.feedback();
-                    let dir = if self.axis == 0 { 0.0 } else { std::f64::consts::FRAC_PI_2 };
-                    let along = Vector3::new(dir.cos(), dir.sin(), 0.0);
-                    let contact = p_st + Vector3::new(0.0, 0.0, self.press_depth);
-                    let sign = if id == ROLL_FORWARD { 1.0 } else { -1.0 };
-                    self.goals[k] = Pose { position: contact + along * (sign * 0.5 * self.stroke), orientation: self.reference.orientation };
-                } else {
-                    self.plan(id);
-                }
+                self.goals[k] = self.plan(id);
                 let start = Pose { position: self.reference.position, orientation: self.reference.orientation };
                 if self.dmps[k].reset(&self.model, &start, &self.reference.velocity, &self.reference.angular_velocity, &self.goals[k]).is_err() {
                     return NodeStatus::Failure;

@@ -445,9 +445,11 @@ impl CartesianDmp {
         let gamma = self.config.temporal_coupling_gain;
         if gamma > 0.0 {
             let tau_a = self.tau_attractor(model, &input.goal_position);
+            // τ̇_a = τ_d (e·ė)/(‖e‖‖e_d‖), with ė = [ġ; 0] (the orientation goal is held).
             let d = input.goal_position - self.start.position;
+            let rot = quat::orientation_error(&self.goal_orientation, &self.start.orientation);
             let ed = (model.demo_displacement().norm_squared() + model.demo_rotation().norm_squared()).sqrt();
-            let en = (d.norm_squared() + self.scale_o_rotation_norm2(model)).sqrt();
+            let en = (d.norm_squared() + rot.norm_squared()).sqrt();
             let tau_a_dot = if ed > MIN_DISPLACEMENT && en > MIN_DISPLACEMENT {
                 self.nominal_tau * d.dot(&input.goal_velocity) / (en * ed)
             } else {
@@ -461,10 +463,6 @@ impl CartesianDmp {
         } else {
             Status::Working
         }
-    }
-
-    fn scale_o_rotation_norm2(&self, _model: &CartesianModel) -> f64 {
-        quat::orientation_error(&self.goal_orientation, &self.start.orientation).norm_squared()
     }
 
     fn write(&self, out: &mut CartesianOutput) {

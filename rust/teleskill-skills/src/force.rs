@@ -8,7 +8,7 @@
 
 use crate::basis::{Basis, CanonicalSystem};
 use crate::error::{check_finite, Error};
-use crate::learn::{differentiate, ridge_fit, smooth_differentiate, DEFAULT_CUTOFF_PER_BASIS_RATE};
+use crate::learn::{ridge_fit, smooth_differentiate, DEFAULT_CUTOFF_PER_BASIS_RATE};
 use crate::transform::{critically_damped_step, spatial_scaling_diag, validate_alpha_z, ScalingMode};
 use nalgebra::SVector;
 
@@ -50,11 +50,8 @@ pub fn fit_force<const D: usize>(samples: &[SVector<f64, D>], dt: f64, n_basis: 
     let basis = Basis::new(n_basis, alpha_x)?;
     let duration = dt * (samples.len() - 1) as f64;
     let (y, yd, ydd) = smooth_differentiate(samples, dt, DEFAULT_CUTOFF_PER_BASIS_RATE * n_basis as f64 / duration);
-    let _ = differentiate;
     let (start, goal) = (y[0], y[y.len() - 1]);
     let demo = goal - start;
-    let scale = spatial_scaling_diag(scaling, &demo, &demo);
-    let _ = scale;
     let beta = alpha_z / 4.0;
     let mut divisor = SVector::<f64, D>::repeat(1.0);
     if scaling == ScalingMode::Diagonal {

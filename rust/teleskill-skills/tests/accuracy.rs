@@ -55,18 +55,6 @@ fn smoothing_does_not_pin_edges_to_noisy_samples() {
 }
 
 #[test]
-#[ignore]
-fn timing_breakdown() {
-    let (clean, _) = common::curved_demo(10000, 2.0, 0.0, 0.0, 7);
-    for _ in 0..3 {
-        let t0 = std::time::Instant::now();
-        let m = fit_cartesian(&clean, &LearnConfig::default()).unwrap();
-        println!("fit {:.3} ms", t0.elapsed().as_secs_f64() * 1e3);
-        std::hint::black_box(m);
-    }
-}
-
-#[test]
 fn rotations_of_exactly_180_degrees_are_learned_without_jumps() {
     for &deg in &[180.0f64, 179.9, 180.1, 200.0] {
         let n = 2001;
