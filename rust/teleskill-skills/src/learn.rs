@@ -359,8 +359,10 @@ pub fn ridge_fit<const D: usize>(basis: &Basis, alpha_x: f64, targets: &[SVector
             if pa == 0.0 {
                 continue;
             }
+            let xa = pa * x;
+            let column = &mut gram.as_mut_slice()[a * nb..(a + 1) * nb];
             for b in a..hi {
-                gram[(a, b)] += pa * phi[b] * x;
+                column[b] += xa * phi[b]; // column-major: b runs down column a (lower triangle)
             }
             for c in 0..D {
                 rhs[(a, c)] += pa * f[c];
@@ -379,13 +381,13 @@ pub fn ridge_fit<const D: usize>(basis: &Basis, alpha_x: f64, targets: &[SVector
         for a in lo..hi {
             let pa = phi[a] * x * tail_weight;
             for b in a..hi {
-                gram[(a, b)] += pa * phi[b] * x;
+                gram[(b, a)] += pa * phi[b] * x; // column-major: b runs down column a
             }
         }
     }
     for a in 0..nb {
         for b in 0..a {
-            gram[(a, b)] = gram[(b, a)];
+            gram[(b, a)] = gram[(a, b)];
         }
     }
     let mean_diag = (0..nb).map(|a| gram[(a, a)]).sum::<f64>() / nb as f64;
