@@ -17,6 +17,7 @@ cargo test --release --workspace --locked
 
 echo "== Rust examples"
 cargo run --release --locked -q -p teleskill --example 01_dynamics
+cargo run --release --locked -q -p teleskill-control --example 02_impedance
 
 echo "== C / C++ (CMake package, ctest, consumers)"
 scripts/test-cmake.sh
