@@ -16,7 +16,7 @@ const NEGLIGIBLE_EXPONENT: f64 = 30.0;
 pub struct CanonicalSystem {
     /// Decay gain α_x (> 0): the phase reaches `exp(−α_x)` at t = τ when nothing slows it.
     pub alpha_x: f64,
-    /// Phase-stopping gain α_e [1/m²] (≥ 0; 0 disables phase stopping).
+    /// Phase-stopping gain α_e \[1/m²\] (≥ 0; 0 disables phase stopping).
     pub phase_stop_gain: f64,
 }
 
@@ -48,7 +48,7 @@ impl CanonicalSystem {
     }
 
     /// Advance of normalised canonical time s over `dt` at temporal scale `tau` with tracking error
-    /// `tracking_error` [m]: `Δs = dt / (τ (1 + α_e ε²))`.
+    /// `tracking_error` \[m\]: `Δs = dt / (τ (1 + α_e ε²))`.
     pub fn advance(&self, dt: f64, tau: f64, tracking_error: f64) -> f64 {
         dt / (tau * (1.0 + self.phase_stop_gain * tracking_error * tracking_error))
     }

@@ -238,7 +238,7 @@ impl BehaviorTree {
 ///
 /// ```text
 /// RepeatUntil( Condition(SHAPE_REACHED),
-///              Sequence[ Action(APPROACH), Action(ROLL_FORWARD), Action(ROLL_BACK), Action(RETURN) ] )
+///              Sequence\[ Action(APPROACH), Action(ROLL_FORWARD), Action(ROLL_BACK), Action(RETURN) \] )
 /// ```
 /// Each action runs a composite DMP (position and orientation primitives PS1…PS8 pairwise) from the
 /// current pose to a goal computed from the vision feedback (start point P_st and rolling
@@ -275,21 +275,21 @@ pub mod algorithm1 {
     /// remaining error) along the axis rolled.
     #[derive(Debug, Clone, Copy, PartialEq)]
     pub struct Dough {
-        /// Centre [m] (base frame, on the table).
+        /// Centre \[m\] (base frame, on the table).
         pub centre: Vector3<f64>,
-        /// Semi-axes along base x and y [m].
+        /// Semi-axes along base x and y \[m\].
         pub semi_axes: [f64; 2],
-        /// Desired radius [m].
+        /// Desired radius \[m\].
         pub desired_radius: f64,
         /// Fraction of the remaining error removed per pass along an axis.
         pub stretch: f64,
-        /// Tolerance on the radius [m].
+        /// Tolerance on the radius \[m\].
         pub tolerance: f64,
     }
 
     impl Dough {
         /// Vision feedback: start point P_st (the centre, at rolling height) and the rolling
-        /// direction (angle about z [rad]) along the axis furthest from the desired radius.
+        /// direction (angle about z \[rad\]) along the axis furthest from the desired radius.
         pub fn feedback(&self) -> (Vector3<f64>, f64, usize) {
             let axis = if (self.desired_radius - self.semi_axes[0]) >= (self.desired_radius - self.semi_axes[1]) { 0 } else { 1 };
             (self.centre, if axis == 0 { 0.0 } else { std::f64::consts::FRAC_PI_2 }, axis)
@@ -308,9 +308,9 @@ pub mod algorithm1 {
         pub model: CartesianModel,
         /// Home pose.
         pub home: Pose,
-        /// Rolling height above the dough centre [m] (negative presses into it).
+        /// Rolling height above the dough centre \[m\] (negative presses into it).
         pub press_depth: f64,
-        /// Stroke length [m].
+        /// Stroke length \[m\].
         pub stroke: f64,
         /// The dough (vision stand-in).
         pub dough: Dough,

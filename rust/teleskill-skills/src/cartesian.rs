@@ -18,10 +18,10 @@ use crate::transform::{critically_damped_step, spatial_scaling3, validate_alpha_
 use nalgebra::{Matrix3, Quaternion, Vector3, Vector6};
 
 
-/// A Cartesian pose: position [m] and unit quaternion (w, x, y, z), both in the base frame.
+/// A Cartesian pose: position \[m\] and unit quaternion (w, x, y, z), both in the base frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose {
-    /// Position [m], base frame.
+    /// Position \[m\], base frame.
     pub position: Vector3<f64>,
     /// Orientation, unit quaternion (Hamilton), base frame.
     pub orientation: Quaternion<f64>,
@@ -72,11 +72,11 @@ pub struct CartesianModel {
     pub demo_start: Pose,
     /// Demonstrated goal pose.
     pub demo_goal: Pose,
-    /// Demonstrated duration τ_d [s].
+    /// Demonstrated duration τ_d \[s\].
     pub demo_duration: f64,
-    /// Demonstrated goal (junction) velocity [m/s], base frame; zero for a movement ending at rest.
+    /// Demonstrated goal (junction) velocity \[m/s\], base frame; zero for a movement ending at rest.
     pub demo_goal_velocity: Vector3<f64>,
-    /// Demonstrated orientation displacement at the start, `2 log(q_g,d * q̄₀,d)` [rad], on the
+    /// Demonstrated orientation displacement at the start, `2 log(q_g,d * q̄₀,d)` \[rad\], on the
     /// branch the demonstration actually took (its norm exceeds π for rotations beyond 180°).
     pub demo_rotation: Vector3<f64>,
     /// Whether the demonstration carried orientation.
@@ -84,12 +84,12 @@ pub struct CartesianModel {
 }
 
 impl CartesianModel {
-    /// Demonstrated displacement `g_d − p₀_d` [m].
+    /// Demonstrated displacement `g_d − p₀_d` \[m\].
     pub fn demo_displacement(&self) -> Vector3<f64> {
         self.demo_goal.position - self.demo_start.position
     }
 
-    /// Demonstrated orientation displacement (see the `demo_rotation` field) [rad].
+    /// Demonstrated orientation displacement (see the `demo_rotation` field) \[rad\].
     pub fn demo_rotation(&self) -> Vector3<f64> {
         self.demo_rotation
     }
@@ -137,13 +137,13 @@ impl CartesianModel {
 /// Rollout settings, validated once by [`CartesianDmp::new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DmpConfig {
-    /// Control period [s] (> 0).
+    /// Control period \[s\] (> 0).
     pub dt: f64,
-    /// Nominal duration τ [s] for a motion the size of the demonstration (> 0); `None` = the demo's.
+    /// Nominal duration τ \[s\] for a motion the size of the demonstration (> 0); `None` = the demo's.
     pub duration: Option<f64>,
-    /// Phase-stopping gain α_e [1/m²] (Ijspeert et al. 2013); 0 disables it.
+    /// Phase-stopping gain α_e \[1/m²\] (Ijspeert et al. 2013); 0 disables it.
     pub phase_stop_gain: f64,
-    /// Temporal coupling gain γ [1/s] of eq. 4.20; 0 keeps τ fixed.
+    /// Temporal coupling gain γ \[1/s\] of eq. 4.20; 0 keeps τ fixed.
     pub temporal_coupling_gain: f64,
 }
 
@@ -178,13 +178,13 @@ impl DmpConfig {
 /// What may change every cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CartesianInput {
-    /// Goal position g [m] (may move every step).
+    /// Goal position g \[m\] (may move every step).
     pub goal_position: Vector3<f64>,
-    /// Goal velocity ġ [m/s] (feed-forward for a moving goal; zero for a fixed goal).
+    /// Goal velocity ġ \[m/s\] (feed-forward for a moving goal; zero for a fixed goal).
     pub goal_velocity: Vector3<f64>,
     /// Goal orientation q_g (unit); changing it re-anchors the orientation error at the current pose.
     pub goal_orientation: Quaternion<f64>,
-    /// Tracking error ε [m] of the robot w.r.t. the last reference, for phase stopping.
+    /// Tracking error ε \[m\] of the robot w.r.t. the last reference, for phase stopping.
     pub tracking_error: f64,
     /// Additive coupling on the forcing term (position x,y,z | orientation x,y,z), e.g. the human
     /// correction H(·) of eq. 5.10; zero in autonomous mode (eq. 5.11).
@@ -207,21 +207,21 @@ impl CartesianInput {
 /// What a step produces (the reference for the controller).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CartesianOutput {
-    /// Reference position [m].
+    /// Reference position \[m\].
     pub position: Vector3<f64>,
-    /// Reference velocity [m/s].
+    /// Reference velocity \[m/s\].
     pub velocity: Vector3<f64>,
-    /// Reference acceleration [m/s²].
+    /// Reference acceleration \[m/s²\].
     pub acceleration: Vector3<f64>,
     /// Reference orientation (unit quaternion).
     pub orientation: Quaternion<f64>,
-    /// Reference angular velocity [rad/s], base frame.
+    /// Reference angular velocity \[rad/s\], base frame.
     pub angular_velocity: Vector3<f64>,
     /// Phase x ∈ (0, 1].
     pub phase: f64,
     /// Normalised canonical time s = t/τ (1 at the demonstrated end).
     pub canonical_time: f64,
-    /// Current temporal scale τ [s].
+    /// Current temporal scale τ \[s\].
     pub tau: f64,
 }
 
@@ -305,8 +305,8 @@ impl CartesianDmp {
         Ok(dmp)
     }
 
-    /// Restarts at `start` with velocity `velocity` [m/s] and angular velocity `angular_velocity`
-    /// [rad/s] (non-zero when sequencing, eqs. 5.12–5.13), aimed at `goal`. Does not allocate.
+    /// Restarts at `start` with velocity `velocity` \[m/s\] and angular velocity `angular_velocity`
+    /// \[rad/s\] (non-zero when sequencing, eqs. 5.12–5.13), aimed at `goal`. Does not allocate.
     pub fn reset(
         &mut self,
         model: &CartesianModel,
@@ -493,7 +493,7 @@ impl CartesianDmp {
         self.x
     }
 
-    /// Current τ [s].
+    /// Current τ \[s\].
     pub fn tau(&self) -> f64 {
         self.tau
     }

@@ -22,11 +22,11 @@ use nalgebra::{Matrix3, Vector6};
 /// Correction input dynamics `δÿ + b_c δẏ + k_c δy = u` per DoF (eq. 5.22).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CorrectionDynamics {
-    /// Stiffness k_c [1/s²] (> 0).
+    /// Stiffness k_c \[1/s²\] (> 0).
     pub stiffness: f64,
-    /// Damping b_c [1/s] (≥ 0).
+    /// Damping b_c \[1/s\] (≥ 0).
     pub damping: f64,
-    /// δy (position DoFs [m], orientation DoFs [rad]).
+    /// δy (position DoFs \[m\], orientation DoFs \[rad\]).
     pub offset: Vector6<f64>,
     /// δẏ.
     pub rate: Vector6<f64>,

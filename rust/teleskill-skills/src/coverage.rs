@@ -39,9 +39,9 @@ pub struct CoveragePlan {
     pub normal: Vector3<f64>,
 }
 
-/// Plans strips over the quadrilateral `vertices` = [P1, P2, P3, P4] (in order around the part)
-/// for a roller of width `roller_width` [m]. Vertices may deviate from the least-squares plane by
-/// at most `planarity_tolerance` [m]. `clearance` [m] is the lift height of transitions.
+/// Plans strips over the quadrilateral `vertices` = \[P1, P2, P3, P4\] (in order around the part)
+/// for a roller of width `roller_width` \[m\]. Vertices may deviate from the least-squares plane by
+/// at most `planarity_tolerance` \[m\]. `clearance` \[m\] is the lift height of transitions.
 pub fn plan(vertices: &[Vector3<f64>; 4], roller_width: f64, clearance: f64, planarity_tolerance: f64) -> Result<CoveragePlan, Error> {
     for v in vertices {
         check_finite("vertex", v.as_slice())?;

@@ -13,9 +13,9 @@ pub const MIN_SAMPLES: usize = 5;
 /// A validated demonstration: strictly increasing time, finite values, unit quaternions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Demo {
-    /// Sample times [s], strictly increasing.
+    /// Sample times \[s\], strictly increasing.
     pub t: Vec<f64>,
-    /// Positions [m], base frame.
+    /// Positions \[m\], base frame.
     pub position: Vec<Vector3<f64>>,
     /// Orientations (unit), if demonstrated.
     pub orientation: Option<Vec<Quaternion<f64>>>,
@@ -66,7 +66,7 @@ impl Demo {
         Ok(Demo { t, position, orientation })
     }
 
-    /// Duration [s].
+    /// Duration \[s\].
     pub fn duration(&self) -> f64 {
         self.t[self.t.len() - 1] - self.t[0]
     }

@@ -29,11 +29,11 @@ pub struct ForceModel<const D: usize> {
     pub demo_start: SVector<f64, D>,
     /// Demonstrated final value.
     pub demo_goal: SVector<f64, D>,
-    /// Demonstrated duration [s].
+    /// Demonstrated duration \[s\].
     pub demo_duration: f64,
 }
 
-/// Learns a force profile sampled uniformly (`dt` [s]) with `n_basis` basis functions; the profile
+/// Learns a force profile sampled uniformly (`dt` \[s\]) with `n_basis` basis functions; the profile
 /// is smoothed (cutoff `0.5·N/T` Hz, as for motion) before differentiation.
 pub fn fit_force<const D: usize>(samples: &[SVector<f64, D>], dt: f64, n_basis: usize, scaling: ScalingMode) -> Result<ForceModel<D>, Error> {
     if samples.len() < 5 {
@@ -86,7 +86,7 @@ pub struct ForceDmp<const D: usize> {
 }
 
 impl<const D: usize> ForceDmp<D> {
-    /// A rollout from the demonstrated start to `goal` over `duration` [s] (None = demo's), period `dt`.
+    /// A rollout from the demonstrated start to `goal` over `duration` \[s\] (None = demo's), period `dt`.
     pub fn new(model: &ForceModel<D>, dt: f64, duration: Option<f64>) -> Result<ForceDmp<D>, Error> {
         validate_alpha_z(model.alpha_z)?;
         let tau = duration.unwrap_or(model.demo_duration);

@@ -49,7 +49,7 @@ pub struct LearnConfig {
     pub n_basis: usize,
     /// Gains of the transformation and canonical systems and the scaling mode.
     pub gains: DmpGains,
-    /// Smoothing cutoff [Hz]; `None` = `DEFAULT_CUTOFF_PER_BASIS_RATE · N / T_d`; `Some(0.0)` = no smoothing.
+    /// Smoothing cutoff \[Hz\]; `None` = `DEFAULT_CUTOFF_PER_BASIS_RATE · N / T_d`; `Some(0.0)` = no smoothing.
     pub cutoff_hz: Option<f64>,
     /// Ridge factor relative to the mean diagonal of the Gram matrix.
     pub ridge: f64,

@@ -19,7 +19,7 @@ pub fn exp_half(v: &Vector3<f64>) -> Quaternion<f64> {
 }
 
 /// Half-angle logarithm on the shortest path: `q` and `−q` give the same result (the `w ≥ 0`
-/// representative is used), so the rotation angle `2|v|` is in [0, π].
+/// representative is used), so the rotation angle `2|v|` is in \[0, π\].
 pub fn log_half(q: &Quaternion<f64>) -> Vector3<f64> {
     let (w, u) = hemisphere(q);
     let n = u.norm();
@@ -98,7 +98,7 @@ pub fn error_rate_from_angular_velocity(e: &Vector3<f64>, omega: &Vector3<f64>) 
     dlog_half(&q_e, &q_e_dot) * 2.0
 }
 
-/// Rotation angle between two orientations [rad], sign-invariant: `2·acos|q₁·q₂|`.
+/// Rotation angle between two orientations \[rad\], sign-invariant: `2·acos|q₁·q₂|`.
 pub fn angle_between(a: &Quaternion<f64>, b: &Quaternion<f64>) -> f64 {
     let d = (a.w * b.w + a.i * b.i + a.j * b.j + a.k * b.k).abs().min(1.0);
     // 2·atan2(|vec(a* b̄)|, |w|) is better conditioned than acos near 0.

@@ -6,7 +6,7 @@ use crate::error::Error;
 use nalgebra::{Matrix3, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// Below this norm [m or rad] a displacement is treated as zero for spatial scaling.
+/// Below this norm \[m or rad\] a displacement is treated as zero for spatial scaling.
 pub const MIN_DISPLACEMENT: f64 = 1e-6;
 
 /// Exact zero-order-hold step of the critically damped error dynamics over normalised time
