@@ -19,8 +19,11 @@ usage:
   teleskill dmp fit --demo DEMO.csv --out SKILL.json [--basis N]
   teleskill dmp rollout --skill SKILL.json [--start x,y,z,qw,qx,qy,qz] [--goal ...]
                         [--duration S] [--dt S] --out TRAJ.csv
-  teleskill metrics tlx FILE.csv
-  teleskill control ...             controllers and simulator (see `teleskill control help`)
+  teleskill dmp sequence ...        chained primitives (see `teleskill dmp help`)
+  teleskill metrics tlx FILE.csv    NASA-TLX / study summary
+  teleskill metrics (homography | contour | mask | ultrasound | thickness) ...
+  teleskill control serve [--config CFG.json]   lock-step controller over stdin/stdout
+  teleskill control sim             min-jerk reach in the built-in simulator
   teleskill bench (dynamics | control | dmp | filters)
 ";
 
