@@ -149,6 +149,14 @@ typedef enum {
    */
   TSK_ERR_CONFIG = 400,
   /**
+   * A skill file was corrupt, truncated, of another format or of a newer version.
+   */
+  TSK_ERR_SKILL_FILE = 500,
+  /**
+   * A skill rollout parameter was invalid (non-unit quaternion, dt ≤ 0, …).
+   */
+  TSK_ERR_SKILL_CONFIG = 501,
+  /**
    * A filter parameter was out of range (details: tsk_last_error_message).
    */
   TSK_ERR_FILTER_CONFIG = 600,
@@ -163,6 +171,12 @@ typedef enum {
  * `tsk_controller_step` allocates nothing. Ownership: `tsk_controller_new_panda`, `tsk_controller_free`.
  */
 typedef struct tsk_controller tsk_controller;
+
+/**
+ * Rollout state of a skill's composite Cartesian DMP (one canonical system for position and
+ * orientation). Not thread-safe; `tsk_dmp_step` allocates nothing.
+ */
+typedef struct tsk_dmp tsk_dmp;
 
 /**
  * A dynamics workspace sized for one model (the fixed-size 7-DoF path when nq = 7).
@@ -195,6 +209,11 @@ typedef struct tsk_model tsk_model;
  * A simulated 7-DoF arm. Not thread-safe. Ownership: `tsk_simulator_new`, `tsk_simulator_free`.
  */
 typedef struct tsk_simulator tsk_simulator;
+
+/**
+ * A learned skill (immutable). Thread-safe to read from several threads.
+ */
+typedef struct tsk_skill tsk_skill;
 
 /**
  * One control cycle's input (all arrays fixed size; base frame; SI units).
@@ -597,6 +616,47 @@ tsk_status tsk_model_set_load(tsk_model *model,
                               double mass,
                               const double *com,
                               const double *inertia);
+
+/**
+ * Loads a skill file. Corrupt, truncated or future-version files give TSK_ERR_SKILL_FILE with
+ * the reason in tsk_last_error_message.
+ */
+tsk_status tsk_skill_load(const char *path, tsk_skill **out);
+
+/**
+ * Releases a skill. NULL is a no-op.
+ */
+void tsk_skill_free(tsk_skill *skill);
+
+/**
+ * A rollout at control period `dt` [s] and duration `duration` [s] (≤ 0: the demonstration's),
+ * starting at `start` and aimed at `goal` (7 doubles each: x, y, z, qw, qx, qy, qz; unit quaternions).
+ */
+tsk_status tsk_dmp_new(const tsk_skill *skill,
+                       double dt,
+                       double duration,
+                       const double *start,
+                       const double *goal,
+                       tsk_dmp **out);
+
+/**
+ * Releases a rollout. NULL is a no-op.
+ */
+void tsk_dmp_free(tsk_dmp *dmp);
+
+/**
+ * One step towards `goal` (7 doubles; may move every step, `goal_velocity` 3 doubles [m/s] or
+ * NULL). `pose` (7 doubles) and `twist` (6 doubles: linear then angular, base frame) receive the
+ * reference; `*status` 0 = running, 1 = past the demonstrated duration, -1 = non-finite input
+ * (state unchanged, outputs not written).
+ */
+tsk_status tsk_dmp_step(tsk_dmp *dmp,
+                        const tsk_skill *skill,
+                        const double *goal,
+                        const double *goal_velocity,
+                        double *pose,
+                        double *twist,
+                        int32_t *status);
 
 /**
  * A static, NUL-terminated description of `status` ("unknown status" for unassigned numbers).

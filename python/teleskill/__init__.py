@@ -18,7 +18,7 @@ from typing import Mapping
 import numpy as np
 from cffi import FFI
 
-__all__ = ["Model", "Dynamics", "Controller", "Simulator", "FtFilter", "homography", "TeleskillError", "version", "ffi", "lib"]
+__all__ = ["Model", "Dynamics", "Controller", "Simulator", "FtFilter", "homography", "Skill", "TeleskillError", "version", "ffi", "lib"]
 
 _HERE = Path(__file__).resolve().parent
 
@@ -258,3 +258,29 @@ class FtFilter:
         st = ffi.new("int32_t *")
         _check(lib.tsk_ft_filter_step(self._h, _ptr(zv), ffi.cast("double *", ffi.from_buffer(est)), st))
         return est, int(st[0])
+
+
+class Skill:
+    """A learned skill loaded from its JSON file (as written by `teleskill dmp fit`)."""
+
+    def __init__(self, path: str | Path):
+        out = ffi.new("tsk_skill **")
+        _check(lib.tsk_skill_load(str(path).encode(), out))
+        self._h = ffi.gc(out[0], lib.tsk_skill_free)
+
+    def rollout(self, start, goal, dt: float = 1e-3, duration: float = 0.0, steps: int | None = None) -> np.ndarray:
+        """Steps the composite Cartesian DMP from `start` to `goal` (7-vectors x,y,z,qw,qx,qy,qz);
+        returns an array of poses (steps × 7)."""
+        s, g = _vector(start, 7, "start"), _vector(goal, 7, "goal")
+        out = ffi.new("tsk_dmp **")
+        _check(lib.tsk_dmp_new(self._h, float(dt), float(duration), _ptr(s), _ptr(g), out))
+        dmp = ffi.gc(out[0], lib.tsk_dmp_free)
+        n = steps if steps is not None else 1
+        poses = np.empty((n, 7))
+        pose, twist, st = ffi.new("double[7]"), ffi.new("double[6]"), ffi.new("int32_t *")
+        for k in range(n):
+            _check(lib.tsk_dmp_step(dmp, self._h, _ptr(g), ffi.NULL, pose, twist, st))
+            if st[0] < 0:
+                raise TeleskillError(int(lib.TSK_ERR_NON_FINITE), "DMP state became non-finite")
+            poses[k] = list(pose)
+        return poses

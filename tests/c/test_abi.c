@@ -289,6 +289,22 @@ int main(void) {
   CHECK(tsk_homography_from_points(src, dst, h) == TSK_OK);
   CHECK(fabs(h[0] - 0.125 / 500) < 1e-15 && fabs(h[4] - 0.125 / 500) < 1e-15 && fabs(h[8] - 1.0) < 1e-15 && fabs(h[1]) < 1e-15);
 
+  /* skills: missing and corrupt files */
+  tsk_skill* skill = (tsk_skill*)0x1;
+  CHECK(tsk_skill_load("/nonexistent/skill.json", &skill) == TSK_ERR_IO && skill == (tsk_skill*)0x1);
+  CHECK(tsk_skill_load(NULL, &skill) == TSK_ERR_NULL_POINTER);
+  const char* corrupt_path = "teleskill_test_corrupt_skill.json";
+  FILE* fp = fopen(corrupt_path, "w");
+  if (fp) {
+    fputs("{\"format\": \"teleskill-skill\", \"version\": 1, \"name\": \"trunc", fp);
+    fclose(fp);
+  }
+  CHECK(tsk_skill_load(corrupt_path, &skill) == TSK_ERR_SKILL_FILE && skill == (tsk_skill*)0x1);
+  remove(corrupt_path);
+  tsk_skill_free(NULL);
+  tsk_dmp_free(NULL);
+  CHECK(tsk_dmp_new(NULL, 1e-3, 0.0, READY, READY, NULL) == TSK_ERR_NULL_POINTER);
+
   tsk_dynamics_free(dmini);
   tsk_dynamics_free(dyn);
   tsk_model_free(mini);

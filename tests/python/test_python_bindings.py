@@ -128,3 +128,36 @@ def test_ft_filter_from_python():
     assert st == 1 and np.array_equal(kept, est)
     _, st = f.step(truth + 100.0)
     assert st == 2
+
+
+def test_skill_rollout_through_the_abi_matches_the_cli(tmp_path):
+    """A skill fitted by the CLI, rolled out through the C ABI from Python, equals the CLI's rollout."""
+    from conftest import run_teleskill
+    t = np.linspace(0.0, 2.0, 2001)
+    s = t / 2.0
+    mj = s**3 * (10 - 15 * s + 6 * s * s)
+    x = np.stack([0.4 + 0.2 * mj, -0.1 + 0.1 * mj, 0.3 + 0.05 * np.sin(np.pi * s)], axis=1)
+    ang = 0.8 * mj
+    quat = np.stack([np.cos(ang / 2), np.zeros_like(ang), np.zeros_like(ang), np.sin(ang / 2)], axis=1)
+    demo = tmp_path / "demo.csv"
+    with demo.open("w") as f:
+        f.write("t,x,y,z,qw,qx,qy,qz\n")
+        for row in np.column_stack([t, x, quat]):
+            f.write(",".join(f"{v:.17g}" for v in row) + "\n")
+    skill_path = tmp_path / "skill.json"
+    run_teleskill("dmp", "fit", "--demo", demo, "--out", skill_path)
+    start = np.concatenate([x[0], quat[0]])
+    goal = np.concatenate([x[-1] + [0.05, 0.0, -0.02], quat[-1]])
+    traj = tmp_path / "traj.csv"
+    run_teleskill("dmp", "rollout", "--skill", skill_path, "--start", ",".join(map(str, start)),
+                  "--goal", ",".join(map(str, goal)), "--dt", "0.001", "--duration", "2.0", "--out", traj)
+    cli = np.loadtxt(traj, delimiter=",", skiprows=1)
+    ours = teleskill.Skill(skill_path).rollout(start, goal, dt=1e-3, duration=2.0, steps=len(cli) - 1)
+    # the CLI's first row is the start pose; the ABI returns the poses after each step
+    assert np.max(np.abs(ours[:, :3] - cli[1:, 1:4])) < 1e-9
+    assert np.max(np.abs(np.abs(np.sum(ours[:, 3:] * cli[1:, 4:8], axis=1)) - 1.0)) < 1e-9
+    assert np.linalg.norm(ours[-1, :3] - goal[:3]) < 1e-3
+    bad = tmp_path / "bad.json"
+    bad.write_text(skill_path.read_text()[:100])
+    with pytest.raises(teleskill.TeleskillError, match="skill file"):
+        teleskill.Skill(bad)

@@ -15,12 +15,14 @@ mod control;
 mod dynamics;
 mod filters;
 mod model;
+mod skills;
 mod status;
 
 pub use control::*;
 pub use dynamics::*;
 pub use filters::*;
 pub use model::*;
+pub use skills::*;
 pub use status::*;
 
 use std::cell::RefCell;
