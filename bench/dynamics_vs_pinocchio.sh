@@ -34,12 +34,3 @@ for k in ("mass_matrix", "nonlinear_effects", "jacobian", "pipeline"):
     print(f"{k:>18}: teleskill {ours[k]:8.1f} ns  pinocchio {theirs[k]:8.1f} ns  ratio {ours[k] / theirs[k]:.2f}")
 PY
 
-# Load-independent second opinion: instructions per pipeline call under callgrind.
-if command -v valgrind >/dev/null 2>&1; then
-  N=2000
-  cargo build --release -q -p teleskill --example profile_pipeline
-  count() { valgrind --tool=callgrind --callgrind-out-file=/dev/null "$@" 2>&1 | sed -n 's/.*Collected : \([0-9]*\).*/\1/p'; }
-  ours1=$(count target/release/examples/profile_pipeline pipeline 1); ours=$(count target/release/examples/profile_pipeline pipeline $((N + 1)))
-  theirs1=$(count "$EXE" count 1); theirs=$(count "$EXE" count $((N + 1)))
-  "$PYTHON" -c "o=($ours-$ours1)/$N; t=($theirs-$theirs1)/$N; print(f'instructions per pipeline call: teleskill {o:.0f}  pinocchio {t:.0f}  ratio {o/t:.2f}')"
-fi

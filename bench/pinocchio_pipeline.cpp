@@ -19,13 +19,23 @@
 
 using Clock = std::chrono::steady_clock;
 
+// Like benchmark::ClobberMemory: the compiler must assume all memory changed, so a loop over an
+// unchanged input cannot be hoisted (the Rust side uses std::hint::black_box for the same).
+static inline void clobber() { asm volatile("" : : : "memory"); }
+
 template <class F>
 double median_ns(F&& f, int rounds = 200, int batch = 2000) {
-  for (int i = 0; i < batch; ++i) f();
+  for (int i = 0; i < batch; ++i) {
+    clobber();
+    f();
+  }
   std::vector<double> samples;
   for (int r = 0; r < rounds; ++r) {
     auto t0 = Clock::now();
-    for (int i = 0; i < batch; ++i) f();
+    for (int i = 0; i < batch; ++i) {
+      clobber();
+      f();
+    }
     samples.push_back(std::chrono::duration<double, std::nano>(Clock::now() - t0).count() / batch);
   }
   std::sort(samples.begin(), samples.end());
@@ -33,8 +43,8 @@ double median_ns(F&& f, int rounds = 200, int batch = 2000) {
 }
 
 int main(int argc, char** argv) {
-  // `pinocchio_pipeline count N`: run only the pipeline N times (for instruction counting under
-  // valgrind --tool=callgrind, which is independent of machine load).
+  // `pinocchio_pipeline count N`: run only the pipeline N times (for profilers; note that
+  // valgrind cannot run this -march=native binary on AVX-512 machines).
   const long count_only = (argc == 3 && std::string(argv[1]) == "count") ? std::atol(argv[2]) : 0;
   pinocchio::Model model = build_panda();
   pinocchio::Data data(model);
@@ -71,7 +81,10 @@ int main(int argc, char** argv) {
     sink = Nt(0, 0) + c(0);
   };
   if (count_only > 0) {
-    for (long i = 0; i < count_only; ++i) pipeline();
+    for (long i = 0; i < count_only; ++i) {
+      clobber();
+      pipeline();
+    }
     return 0;
   }
   double t_crba = median_ns([&] { pinocchio::crba(model, data, q); sink = data.M(0, 0); });
