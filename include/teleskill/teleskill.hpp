@@ -75,39 +75,20 @@ class Model {
     return m;
   }
 
+  using Locks = std::vector<std::pair<std::string, double>>;
+
   /// Loads a URDF file reduced to the chain root→tip, with joints frozen at `locks`.
-  static tsk_status from_urdf_file(const std::string& path, const std::string& tip,
-                                   const std::vector<std::pair<std::string, double>>& locks, Model& out) {
-    std::vector<const char*> names;
-    std::vector<double> values;
-    for (const auto& l : locks) {
-      names.push_back(l.first.c_str());
-      values.push_back(l.second);
-    }
-    tsk_model* h = nullptr;
-    tsk_status s = tsk_model_new_from_urdf_file(path.c_str(), tip.c_str(), names.data(), values.data(), locks.size(), &h);
-    if (s == TSK_OK) out = Model(h);
-    return s;
+  static tsk_status from_urdf_file(const std::string& path, const std::string& tip, const Locks& locks, Model& out) {
+    return load(tsk_model_new_from_urdf_file, path, tip, locks, out);
   }
-  static Model from_urdf_file_or_throw(const std::string& path, const std::string& tip,
-                                       const std::vector<std::pair<std::string, double>>& locks = {}) {
+  static Model from_urdf_file_or_throw(const std::string& path, const std::string& tip, const Locks& locks = {}) {
     Model m;
     check(from_urdf_file(path, tip, locks, m));
     return m;
   }
   /// As from_urdf_file, from URDF text in memory.
-  static tsk_status from_urdf_string(const std::string& urdf, const std::string& tip,
-                                     const std::vector<std::pair<std::string, double>>& locks, Model& out) {
-    std::vector<const char*> names;
-    std::vector<double> values;
-    for (const auto& l : locks) {
-      names.push_back(l.first.c_str());
-      values.push_back(l.second);
-    }
-    tsk_model* h = nullptr;
-    tsk_status s = tsk_model_new_from_urdf_string(urdf.c_str(), tip.c_str(), names.data(), values.data(), locks.size(), &h);
-    if (s == TSK_OK) out = Model(h);
-    return s;
+  static tsk_status from_urdf_string(const std::string& urdf, const std::string& tip, const Locks& locks, Model& out) {
+    return load(tsk_model_new_from_urdf_string, urdf, tip, locks, out);
   }
 
   /// Number of generalised coordinates (0 for an empty handle).
@@ -130,6 +111,20 @@ class Model {
   explicit operator bool() const noexcept { return h_ != nullptr; }
 
  private:
+  using Loader = tsk_status (*)(const char*, const char*, const char* const*, const double*, size_t, tsk_model**);
+  static tsk_status load(Loader loader, const std::string& source, const std::string& tip, const Locks& locks, Model& out) {
+    std::vector<const char*> names;
+    std::vector<double> values;
+    for (const auto& l : locks) {
+      names.push_back(l.first.c_str());
+      values.push_back(l.second);
+    }
+    tsk_model* h = nullptr;
+    tsk_status s = loader(source.c_str(), tip.c_str(), names.data(), values.data(), locks.size(), &h);
+    if (s == TSK_OK) out = Model(h);
+    return s;
+  }
+
   tsk_model* h_ = nullptr;
 };
 

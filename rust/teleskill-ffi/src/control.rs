@@ -100,10 +100,7 @@ pub unsafe extern "C" fn tsk_controller_new_panda(model: *const tsk_model, out: 
 /// Releases a controller. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_free(controller: *mut tsk_controller) {
-    if controller.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(|| drop(unsafe { Box::from_raw(controller) }));
+    unsafe { crate::free_handle(controller) }
 }
 
 /// Sets the per-axis stiffness target (6 doubles, [N/m ×3, N·m/rad ×3]); the controller
@@ -234,10 +231,7 @@ pub struct tsk_simulator {
 /// Releases a simulator. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_simulator_free(sim: *mut tsk_simulator) {
-    if sim.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(|| drop(unsafe { Box::from_raw(sim) }));
+    unsafe { crate::free_handle(sim) }
 }
 
 /// Advances one step with torque `tau` (7 doubles [N·m]); NaN entries count as 0 like a drive rejecting them.

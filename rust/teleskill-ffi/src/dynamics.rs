@@ -130,13 +130,7 @@ pub unsafe extern "C" fn tsk_dynamics_new(model: *const tsk_model, out: *mut *mu
 /// Releases a workspace. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dynamics_free(dynamics: *mut tsk_dynamics) {
-    if dynamics.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(|| {
-        // SAFETY: made by Box::into_raw in this crate.
-        drop(unsafe { Box::from_raw(dynamics) });
-    });
+    unsafe { crate::free_handle(dynamics) }
 }
 
 unsafe fn handles<'a>(dynamics: *mut tsk_dynamics, model: *const tsk_model) -> Result<(&'a mut tsk_dynamics, &'a teleskill_core::RobotModel), tsk_status> {

@@ -64,10 +64,7 @@ pub unsafe extern "C" fn tsk_ft_filter_new(dt: f64, q: *const f64, r: *const f64
 /// Releases the filter. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ft_filter_free(filter: *mut tsk_ft_filter) {
-    if filter.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(|| drop(unsafe { Box::from_raw(filter) }));
+    unsafe { crate::free_handle(filter) }
 }
 
 /// One sample `z` (6 doubles): predict, then update. `estimate` (6 doubles) receives the
@@ -118,10 +115,7 @@ pub unsafe extern "C" fn tsk_lowpass6_new(sample_time: f64, cutoff_hz: f64, out:
 /// Releases the filter. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lowpass6_free(filter: *mut tsk_lowpass6) {
-    if filter.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(|| drop(unsafe { Box::from_raw(filter) }));
+    unsafe { crate::free_handle(filter) }
 }
 
 /// Filters one 6-channel sample into `y`. A non-finite sample is rejected with

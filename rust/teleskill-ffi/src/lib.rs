@@ -81,6 +81,18 @@ pub unsafe extern "C" fn tsk_last_error_message(buf: *mut c_char, len: usize, wr
     })
 }
 
+/// Drops a handle made by `Box::into_raw` in this crate; NULL is a no-op; a panic in a
+/// destructor is contained. Every `tsk_*_free` goes through here.
+pub(crate) unsafe fn free_handle<T>(handle: *mut T) {
+    if handle.is_null() {
+        return;
+    }
+    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        // SAFETY: the caller passes a pointer from Box::into_raw and does not use it afterwards.
+        drop(unsafe { Box::from_raw(handle) });
+    }));
+}
+
 /// Borrows a C string as UTF-8.
 pub(crate) unsafe fn c_str<'a>(p: *const c_char) -> Result<&'a str, tsk_status> {
     if p.is_null() {

@@ -124,13 +124,7 @@ pub unsafe extern "C" fn tsk_model_new_from_urdf_file(
 /// Releases a model. NULL is a no-op. Dynamics workspaces made for it must not be used with it afterwards.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_model_free(model: *mut tsk_model) {
-    if model.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(|| {
-        // SAFETY: made by Box::into_raw in this crate; the caller does not use it afterwards.
-        drop(unsafe { Box::from_raw(model) });
-    });
+    unsafe { crate::free_handle(model) }
 }
 
 /// Number of generalised coordinates (length of q, q̇, τ).
@@ -205,30 +199,29 @@ unsafe fn payload_from(mass: f64, com: *const f64, inertia: *const f64) -> Resul
 /// [kg·m²]). mass = 0 with zero inertia removes it. The model is unchanged on error.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_model_set_end_effector(model: *mut tsk_model, mass: f64, com: *const f64, inertia: *const f64) -> tsk_status {
-    guard(|| {
-        if model.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        match unsafe { payload_from(mass, com, inertia) } {
-            Ok(p) => match unsafe { &mut (*model).inner }.set_end_effector(p) {
-                Ok(()) => tsk_status::TSK_OK,
-                Err(e) => fail(e),
-            },
-            Err(s) => s,
-        }
-    })
+    unsafe { set_payload(model, mass, com, inertia, RobotModel::set_end_effector) }
 }
 
 /// Sets the load payload like libfranka's `m_load`, `F_x_Cload`, `I_load` (same layout as
 /// [`tsk_model_set_end_effector`]); mass = 0 with zero inertia clears it.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_model_set_load(model: *mut tsk_model, mass: f64, com: *const f64, inertia: *const f64) -> tsk_status {
+    unsafe { set_payload(model, mass, com, inertia, RobotModel::set_load) }
+}
+
+unsafe fn set_payload(
+    model: *mut tsk_model,
+    mass: f64,
+    com: *const f64,
+    inertia: *const f64,
+    setter: fn(&mut RobotModel, Inertia) -> teleskill_core::Result<()>,
+) -> tsk_status {
     guard(|| {
         if model.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
         match unsafe { payload_from(mass, com, inertia) } {
-            Ok(p) => match unsafe { &mut (*model).inner }.set_load(p) {
+            Ok(p) => match setter(unsafe { &mut (*model).inner }, p) {
                 Ok(()) => tsk_status::TSK_OK,
                 Err(e) => fail(e),
             },

@@ -53,10 +53,7 @@ pub unsafe extern "C" fn tsk_skill_load(path: *const std::ffi::c_char, out: *mut
 /// Releases a skill. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_skill_free(skill: *mut tsk_skill) {
-    if skill.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(|| drop(unsafe { Box::from_raw(skill) }));
+    unsafe { crate::free_handle(skill) }
 }
 
 /// Rollout state of a skill's composite Cartesian DMP (one canonical system for position and
@@ -99,10 +96,7 @@ pub unsafe extern "C" fn tsk_dmp_new(skill: *const tsk_skill, dt: f64, duration:
 /// Releases a rollout. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_free(dmp: *mut tsk_dmp) {
-    if dmp.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(|| drop(unsafe { Box::from_raw(dmp) }));
+    unsafe { crate::free_handle(dmp) }
 }
 
 /// One step towards `goal` (7 doubles; may move every step, `goal_velocity` 3 doubles [m/s] or
