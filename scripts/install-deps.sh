@@ -8,6 +8,7 @@ APT_PACKAGES=(
   cmake pkg-config g++
   libeigen3-dev
   liborocos-kdl-dev libkdl-parser-dev liburdfdom-dev
+  libopencv-dev libopencv-contrib-dev
   valgrind
 )
 missing=()

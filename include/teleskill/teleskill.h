@@ -333,6 +333,37 @@ typedef struct {
   double condition_task_inverse;
 } tsk_singularity_metrics;
 
+/**
+ * Shape metrics of a contour against a desired circle (thesis Table 6.1), plus its area and
+ * centroid; all in the contour's units.
+ */
+typedef struct {
+  /**
+   * Extent along x / y minus the desired diameter.
+   */
+  double x_error;
+  double y_error;
+  /**
+   * x extent / y extent.
+   */
+  double x_over_y;
+  /**
+   * Actual area / desired area π r².
+   */
+  double area_ratio;
+  /**
+   * Distance of the centroid from the desired centre.
+   */
+  double centre_offset;
+  double x_extent;
+  double y_extent;
+  double area;
+  /**
+   * Centroid (x, y) of the enclosed region.
+   */
+  double centroid[2];
+} tsk_shape_metrics;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -544,6 +575,17 @@ tsk_status tsk_lowpass6_step(tsk_lowpass6 *filter, const double *x, double *y);
  * Collinear or repeated points give TSK_ERR_DEGENERATE.
  */
 tsk_status tsk_homography_from_points(const double *src, const double *dst, double *h);
+
+/**
+ * Table 6.1 metrics of the closed polygon `xy` (`n_points` points, 2·n_points doubles x0, y0,
+ * x1, y1, …) against a circle of `radius` centred at `centre` (2 doubles). Fewer than 3
+ * points or a zero-area contour give TSK_ERR_DEGENERATE.
+ */
+tsk_status tsk_shape_metrics_of_contour(const double *xy,
+                                        size_t n_points,
+                                        const double *centre,
+                                        double radius,
+                                        tsk_shape_metrics *out);
 
 /**
  * The built-in Franka Panda (franka_description parameters, flange `panda_link8`, Franka

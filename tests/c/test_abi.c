@@ -289,6 +289,22 @@ int main(void) {
   CHECK(tsk_homography_from_points(src, dst, h) == TSK_OK);
   CHECK(fabs(h[0] - 0.125 / 500) < 1e-15 && fabs(h[4] - 0.125 / 500) < 1e-15 && fabs(h[8] - 1.0) < 1e-15 && fabs(h[1]) < 1e-15);
 
+  /* shape metrics of a contour: a 64-gon of radius 10 against the circle it approximates */
+  double poly[128];
+  for (int k = 0; k < 64; ++k) {
+    poly[2 * k] = 3.0 + 10.0 * cos(2 * 3.14159265358979323846 * k / 64);
+    poly[2 * k + 1] = -2.0 + 10.0 * sin(2 * 3.14159265358979323846 * k / 64);
+  }
+  const double circle_centre[2] = {3.0, -2.0};
+  tsk_shape_metrics sh;
+  CHECK(tsk_shape_metrics_of_contour(poly, 64, circle_centre, 10.0, &sh) == TSK_OK);
+  /* polygon area / circle area = (64/2π)·sin(2π/64) */
+  CHECK(fabs(sh.area_ratio - 64.0 / (2 * 3.14159265358979323846) * sin(2 * 3.14159265358979323846 / 64)) < 1e-12);
+  CHECK(sh.centre_offset < 1e-12 && fabs(sh.x_over_y - 1.0) < 1e-2);
+  CHECK(tsk_shape_metrics_of_contour(poly, 2, circle_centre, 10.0, &sh) == TSK_ERR_DEGENERATE);
+  CHECK(tsk_shape_metrics_of_contour(collinear, 4, circle_centre, 10.0, &sh) == TSK_ERR_DEGENERATE);
+  CHECK(tsk_shape_metrics_of_contour(NULL, 4, circle_centre, 10.0, &sh) == TSK_ERR_NULL_POINTER);
+
   /* skills: missing and corrupt files */
   tsk_skill* skill = (tsk_skill*)0x1;
   CHECK(tsk_skill_load("/nonexistent/skill.json", &skill) == TSK_ERR_IO && skill == (tsk_skill*)0x1);

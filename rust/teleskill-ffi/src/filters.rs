@@ -12,7 +12,7 @@ fn filter_error(e: teleskill_filters::Error) -> tsk_status {
     let status = match &e {
         E::NonFinite { .. } => tsk_status::TSK_ERR_NON_FINITE,
         E::SizeMismatch { .. } => tsk_status::TSK_ERR_SIZE_MISMATCH,
-        E::Degenerate { .. } => tsk_status::TSK_ERR_DEGENERATE,
+        E::Degenerate { .. } | E::TooFew { .. } => tsk_status::TSK_ERR_DEGENERATE,
         E::NotPositiveDefinite { .. } => tsk_status::TSK_ERR_NOT_POSITIVE_DEFINITE,
         _ => tsk_status::TSK_ERR_FILTER_CONFIG,
     };
@@ -161,6 +161,70 @@ pub unsafe extern "C" fn tsk_homography_from_points(src: *const f64, dst: *const
                         h[r * 3 + c] = hm.matrix[(r, c)];
                     }
                 }
+                tsk_status::TSK_OK
+            }
+            Err(e) => filter_error(e),
+        }
+    })
+}
+
+/// Shape metrics of a contour against a desired circle (thesis Table 6.1), plus its area and
+/// centroid; all in the contour's units.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct tsk_shape_metrics {
+    /// Extent along x / y minus the desired diameter.
+    pub x_error: f64,
+    pub y_error: f64,
+    /// x extent / y extent.
+    pub x_over_y: f64,
+    /// Actual area / desired area π r².
+    pub area_ratio: f64,
+    /// Distance of the centroid from the desired centre.
+    pub centre_offset: f64,
+    pub x_extent: f64,
+    pub y_extent: f64,
+    pub area: f64,
+    /// Centroid (x, y) of the enclosed region.
+    pub centroid: [f64; 2],
+}
+
+/// Table 6.1 metrics of the closed polygon `xy` (`n_points` points, 2·n_points doubles x0, y0,
+/// x1, y1, …) against a circle of `radius` centred at `centre` (2 doubles). Fewer than 3
+/// points or a zero-area contour give TSK_ERR_DEGENERATE.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_shape_metrics_of_contour(xy: *const f64, n_points: usize, centre: *const f64, radius: f64, out: *mut tsk_shape_metrics) -> tsk_status {
+    guard(|| {
+        if out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let (pts, c) = match unsafe { (f64_slice(xy, 2 * n_points), f64_slice(centre, 2)) } {
+            (Ok(a), Ok(b)) => (a, b),
+            (Err(e), _) | (_, Err(e)) => return e,
+        };
+        if !radius.is_finite() || !c.iter().chain(pts.iter()).all(|v| v.is_finite()) {
+            return tsk_status::TSK_ERR_NON_FINITE;
+        }
+        let contour: Vec<[f64; 2]> = pts.chunks_exact(2).map(|p| [p[0], p[1]]).collect();
+        let props = match teleskill_filters::perception::contour_properties(&contour) {
+            Ok(p) => p,
+            Err(e) => return filter_error(e),
+        };
+        match teleskill_filters::perception::shape_metrics(&contour, [c[0], c[1]], radius) {
+            Ok(m) => {
+                unsafe {
+                    *out = tsk_shape_metrics {
+                        x_error: m.x_error,
+                        y_error: m.y_error,
+                        x_over_y: m.x_over_y,
+                        area_ratio: m.area_ratio,
+                        centre_offset: m.centre_offset,
+                        x_extent: m.x_extent,
+                        y_extent: m.y_extent,
+                        area: m.area,
+                        centroid: props.centroid,
+                    }
+                };
                 tsk_status::TSK_OK
             }
             Err(e) => filter_error(e),
