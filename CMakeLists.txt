@@ -23,14 +23,16 @@ set(_so_real "${_lib_dir}/libteleskill.so.${PROJECT_VERSION}")
 set(_so_abi "libteleskill.so.${TELESKILL_ABI_VERSION}")
 set(_a "${_lib_dir}/libteleskill.a")
 
+# cargo names the files after the crate's lib target (teleskill_ffi, distinct from the core
+# crate `teleskill` so their rlibs do not collide); the SONAME set in build.rs is libteleskill.
 # A custom target always runs: cargo decides what is stale (it is incremental), and the
 # copies below refresh the libraries CMake links.
 add_custom_target(teleskill_cargo ALL
   COMMAND ${CMAKE_COMMAND} -E env CARGO_TARGET_DIR=${TELESKILL_CARGO_TARGET_DIR}
           ${CARGO} build --release -p teleskill-ffi --manifest-path ${CMAKE_CURRENT_SOURCE_DIR}/Cargo.toml
   COMMAND ${CMAKE_COMMAND} -E make_directory "${_lib_dir}"
-  COMMAND ${CMAKE_COMMAND} -E copy "${_cargo_out}/libteleskill.so" "${_so_real}"
-  COMMAND ${CMAKE_COMMAND} -E copy "${_cargo_out}/libteleskill.a" "${_a}"
+  COMMAND ${CMAKE_COMMAND} -E copy "${_cargo_out}/libteleskill_ffi.so" "${_so_real}"
+  COMMAND ${CMAKE_COMMAND} -E copy "${_cargo_out}/libteleskill_ffi.a" "${_a}"
   COMMAND ${CMAKE_COMMAND} -E create_symlink "libteleskill.so.${PROJECT_VERSION}" "${_lib_dir}/${_so_abi}"
   COMMAND ${CMAKE_COMMAND} -E create_symlink "${_so_abi}" "${_lib_dir}/libteleskill.so"
   BYPRODUCTS "${_so_real}" "${_a}"

@@ -22,7 +22,7 @@ class BuildWithCargo(build_py):
         subprocess.run(["cargo", "build", "--release", "-p", "teleskill-ffi", "--manifest-path", str(REPO / "Cargo.toml")],
                        check=True, env={**os.environ, "CARGO_TARGET_DIR": str(target)})
         pkg = HERE / "teleskill"
-        shutil.copy2(target / "release" / "libteleskill.so", pkg / "libteleskill.so")
+        shutil.copy2(target / "release" / "libteleskill_ffi.so", pkg / "libteleskill.so")
         shutil.copy2(REPO / "include" / "teleskill" / "teleskill.h", pkg / "teleskill.h")
         super().run()
 

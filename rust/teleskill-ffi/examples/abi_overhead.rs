@@ -15,11 +15,11 @@ fn main() {
     let dq = [0.2, -0.3, 0.1, 0.4, -0.2, 0.5, -0.1];
     let model = teleskill_core::panda::panda();
     let mut data = teleskill_core::dynamics::DynamicsData7::new(&model).unwrap();
-    let mut cm: *mut teleskill::tsk_model = std::ptr::null_mut();
-    let mut cd: *mut teleskill::tsk_dynamics = std::ptr::null_mut();
+    let mut cm: *mut teleskill_ffi::tsk_model = std::ptr::null_mut();
+    let mut cd: *mut teleskill_ffi::tsk_dynamics = std::ptr::null_mut();
     unsafe {
-        assert_eq!(teleskill::tsk_model_new_panda(&mut cm), teleskill::tsk_status::TSK_OK);
-        assert_eq!(teleskill::tsk_dynamics_new(cm, &mut cd), teleskill::tsk_status::TSK_OK);
+        assert_eq!(teleskill_ffi::tsk_model_new_panda(&mut cm), teleskill_ffi::tsk_status::TSK_OK);
+        assert_eq!(teleskill_ffi::tsk_dynamics_new(cm, &mut cd), teleskill_ffi::tsk_status::TSK_OK);
     }
     let (rounds, batch) = (300, 1000);
     let (mut direct, mut abi) = (Vec::new(), Vec::new());
@@ -32,15 +32,15 @@ fn main() {
         direct.push(t.elapsed().as_nanos() as f64 / batch as f64);
         let t = Instant::now();
         for _ in 0..batch {
-            let s = unsafe { teleskill::tsk_dynamics_pipeline(cd, cm, black_box(q.as_ptr()), 7, black_box(dq.as_ptr()), 7) };
-            assert_eq!(s, teleskill::tsk_status::TSK_OK);
+            let s = unsafe { teleskill_ffi::tsk_dynamics_pipeline(cd, cm, black_box(q.as_ptr()), 7, black_box(dq.as_ptr()), 7) };
+            assert_eq!(s, teleskill_ffi::tsk_status::TSK_OK);
         }
         abi.push(t.elapsed().as_nanos() as f64 / batch as f64);
     }
     let (d, a) = (median(&mut direct), median(&mut abi));
     println!("{{\"pipeline_direct_ns\":{d:.1},\"pipeline_c_abi_ns\":{a:.1},\"overhead_ratio\":{:.4}}}", a / d);
     unsafe {
-        teleskill::tsk_dynamics_free(cd);
-        teleskill::tsk_model_free(cm);
+        teleskill_ffi::tsk_dynamics_free(cd);
+        teleskill_ffi::tsk_model_free(cm);
     }
 }
