@@ -4,6 +4,7 @@
 # two consumer projects against the installed package: find_package(teleskill) and pkg-config.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+mkdir -p build
 BUILD=build/cmake
 PREFIX="$PWD/build/install"
 cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DCMAKE_INSTALL_PREFIX="$PREFIX" -DTELESKILL_BUILD_TESTS=ON -DTELESKILL_BUILD_EXAMPLES=ON > "$BUILD.configure.log" 2>&1 || { cat "$BUILD.configure.log"; exit 1; }
