@@ -11,5 +11,6 @@ target_link_libraries(teleskill_opencv PUBLIC teleskill::teleskill ${OpenCV_LIBS
 if(TELESKILL_BUILD_TESTS)
   add_executable(test_opencv_adapter ${PROJECT_SOURCE_DIR}/tests/cpp/test_opencv_adapter.cpp)
   target_link_libraries(test_opencv_adapter PRIVATE teleskill_opencv)
+  target_include_directories(test_opencv_adapter PRIVATE ${PROJECT_SOURCE_DIR}/tests/common)
   add_test(NAME cpp_opencv_adapter COMMAND test_opencv_adapter)
 endif()

@@ -10,16 +10,7 @@
 #include <cmath>
 #include <cstdio>
 
-static int passed = 0, failed = 0;
-#define CHECK(cond)                                                              \
-  do {                                                                           \
-    if (cond) {                                                                  \
-      ++passed;                                                                  \
-    } else {                                                                     \
-      ++failed;                                                                  \
-      std::fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond); \
-    }                                                                            \
-  } while (0)
+#include "tsk_check.h"
 
 // Table image: grey background, markers 0..3 centred at (150,150), (650,150), (650,650), (150,650)
 // on white quiet zones, a disc of `radius` at `centre`.
@@ -73,6 +64,5 @@ int main() {
   std::vector<cv::Point2d> contour;
   CHECK(teleskill::opencv::largest_contour(cv::Mat(100, 100, CV_8UC1, cv::Scalar(0)), 128.0, contour) == TSK_ERR_DEGENERATE);
   CHECK(teleskill::opencv::detect_table(cv::Mat(), 500.0, frame) == TSK_ERR_INVALID_PARAMETER);
-  std::printf("%d passed, %d failed\n", passed, failed);
-  return failed == 0 ? 0 : 1;
+  return tsk_check_summary();
 }

@@ -15,16 +15,7 @@
 #include <sstream>
 #include <string>
 
-static int passed = 0, failed = 0;
-#define CHECK(cond)                                                              \
-  do {                                                                           \
-    if (cond) {                                                                  \
-      ++passed;                                                                  \
-    } else {                                                                     \
-      ++failed;                                                                  \
-      std::fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond); \
-    }                                                                            \
-  } while (0)
+#include "tsk_check.h"
 
 // Removes every <link>/<joint> element whose name contains "finger".
 static std::string strip_fingers(std::string text) {
@@ -146,6 +137,5 @@ int main(int argc, char** argv) {
   CHECK(dyn.pipeline(model, q, dq) == TSK_OK && dyn.gravity(g7) == TSK_OK);
   CHECK((g7 - g_n).cwiseAbs().maxCoeff() == 0.0);
   CHECK(dyn.task_inertia(lam_7) == TSK_OK && (lam_7 - lam_n).cwiseAbs().maxCoeff() == 0.0);
-  std::printf("%d passed, %d failed\n", passed, failed);
-  return failed == 0 ? 0 : 1;
+  return tsk_check_summary();
 }
