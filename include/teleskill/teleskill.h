@@ -153,7 +153,7 @@ typedef enum {
    */
   TSK_ERR_SKILL_FILE = 500,
   /**
-   * A skill rollout parameter was invalid (non-unit quaternion, dt ≤ 0, …).
+   * A skill parameter or demonstration was invalid (non-unit quaternion, dt ≤ 0, non-monotonic time, …).
    */
   TSK_ERR_SKILL_CONFIG = 501,
   /**
@@ -664,6 +664,27 @@ tsk_status tsk_model_set_load(tsk_model *model,
  * the reason in tsk_last_error_message.
  */
 tsk_status tsk_skill_load(const char *path, tsk_skill **out);
+
+/**
+ * Learns a skill from a demonstration held in memory: `samples` holds `n_samples` rows of
+ * `n_columns` doubles, row-major, with columns t, x, y, z (n_columns = 4) or
+ * t, x, y, z, qw, qx, qy, qz (n_columns = 8); time strictly increasing. `n_basis` basis
+ * functions per degree of freedom (0 = the default). `name` (NUL-terminated) names the skill.
+ * Bad demonstrations (too short, non-monotonic time, non-unit quaternion, NaN) give
+ * TSK_ERR_SKILL_CONFIG or TSK_ERR_NON_FINITE with the reason in tsk_last_error_message.
+ */
+tsk_status tsk_skill_fit(const double *samples,
+                         size_t n_samples,
+                         size_t n_columns,
+                         size_t n_basis,
+                         const char *name,
+                         tsk_skill **out);
+
+/**
+ * Saves a skill to `path` in the versioned JSON format (written to a temporary file, then
+ * renamed: an existing file is never left half-written).
+ */
+tsk_status tsk_skill_save(const tsk_skill *skill, const char *path);
 
 /**
  * Releases a skill. NULL is a no-op.

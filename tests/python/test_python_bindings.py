@@ -157,6 +157,17 @@ def test_skill_rollout_through_the_abi_matches_the_cli(tmp_path):
     assert np.max(np.abs(ours[:, :3] - cli[1:, 1:4])) < 1e-9
     assert np.max(np.abs(np.abs(np.sum(ours[:, 3:] * cli[1:, 4:8], axis=1)) - 1.0)) < 1e-9
     assert np.linalg.norm(ours[-1, :3] - goal[:3]) < 1e-3
+    # learning through the ABI from the same samples gives the same skill as the CLI's fit
+    fitted = teleskill.Skill.fit(np.column_stack([t, x, quat]), name="abi")
+    again = fitted.rollout(start, goal, dt=1e-3, duration=2.0, steps=len(cli) - 1)
+    assert np.max(np.abs(again - ours)) < 1e-12
+    fitted.save(tmp_path / "abi_skill.json")
+    reloaded = teleskill.Skill(tmp_path / "abi_skill.json").rollout(start, goal, dt=1e-3, duration=2.0, steps=100)
+    assert np.array_equal(reloaded, again[:100])
+    bad_demo = np.column_stack([t, x, quat])
+    bad_demo[10, 0] = bad_demo[9, 0]  # non-monotonic time
+    with pytest.raises(teleskill.TeleskillError, match="invalid skill parameter or demonstration: invalid demonstration"):
+        teleskill.Skill.fit(bad_demo)
     bad = tmp_path / "bad.json"
     bad.write_text(skill_path.read_text()[:100])
     with pytest.raises(teleskill.TeleskillError, match="skill file"):

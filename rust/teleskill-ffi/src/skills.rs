@@ -4,7 +4,9 @@
 use crate::{c_str, f64_slice, f64_slice_mut, guard, set_last_error, tsk_status};
 use nalgebra::{Vector3, Vector6};
 use teleskill_skills::cartesian::{CartesianDmp, CartesianInput, CartesianOutput, DmpConfig, Pose};
-use teleskill_skills::library::Skill;
+use teleskill_skills::demo::Demo;
+use teleskill_skills::learn::{fit_cartesian, LearnConfig};
+use teleskill_skills::library::{Metadata, Skill};
 
 fn skill_error(e: teleskill_skills::Error) -> tsk_status {
     use teleskill_skills::Error as E;
@@ -45,6 +47,78 @@ pub unsafe extern "C" fn tsk_skill_load(path: *const std::ffi::c_char, out: *mut
                 unsafe { *out = Box::into_raw(Box::new(tsk_skill { inner: s })) };
                 tsk_status::TSK_OK
             }
+            Err(e) => skill_error(e),
+        }
+    })
+}
+
+/// Learns a skill from a demonstration held in memory: `samples` holds `n_samples` rows of
+/// `n_columns` doubles, row-major, with columns t, x, y, z (n_columns = 4) or
+/// t, x, y, z, qw, qx, qy, qz (n_columns = 8); time strictly increasing. `n_basis` basis
+/// functions per degree of freedom (0 = the default). `name` (NUL-terminated) names the skill.
+/// Bad demonstrations (too short, non-monotonic time, non-unit quaternion, NaN) give
+/// TSK_ERR_SKILL_CONFIG or TSK_ERR_NON_FINITE with the reason in tsk_last_error_message.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_skill_fit(
+    samples: *const f64,
+    n_samples: usize,
+    n_columns: usize,
+    n_basis: usize,
+    name: *const std::ffi::c_char,
+    out: *mut *mut tsk_skill,
+) -> tsk_status {
+    guard(|| {
+        if out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if n_columns != 4 && n_columns != 8 {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let name = match unsafe { c_str(name) } {
+            Ok(n) => n.to_string(),
+            Err(e) => return e,
+        };
+        let data = match unsafe { f64_slice(samples, n_samples * n_columns) } {
+            Ok(d) => d,
+            Err(e) => return e,
+        };
+        let rows = data.chunks_exact(n_columns);
+        let t: Vec<f64> = rows.clone().map(|r| r[0]).collect();
+        let position: Vec<Vector3<f64>> = rows.clone().map(|r| Vector3::new(r[1], r[2], r[3])).collect();
+        let orientation = (n_columns == 8).then(|| rows.map(|r| teleskill_skills::quat::from_wxyz(&r[4..8])).collect());
+        let demo = match Demo::new(t, position, orientation) {
+            Ok(d) => d,
+            Err(e) => return skill_error(e),
+        };
+        let mut cfg = LearnConfig::default();
+        if n_basis > 0 {
+            cfg.n_basis = n_basis;
+        }
+        match fit_cartesian(&demo, &cfg) {
+            Ok(model) => {
+                let skill = Skill { name, metadata: Metadata::new("C ABI (tsk_skill_fit)", demo.len()), model };
+                unsafe { *out = Box::into_raw(Box::new(tsk_skill { inner: skill })) };
+                tsk_status::TSK_OK
+            }
+            Err(e) => skill_error(e),
+        }
+    })
+}
+
+/// Saves a skill to `path` in the versioned JSON format (written to a temporary file, then
+/// renamed: an existing file is never left half-written).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_skill_save(skill: *const tsk_skill, path: *const std::ffi::c_char) -> tsk_status {
+    guard(|| {
+        if skill.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let path = match unsafe { c_str(path) } {
+            Ok(p) => p,
+            Err(e) => return e,
+        };
+        match unsafe { &(*skill).inner }.save(std::path::Path::new(path)) {
+            Ok(()) => tsk_status::TSK_OK,
             Err(e) => skill_error(e),
         }
     })

@@ -35,7 +35,7 @@ pub enum tsk_status {
     TSK_ERR_CONFIG = 400,
     /// A skill file was corrupt, truncated, of another format or of a newer version.
     TSK_ERR_SKILL_FILE = 500,
-    /// A skill rollout parameter was invalid (non-unit quaternion, dt ≤ 0, …).
+    /// A skill parameter or demonstration was invalid (non-unit quaternion, dt ≤ 0, non-monotonic time, …).
     TSK_ERR_SKILL_CONFIG = 501,
     /// A filter parameter was out of range (details: tsk_last_error_message).
     TSK_ERR_FILTER_CONFIG = 600,
@@ -75,7 +75,7 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         300 => "matrix is not positive definite\0",
         400 => "invalid controller configuration\0",
         500 => "corrupt, truncated or unsupported skill file\0",
-        501 => "invalid skill rollout parameter\0",
+        501 => "invalid skill parameter or demonstration\0",
         600 => "filter parameter out of range\0",
         601 => "degenerate geometry\0",
         _ => "unknown status\0",
