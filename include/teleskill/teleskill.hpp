@@ -9,6 +9,7 @@
 #include <teleskill/teleskill.h>
 
 #include <Eigen/Core>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -225,6 +226,132 @@ class Dynamics {
 
   tsk_dynamics* h_ = nullptr;
   size_t nq_ = 0;
+};
+
+
+namespace detail {
+/// Owning pointer for a C handle with its tsk_*_free function.
+template <class T, void (*Free)(T*)>
+class Handle {
+ public:
+  Handle() = default;
+  explicit Handle(T* h) noexcept : h_(h) {}
+  Handle(Handle&& o) noexcept : h_(std::exchange(o.h_, nullptr)) {}
+  Handle& operator=(Handle&& o) noexcept {
+    if (this != &o) {
+      Free(h_);
+      h_ = std::exchange(o.h_, nullptr);
+    }
+    return *this;
+  }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  ~Handle() { Free(h_); }
+  T* get() const noexcept { return h_; }
+  T** out() noexcept {
+    Free(h_);
+    h_ = nullptr;
+    return &h_;
+  }
+  explicit operator bool() const noexcept { return h_ != nullptr; }
+
+ private:
+  T* h_ = nullptr;
+};
+}  // namespace detail
+
+/// 7-DoF Cartesian impedance / hybrid force-position controller with null-space posture and the
+/// safety layer (Panda defaults). `step` is allocation-free and never throws; the output always
+/// holds finite torques within the torque and rate limits, with the controller state in `status`.
+class Controller {
+ public:
+  static tsk_status create(const Model& model, Controller& out) noexcept {
+    return tsk_controller_new_panda(model.get(), out.h_.out());
+  }
+  static Controller create_or_throw(const Model& model) {
+    Controller c;
+    check(create(model, c));
+    return c;
+  }
+  tsk_status set_stiffness(const Eigen::Matrix<double, 6, 1>& k) noexcept { return tsk_controller_set_stiffness(h_.get(), k.data(), 6); }
+  tsk_status reset() noexcept { return tsk_controller_reset(h_.get()); }
+  tsk_status step(const tsk_control_input& in, tsk_control_output& out) noexcept { return tsk_controller_step(h_.get(), &in, &out); }
+  tsk_controller* get() const noexcept { return h_.get(); }
+
+ private:
+  detail::Handle<tsk_controller, tsk_controller_free> h_;
+};
+
+/// The built-in 1 kHz simulator of a 7-DoF model (the robot adds gravity, like the Franka firmware).
+class Simulator {
+ public:
+  using Vector7 = Eigen::Matrix<double, 7, 1>;
+  /// `plane_z`: height of a horizontal contact plane [m], NaN for none.
+  static tsk_status create(const Model& model, const Vector7& q0, double plane_z, Simulator& out) noexcept {
+    return tsk_simulator_new(model.get(), q0.data(), 7, plane_z, out.h_.out());
+  }
+  static Simulator create_or_throw(const Model& model, const Vector7& q0, double plane_z = std::nan("")) {
+    Simulator s;
+    check(create(model, q0, plane_z, s));
+    return s;
+  }
+  tsk_status step(const Vector7& tau) noexcept { return tsk_simulator_step(h_.get(), tau.data(), 7); }
+  /// Fills the controller input's state fields (q, dq, time, measured wrench).
+  tsk_status state(tsk_control_input& in) const noexcept {
+    return tsk_simulator_state(h_.get(), in.q, in.dq, &in.time, in.wrench_ext);
+  }
+  tsk_simulator* get() const noexcept { return h_.get(); }
+
+ private:
+  detail::Handle<tsk_simulator, tsk_simulator_free> h_;
+};
+
+/// A learned skill (JSON file or fitted from samples) and its composite Cartesian DMP rollout.
+class Skill {
+ public:
+  static tsk_status load(const std::string& path, Skill& out) { return tsk_skill_load(path.c_str(), out.h_.out()); }
+  static Skill load_or_throw(const std::string& path) {
+    Skill s;
+    check(load(path, s));
+    return s;
+  }
+  tsk_status save(const std::string& path) const { return tsk_skill_save(h_.get(), path.c_str()); }
+  const tsk_skill* get() const noexcept { return h_.get(); }
+
+ private:
+  detail::Handle<tsk_skill, tsk_skill_free> h_;
+};
+
+/// One rollout of a skill; poses are (x, y, z, qw, qx, qy, qz), twists linear then angular.
+class Dmp {
+ public:
+  using Pose = Eigen::Matrix<double, 7, 1>;
+  static tsk_status create(const Skill& skill, double dt, double duration, const Pose& start, const Pose& goal, Dmp& out) noexcept {
+    return tsk_dmp_new(skill.get(), dt, duration, start.data(), goal.data(), out.h_.out());
+  }
+  /// One step; `status` 0 running, 1 past the demonstrated duration, -1 non-finite input.
+  tsk_status step(const Skill& skill, const Pose& goal, Pose& pose, Eigen::Matrix<double, 6, 1>& twist, int32_t& status) noexcept {
+    return tsk_dmp_step(h_.get(), skill.get(), goal.data(), nullptr, pose.data(), twist.data(), &status);
+  }
+
+ private:
+  detail::Handle<tsk_dmp, tsk_dmp_free> h_;
+};
+
+/// Kalman filter for a 6-axis force/torque signal.
+class FtFilter {
+ public:
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+  static tsk_status create(double dt, const Vector6& q, const Vector6& r, double p0, double gate, FtFilter& out) noexcept {
+    return tsk_ft_filter_new(dt, q.data(), r.data(), p0, gate, out.h_.out());
+  }
+  /// `sample_status`: 0 fused, 1 non-finite (state kept), 2 gated outlier.
+  tsk_status step(const Vector6& z, Vector6& estimate, int32_t& sample_status) noexcept {
+    return tsk_ft_filter_step(h_.get(), z.data(), estimate.data(), &sample_status);
+  }
+
+ private:
+  detail::Handle<tsk_ft_filter, tsk_ft_filter_free> h_;
 };
 
 }  // namespace teleskill

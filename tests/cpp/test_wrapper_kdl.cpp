@@ -137,5 +137,27 @@ int main(int argc, char** argv) {
   CHECK(dyn.pipeline(model, q, dq) == TSK_OK && dyn.gravity(g7) == TSK_OK);
   CHECK((g7 - g_n).cwiseAbs().maxCoeff() == 0.0);
   CHECK(dyn.task_inertia(lam_7) == TSK_OK && (lam_7 - lam_n).cwiseAbs().maxCoeff() == 0.0);
+  // the other RAII wrappers: filters, skills, controller
+  teleskill::FtFilter ft;
+  teleskill::FtFilter::Vector6 q6 = teleskill::FtFilter::Vector6::Constant(1e-4), r6 = teleskill::FtFilter::Vector6::Constant(1e-2);
+  CHECK(teleskill::FtFilter::create(1e-3, q6, r6, 1.0, 0.0, ft) == TSK_OK);
+  teleskill::FtFilter::Vector6 z = teleskill::FtFilter::Vector6::Constant(2.0), est;
+  int32_t sample = -1;
+  for (int k = 0; k < 300; ++k) CHECK(ft.step(z, est, sample) == TSK_OK && sample == 0);
+  CHECK((est - z).cwiseAbs().maxCoeff() < 1e-2);
+  teleskill::Skill skill;
+  CHECK(teleskill::Skill::load("/nonexistent/skill.json", skill) == TSK_ERR_IO);
+  threw = false;
+  try {
+    teleskill::Skill::load_or_throw("/nonexistent/skill.json");
+  } catch (const teleskill::Error& e) {
+    threw = e.status() == TSK_ERR_IO;
+  }
+  CHECK(threw);
+  auto panda = teleskill::Model::panda_or_throw();
+  auto ctrl = teleskill::Controller::create_or_throw(panda);
+  CHECK(ctrl.set_stiffness(teleskill::FtFilter::Vector6::Constant(-1.0)) == TSK_ERR_CONFIG);
+  teleskill::Controller wrong_ctrl;
+  CHECK(teleskill::Controller::create(model, wrong_ctrl) == TSK_OK);  // the finger-less Panda is 7-DoF too
   return tsk_check_summary();
 }
