@@ -187,6 +187,11 @@ typedef struct tsk_dmp tsk_dmp;
 typedef struct tsk_dynamics tsk_dynamics;
 
 /**
+ * The EMG processor. Not thread-safe; `tsk_emg_step` allocates nothing.
+ */
+typedef struct tsk_emg tsk_emg;
+
+/**
  * Kalman filter for a 6-axis force/torque signal (constant-wrench model, Joseph-form update,
  * optional χ² innovation gate). Not thread-safe; `tsk_ft_filter_step` allocates nothing.
  */
@@ -363,6 +368,45 @@ typedef struct {
    */
   double centroid[2];
 } tsk_shape_metrics;
+
+/**
+ * EMG chain configuration for an 8-channel armband (Myo: 200 Hz): rectification, envelope
+ * low-pass, normalisation between rest and MVC envelopes, co-contraction of the agonist and
+ * antagonist channel groups mapped linearly onto a stiffness scale.
+ */
+typedef struct {
+  double sample_time;
+  double envelope_cutoff_hz;
+  double rest[8];
+  double mvc[8];
+  bool agonist[8];
+  bool antagonist[8];
+  double cocontraction_low;
+  double cocontraction_high;
+  double min_scale;
+  double max_scale;
+} tsk_emg_config;
+
+/**
+ * One EMG sample's result.
+ */
+typedef struct {
+  double envelope[8];
+  /**
+   * (envelope − rest)/(mvc − rest), clamped to [0, 1].
+   */
+  double normalised[8];
+  double agonist;
+  double antagonist;
+  /**
+   * min(agonist, antagonist) ∈ [0, 1].
+   */
+  double cocontraction;
+  /**
+   * Stiffness scale for the impedance controller.
+   */
+  double stiffness_scale;
+} tsk_emg_output;
 
 #ifdef __cplusplus
 extern "C" {
@@ -586,6 +630,23 @@ tsk_status tsk_shape_metrics_of_contour(const double *xy,
                                         const double *centre,
                                         double radius,
                                         tsk_shape_metrics *out);
+
+/**
+ * Creates the EMG chain; an invalid configuration gives TSK_ERR_FILTER_CONFIG (or
+ * TSK_ERR_NON_FINITE) with the field named in tsk_last_error_message.
+ */
+tsk_status tsk_emg_new(const tsk_emg_config *config, tsk_emg **out);
+
+/**
+ * Releases the processor. NULL is a no-op.
+ */
+void tsk_emg_free(tsk_emg *emg);
+
+/**
+ * Processes one raw sample (8 doubles). A non-finite sample is rejected with
+ * TSK_ERR_NON_FINITE, the state kept and `out` not written.
+ */
+tsk_status tsk_emg_step(tsk_emg *emg, const double *raw, tsk_emg_output *out);
 
 /**
  * The built-in Franka Panda (franka_description parameters, flange `panda_link8`, Franka

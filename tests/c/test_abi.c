@@ -296,6 +296,40 @@ int main(void) {
   CHECK(tsk_shape_metrics_of_contour(collinear, 4, circle_centre, 10.0, &sh) == TSK_ERR_DEGENERATE);
   CHECK(tsk_shape_metrics_of_contour(NULL, 4, circle_centre, 10.0, &sh) == TSK_ERR_NULL_POINTER);
 
+  /* EMG: constant 0.5 activity on all 8 channels, rest 0, MVC 1 → co-contraction 0.5 */
+  tsk_emg_config ec;
+  memset(&ec, 0, sizeof ec);
+  ec.sample_time = 1.0 / 200.0;
+  ec.envelope_cutoff_hz = 4.0;
+  for (int i = 0; i < 8; ++i) {
+    ec.rest[i] = 0.0;
+    ec.mvc[i] = 1.0;
+    ec.agonist[i] = i < 4;
+    ec.antagonist[i] = i >= 4;
+  }
+  ec.cocontraction_low = 0.0;
+  ec.cocontraction_high = 1.0;
+  ec.min_scale = 0.5;
+  ec.max_scale = 2.0;
+  tsk_emg* emg = NULL;
+  tsk_emg_config ec_bad = ec;
+  ec_bad.mvc[3] = -1.0; /* MVC below rest */
+  CHECK(tsk_emg_new(&ec_bad, &emg) != TSK_OK && emg == NULL);
+  CHECK(tsk_emg_new(NULL, &emg) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_emg_new(&ec, &emg) == TSK_OK);
+  double raw[8];
+  tsk_emg_output eo;
+  for (int k = 0; k < 2000; ++k) {
+    for (int i = 0; i < 8; ++i) raw[i] = (k % 2 ? 0.5 : -0.5); /* rectification makes it 0.5 */
+    CHECK(tsk_emg_step(emg, raw, &eo) == TSK_OK);
+  }
+  CHECK(fabs(eo.cocontraction - 0.5) < 1e-3 && fabs(eo.stiffness_scale - 1.25) < 2e-3);
+  raw[0] = NAN;
+  tsk_emg_output eo_kept = eo;
+  CHECK(tsk_emg_step(emg, raw, &eo) == TSK_ERR_NON_FINITE && memcmp(&eo, &eo_kept, sizeof eo) == 0);
+  tsk_emg_free(emg);
+  tsk_emg_free(NULL);
+
   /* skills: missing and corrupt files */
   tsk_skill* skill = (tsk_skill*)0x1;
   CHECK(tsk_skill_load("/nonexistent/skill.json", &skill) == TSK_ERR_IO && skill == (tsk_skill*)0x1);

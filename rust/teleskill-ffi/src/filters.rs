@@ -231,3 +231,113 @@ pub unsafe extern "C" fn tsk_shape_metrics_of_contour(xy: *const f64, n_points: 
         }
     })
 }
+
+/// EMG chain configuration for an 8-channel armband (Myo: 200 Hz): rectification, envelope
+/// low-pass, normalisation between rest and MVC envelopes, co-contraction of the agonist and
+/// antagonist channel groups mapped linearly onto a stiffness scale.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct tsk_emg_config {
+    pub sample_time: f64,
+    pub envelope_cutoff_hz: f64,
+    pub rest: [f64; 8],
+    pub mvc: [f64; 8],
+    pub agonist: [bool; 8],
+    pub antagonist: [bool; 8],
+    pub cocontraction_low: f64,
+    pub cocontraction_high: f64,
+    pub min_scale: f64,
+    pub max_scale: f64,
+}
+
+/// One EMG sample's result.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct tsk_emg_output {
+    pub envelope: [f64; 8],
+    /// (envelope − rest)/(mvc − rest), clamped to [0, 1].
+    pub normalised: [f64; 8],
+    pub agonist: f64,
+    pub antagonist: f64,
+    /// min(agonist, antagonist) ∈ [0, 1].
+    pub cocontraction: f64,
+    /// Stiffness scale for the impedance controller.
+    pub stiffness_scale: f64,
+}
+
+/// The EMG processor. Not thread-safe; `tsk_emg_step` allocates nothing.
+pub struct tsk_emg {
+    inner: teleskill_filters::emg::EmgProcessor,
+}
+
+/// Creates the EMG chain; an invalid configuration gives TSK_ERR_FILTER_CONFIG (or
+/// TSK_ERR_NON_FINITE) with the field named in tsk_last_error_message.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_emg_new(config: *const tsk_emg_config, out: *mut *mut tsk_emg) -> tsk_status {
+    guard(|| {
+        if config.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let c = unsafe { &*config };
+        let cfg = teleskill_filters::emg::EmgConfig {
+            sample_time: c.sample_time,
+            envelope_cutoff_hz: c.envelope_cutoff_hz,
+            rest: c.rest,
+            mvc: c.mvc,
+            agonist: c.agonist,
+            antagonist: c.antagonist,
+            cocontraction_low: c.cocontraction_low,
+            cocontraction_high: c.cocontraction_high,
+            min_scale: c.min_scale,
+            max_scale: c.max_scale,
+        };
+        match teleskill_filters::emg::EmgProcessor::new(cfg) {
+            Ok(p) => {
+                unsafe { *out = Box::into_raw(Box::new(tsk_emg { inner: p })) };
+                tsk_status::TSK_OK
+            }
+            Err(e) => filter_error(e),
+        }
+    })
+}
+
+/// Releases the processor. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_emg_free(emg: *mut tsk_emg) {
+    unsafe { crate::free_handle(emg) }
+}
+
+/// Processes one raw sample (8 doubles). A non-finite sample is rejected with
+/// TSK_ERR_NON_FINITE, the state kept and `out` not written.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_emg_step(emg: *mut tsk_emg, raw: *const f64, out: *mut tsk_emg_output) -> tsk_status {
+    guard(|| {
+        if emg.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let r = match unsafe { f64_slice(raw, 8) } {
+            Ok(r) => r,
+            Err(e) => return e,
+        };
+        let mut x = [0.0; 8];
+        x.copy_from_slice(r);
+        let p = unsafe { &mut (*emg).inner };
+        match p.step(&x) {
+            teleskill_filters::Status::Updated => {
+                let o = p.output();
+                unsafe {
+                    *out = tsk_emg_output {
+                        envelope: o.envelope,
+                        normalised: o.normalised,
+                        agonist: o.agonist,
+                        antagonist: o.antagonist,
+                        cocontraction: o.cocontraction,
+                        stiffness_scale: o.stiffness_scale,
+                    }
+                };
+                tsk_status::TSK_OK
+            }
+            _ => tsk_status::TSK_ERR_NON_FINITE,
+        }
+    })
+}
