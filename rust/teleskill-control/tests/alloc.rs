@@ -14,17 +14,27 @@ use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, Pla
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    // Only the test's own thread counts: the harness's threads may allocate at any time.
+    static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+fn note_allocation() {
+    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+    }
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        note_allocation();
         System.alloc(layout)
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         System.dealloc(ptr, layout)
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        note_allocation();
         System.realloc(ptr, layout, new_size)
     }
 }
@@ -34,6 +44,7 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn no_allocation_in_the_loop() {
+    COUNTING.with(|c| c.set(true));
     let model = panda();
     for lambda_aware in [false, true] {
         let mut cfg = ControllerConfig::panda(&model);
