@@ -312,6 +312,38 @@ typedef struct {
 } tsk_control_output;
 
 /**
+ * Cumulative safety triggers and loop health since the controller was created — the "why"
+ * behind `tsk_control_output.status`, for logging and publishing.
+ */
+typedef struct {
+  /**
+   * Safety-stage triggers, each counted once per step it acted in.
+   */
+  uint64_t non_finite;
+  uint64_t joint_limit;
+  uint64_t saturated;
+  uint64_t rate_limited;
+  uint64_t stale_target;
+  uint64_t contact_force;
+  uint64_t workspace;
+  uint64_t ramp_down;
+  uint64_t singular;
+  /**
+   * Steps run; late cycles (interval above the late factor × period); missed periods;
+   * steps whose clock did not advance.
+   */
+  uint64_t steps;
+  uint64_t late_cycles;
+  uint64_t missed_cycles;
+  uint64_t non_monotonic;
+  /**
+   * Compute time of the last step and the largest seen [ns].
+   */
+  uint64_t last_compute_ns;
+  uint64_t max_compute_ns;
+} tsk_controller_counters;
+
+/**
  * Conditioning of the last task-space inversion (see the core's `TaskDamping`).
  */
 typedef struct {
@@ -491,6 +523,12 @@ tsk_status tsk_simulator_state(const tsk_simulator *sim,
                                double *dq,
                                double *time,
                                double *wrench);
+
+/**
+ * Reads the counters of the last step.
+ */
+tsk_status tsk_controller_counters_get(const tsk_controller *controller,
+                                       tsk_controller_counters *out);
 
 /**
  * Creates a workspace for `model`; `*out` receives it.

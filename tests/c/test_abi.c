@@ -219,6 +219,9 @@ int main(void) {
   int torque_finite = 1;
   for (int i = 0; i < 7; ++i) torque_finite &= isfinite(cout.tau[i]);
   CHECK(torque_finite);
+  tsk_controller_counters cc;
+  CHECK(tsk_controller_counters_get(ctrl, &cc) == TSK_OK && cc.steps == 2 && cc.non_finite == 1);
+  CHECK(tsk_controller_counters_get(NULL, &cc) == TSK_ERR_NULL_POINTER);
   CHECK(tsk_controller_reset(ctrl) == TSK_OK && tsk_controller_reset(NULL) == TSK_ERR_NULL_POINTER);
   tsk_controller_free(ctrl);
   tsk_controller_free(NULL);

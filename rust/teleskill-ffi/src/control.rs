@@ -282,3 +282,61 @@ pub unsafe extern "C" fn tsk_simulator_state(sim: *const tsk_simulator, q: *mut 
         tsk_status::TSK_OK
     })
 }
+
+/// Cumulative safety triggers and loop health since the controller was created — the "why"
+/// behind `tsk_control_output.status`, for logging and publishing.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct tsk_controller_counters {
+    /// Safety-stage triggers, each counted once per step it acted in.
+    pub non_finite: u64,
+    pub joint_limit: u64,
+    pub saturated: u64,
+    pub rate_limited: u64,
+    pub stale_target: u64,
+    pub contact_force: u64,
+    pub workspace: u64,
+    pub ramp_down: u64,
+    pub singular: u64,
+    /// Steps run; late cycles (interval above the late factor × period); missed periods;
+    /// steps whose clock did not advance.
+    pub steps: u64,
+    pub late_cycles: u64,
+    pub missed_cycles: u64,
+    pub non_monotonic: u64,
+    /// Compute time of the last step and the largest seen [ns].
+    pub last_compute_ns: u64,
+    pub max_compute_ns: u64,
+}
+
+/// Reads the counters of the last step.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_controller_counters_get(controller: *const tsk_controller, out: *mut tsk_controller_counters) -> tsk_status {
+    guard(|| {
+        if controller.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let o = unsafe { &(*controller).output };
+        let (s, h) = (&o.safety_counters, &o.health);
+        unsafe {
+            *out = tsk_controller_counters {
+                non_finite: s.non_finite,
+                joint_limit: s.joint_limit,
+                saturated: s.saturated,
+                rate_limited: s.rate_limited,
+                stale_target: s.stale_target,
+                contact_force: s.contact_force,
+                workspace: s.workspace,
+                ramp_down: s.ramp_down,
+                singular: s.singular,
+                steps: h.steps,
+                late_cycles: h.late_cycles,
+                missed_cycles: h.missed_cycles,
+                non_monotonic: h.non_monotonic,
+                last_compute_ns: h.last_compute_ns,
+                max_compute_ns: h.max_compute_ns,
+            }
+        };
+        tsk_status::TSK_OK
+    })
+}
