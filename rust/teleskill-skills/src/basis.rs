@@ -119,33 +119,30 @@ impl Basis {
     /// caller applies). Allocation-free; `weights.len()` must equal `len()`.
     #[inline]
     pub fn forcing<const D: usize>(&self, x: f64, weights: &[SVector<f64, D>]) -> SVector<f64, D> {
-        let (lo, hi, m) = self.window(x);
-        let mut num = SVector::<f64, D>::zeros();
-        let mut den = 0.0;
-        for ((c, h), w) in self.centres[lo..hi].iter().zip(&self.widths[lo..hi]).zip(&weights[lo..hi]) {
-            let d = x - c;
-            let a = h * d * d - m;
-            if a < NEGLIGIBLE_EXPONENT {
-                let psi = (-a).exp();
-                num += w * psi;
-                den += psi;
-            }
-        }
-        num * (x / den)
+        self.normalised_sum(x, weights, SVector::<f64, D>::zeros())
     }
 
     /// Scalar-weight variant of [`Basis::forcing`] for one DoF.
     #[inline]
     pub fn forcing_scalar(&self, x: f64, weights: &[f64]) -> f64 {
+        self.normalised_sum(x, weights, 0.0)
+    }
+
+    /// `x · Σψ_i w_i / Σψ_i` over the window of non-negligible activations, for any weight type.
+    #[inline]
+    fn normalised_sum<T>(&self, x: f64, weights: &[T], zero: T) -> T
+    where
+        T: Copy + std::ops::AddAssign + std::ops::Mul<f64, Output = T>,
+    {
         let (lo, hi, m) = self.window(x);
-        let mut num = 0.0;
+        let mut num = zero;
         let mut den = 0.0;
         for ((c, h), w) in self.centres[lo..hi].iter().zip(&self.widths[lo..hi]).zip(&weights[lo..hi]) {
             let d = x - c;
             let a = h * d * d - m;
             if a < NEGLIGIBLE_EXPONENT {
                 let psi = (-a).exp();
-                num += w * psi;
+                num += *w * psi;
                 den += psi;
             }
         }
