@@ -65,24 +65,6 @@ where
     }
 }
 
-/// Writes `(L·Lᵀ)⁻¹` into `out` (symmetric), with `l` from [`cholesky_in_place`].
-pub fn cholesky_inverse_to<D: Dim>(l: &OMatrix<f64, D, D>, out: &mut OMatrix<f64, D, D>)
-where
-    DefaultAllocator: Allocator<D, D>,
-{
-    out.fill_with_identity();
-    cholesky_solve_in_place(l, out);
-    // symmetrise against round-off so downstream products stay exactly symmetric
-    let n = out.nrows();
-    for i in 0..n {
-        for j in (i + 1)..n {
-            let v = 0.5 * (out[(i, j)] + out[(j, i)]);
-            out[(i, j)] = v;
-            out[(j, i)] = v;
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -95,9 +77,9 @@ mod tests {
         assert!(cholesky_in_place(&mut l));
         let reference = b.cholesky().unwrap().l();
         assert!((l - reference).abs().max() < 1e-14);
-        let mut inv = Matrix4::zeros();
-        cholesky_inverse_to(&l, &mut inv);
-        assert!((inv * b - Matrix4::identity()).abs().max() < 1e-13);
+        let mut x = Matrix4::identity();
+        cholesky_solve_in_place(&l, &mut x);
+        assert!((x * b - Matrix4::identity()).abs().max() < 1e-13);
         let mut d = DMatrix::from_row_slice(4, 4, b.as_slice());
         assert!(cholesky_in_place(&mut d));
         assert!((d - DMatrix::from_row_slice(4, 4, l.transpose().as_slice())).abs().max() < 1e-15);
