@@ -3,8 +3,7 @@
 //! One test in this binary, so no other test allocates concurrently.
 
 use nalgebra::Vector3;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use teleskill_testkit::allocations;
 use teleskill::panda::{panda, Q_READY};
 use teleskill_control::bridge::{BridgeConfig, TargetBridge};
 use teleskill_control::controller::DampingMode;
@@ -12,39 +11,11 @@ use teleskill_control::orientation::quaternion_from_matrix;
 use teleskill_control::teleop::SpaceMouseIntegrator;
 use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, PlaneContact, SimConfig, Simulator, TaskController, Vector6};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    // Only the test's own thread counts: the harness's threads may allocate at any time.
-    static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-fn note_allocation() {
-    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note_allocation();
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note_allocation();
-        System.realloc(ptr, layout, new_size)
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: teleskill_testkit::CountingAllocator = teleskill_testkit::CountingAllocator;
 
 #[test]
 fn no_allocation_in_the_loop() {
-    COUNTING.with(|c| c.set(true));
     let model = panda();
     for lambda_aware in [false, true] {
         let mut cfg = ControllerConfig::panda(&model);
@@ -66,7 +37,7 @@ fn no_allocation_in_the_loop() {
         let mut mouse = SpaceMouseIntegrator::new(*p, q0);
         let mut out = ControlOutput::default();
         let n = 3000;
-        let before = ALLOCS.load(Ordering::SeqCst);
+        let before = allocations();
         for k in 0..n {
             let (mp, mq) = mouse.update(&Vector6::new(0.3, 0.0, -0.8, 0.0, 0.0, 0.2), 1e-3);
             if k % 50 == 0 {
@@ -95,9 +66,11 @@ fn no_allocation_in_the_loop() {
             input.time += 1e-3;
             ctrl.step(&input, &mut out);
         }
-        let count = ALLOCS.load(Ordering::SeqCst) - before;
+        let count = allocations() - before;
         println!("lambda_aware={lambda_aware}: {count} allocations over {} steps (tip moved to {:.3?})", n + 100, Vector3::from(sim.tip().1.xyz()));
         assert_eq!(count, 0);
         assert!(out.safety_counters.non_finite >= 1);
     }
+    // the counter does see this thread's allocations
+    assert!(teleskill_testkit::allocations_during(|| drop(std::hint::black_box(vec![0u8; 32]))) >= 1);
 }

@@ -2,8 +2,7 @@
 //! by this thread while every per-sample path runs for many steps, including rejected samples.
 
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3, Vector6};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+use teleskill_testkit::allocations;
 use teleskill_filters::emg::{EmgConfig, EmgProcessor};
 use teleskill_filters::kalman::{ft_constant_rate_model, Gate, KalmanFilter, KalmanState, CHI2_999};
 use teleskill_filters::lowpass::{BiquadFilter, BiquadInit, FrankaLowPass, MovingAverage};
@@ -11,32 +10,8 @@ use teleskill_filters::perception::TableMapping;
 use teleskill_filters::smoothing::{CriticallyDampedConfig, CriticallyDampedFilter, JerkLimitedConfig, JerkLimitedFilter};
 use teleskill_filters::wrench::{default_ft_kalman, FrankaWrenchFilter, ToolPayload, WrenchInput, WrenchPipeline, WrenchPipelineConfig};
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        System.realloc(ptr, layout, new_size)
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> u64 {
-    ALLOCATIONS.with(|c| c.get())
-}
+static GLOBAL: teleskill_testkit::CountingAllocator = teleskill_testkit::CountingAllocator;
 
 const STEPS: usize = 5000;
 

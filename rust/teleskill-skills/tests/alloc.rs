@@ -4,9 +4,6 @@
 mod common;
 
 use nalgebra::{Vector1, Vector3, Vector6};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use teleskill_skills::bt::algorithm1::{self, Dough, RollingTask};
 use teleskill_skills::bt::NodeStatus;
 use teleskill_skills::cartesian::*;
@@ -17,40 +14,12 @@ use teleskill_skills::learn::{fit_cartesian, EndVelocity, IncrementalLearner, Le
 use teleskill_skills::sequence::{Sequence, SequenceItem, SequenceStatus};
 use teleskill_skills::ScalingMode;
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(|c| c.get()) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.with(|c| c.get()) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        System.realloc(ptr, layout, new_size)
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: teleskill_testkit::CountingAllocator = teleskill_testkit::CountingAllocator;
 
 /// Allocations made by `f` on this thread.
 fn count<F: FnOnce()>(f: F) -> usize {
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
-    COUNTING.with(|c| c.set(true));
-    f();
-    COUNTING.with(|c| c.set(false));
-    ALLOCATIONS.load(Ordering::Relaxed) - before
+    teleskill_testkit::allocations_during(f) as usize
 }
 
 #[test]

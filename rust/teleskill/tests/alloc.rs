@@ -1,48 +1,10 @@
 //! The per-cycle path allocates nothing: a counting global allocator around pipeline calls.
-//! Only allocations made by the measuring thread count (the test harness's own threads may
-//! allocate at any time).
+//! Counts are per thread (teleskill-testkit), so the harness's threads never disturb them.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    static MEASURING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn note_allocation() {
-    if MEASURING.try_with(|m| m.get()).unwrap_or(false) {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note_allocation();
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note_allocation();
-        System.realloc(ptr, layout, new_size)
-    }
-}
-
-/// Allocations made by this thread while running `f`.
-fn allocations_during<F: FnOnce()>(f: F) -> usize {
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    MEASURING.with(|m| m.set(true));
-    f();
-    MEASURING.with(|m| m.set(false));
-    ALLOCATIONS.load(Ordering::SeqCst) - before
-}
+use teleskill_testkit::allocations_during;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: teleskill_testkit::CountingAllocator = teleskill_testkit::CountingAllocator;
 
 use teleskill::dynamics::{self, DynamicsData7, DynamicsDataN};
 use teleskill::panda::panda;
