@@ -354,6 +354,12 @@ class FtFilter {
   detail::Handle<tsk_ft_filter, tsk_ft_filter_free> h_;
 };
 
+// ---- skills: sequencing, behaviour tree, correction, force DMP, library ----
+
+// ---- filters: Butterworth, moving average, wrench pipeline, smoothing, metrics ----
+
+// ---- control: configuration, target bridge, teleoperation ----
+
 }  // namespace teleskill
 
 #endif  // TELESKILL_HPP

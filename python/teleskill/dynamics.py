@@ -1,0 +1,106 @@
+"""Robot models and the dynamics workspace."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from ._core import TeleskillError, _check, _ptr, _vector, ffi, lib
+
+__all__ = ["Model", "Dynamics"]
+
+
+class Model:
+    """A robot model (built-in Panda or URDF chain)."""
+
+    def __init__(self, handle):
+        self._h = ffi.gc(handle, lib.tsk_model_free)
+
+    @classmethod
+    def panda(cls) -> "Model":
+        out = ffi.new("tsk_model **")
+        _check(lib.tsk_model_new_panda(out))
+        return cls(out[0])
+
+    @classmethod
+    def from_urdf(cls, path: str | Path, tip: str, locks: Mapping[str, float] | None = None) -> "Model":
+        """Loads a URDF file reduced to the chain root→tip; `locks` freezes joints at values."""
+        locks = dict(locks or {})
+        names = [ffi.new("char[]", k.encode()) for k in locks]
+        name_arr = ffi.new("const char *[]", names) if names else ffi.NULL
+        values = ffi.new("double[]", [float(v) for v in locks.values()]) if locks else ffi.NULL
+        out = ffi.new("tsk_model **")
+        _check(lib.tsk_model_new_from_urdf_file(str(path).encode(), tip.encode(), name_arr, values, len(locks), out))
+        return cls(out[0])
+
+    @property
+    def nq(self) -> int:
+        n = ffi.new("size_t *")
+        _check(lib.tsk_model_nq(self._h, n))
+        return int(n[0])
+
+    def set_load(self, mass: float, com, inertia) -> None:
+        """libfranka-style load: mass [kg], centre of mass in the tip frame (3), inertia (3×3)."""
+        c = _vector(com, 3, "com")
+        i = np.asfortranarray(np.asarray(inertia, dtype=np.float64).reshape(3, 3)).ravel(order="F")
+        _check(lib.tsk_model_set_load(self._h, float(mass), _ptr(c), _ptr(np.ascontiguousarray(i))))
+
+
+_QUANTITIES = {
+    "mass_matrix": "TSK_MASS_MATRIX",
+    "gravity": "TSK_GRAVITY_TORQUE",
+    "coriolis": "TSK_CORIOLIS_TORQUE",
+    "jacobian": "TSK_JACOBIAN_BASE",
+    "jacobian_ee": "TSK_JACOBIAN_EE",
+    "jdot_qdot": "TSK_JDOT_QDOT",
+    "task_inertia": "TSK_TASK_INERTIA",
+    "jbar": "TSK_JBAR",
+    "nullspace_t": "TSK_NULLSPACE_T",
+    "task_coriolis": "TSK_TASK_CORIOLIS",
+    "task_gravity": "TSK_TASK_GRAVITY",
+    "tip_pose": "TSK_O_T_TIP",
+    "tau": "TSK_TAU",
+}
+
+
+class Dynamics:
+    """Dynamics workspace for one model; results are read as NumPy arrays (copies)."""
+
+    def __init__(self, model: Model):
+        out = ffi.new("tsk_dynamics **")
+        _check(lib.tsk_dynamics_new(model._h, out))
+        self._h = ffi.gc(out[0], lib.tsk_dynamics_free)
+        self._model = model
+        self._nq = model.nq
+
+    def pipeline(self, q, dq) -> None:
+        """FK, J, J̇q̇, M, g, C·q̇, Λ, J̄, Nᵀ, μ from (q, q̇)."""
+        q = _vector(q, self._nq, "q")
+        dq = _vector(dq, self._nq, "dq")
+        _check(lib.tsk_dynamics_pipeline(self._h, self._model._h, _ptr(q), self._nq, _ptr(dq), self._nq))
+
+    def inverse_dynamics(self, q, dq, ddq) -> np.ndarray:
+        """τ = M q̈ + C q̇ + g."""
+        q, dq, ddq = (_vector(v, self._nq, n) for v, n in ((q, "q"), (dq, "dq"), (ddq, "ddq")))
+        _check(lib.tsk_dynamics_inverse_dynamics(self._h, self._model._h, _ptr(q), _ptr(dq), _ptr(ddq), self._nq))
+        return self.get("tau")
+
+    def get(self, name: str) -> np.ndarray:
+        code = getattr(lib, _QUANTITIES[name])
+        rows, cols = ffi.new("size_t *"), ffi.new("size_t *")
+        _check(lib.tsk_dynamics_quantity_shape(self._h, code, rows, cols))
+        out = np.empty((rows[0], cols[0]), dtype=np.float64)
+        _check(lib.tsk_dynamics_get(self._h, code, lib.TSK_ROW_MAJOR, ffi.cast("double *", ffi.from_buffer(out)), out.size))
+        return out[:, 0].copy() if cols[0] == 1 else out
+
+    @property
+    def damped(self) -> bool:
+        c = ffi.new("tsk_task_conditioning *")
+        _check(lib.tsk_dynamics_conditioning(self._h, c))
+        return bool(c.damped)
+
+    def __getattr__(self, name: str):
+        if name in _QUANTITIES:
+            return self.get(name)
+        raise AttributeError(name)
