@@ -19,6 +19,53 @@
 
 
 /**
+ * Bits of `tsk_control_output.safety_flags`: which safety stages acted in a step.
+ */
+#define TSK_SAFETY_NON_FINITE (1 << 0)
+
+#define TSK_SAFETY_JOINT_LIMIT (1 << 1)
+
+#define TSK_SAFETY_SATURATED (1 << 2)
+
+#define TSK_SAFETY_RATE_LIMITED (1 << 3)
+
+#define TSK_SAFETY_STALE_TARGET (1 << 4)
+
+#define TSK_SAFETY_CONTACT_FORCE (1 << 5)
+
+#define TSK_SAFETY_WORKSPACE (1 << 6)
+
+#define TSK_SAFETY_RAMP_DOWN (1 << 7)
+
+#define TSK_SAFETY_SINGULAR (1 << 8)
+
+/**
+ * `tsk_impedance_config.damping_mode`: dᵢ = 2ζᵢ√(kᵢmᵢ) with nominal inertias.
+ */
+#define TSK_DAMPING_RATIO 0
+
+/**
+ * `tsk_impedance_config.damping_mode`: D = 2ζ·Λ^½(Λ^-½KΛ^-½)^½Λ^½ from the task inertia
+ * (impedance law only; ζ = damping_ratio[0]; costs two 6×6 eigen-decompositions per step).
+ */
+#define TSK_DAMPING_LAMBDA_AWARE 1
+
+/**
+ * `tsk_impedance_config.gain_frame`: gains and selection along the base axes.
+ */
+#define TSK_FRAME_BASE 0
+
+/**
+ * `tsk_impedance_config.gain_frame`: along the current end-effector axes.
+ */
+#define TSK_FRAME_END_EFFECTOR 1
+
+/**
+ * `tsk_impedance_config.gain_frame`: along a fixed task frame (`task_rotation`).
+ */
+#define TSK_FRAME_TASK 2
+
+/**
  * Matrix layout of an output buffer.
  */
 typedef enum {
@@ -167,8 +214,16 @@ typedef enum {
 } tsk_status;
 
 /**
+ * Jerk-limited bridge from targets arriving at any rate (5–30 Hz teleoperation, a policy,
+ * 10 cm steps) to a continuous 1 kHz reference with bounded velocity, acceleration and jerk.
+ * Not thread-safe; `tsk_bridge_set_target` and `tsk_bridge_step` allocate nothing.
+ */
+typedef struct tsk_bridge tsk_bridge;
+
+/**
  * A 7-DoF task controller with its own dynamics workspace and safety layer. Not thread-safe;
- * `tsk_controller_step` allocates nothing. Ownership: `tsk_controller_new_panda`, `tsk_controller_free`.
+ * `tsk_controller_step` allocates nothing. Ownership: `tsk_controller_new` or
+ * `tsk_controller_new_panda`, then `tsk_controller_free`.
  */
 typedef struct tsk_controller tsk_controller;
 
@@ -219,6 +274,20 @@ typedef struct tsk_simulator tsk_simulator;
  * A learned skill (immutable). Thread-safe to read from several threads.
  */
 typedef struct tsk_skill tsk_skill;
+
+/**
+ * SpaceMouse twist → target pose integration (thesis eq 7.32) with a continuous dead-band
+ * x ↦ sign(x)·max(|x| − b, 0). Not thread-safe; updates allocate nothing.
+ */
+typedef struct tsk_spacemouse tsk_spacemouse;
+
+/**
+ * Leader-base → robot-base mapping with position and orientation scaling and a clutch
+ * (thesis §3.3.3): while engaged the target is T₀ + s_p·R·(p_L − p_L0) and
+ * (R·q_L·q_L0⁻¹·Rᵀ)^(s_o)·q_T0; disengaging freezes it; engaging again re-indexes, so
+ * re-gripping never moves the robot. Not thread-safe; updates allocate nothing.
+ */
+typedef struct tsk_teleop_mapping tsk_teleop_mapping;
 
 /**
  * One control cycle's input (all arrays fixed size; base frame; SI units).
@@ -301,7 +370,19 @@ typedef struct {
   double blend;
   double ramp;
   /**
-   * Safety stages that acted this step (bit flags of the control crate's `safety::flags`).
+   * Null-space part Nᵀ·τ₀ of the law [N·m].
+   */
+  double tau_nullspace[7];
+  /**
+   * Tip twist J·q̇ [m/s, rad/s, base].
+   */
+  double velocity[6];
+  /**
+   * Current (filtered) stiffness per axis of the gain frame.
+   */
+  double stiffness[6];
+  /**
+   * Safety stages that acted this step (TSK_SAFETY_* bits).
    */
   uint32_t safety_flags;
   /**
@@ -310,6 +391,37 @@ typedef struct {
    */
   int32_t status;
 } tsk_control_output;
+
+/**
+ * Settings of the built-in simulator (the control crate's `SimConfig` and `PlaneContact`).
+ */
+typedef struct {
+  /**
+   * Integration step [s] (semi-implicit Euler).
+   */
+  double dt;
+  /**
+   * Add g(q) to the commanded torque, as the Franka firmware does.
+   */
+  bool robot_adds_gravity;
+  /**
+   * Viscous friction on every joint [N·m·s/rad].
+   */
+  double joint_damping;
+  /**
+   * A contact plane: on when `has_plane`; a point on it and its outward normal [m, base];
+   * spring–damper normal force [N/m, N·s/m]; regularised Coulomb friction μ reached at
+   * `plane_slip_speed` [m/s]; the contact point in the tip frame [m].
+   */
+  bool has_plane;
+  double plane_point[3];
+  double plane_normal[3];
+  double plane_stiffness;
+  double plane_damping;
+  double plane_friction;
+  double plane_slip_speed;
+  double tool_offset[3];
+} tsk_simulator_config;
 
 /**
  * Cumulative safety triggers and loop health since the controller was created — the "why"
@@ -342,6 +454,174 @@ typedef struct {
   uint64_t last_compute_ns;
   uint64_t max_compute_ns;
 } tsk_controller_counters;
+
+/**
+ * Cartesian impedance gains (thesis eqs 3.14–3.15, 7.25–7.31). 6-vectors are linear then
+ * angular, along the axes of `gain_frame`.
+ */
+typedef struct {
+  /**
+   * Stiffness [N/m ×3, N·m/rad ×3]; a zero axis is free guidance.
+   */
+  double stiffness[6];
+  /**
+   * Damping ratio ζ per axis [-].
+   */
+  double damping_ratio[6];
+  /**
+   * Nominal inertia per axis for TSK_DAMPING_RATIO [kg ×3, kg·m² ×3].
+   */
+  double nominal_inertia[6];
+  /**
+   * Extra damping per axis [N·s/m ×3, N·m·s/rad ×3].
+   */
+  double extra_damping[6];
+  /**
+   * TSK_DAMPING_RATIO or TSK_DAMPING_LAMBDA_AWARE.
+   */
+  int32_t damping_mode;
+  /**
+   * TSK_FRAME_BASE, TSK_FRAME_END_EFFECTOR or TSK_FRAME_TASK.
+   */
+  int32_t gain_frame;
+  /**
+   * Rotation of the task frame in the base frame, 3×3 column-major (TSK_FRAME_TASK only;
+   * must be orthonormal to 1e-6).
+   */
+  double task_rotation[9];
+  /**
+   * Integral gains (eqs 7.29–7.30) [N/(m·s) ×3, N·m/(rad·s) ×3]; 0 = none.
+   */
+  double integral_gain[6];
+  /**
+   * Anti-windup bound of each integral force/torque [N ×3, N·m ×3].
+   */
+  double integral_limit[6];
+  /**
+   * Clamp of |p − p_d| [m] and of the orientation error |e_o| (sine of half the angle).
+   */
+  double max_position_error;
+  double max_orientation_error;
+  /**
+   * Time constant of the first-order filter on online gain changes [s].
+   */
+  double gain_filter_time;
+  /**
+   * Add Λ·ẍ_d (target acceleration feed-forward).
+   */
+  bool inertia_feedforward;
+  /**
+   * Bound on the norms of the model-based task forces Λ·ẍ_d and −Λ·J̇q̇: linear [N], angular [N·m].
+   */
+  double max_model_force[2];
+} tsk_impedance_config;
+
+/**
+ * Hybrid force/position gains (thesis §5.3.2, eqs 5.15–5.19), along the impedance gain frame.
+ */
+typedef struct {
+  /**
+   * Selection of eq 5.19: true = position-controlled axis, false = force-controlled axis.
+   */
+  bool position_axes[6];
+  /**
+   * Proportional force gain K_fp [-] and integral gain K_fi [1/s] of eq 5.16.
+   */
+  double force_p[6];
+  double force_i[6];
+  /**
+   * Anti-windup bound of |K_fi·∫Δf| [N ×3, N·m ×3].
+   */
+  double force_integral_limit[6];
+  /**
+   * Damping of the motion along force axes [N·s/m ×3, N·m·s/rad ×3].
+   */
+  double force_damping[6];
+} tsk_hybrid_config;
+
+/**
+ * Null-space posture task (thesis eqs 7.8–7.13), projected with Nᵀ.
+ */
+typedef struct {
+  /**
+   * Joint-centring gain K_o of eq 7.12 [N·m], or [1/s²] when `centring_mass_weighted`.
+   */
+  double centring_gain;
+  bool centring_mass_weighted;
+  /**
+   * Posture stiffness towards `tsk_control_input.posture` [N·m/rad] and joint damping [N·m·s/rad].
+   */
+  double posture_stiffness;
+  double damping;
+  /**
+   * Joint ranges used by the centring cost Q(q) of eq 7.13 [rad].
+   */
+  double joint_lower[7];
+  double joint_upper[7];
+} tsk_nullspace_config;
+
+/**
+ * Safety layer limits. Saturation and the rate limit are always the last operations on a torque.
+ */
+typedef struct {
+  /**
+   * Joint-torque limits [N·m] and the largest change between two sent commands [N·m].
+   */
+  double tau_max[7];
+  double tau_rate_max;
+  /**
+   * Joint position limits [rad], the margin where repulsion starts [rad], repulsion
+   * stiffness inside the margin and past the limit [N·m/rad], damping towards a limit [N·m·s/rad].
+   */
+  double joint_lower[7];
+  double joint_upper[7];
+  double joint_margin;
+  double joint_repulsion_stiffness;
+  double joint_beyond_limit_stiffness;
+  double joint_limit_damping;
+  /**
+   * Watchdog: a target older than this is stale [s].
+   */
+  double stale_after;
+  /**
+   * Contact limits on |f_ext| [N] and |m_ext| [N·m] (compliant stop beyond them).
+   */
+  double max_contact_force;
+  double max_contact_torque;
+  /**
+   * Workspace box for the target position, base frame [m].
+   */
+  double workspace_min[3];
+  double workspace_max[3];
+  /**
+   * Duration of the soft ramp-down after a stop [s] and the hold torque's joint damping [N·m·s/rad].
+   */
+  double ramp_down_time;
+  double hold_damping[7];
+} tsk_safety_config;
+
+/**
+ * Everything a controller needs. Get the defaults with `tsk_controller_config_default`,
+ * change fields, then `tsk_controller_new` validates it once (the loop never re-checks).
+ * Layout policy: fields are only ever added in a new minor version (0.x: a new SONAME).
+ */
+typedef struct {
+  tsk_impedance_config impedance;
+  tsk_hybrid_config hybrid;
+  tsk_nullspace_config nullspace;
+  tsk_safety_config safety;
+  /**
+   * Nominal control period [s] and the mode-switch blend window T of eq 5.20 [s].
+   */
+  double period;
+  double blend_time;
+  /**
+   * Add C(q,q̇)q̇; add g(q) (off for a Panda, whose firmware adds it); add Jᵀ(−Λ·J̇q̇).
+   */
+  bool coriolis_compensation;
+  bool gravity_compensation;
+  bool jdot_compensation;
+} tsk_controller_config;
 
 /**
  * Conditioning of the last task-space inversion (see the core's `TaskDamping`).
@@ -440,6 +720,50 @@ typedef struct {
   double stiffness_scale;
 } tsk_emg_output;
 
+/**
+ * Limits of the target bridge; index 0 is translation, 1 rotation.
+ */
+typedef struct {
+  /**
+   * Position-loop gain k [1/s] and velocity-loop gain k_v [1/s].
+   */
+  double gain[2];
+  double velocity_gain[2];
+  /**
+   * Limits on speed [m/s, rad/s], acceleration [m/s², rad/s²] and jerk [m/s³, rad/s³].
+   */
+  double max_velocity[2];
+  double max_acceleration[2];
+  double max_jerk[2];
+} tsk_bridge_config;
+
+/**
+ * One 1 kHz reference sample of the bridge: the controller's target pose, twist and acceleration.
+ */
+typedef struct {
+  double position[3];
+  /**
+   * w, x, y, z.
+   */
+  double orientation[4];
+  /**
+   * [m/s, rad/s] and [m/s², rad/s²], base frame.
+   */
+  double velocity[6];
+  double acceleration[6];
+} tsk_reference;
+
+/**
+ * SpaceMouse settings: dead-band on each normalised axis, scales from normalised readings to
+ * m/s and rad/s, and the device frame in the robot base (3×3 column-major).
+ */
+typedef struct {
+  double dead_band;
+  double linear_scale;
+  double angular_scale;
+  double device_rotation[9];
+} tsk_spacemouse_config;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -459,8 +783,9 @@ tsk_status tsk_last_error_message(char *buf, size_t len, size_t *written);
 
 /**
  * A controller for a 7-DoF `model` with the control crate's Panda defaults
- * (`ControllerConfig::panda`: impedance gains, critical damping, joint centring, Panda torque
- * and torque-rate limits). Errors: TSK_ERR_SIZE_MISMATCH for a model that is not 7-DoF.
+ * (what `tsk_controller_config_default` returns: impedance gains, critical damping, null-space
+ * damping, Panda torque and torque-rate limits). Errors: TSK_ERR_SIZE_MISMATCH for a model that
+ * is not 7-DoF. `tsk_controller_new` takes a full configuration.
  */
 tsk_status tsk_controller_new_panda(const tsk_model *model, tsk_controller **out);
 
@@ -492,6 +817,12 @@ tsk_status tsk_controller_step(tsk_controller *controller,
                                tsk_control_output *out);
 
 /**
+ * Defaults: 1 ms step, the robot adds gravity, 0.05 N·m·s/rad joint friction, no plane (the
+ * plane fields hold a horizontal plane at z = 0: 20 kN/m, 300 N·s/m, μ = 0.3, 1 cm/s).
+ */
+tsk_status tsk_simulator_config_default(tsk_simulator_config *out);
+
+/**
  * The built-in simulator of a 7-DoF `model`: 1 kHz semi-implicit Euler on M(q)q̈ = τ − Cq̇ − g
  * + Jᵀw, gravity added by the "robot" like the Franka firmware, optional horizontal plane at
  * height `plane_z` [m] (pass NaN for none). Starts at rest at `q0` (7 doubles).
@@ -501,6 +832,28 @@ tsk_status tsk_simulator_new(const tsk_model *model,
                              size_t n,
                              double plane_z,
                              tsk_simulator **out);
+
+/**
+ * The simulator with every setting of `config` (see `tsk_simulator_config_default`). An
+ * invalid setting gives TSK_ERR_CONFIG with the reason in tsk_last_error_message.
+ */
+tsk_status tsk_simulator_new_with_config(const tsk_model *model,
+                                         const tsk_simulator_config *config,
+                                         const double *q0,
+                                         size_t n,
+                                         tsk_simulator **out);
+
+/**
+ * Sets the wrench the outside world applies at the tip origin, base axes (6 doubles [N, N·m]);
+ * held until changed. Non-finite values are refused (TSK_ERR_NON_FINITE, wrench unchanged).
+ */
+tsk_status tsk_simulator_set_external_wrench(tsk_simulator *sim, const double *wrench, size_t len);
+
+/**
+ * The tip pose of the current state as a 4×4 homogeneous transform, column-major (libfranka's
+ * `O_T_EE` layout), 16 doubles.
+ */
+tsk_status tsk_simulator_tip_pose(const tsk_simulator *sim, double *o_t_tip, size_t len);
 
 /**
  * Releases a simulator. NULL is a no-op.
@@ -529,6 +882,44 @@ tsk_status tsk_simulator_state(const tsk_simulator *sim,
  */
 tsk_status tsk_controller_counters_get(const tsk_controller *controller,
                                        tsk_controller_counters *out);
+
+/**
+ * Fills `out` with the defaults for a 7-DoF `model`: the control crate's Panda gains
+ * (2000 N/m, 150 N·m/rad, critical damping from nominal inertias, base-frame axes, z force-
+ * controlled in hybrid mode), null-space damping only, the model's joint limits, libfranka's
+ * torque limits and 0.9 N·m per command. TSK_ERR_SIZE_MISMATCH for a model that is not 7-DoF.
+ */
+tsk_status tsk_controller_config_default(const tsk_model *model, tsk_controller_config *out);
+
+/**
+ * A controller for a 7-DoF `model` with `config`. A field out of range gives TSK_ERR_CONFIG
+ * with the field's dotted name in tsk_last_error_message (e.g. "invalid config
+ * safety.tau_rate_max: must be finite and > 0"); an unknown enum value gives
+ * TSK_ERR_INVALID_PARAMETER. `*out` is written only on success.
+ */
+tsk_status tsk_controller_new(const tsk_model *model,
+                              const tsk_controller_config *config,
+                              tsk_controller **out);
+
+/**
+ * Copies the validated configuration the controller runs with into `out` (the gains set with
+ * tsk_controller_set_stiffness are targets of a filter and are reported by
+ * tsk_control_output.stiffness, not here).
+ */
+tsk_status tsk_controller_config_get(const tsk_controller *controller, tsk_controller_config *out);
+
+/**
+ * Sets the damping-ratio target per axis (6 doubles ≥ 0), filtered like the stiffness.
+ */
+tsk_status tsk_controller_set_damping_ratio(tsk_controller *controller,
+                                            const double *ratio,
+                                            size_t len);
+
+/**
+ * Tells the safety layer which torque the robot applies now (7 doubles [N·m], e.g. libfranka's
+ * `tau_J_d` when a control loop starts), so the first command's rate limit is measured from it.
+ */
+tsk_status tsk_controller_set_last_sent(tsk_controller *controller, const double *tau, size_t len);
 
 /**
  * Creates a workspace for `model`; `*out` receives it.
@@ -824,6 +1215,129 @@ tsk_status tsk_dmp_step(tsk_dmp *dmp,
  * A static, NUL-terminated description of `status` ("unknown status" for unassigned numbers).
  */
 const char *tsk_status_str(int32_t status);
+
+/**
+ * The defaults: 0.5 m/s, 2 m/s², 40 m/s³ and 1 rad/s, 4 rad/s², 80 rad/s³.
+ */
+tsk_status tsk_bridge_config_default(tsk_bridge_config *out);
+
+/**
+ * A bridge at rest at the pose (`position`, `orientation`), normally the robot's current pose.
+ * A limit ≤ 0 or non-finite gives TSK_ERR_CONFIG.
+ */
+tsk_status tsk_bridge_new(const tsk_bridge_config *config,
+                          const double *position,
+                          const double *orientation,
+                          tsk_bridge **out);
+
+/**
+ * Releases a bridge. NULL is a no-op.
+ */
+void tsk_bridge_free(tsk_bridge *bridge);
+
+/**
+ * A new target pose. A non-finite one is refused with TSK_ERR_NON_FINITE (and counted, see
+ * tsk_bridge_rejected): the bridge keeps heading for the previous target.
+ */
+tsk_status tsk_bridge_set_target(tsk_bridge *bridge,
+                                 const double *position,
+                                 const double *orientation);
+
+/**
+ * Advances the reference by `dt` [s] (> 0, finite) and writes it to `out`.
+ */
+tsk_status tsk_bridge_step(tsk_bridge *bridge, double dt, tsk_reference *out);
+
+/**
+ * Number of targets refused as non-finite since the bridge was made.
+ */
+tsk_status tsk_bridge_rejected(const tsk_bridge *bridge, uint64_t *count);
+
+/**
+ * Follower command f_r = K_r·(s·x_m − x_r) − D_r·ẋ_r (thesis eq 3.18), per axis: `k_r`, `d_r`
+ * diagonal gains, `scale` the workspace scale s, `x_m` leader and `x_r` follower coordinates,
+ * `xdot_r` follower velocity (6 doubles each). `f_r` receives 6 doubles.
+ */
+tsk_status tsk_teleop_follower_force(const double *k_r,
+                                     const double *d_r,
+                                     double scale,
+                                     const double *x_m,
+                                     const double *x_r,
+                                     const double *xdot_r,
+                                     double *f_r);
+
+/**
+ * Leader force feedback u_m = −K_m·f_e − D_m·ẋ_m (thesis eq 3.19): `k_m` scales the
+ * follower's contact wrench `f_e` (environment on follower), `d_m` damps the leader velocity
+ * `xdot_m` (6 doubles each). `u_m` receives 6 doubles.
+ */
+tsk_status tsk_teleop_leader_feedback(const double *k_m,
+                                      const double *d_m,
+                                      const double *f_e,
+                                      const double *xdot_m,
+                                      double *u_m);
+
+/**
+ * A disengaged mapping holding the robot pose (`robot_position`, `robot_orientation`):
+ * `base_rotation` is the leader base in the robot base (9 doubles, column-major), scales are
+ * finite (s_p > 0; s_o in [0, 1] is the usual range, any finite value is accepted).
+ */
+tsk_status tsk_teleop_mapping_new(const double *base_rotation,
+                                  double position_scale,
+                                  double orientation_scale,
+                                  const double *robot_position,
+                                  const double *robot_orientation,
+                                  tsk_teleop_mapping **out);
+
+/**
+ * Releases a mapping. NULL is a no-op.
+ */
+void tsk_teleop_mapping_free(tsk_teleop_mapping *mapping);
+
+/**
+ * One leader sample (pose in the leader base) with the clutch state; writes the robot target.
+ * A non-finite sample is refused (TSK_ERR_NON_FINITE): the mapping state and outputs are unchanged.
+ */
+tsk_status tsk_teleop_mapping_update(tsk_teleop_mapping *mapping,
+                                     const double *leader_position,
+                                     const double *leader_orientation,
+                                     bool clutch_engaged,
+                                     double *target_position,
+                                     double *target_orientation);
+
+/**
+ * Whether the clutch was engaged at the last update.
+ */
+tsk_status tsk_teleop_mapping_engaged(const tsk_teleop_mapping *mapping, bool *engaged);
+
+/**
+ * Defaults: dead-band 0.05, 0.1 m/s and 0.5 rad/s at full deflection, device axes = robot axes.
+ */
+tsk_status tsk_spacemouse_config_default(tsk_spacemouse_config *out);
+
+/**
+ * An integrator starting at the target pose (`position`, `orientation`). Negative or non-finite
+ * scales or dead-band give TSK_ERR_CONFIG.
+ */
+tsk_status tsk_spacemouse_new(const tsk_spacemouse_config *config,
+                              const double *position,
+                              const double *orientation,
+                              tsk_spacemouse **out);
+
+/**
+ * Releases an integrator. NULL is a no-op.
+ */
+void tsk_spacemouse_free(tsk_spacemouse *mouse);
+
+/**
+ * Integrates one reading `twist` (6 normalised axes, linear then angular; a non-finite axis
+ * reads as 0, like a dropped event) over `dt` [s] (finite, ≥ 0) and writes the target pose.
+ */
+tsk_status tsk_spacemouse_update(tsk_spacemouse *mouse,
+                                 const double *twist,
+                                 double dt,
+                                 double *position,
+                                 double *orientation);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -9,7 +9,9 @@
 #include <teleskill/teleskill.h>
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -273,7 +275,21 @@ class Controller {
     check(create(model, c));
     return c;
   }
+  /// With a full configuration (see default_controller_config).
+  static tsk_status create(const Model& model, const tsk_controller_config& config, Controller& out) noexcept {
+    return tsk_controller_new(model.get(), &config, out.h_.out());
+  }
+  static Controller create_or_throw(const Model& model, const tsk_controller_config& config) {
+    Controller c;
+    check(create(model, config, c));
+    return c;
+  }
+  tsk_status config(tsk_controller_config& out) const noexcept { return tsk_controller_config_get(h_.get(), &out); }
   tsk_status set_stiffness(const Eigen::Matrix<double, 6, 1>& k) noexcept { return tsk_controller_set_stiffness(h_.get(), k.data(), 6); }
+  tsk_status set_damping_ratio(const Eigen::Matrix<double, 6, 1>& z) noexcept { return tsk_controller_set_damping_ratio(h_.get(), z.data(), 6); }
+  /// The torque the robot applies now (e.g. libfranka's tau_J_d at start): the first command is rate-limited from it.
+  tsk_status set_last_sent(const Eigen::Matrix<double, 7, 1>& tau) noexcept { return tsk_controller_set_last_sent(h_.get(), tau.data(), 7); }
+  tsk_status counters(tsk_controller_counters& out) const noexcept { return tsk_controller_counters_get(h_.get(), &out); }
   tsk_status reset() noexcept { return tsk_controller_reset(h_.get()); }
   tsk_status step(const tsk_control_input& in, tsk_control_output& out) noexcept { return tsk_controller_step(h_.get(), &in, &out); }
   tsk_controller* get() const noexcept { return h_.get(); }
@@ -290,6 +306,17 @@ class Simulator {
   static tsk_status create(const Model& model, const Vector7& q0, double plane_z, Simulator& out) noexcept {
     return tsk_simulator_new(model.get(), q0.data(), 7, plane_z, out.h_.out());
   }
+  static tsk_status create(const Model& model, const tsk_simulator_config& config, const Vector7& q0, Simulator& out) noexcept {
+    return tsk_simulator_new_with_config(model.get(), &config, q0.data(), 7, out.h_.out());
+  }
+  static Simulator create_or_throw(const Model& model, const tsk_simulator_config& config, const Vector7& q0) {
+    Simulator s;
+    check(create(model, config, q0, s));
+    return s;
+  }
+  tsk_status set_external_wrench(const Eigen::Matrix<double, 6, 1>& w) noexcept { return tsk_simulator_set_external_wrench(h_.get(), w.data(), 6); }
+  /// Tip pose as a 4×4 homogeneous transform (Eigen is column-major, like the C layout).
+  tsk_status tip_pose(Eigen::Matrix4d& o_t_tip) const noexcept { return tsk_simulator_tip_pose(h_.get(), o_t_tip.data(), 16); }
   static Simulator create_or_throw(const Model& model, const Vector7& q0, double plane_z = std::nan("")) {
     Simulator s;
     check(create(model, q0, plane_z, s));
@@ -359,6 +386,122 @@ class FtFilter {
 // ---- filters: Butterworth, moving average, wrench pipeline, smoothing, metrics ----
 
 // ---- control: configuration, target bridge, teleoperation ----
+
+/// The whole controller configuration, starting from the Panda defaults for `model`.
+inline tsk_status default_controller_config(const Model& model, tsk_controller_config& out) noexcept {
+  return tsk_controller_config_default(model.get(), &out);
+}
+inline tsk_controller_config default_controller_config_or_throw(const Model& model) {
+  tsk_controller_config c{};
+  check(default_controller_config(model, c));
+  return c;
+}
+
+/// Simulator settings, starting from the defaults (1 ms, robot adds gravity, no plane).
+inline tsk_simulator_config default_simulator_config() noexcept {
+  tsk_simulator_config c{};
+  tsk_simulator_config_default(&c);
+  return c;
+}
+
+/// Jerk-limited bridge from low-rate targets to a 1 kHz reference (set_target at any rate,
+/// step at 1 kHz; both allocation-free and non-throwing).
+class TargetBridge {
+ public:
+  using Vector3 = Eigen::Vector3d;
+  using Vector4 = Eigen::Matrix<double, 4, 1>;  // w, x, y, z
+  static tsk_bridge_config default_config() noexcept {
+    tsk_bridge_config c{};
+    tsk_bridge_config_default(&c);
+    return c;
+  }
+  static tsk_status create(const tsk_bridge_config& config, const Vector3& position, const Vector4& orientation, TargetBridge& out) noexcept {
+    return tsk_bridge_new(&config, position.data(), orientation.data(), out.h_.out());
+  }
+  static TargetBridge create_or_throw(const tsk_bridge_config& config, const Vector3& position, const Vector4& orientation) {
+    TargetBridge b;
+    check(create(config, position, orientation, b));
+    return b;
+  }
+  tsk_status set_target(const Vector3& position, const Vector4& orientation) noexcept {
+    return tsk_bridge_set_target(h_.get(), position.data(), orientation.data());
+  }
+  tsk_status step(double dt, tsk_reference& out) noexcept { return tsk_bridge_step(h_.get(), dt, &out); }
+  /// Copies a reference into a controller input's target fields (pose, twist, acceleration).
+  static void to_input(const tsk_reference& r, double time, tsk_control_input& in) noexcept {
+    std::copy(std::begin(r.position), std::end(r.position), in.target_position);
+    std::copy(std::begin(r.orientation), std::end(r.orientation), in.target_orientation);
+    std::copy(std::begin(r.velocity), std::end(r.velocity), in.target_velocity);
+    std::copy(std::begin(r.acceleration), std::end(r.acceleration), in.target_acceleration);
+    in.target_time = time;
+  }
+  uint64_t rejected() const noexcept {
+    uint64_t n = 0;
+    tsk_bridge_rejected(h_.get(), &n);
+    return n;
+  }
+
+ private:
+  detail::Handle<tsk_bridge, tsk_bridge_free> h_;
+};
+
+/// Bilateral teleoperation laws (thesis eqs 3.18 and 3.19), diagonal gains.
+namespace teleop {
+using Vector6 = Eigen::Matrix<double, 6, 1>;
+inline tsk_status follower_force(const Vector6& k_r, const Vector6& d_r, double scale, const Vector6& x_m, const Vector6& x_r, const Vector6& xdot_r,
+                                 Vector6& f_r) noexcept {
+  return tsk_teleop_follower_force(k_r.data(), d_r.data(), scale, x_m.data(), x_r.data(), xdot_r.data(), f_r.data());
+}
+inline tsk_status leader_feedback(const Vector6& k_m, const Vector6& d_m, const Vector6& f_e, const Vector6& xdot_m, Vector6& u_m) noexcept {
+  return tsk_teleop_leader_feedback(k_m.data(), d_m.data(), f_e.data(), xdot_m.data(), u_m.data());
+}
+}  // namespace teleop
+
+/// Leader → robot mapping with scaling and clutch (§3.3.3).
+class TeleopMapping {
+ public:
+  using Vector3 = Eigen::Vector3d;
+  using Vector4 = Eigen::Matrix<double, 4, 1>;
+  static tsk_status create(const Eigen::Matrix3d& base_rotation, double position_scale, double orientation_scale, const Vector3& robot_position,
+                           const Vector4& robot_orientation, TeleopMapping& out) noexcept {
+    return tsk_teleop_mapping_new(base_rotation.data(), position_scale, orientation_scale, robot_position.data(), robot_orientation.data(), out.h_.out());
+  }
+  tsk_status update(const Vector3& leader_position, const Vector4& leader_orientation, bool clutch_engaged, Vector3& target_position,
+                    Vector4& target_orientation) noexcept {
+    return tsk_teleop_mapping_update(h_.get(), leader_position.data(), leader_orientation.data(), clutch_engaged, target_position.data(),
+                                     target_orientation.data());
+  }
+  bool engaged() const noexcept {
+    bool e = false;
+    tsk_teleop_mapping_engaged(h_.get(), &e);
+    return e;
+  }
+
+ private:
+  detail::Handle<tsk_teleop_mapping, tsk_teleop_mapping_free> h_;
+};
+
+/// SpaceMouse twist → target pose (eq 7.32).
+class SpaceMouse {
+ public:
+  using Vector3 = Eigen::Vector3d;
+  using Vector4 = Eigen::Matrix<double, 4, 1>;
+  static tsk_spacemouse_config default_config() noexcept {
+    tsk_spacemouse_config c{};
+    tsk_spacemouse_config_default(&c);
+    return c;
+  }
+  static tsk_status create(const tsk_spacemouse_config& config, const Vector3& position, const Vector4& orientation, SpaceMouse& out) noexcept {
+    return tsk_spacemouse_new(&config, position.data(), orientation.data(), out.h_.out());
+  }
+  tsk_status update(const Eigen::Matrix<double, 6, 1>& twist, double dt, Vector3& position, Vector4& orientation) noexcept {
+    return tsk_spacemouse_update(h_.get(), twist.data(), dt, position.data(), orientation.data());
+  }
+
+ private:
+  detail::Handle<tsk_spacemouse, tsk_spacemouse_free> h_;
+};
+
 
 }  // namespace teleskill
 

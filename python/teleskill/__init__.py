@@ -9,7 +9,7 @@
 Errors raise teleskill.TeleskillError (with .status and the library's message); bad sizes and
 NaN inputs are refused before anything is computed.
 """
-from ._core import TeleskillError, ffi, lib, version
+from ._core import TeleskillError, constants, ffi, lib, version
 from .control import *  # noqa: F401,F403
 from .control import __all__ as _control_all
 from .dynamics import *  # noqa: F401,F403
@@ -19,4 +19,4 @@ from .filters import __all__ as _filters_all
 from .skills import *  # noqa: F401,F403
 from .skills import __all__ as _skills_all
 
-__all__ = ["TeleskillError", "version", "ffi", "lib", *_dynamics_all, *_control_all, *_filters_all, *_skills_all]
+__all__ = ["TeleskillError", "version", "constants", "ffi", "lib", *_dynamics_all, *_control_all, *_filters_all, *_skills_all]

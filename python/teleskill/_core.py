@@ -22,9 +22,20 @@ def _cdef_from_header(text: str) -> str:
     return "\n".join(lines)
 
 
+def _constants_from_header(text: str) -> dict:
+    """The header's integer #define constants (TSK_SAFETY_*, TSK_FRAME_*, …), evaluated: cffi's
+    cdef accepts only plain literals, and these are written as shifts."""
+    out = {}
+    for name, expr in re.findall(r"^#define (TSK_\w+) (\(?[0-9 <|()]+\)?)\s*$", text, flags=re.M):
+        out[name] = int(eval(expr, {"__builtins__": {}}))  # digits, spaces, <<, | and parentheses only
+    return out
+
+
+_HEADER = (_HERE / "teleskill.h").read_text()
 ffi = FFI()
-ffi.cdef(_cdef_from_header((_HERE / "teleskill.h").read_text()))
+ffi.cdef(_cdef_from_header(_HEADER))
 lib = ffi.dlopen(str(_HERE / "libteleskill.so"))
+constants = _constants_from_header(_HEADER)
 
 
 class TeleskillError(RuntimeError):

@@ -54,7 +54,13 @@ pub struct tsk_control_output {
     /// Blend progress β ∈ [0, 1] and ramp-down level s ∈ [0, 1].
     pub blend: f64,
     pub ramp: f64,
-    /// Safety stages that acted this step (bit flags of the control crate's `safety::flags`).
+    /// Null-space part Nᵀ·τ₀ of the law [N·m].
+    pub tau_nullspace: [f64; 7],
+    /// Tip twist J·q̇ [m/s, rad/s, base].
+    pub velocity: [f64; 6],
+    /// Current (filtered) stiffness per axis of the gain frame.
+    pub stiffness: [f64; 6],
+    /// Safety stages that acted this step (TSK_SAFETY_* bits).
     pub safety_flags: u32,
     /// Controller status: 0 working, 1 stopped, 2 holding (stale target), 3 compliant stop,
     /// 4 non-finite input (damping-only hold), 5 ramping down.
@@ -62,16 +68,18 @@ pub struct tsk_control_output {
 }
 
 /// A 7-DoF task controller with its own dynamics workspace and safety layer. Not thread-safe;
-/// `tsk_controller_step` allocates nothing. Ownership: `tsk_controller_new_panda`, `tsk_controller_free`.
+/// `tsk_controller_step` allocates nothing. Ownership: `tsk_controller_new` or
+/// `tsk_controller_new_panda`, then `tsk_controller_free`.
 pub struct tsk_controller {
-    ctrl: TaskController,
+    pub(crate) ctrl: TaskController,
     input: ControlInput,
     output: ControlOutput,
 }
 
 /// A controller for a 7-DoF `model` with the control crate's Panda defaults
-/// (`ControllerConfig::panda`: impedance gains, critical damping, joint centring, Panda torque
-/// and torque-rate limits). Errors: TSK_ERR_SIZE_MISMATCH for a model that is not 7-DoF.
+/// (what `tsk_controller_config_default` returns: impedance gains, critical damping, null-space
+/// damping, Panda torque and torque-rate limits). Errors: TSK_ERR_SIZE_MISMATCH for a model that
+/// is not 7-DoF. `tsk_controller_new` takes a full configuration.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_new_panda(model: *const tsk_model, out: *mut *mut tsk_controller) -> tsk_status {
     guard(|| {
@@ -82,19 +90,23 @@ pub unsafe extern "C" fn tsk_controller_new_panda(model: *const tsk_model, out: 
         if m.nq() != 7 {
             return tsk_status::TSK_ERR_SIZE_MISMATCH;
         }
-        let cfg = ControllerConfig::panda(m);
-        match TaskController::new(m, cfg) {
-            Ok(ctrl) => {
-                let input = ControlInput::at_rest(&[0.0; 7], Vector3::zeros(), UnitQuaternion::identity());
-                unsafe { *out = Box::into_raw(Box::new(tsk_controller { ctrl, input, output: ControlOutput::default() })) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => {
-                set_last_error(e.to_string());
-                tsk_status::TSK_ERR_CONFIG
-            }
-        }
+        unsafe { new_controller(m, ControllerConfig::panda(m), out) }
     })
+}
+
+/// Builds the handle (shared by the Panda-default and the configured constructors).
+pub(crate) unsafe fn new_controller(m: &teleskill_core::RobotModel, cfg: ControllerConfig, out: *mut *mut tsk_controller) -> tsk_status {
+    match TaskController::new(m, cfg) {
+        Ok(ctrl) => {
+            let input = ControlInput::at_rest(&[0.0; 7], Vector3::zeros(), UnitQuaternion::identity());
+            unsafe { *out = Box::into_raw(Box::new(tsk_controller { ctrl, input, output: ControlOutput::default() })) };
+            tsk_status::TSK_OK
+        }
+        Err(e) => {
+            set_last_error(e.to_string());
+            tsk_status::TSK_ERR_CONFIG
+        }
+    }
 }
 
 /// Releases a controller. NULL is a no-op.
@@ -174,6 +186,9 @@ pub unsafe extern "C" fn tsk_controller_step(controller: *mut tsk_controller, in
         let mut res = tsk_control_output {
             tau: [0.0; 7],
             tau_requested: [0.0; 7],
+            tau_nullspace: [0.0; 7],
+            velocity: [0.0; 6],
+            stiffness: [0.0; 6],
             position: [r.position.x, r.position.y, r.position.z],
             orientation: [q.w, q.i, q.j, q.k],
             pose_error: [0.0; 6],
@@ -186,10 +201,134 @@ pub unsafe extern "C" fn tsk_controller_step(controller: *mut tsk_controller, in
         res.tau.copy_from_slice(r.tau.as_slice());
         res.tau_requested.copy_from_slice(r.tau_requested.as_slice());
         res.pose_error.copy_from_slice(r.pose_error.as_slice());
+        res.tau_nullspace.copy_from_slice(r.tau_nullspace.as_slice());
+        res.velocity.copy_from_slice(r.velocity.as_slice());
+        res.stiffness.copy_from_slice(r.stiffness.as_slice());
         res.applied_wrench.copy_from_slice(r.applied_wrench.as_slice());
         unsafe { *out = res };
         tsk_status::TSK_OK
     })
+}
+
+/// Settings of the built-in simulator (the control crate's `SimConfig` and `PlaneContact`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct tsk_simulator_config {
+    /// Integration step [s] (semi-implicit Euler).
+    pub dt: f64,
+    /// Add g(q) to the commanded torque, as the Franka firmware does.
+    pub robot_adds_gravity: bool,
+    /// Viscous friction on every joint [N·m·s/rad].
+    pub joint_damping: f64,
+    /// A contact plane: on when `has_plane`; a point on it and its outward normal [m, base];
+    /// spring–damper normal force [N/m, N·s/m]; regularised Coulomb friction μ reached at
+    /// `plane_slip_speed` [m/s]; the contact point in the tip frame [m].
+    pub has_plane: bool,
+    pub plane_point: [f64; 3],
+    pub plane_normal: [f64; 3],
+    pub plane_stiffness: f64,
+    pub plane_damping: f64,
+    pub plane_friction: f64,
+    pub plane_slip_speed: f64,
+    pub tool_offset: [f64; 3],
+}
+
+/// Defaults: 1 ms step, the robot adds gravity, 0.05 N·m·s/rad joint friction, no plane (the
+/// plane fields hold a horizontal plane at z = 0: 20 kN/m, 300 N·s/m, μ = 0.3, 1 cm/s).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_simulator_config_default(out: *mut tsk_simulator_config) -> tsk_status {
+    guard(|| {
+        if out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let d = SimConfig::default();
+        let p = PlaneContact::horizontal(0.0);
+        unsafe {
+            *out = tsk_simulator_config {
+                dt: d.dt,
+                robot_adds_gravity: d.robot_adds_gravity,
+                joint_damping: d.joint_damping,
+                has_plane: false,
+                plane_point: p.point.into(),
+                plane_normal: p.normal.into(),
+                plane_stiffness: p.stiffness,
+                plane_damping: p.damping,
+                plane_friction: p.friction,
+                plane_slip_speed: p.slip_speed,
+                tool_offset: p.tool_offset.into(),
+            }
+        };
+        tsk_status::TSK_OK
+    })
+}
+
+fn sim_config_from_c(c: &tsk_simulator_config) -> Result<SimConfig, tsk_status> {
+    let bad = |what: &str| {
+        set_last_error(format!("simulator config: {what}"));
+        Err(tsk_status::TSK_ERR_CONFIG)
+    };
+    if !(c.dt.is_finite() && c.dt > 0.0) {
+        return bad("dt must be finite and > 0");
+    }
+    if !(c.joint_damping.is_finite() && c.joint_damping >= 0.0) {
+        return bad("joint_damping must be finite and ≥ 0");
+    }
+    let plane = if c.has_plane {
+        let n = Vector3::from(c.plane_normal);
+        let scalars = [c.plane_stiffness, c.plane_damping, c.plane_friction];
+        if !c.plane_point.iter().chain(&c.plane_normal).chain(&c.tool_offset).all(|v| v.is_finite()) {
+            return bad("plane point, normal and tool offset must be finite");
+        }
+        if n.norm() < 1e-9 {
+            return bad("plane_normal must not be zero");
+        }
+        if scalars.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+            return bad("plane stiffness, damping and friction must be finite and ≥ 0");
+        }
+        if !(c.plane_slip_speed.is_finite() && c.plane_slip_speed > 0.0) {
+            return bad("plane_slip_speed must be finite and > 0");
+        }
+        Some(PlaneContact {
+            point: Vector3::from(c.plane_point),
+            normal: n.normalize(),
+            stiffness: c.plane_stiffness,
+            damping: c.plane_damping,
+            friction: c.plane_friction,
+            slip_speed: c.plane_slip_speed,
+            tool_offset: Vector3::from(c.tool_offset),
+        })
+    } else {
+        None
+    };
+    Ok(SimConfig { dt: c.dt, robot_adds_gravity: c.robot_adds_gravity, joint_damping: c.joint_damping, plane })
+}
+
+unsafe fn new_simulator(model: *const tsk_model, cfg: Result<SimConfig, tsk_status>, q0: *const f64, n: usize, out: *mut *mut tsk_simulator) -> tsk_status {
+    if model.is_null() || out.is_null() {
+        return tsk_status::TSK_ERR_NULL_POINTER;
+    }
+    let m = unsafe { &(*model).inner };
+    if m.nq() != 7 || n != 7 {
+        return tsk_status::TSK_ERR_SIZE_MISMATCH;
+    }
+    let q0 = match unsafe { f64_slice(q0, n) } {
+        Ok(q) => q,
+        Err(e) => return e,
+    };
+    if q0.iter().any(|v| !v.is_finite()) {
+        return tsk_status::TSK_ERR_NON_FINITE;
+    }
+    let cfg = match cfg {
+        Ok(c) => c,
+        Err(e) => return e,
+    };
+    match Simulator::new(m, cfg, q0) {
+        Ok(sim) => {
+            unsafe { *out = Box::into_raw(Box::new(tsk_simulator { sim })) };
+            tsk_status::TSK_OK
+        }
+        Err(e) => tsk_status::from(&e),
+    }
 }
 
 /// The built-in simulator of a 7-DoF `model`: 1 kHz semi-implicit Euler on M(q)q̈ = τ − Cq̇ − g
@@ -198,28 +337,80 @@ pub unsafe extern "C" fn tsk_controller_step(controller: *mut tsk_controller, in
 #[no_mangle]
 pub unsafe extern "C" fn tsk_simulator_new(model: *const tsk_model, q0: *const f64, n: usize, plane_z: f64, out: *mut *mut tsk_simulator) -> tsk_status {
     guard(|| {
-        if model.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let m = unsafe { &(*model).inner };
-        if m.nq() != 7 || n != 7 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let q0 = match unsafe { f64_slice(q0, n) } {
-            Ok(q) => q,
-            Err(e) => return e,
-        };
-        if q0.iter().any(|v| !v.is_finite()) || plane_z.is_infinite() {
+        if plane_z.is_infinite() {
             return tsk_status::TSK_ERR_NON_FINITE;
         }
         let cfg = SimConfig { plane: if plane_z.is_nan() { None } else { Some(PlaneContact::horizontal(plane_z)) }, ..SimConfig::default() };
-        match Simulator::new(m, cfg, q0) {
-            Ok(sim) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_simulator { sim })) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => tsk_status::from(&e),
+        unsafe { new_simulator(model, Ok(cfg), q0, n, out) }
+    })
+}
+
+/// The simulator with every setting of `config` (see `tsk_simulator_config_default`). An
+/// invalid setting gives TSK_ERR_CONFIG with the reason in tsk_last_error_message.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_simulator_new_with_config(
+    model: *const tsk_model,
+    config: *const tsk_simulator_config,
+    q0: *const f64,
+    n: usize,
+    out: *mut *mut tsk_simulator,
+) -> tsk_status {
+    guard(|| {
+        if config.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        unsafe { new_simulator(model, sim_config_from_c(&*config), q0, n, out) }
+    })
+}
+
+/// Sets the wrench the outside world applies at the tip origin, base axes (6 doubles [N, N·m]);
+/// held until changed. Non-finite values are refused (TSK_ERR_NON_FINITE, wrench unchanged).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_simulator_set_external_wrench(sim: *mut tsk_simulator, wrench: *const f64, len: usize) -> tsk_status {
+    guard(|| {
+        if sim.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if len != 6 {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let w = match unsafe { f64_slice(wrench, 6) } {
+            Ok(w) => w,
+            Err(e) => return e,
+        };
+        if w.iter().any(|v| !v.is_finite()) {
+            return tsk_status::TSK_ERR_NON_FINITE;
+        }
+        unsafe { (*sim).sim.external_wrench = Vector6::from_column_slice(w) };
+        tsk_status::TSK_OK
+    })
+}
+
+/// The tip pose of the current state as a 4×4 homogeneous transform, column-major (libfranka's
+/// `O_T_EE` layout), 16 doubles.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_simulator_tip_pose(sim: *const tsk_simulator, o_t_tip: *mut f64, len: usize) -> tsk_status {
+    guard(|| {
+        if sim.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if len != 16 {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let out = match unsafe { crate::f64_slice_mut(o_t_tip, 16) } {
+            Ok(o) => o,
+            Err(e) => return e,
+        };
+        let (r, p) = unsafe { (*sim).sim.tip() };
+        for c in 0..3 {
+            for row in 0..3 {
+                out[4 * c + row] = r[(row, c)];
+            }
+            out[4 * c + 3] = 0.0;
+        }
+        out[12..15].copy_from_slice(p.as_slice());
+        out[15] = 1.0;
+        tsk_status::TSK_OK
     })
 }
 

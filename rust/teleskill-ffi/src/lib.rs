@@ -12,18 +12,22 @@
 #![allow(clippy::missing_safety_doc)]
 
 mod control;
+mod control_config;
 mod dynamics;
 mod filters;
 mod model;
 mod skills;
 mod status;
+mod teleop;
 
 pub use control::*;
+pub use control_config::*;
 pub use dynamics::*;
 pub use filters::*;
 pub use model::*;
 pub use skills::*;
 pub use status::*;
+pub use teleop::*;
 
 use std::cell::RefCell;
 use std::ffi::{c_char, CStr};
