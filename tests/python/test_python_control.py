@@ -98,7 +98,7 @@ def test_bridge_respects_limits_and_is_close_to_ruckig_time_optimal(distance, li
     """ruckig (Berscheid & Kröger 2021) gives the time-optimal jerk-limited motion under the
     same limits: the bridge can never be faster, and its feedback cascade should not be much
     slower."""
-    ruckig = pytest.importorskip("ruckig")
+    import ruckig
     inp = ruckig.InputParameter(1)
     inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
     inp.target_position, inp.target_velocity, inp.target_acceleration = [distance], [0.0], [0.0]
