@@ -143,6 +143,10 @@ class Controller:
         _check(lib.tsk_controller_config_get(self._h, c))
         return ControllerConfig(c[0], c)
 
+    def reset(self) -> None:
+        """Clears latched stops, integrators and filters."""
+        _check(lib.tsk_controller_reset(self._h))
+
     def set_damping_ratio(self, ratio) -> None:
         z = _vector(ratio, 6, "ratio")
         _check(lib.tsk_controller_set_damping_ratio(self._h, _ptr(z), 6))

@@ -6,7 +6,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ._core import TeleskillError, _check, _ptr, _vector, ffi, lib
+from ._core import TeleskillError, _check, _out_ptr, _ptr, _vector, ffi, lib
 
 __all__ = ["Model", "Dynamics"]
 
@@ -23,16 +23,49 @@ class Model:
         _check(lib.tsk_model_new_panda(out))
         return cls(out[0])
 
-    @classmethod
-    def from_urdf(cls, path: str | Path, tip: str, locks: Mapping[str, float] | None = None) -> "Model":
-        """Loads a URDF file reduced to the chain root→tip; `locks` freezes joints at values."""
+    @staticmethod
+    def _locks(locks):
         locks = dict(locks or {})
         names = [ffi.new("char[]", k.encode()) for k in locks]
         name_arr = ffi.new("const char *[]", names) if names else ffi.NULL
         values = ffi.new("double[]", [float(v) for v in locks.values()]) if locks else ffi.NULL
+        return names, name_arr, values, len(locks)
+
+    @classmethod
+    def from_urdf(cls, path: str | Path, tip: str, locks: Mapping[str, float] | None = None) -> "Model":
+        """Loads a URDF file reduced to the chain root→tip; `locks` freezes joints at values."""
+        _keep, names, values, n = cls._locks(locks)
         out = ffi.new("tsk_model **")
-        _check(lib.tsk_model_new_from_urdf_file(str(path).encode(), tip.encode(), name_arr, values, len(locks), out))
+        _check(lib.tsk_model_new_from_urdf_file(str(path).encode(), tip.encode(), names, values, n, out))
         return cls(out[0])
+
+    @classmethod
+    def from_urdf_string(cls, urdf: str, tip: str, locks: Mapping[str, float] | None = None) -> "Model":
+        """As `from_urdf`, from a URDF document held in a string."""
+        _keep, names, values, n = cls._locks(locks)
+        out = ffi.new("tsk_model **")
+        _check(lib.tsk_model_new_from_urdf_string(urdf.encode(), tip.encode(), names, values, n, out))
+        return cls(out[0])
+
+    def frame_index(self, name: str) -> int:
+        """Index of the frame (URDF link) `name`, for `Dynamics.frame_pose`."""
+        i = ffi.new("size_t *")
+        _check(lib.tsk_model_frame_index(self._h, name.encode(), i))
+        return int(i[0])
+
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) per coordinate [rad or m]; continuous joints give ±inf."""
+        n = self.nq
+        lo, hi = np.empty(n), np.empty(n)
+        _check(lib.tsk_model_position_limits(self._h, _out_ptr(lo), _out_ptr(hi), n))
+        return lo, hi
+
+    def set_end_effector(self, mass: float, com, inertia) -> None:
+        """libfranka-style end-effector payload (m_ee, F_x_Cee, I_ee): mass [kg], centre of mass
+        in the tip frame (3), inertia about the centre of mass (3×3). Mass 0 removes it."""
+        c = _vector(com, 3, "com")
+        i = np.ascontiguousarray(np.asarray(inertia, dtype=np.float64).reshape(3, 3).ravel(order="F"))
+        _check(lib.tsk_model_set_end_effector(self._h, float(mass), _ptr(c), _ptr(i)))
 
     @property
     def nq(self) -> int:
@@ -85,6 +118,26 @@ class Dynamics:
         q, dq, ddq = (_vector(v, self._nq, n) for v, n in ((q, "q"), (dq, "dq"), (ddq, "ddq")))
         _check(lib.tsk_dynamics_inverse_dynamics(self._h, self._model._h, _ptr(q), _ptr(dq), _ptr(ddq), self._nq))
         return self.get("tau")
+
+    def forward_kinematics(self, q) -> np.ndarray:
+        """Forward kinematics only; returns the 4×4 tip pose (every frame pose is updated)."""
+        q = _vector(q, self._nq, "q")
+        _check(lib.tsk_dynamics_forward_kinematics(self._h, self._model._h, _ptr(q), self._nq))
+        return self.get("tip_pose")
+
+    def frame_pose(self, frame: int | str) -> np.ndarray:
+        """4×4 pose of a frame (index or link name) after the last FK or pipeline."""
+        index = self._model.frame_index(frame) if isinstance(frame, str) else int(frame)
+        out = np.empty((4, 4))
+        _check(lib.tsk_dynamics_frame_pose(self._h, self._model._h, index, lib.TSK_ROW_MAJOR, _out_ptr(out), 16))
+        return out
+
+    def singularity_metrics(self) -> dict:
+        """σ_min(J), manipulability √det(J·Jᵀ) and cond(J·M⁻¹·Jᵀ) of the last pipeline call."""
+        m = ffi.new("tsk_singularity_metrics *")
+        _check(lib.tsk_dynamics_singularity_metrics(self._h, m))
+        return {"sigma_min_jacobian": m.sigma_min_jacobian, "manipulability": m.manipulability,
+                "condition_task_inverse": m.condition_task_inverse}
 
     def get(self, name: str) -> np.ndarray:
         code = getattr(lib, _QUANTITIES[name])

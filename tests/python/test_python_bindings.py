@@ -172,3 +172,49 @@ def test_skill_rollout_through_the_abi_matches_the_cli(tmp_path):
     bad.write_text(skill_path.read_text()[:100])
     with pytest.raises(teleskill.TeleskillError, match="skill file"):
         teleskill.Skill(bad)
+
+
+def test_frames_limits_metrics_and_urdf_string_match_pinocchio(panda_urdf, pin_panda):
+    """Model/dynamics calls beyond the pipeline: a frame's pose by name, FK alone, position
+    limits, singularity measures (numpy SVD), a URDF read from a string, and the hand payload
+    moved to `set_end_effector` against Pinocchio with the same inertia appended."""
+    text = panda_urdf.read_text()
+    locks = {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}
+    model = teleskill.Model.from_urdf_string(text, "panda_link8", locks)
+    dyn = teleskill.Dynamics(model)
+    pm, pd, fid = pin_panda
+    lo, hi = model.position_limits()
+    np.testing.assert_array_equal(lo, pm.lowerPositionLimit)
+    np.testing.assert_array_equal(hi, pm.upperPositionLimit)
+    q = np.array([0.3, -0.5, 0.2, -2.1, 0.4, 1.7, -0.6])
+    tip = dyn.forward_kinematics(q)
+    pin.framesForwardKinematics(pm, pd, q)
+    assert np.max(np.abs(tip - pd.oMf[fid].homogeneous)) <= 1e-12
+    link4 = pm.getFrameId("panda_link4")
+    assert np.max(np.abs(dyn.frame_pose("panda_link4") - pd.oMf[link4].homogeneous)) <= 1e-12
+    assert np.array_equal(dyn.frame_pose(model.frame_index("panda_link4")), dyn.frame_pose("panda_link4"))
+    with pytest.raises(teleskill.TeleskillError):
+        model.frame_index("no_such_link")
+    dyn.pipeline(q, np.zeros(7))
+    J, M = dyn.jacobian, dyn.mass_matrix
+    s = np.linalg.svd(J, compute_uv=False)
+    met = dyn.singularity_metrics()
+    assert abs(met["sigma_min_jacobian"] - s[-1]) <= 1e-12 * s[0]
+    assert abs(met["manipulability"] - np.prod(s)) <= 1e-12 * np.prod(s)
+    w = np.linalg.eigvalsh(J @ np.linalg.solve(M, J.T))
+    assert abs(met["condition_task_inverse"] / (w[-1] / w[0]) - 1.0) <= 1e-9
+
+    # a 0.8 kg tool 5 cm along the flange z with its own inertia: compare with Pinocchio
+    mass, com, inertia = 0.8, np.array([0.01, 0.0, 0.05]), np.diag([2e-3, 3e-3, 1e-3])
+    model.set_end_effector(mass, com, inertia)
+    dyn.pipeline(q, np.zeros(7))
+    pm2 = pin.Model(pm)
+    frame = pm2.frames[fid]
+    pm2.inertias[frame.parentJoint] += frame.placement.act(pin.Inertia(mass, com, inertia))
+    pd2 = pm2.createData()
+    assert np.max(np.abs(dyn.gravity - pin.computeGeneralizedGravity(pm2, pd2, q))) <= 1e-12
+    M2 = pin.crba(pm2, pd2, q)
+    assert np.max(np.abs(dyn.mass_matrix - (np.triu(M2) + np.triu(M2, 1).T))) <= 1e-12
+    model.set_end_effector(0.0, [0, 0, 0], np.zeros((3, 3)))
+    dyn.pipeline(q, np.zeros(7))
+    assert np.max(np.abs(dyn.gravity - pin.computeGeneralizedGravity(pm, pd, q))) <= 1e-12
