@@ -66,6 +66,76 @@
 #define TSK_FRAME_TASK 2
 
 /**
+ * Rating scale maximum of the thesis' NASA-TLX questionnaires (0–21).
+ */
+#define TSK_THESIS_TLX_SCALE_MAX 21.0
+
+/**
+ * Thesis §6.3.1: the rectified table image is 500 × 500 px …
+ */
+#define TSK_THESIS_RECTIFIED_PX 500.0
+
+/**
+ * … of a 12.5 cm square between the four markers [m].
+ */
+#define TSK_THESIS_TABLE_SQUARE_M 0.125
+
+/**
+ * Largest channel count of the runtime-sized filters (8: the Myo EMG armband; 6 for a wrench,
+ * 7 for Panda joints fit too).
+ */
+#define TSK_FILTER_MAX_CHANNELS 8
+
+/**
+ * Largest moving-average window [samples] (65 s at 1 kHz; bounds the buffer to 4 MiB).
+ */
+#define TSK_MOVING_AVERAGE_MAX_WINDOW 65536
+
+/**
+ * `init` of the biquad constructors: zero initial conditions (scipy `lfilter` without `zi`).
+ */
+#define TSK_BIQUAD_INIT_ZERO 0
+
+/**
+ * `init` of the biquad constructors: steady state at the first accepted sample (scipy
+ * `lfilter_zi(b, a) * x[0]`), so a constant signal passes without a start-up transient.
+ */
+#define TSK_BIQUAD_INIT_FIRST_SAMPLE 1
+
+/**
+ * `tsk_ft_kalman_config.model`: constant wrench, x = w (6 states), F = H = I, Q = diag(q)·dt.
+ */
+#define TSK_FT_MODEL_CONSTANT 0
+
+/**
+ * `tsk_ft_kalman_config.model`: constant rate, x = (w, ẇ) (12 states), F = [[I, dt·I], [0, I]],
+ * white-noise rate change of spectral density q per axis (Bar-Shalom et al. 2001 eq. 6.2.2-12).
+ */
+#define TSK_FT_MODEL_CONSTANT_RATE 1
+
+/**
+ * The χ² 0.999 quantile for 6 degrees of freedom (scipy `chi2.ppf(0.999, 6)`): as a gate, a
+ * correct 6-axis sample is rejected once in a thousand.
+ */
+#define TSK_FT_GATE_CHI2_999 22.457744
+
+/**
+ * `sample_status` of a step: the sample was fused.
+ */
+#define TSK_SAMPLE_FUSED 0
+
+/**
+ * `sample_status` of a step: the sample (or pose) was non-finite and not fused; the time
+ * update ran, so the estimate is the prediction.
+ */
+#define TSK_SAMPLE_REJECTED_NON_FINITE 1
+
+/**
+ * `sample_status` of a step: the sample failed the χ² innovation gate and was not fused.
+ */
+#define TSK_SAMPLE_REJECTED_OUTLIER 2
+
+/**
  * Matrix layout of an output buffer.
  */
 typedef enum {
@@ -211,7 +281,20 @@ typedef enum {
    * Geometry with no unique answer (collinear points, zero-area contour).
    */
   TSK_ERR_DEGENERATE = 601,
+  /**
+   * A pose was not a homogeneous transform: rotation not orthonormal with det +1, or last row
+   * not (0, 0, 0, 1) — often a row-major matrix where column-major is expected.
+   */
+  TSK_ERR_NOT_A_TRANSFORM = 602,
 } tsk_status;
+
+/**
+ * A biquad `H(z) = (b0 + b1 z⁻¹ + b2 z⁻²)/(1 + a1 z⁻¹ + a2 z⁻²)` in direct form II transposed
+ * (the structure of scipy `lfilter`) on `channels` independent channels. Not thread-safe (one
+ * handle per thread); `tsk_biquad_step` allocates nothing. Ownership: `tsk_biquad_new*`,
+ * released by `tsk_biquad_free`.
+ */
+typedef struct tsk_biquad tsk_biquad;
 
 /**
  * Jerk-limited bridge from targets arriving at any rate (5–30 Hz teleoperation, a policy,
@@ -226,6 +309,16 @@ typedef struct tsk_bridge tsk_bridge;
  * `tsk_controller_new_panda`, then `tsk_controller_free`.
  */
 typedef struct tsk_controller tsk_controller;
+
+/**
+ * Online reference filter `ẍ = ω²(r − x) − 2ω ẋ` (critical damping: the fastest step response
+ * without overshoot), discretised exactly under a zero-order hold on the target, with per-axis
+ * velocity and acceleration limits — the smoothing stage between a learned policy and the
+ * impedance controller (thesis §8.3, which raised the phantom success rate from 75 % to 90 %).
+ * Not thread-safe; `tsk_critically_damped_step` allocates nothing. Ownership:
+ * `tsk_critically_damped_new`, released by `tsk_critically_damped_free`.
+ */
+typedef struct tsk_critically_damped tsk_critically_damped;
 
 /**
  * Rollout state of a skill's composite Cartesian DMP (one canonical system for position and
@@ -247,10 +340,35 @@ typedef struct tsk_dynamics tsk_dynamics;
 typedef struct tsk_emg tsk_emg;
 
 /**
- * Kalman filter for a 6-axis force/torque signal (constant-wrench model, Joseph-form update,
- * optional χ² innovation gate). Not thread-safe; `tsk_ft_filter_step` allocates nothing.
+ * Filter for libfranka's `O_F_ext_hat_K` (external wrench estimated from the joint torque
+ * sensors, base frame, about the stiffness frame K). Its pose-dependent offset (torque sensor
+ * offsets, model error: typically a few newtons without contact) is removed by
+ * `tsk_franka_wrench_filter_tare`, exact near the tare pose only. No tool gravity is removed:
+ * libfranka already subtracts the configured payload. Output frames: `in_base` is the filtered
+ * estimate, `in_ee` the same rotated into EE axes, `in_sensor` equals `in_ee` (K = EE).
+ * Not thread-safe; `tsk_franka_wrench_filter_step` allocates nothing. Ownership:
+ * `tsk_franka_wrench_filter_new`, released by `tsk_franka_wrench_filter_free`.
+ */
+typedef struct tsk_franka_wrench_filter tsk_franka_wrench_filter;
+
+/**
+ * Kalman filter for a 6-axis force/torque signal (Joseph-form update, optional χ² innovation
+ * gate): the constant-wrench model (`tsk_ft_filter_new`) or, through
+ * `tsk_ft_filter_new_with_config`, the constant-rate model whose state also holds the wrench
+ * rate. Not thread-safe (one handle per thread); `tsk_ft_filter_step` allocates nothing.
+ * Ownership: created by `tsk_ft_filter_new*`, released by `tsk_ft_filter_free`.
  */
 typedef struct tsk_ft_filter tsk_ft_filter;
+
+/**
+ * Online third-order reference filter with a triple pole at −ω,
+ * `j = −ω³(x − r) − 3ω² ẋ − 3ω ẍ`, its jerk saturated and bounded so the acceleration stays
+ * within its limit and the braking envelope `|ẍ| ≤ √(2 j_max (v_max ∓ ẋ))` (the time-optimal
+ * braking curve of Kröger & Wahl 2010). Constant jerk is integrated exactly per sample. Not
+ * thread-safe; `tsk_jerk_limited_step` allocates nothing. Ownership: `tsk_jerk_limited_new`,
+ * released by `tsk_jerk_limited_free`.
+ */
+typedef struct tsk_jerk_limited tsk_jerk_limited;
 
 /**
  * libfranka's first-order low-pass (`lowpassFilter` convention) on 6 channels.
@@ -264,6 +382,15 @@ typedef struct tsk_lowpass6 tsk_lowpass6;
  * `tsk_model_new_*`, released by `tsk_model_free`.
  */
 typedef struct tsk_model tsk_model;
+
+/**
+ * Moving average over the last `window` accepted samples on `channels` channels; until the
+ * window has filled, the mean of the samples so far. The running sum is recomputed from the
+ * buffer once per window so rounding error does not accumulate. Not thread-safe;
+ * `tsk_moving_average_step` allocates nothing (the buffer is allocated once, at creation).
+ * Ownership: `tsk_moving_average_new`, released by `tsk_moving_average_free`.
+ */
+typedef struct tsk_moving_average tsk_moving_average;
 
 /**
  * A simulated 7-DoF arm. Not thread-safe. Ownership: `tsk_simulator_new`, `tsk_simulator_free`.
@@ -288,6 +415,16 @@ typedef struct tsk_spacemouse tsk_spacemouse;
  * re-gripping never moves the robot. Not thread-safe; updates allocate nothing.
  */
 typedef struct tsk_teleop_mapping tsk_teleop_mapping;
+
+/**
+ * Wrench pipeline for a 6-axis F/T sensor at the flange: finite check → bias removal (tare) →
+ * tool-gravity compensation `f = m·S_R_O·g`, `τ = S_c × f` → Kalman filter → output in the
+ * sensor, end-effector and base frames, each with its covariance (wrench transform
+ * `[[R, 0], [p×R, R]]`, Featherstone 2008 eq. 2.25, applied to the estimate and as X·P·Xᵀ to
+ * its covariance). Not thread-safe (one handle per thread); `tsk_wrench_pipeline_step`
+ * allocates nothing. Ownership: `tsk_wrench_pipeline_new`, released by `tsk_wrench_pipeline_free`.
+ */
+typedef struct tsk_wrench_pipeline tsk_wrench_pipeline;
 
 /**
  * One control cycle's input (all arrays fixed size; base frame; SI units).
@@ -721,6 +858,306 @@ typedef struct {
 } tsk_emg_output;
 
 /**
+ * Contact-force statistics of one trial (thesis §3.4: mean and variance against the desired force).
+ */
+typedef struct {
+  /**
+   * Mean [N].
+   */
+  double mean;
+  /**
+   * Unbiased sample variance (n − 1; 0 for one sample) [N²].
+   */
+  double variance;
+  /**
+   * Mean absolute error against the desired force [N]; NaN when none was given.
+   */
+  double mean_abs_error;
+  /**
+   * Number of samples.
+   */
+  size_t samples;
+} tsk_force_statistics;
+
+/**
+ * Raw and central moments up to second order, OpenCV `cv::Moments` naming.
+ */
+typedef struct {
+  double m00;
+  double m10;
+  double m01;
+  double m20;
+  double m11;
+  double m02;
+  double mu20;
+  double mu11;
+  double mu02;
+} tsk_moments;
+
+/**
+ * Area, centroid and principal axes of a region (in the units of its coordinates).
+ */
+typedef struct {
+  tsk_moments moments;
+  /**
+   * Area (m00).
+   */
+  double area;
+  /**
+   * Centroid (m10/m00, m01/m00).
+   */
+  double centroid[2];
+  /**
+   * Angle of the major axis from +x [rad], in (−π/2, π/2].
+   */
+  double orientation;
+  /**
+   * Full lengths 4√λ of the equal-moment ellipse along the major and minor axes.
+   */
+  double major_axis;
+  double minor_axis;
+} tsk_region_properties;
+
+/**
+ * Image pixel → table coordinates through four markers (thesis §6.3.1). Plain data: copy it
+ * freely; nothing to free.
+ */
+typedef struct {
+  /**
+   * Homography image pixel → rectified pixel, 3×3 row-major with h33 = 1 (eqs 6.1–6.5).
+   */
+  double image_to_rectified[9];
+  /**
+   * Metres per rectified pixel (square side / rectified size).
+   */
+  double metres_per_px;
+} tsk_table_mapping;
+
+/**
+ * Thickness (height) statistics of a flattened object (thesis Table 6.2).
+ */
+typedef struct {
+  double mean;
+  /**
+   * Unbiased sample variance (n − 1).
+   */
+  double variance;
+  double std_dev;
+  double min;
+  double max;
+} tsk_thickness_statistics;
+
+/**
+ * Configuration of the critically-damped reference filter; the limits apply per axis.
+ */
+typedef struct {
+  /**
+   * Sample time [s] > 0.
+   */
+  double sample_time;
+  /**
+   * Natural frequency ω [rad/s] > 0; a step is 95 % done after ≈ 4.74/ω.
+   */
+  double natural_frequency;
+  /**
+   * Speed limit [unit/s] > 0; INFINITY for none.
+   */
+  double max_velocity;
+  /**
+   * Acceleration limit [unit/s²] > 0; INFINITY for none.
+   */
+  double max_acceleration;
+} tsk_critically_damped_config;
+
+/**
+ * Configuration of the jerk-limited reference filter; the limits apply per axis.
+ */
+typedef struct {
+  /**
+   * Sample time [s] > 0.
+   */
+  double sample_time;
+  /**
+   * Triple-pole frequency ω [rad/s] > 0 of the unconstrained response.
+   */
+  double natural_frequency;
+  /**
+   * Speed limit [unit/s] > 0; INFINITY for none.
+   */
+  double max_velocity;
+  /**
+   * Acceleration limit [unit/s²] > 0; INFINITY for none.
+   */
+  double max_acceleration;
+  /**
+   * Jerk limit [unit/s³] > 0, finite.
+   */
+  double max_jerk;
+} tsk_jerk_limited_config;
+
+/**
+ * Configuration of an F/T Kalman filter (used by `tsk_ft_filter_new_with_config`, the wrench
+ * pipeline and the `O_F_ext_hat_K` front-end). Fill with `tsk_ft_kalman_config_default`.
+ */
+typedef struct {
+  /**
+   * Sample time [s] > 0 (default 0.001, the Franka control period).
+   */
+  double sample_time;
+  /**
+   * TSK_FT_MODEL_CONSTANT (default) or TSK_FT_MODEL_CONSTANT_RATE.
+   */
+  int32_t model;
+  /**
+   * Process noise per axis ≥ 0: random-walk intensity [N²/s ×3, (N·m)²/s ×3] for the constant
+   * model (default 10 × measurement_noise), rate-change spectral density [N²/s³, (N·m)²/s³]
+   * for the constant-rate model (choose it afresh when switching models).
+   */
+  double process_noise[6];
+  /**
+   * Measurement noise variance per axis > 0 [N² ×3, (N·m)² ×3] (default 0.01 and 1e-4).
+   */
+  double measurement_noise[6];
+  /**
+   * Initial variance of every state, P₀ = p0·I, > 0 (default 1).
+   */
+  double initial_variance;
+  /**
+   * Gate on the squared Mahalanobis distance of the innovation; ≤ 0 disables it (default 0).
+   * TSK_FT_GATE_CHI2_999 rejects one correct sample in a thousand.
+   */
+  double gate;
+} tsk_ft_kalman_config;
+
+/**
+ * What a Kalman filter did with the samples offered to it, and the last innovation test.
+ */
+typedef struct {
+  /**
+   * Samples fused.
+   */
+  uint64_t updated;
+  /**
+   * Samples (or poses) rejected as non-finite.
+   */
+  uint64_t rejected_non_finite;
+  /**
+   * Samples rejected by the χ² gate.
+   */
+  uint64_t rejected_outlier;
+  /**
+   * Squared Mahalanobis distance νᵀS⁻¹ν of the last finite sample (NaN before the first).
+   */
+  double last_mahalanobis_sq;
+  /**
+   * State size: 6 (constant model) or 12 (constant-rate model).
+   */
+  size_t state_size;
+} tsk_kalman_diagnostics;
+
+/**
+ * Static configuration of a wrench pipeline. Fill with `tsk_wrench_config_default`, then edit.
+ */
+typedef struct {
+  /**
+   * Sensor pose in the flange frame F_T_S, 4×4 column-major (default identity).
+   */
+  double flange_t_sensor[16];
+  /**
+   * End-effector pose in the flange frame F_T_EE, 4×4 column-major, libfranka's
+   * `RobotState::F_T_EE` (default identity). Torques in the EE and base outputs are about
+   * the EE origin, like libfranka's `O_F_ext_hat_K` with EE_T_K = I.
+   */
+  double flange_t_ee[16];
+  /**
+   * Mass of the tool beyond the sensor [kg] ≥ 0 (default 0).
+   */
+  double tool_mass;
+  /**
+   * Tool centre of mass in the flange frame F_x_Cee [m] (libfranka's payload convention).
+   */
+  double tool_com_in_flange[3];
+  /**
+   * Gravity in the base frame [m/s²] (default (0, 0, −9.81)).
+   */
+  double gravity_in_base[3];
+  /**
+   * The Kalman filter after compensation (default `tsk_ft_kalman_config_default`).
+   */
+  tsk_ft_kalman_config kalman;
+} tsk_wrench_config;
+
+/**
+ * One cycle's input to the wrench pipeline.
+ */
+typedef struct {
+  /**
+   * Raw sensor reading [f; τ] in the sensor frame (tool weight + contact + bias) [N, N·m].
+   */
+  double raw_in_sensor[6];
+  /**
+   * End-effector pose O_T_EE, 4×4 column-major (libfranka `RobotState::O_T_EE`); only its
+   * rotation is used.
+   */
+  double o_t_ee[16];
+} tsk_wrench_input;
+
+/**
+ * The filtered contact wrench in three frames with its covariances.
+ */
+typedef struct {
+  /**
+   * Contact wrench in the sensor frame, about the sensor origin [N, N·m].
+   */
+  double in_sensor[6];
+  /**
+   * In end-effector axes, about the EE origin.
+   */
+  double in_ee[6];
+  /**
+   * In base axes, about the EE origin (the convention of libfranka's `O_F_ext_hat_K`).
+   */
+  double in_base[6];
+  /**
+   * 6×6 covariances of the three wrenches, column-major [N², N²·m, N²·m²].
+   */
+  double cov_sensor[36];
+  double cov_ee[36];
+  double cov_base[36];
+  /**
+   * TSK_SAMPLE_FUSED, TSK_SAMPLE_REJECTED_NON_FINITE or TSK_SAMPLE_REJECTED_OUTLIER.
+   */
+  int32_t sample_status;
+} tsk_wrench_output;
+
+/**
+ * Tool mass, centre of mass and sensor bias identified from static readings.
+ */
+typedef struct {
+  /**
+   * Tool mass [kg].
+   */
+  double mass;
+  /**
+   * Centre of mass in the sensor frame [m].
+   */
+  double com_in_sensor[3];
+  /**
+   * Centre of mass in the flange frame, F_p_S + F_R_S·S_c [m] (`tsk_wrench_config.tool_com_in_flange`).
+   */
+  double com_in_flange[3];
+  /**
+   * Sensor bias [f; τ] in the sensor frame (`tsk_wrench_pipeline_set_bias`) [N, N·m].
+   */
+  double bias[6];
+  /**
+   * RMS force and torque residuals of the fit [N], [N·m].
+   */
+  double rms_force_residual;
+  double rms_torque_residual;
+} tsk_identified_tool;
+
+/**
  * Limits of the target bridge; index 0 is translation, 1 rotation.
  */
 typedef struct {
@@ -1076,6 +1513,406 @@ void tsk_emg_free(tsk_emg *emg);
  * TSK_ERR_NON_FINITE, the state kept and `out` not written.
  */
 tsk_status tsk_emg_step(tsk_emg *emg, const double *raw, tsk_emg_output *out);
+
+/**
+ * Raw TLX (RTLX, Hart 2006): the mean of the six ratings MD, PD, TD, PE, EF, FR (`ratings`, 6
+ * doubles, each in [0, scale_max]; the thesis uses TSK_THESIS_TLX_SCALE_MAX = 21), on the rating
+ * scale. A rating out of range or `scale_max` ≤ 0 gives TSK_ERR_INVALID_PARAMETER, NaN
+ * TSK_ERR_NON_FINITE; `*out` is written only on success.
+ */
+tsk_status tsk_tlx_raw(const double *ratings, double scale_max, double *out);
+
+/**
+ * Weighted TLX (Hart & Staveland 1988): Σ wᵢ rᵢ / 15, where `weights` (6 doubles) are the
+ * integer tallies 0…5 of the 15 pairwise comparisons and sum to 15. Errors as in `tsk_tlx_raw`;
+ * weights that are not such tallies give TSK_ERR_INVALID_PARAMETER.
+ */
+tsk_status tsk_tlx_weighted(const double *ratings,
+                            const double *weights,
+                            double scale_max,
+                            double *out);
+
+/**
+ * Statistics of `n` force samples [N] (n ≥ 1, else TSK_ERR_SIZE_MISMATCH; NaN gives
+ * TSK_ERR_NON_FINITE) against `*desired` [N] (NULL = no desired force). `*out` is written only
+ * on success.
+ */
+tsk_status tsk_force_statistics_of(const double *samples,
+                                   size_t n,
+                                   const double *desired,
+                                   tsk_force_statistics *out);
+
+/**
+ * Properties of the polygon bounded by the closed contour `xy` (`n_points` points, 2·n_points
+ * doubles x0, y0, x1, y1, …; the last point joins the first), by Green's theorem (Steger 1996)
+ * — the definitions of OpenCV `contourArea` and `moments` on a contour, independent of the
+ * winding direction. Fewer than 3 points or zero area give TSK_ERR_DEGENERATE, NaN
+ * TSK_ERR_NON_FINITE.
+ */
+tsk_status tsk_contour_properties(const double *xy, size_t n_points, tsk_region_properties *out);
+
+/**
+ * Properties of a binary mask: `width`·`height` bytes, row-major, nonzero = inside, pixel (x, y)
+ * at column x, row y — OpenCV `moments(mask, binaryImage=true)`; area in pixels. An empty mask
+ * gives TSK_ERR_DEGENERATE; a size that overflows TSK_ERR_SIZE_MISMATCH.
+ */
+tsk_status tsk_mask_properties(const uint8_t *mask,
+                               size_t width,
+                               size_t height,
+                               tsk_region_properties *out);
+
+/**
+ * Builds the mapping from the pixel positions of the four markers (`markers_px`, 8 doubles
+ * x0, y0, …) that map to the rectified corners (0, 0), (0, P), (P, P), (P, 0) with
+ * P = `rectified_px` (thesis: TSK_THESIS_RECTIFIED_PX) for a square of side `square_side_m`
+ * (thesis: TSK_THESIS_TABLE_SQUARE_M) [m]; the table origin is the first marker. Non-positive
+ * sizes give TSK_ERR_FILTER_CONFIG, three collinear markers TSK_ERR_DEGENERATE.
+ */
+tsk_status tsk_table_mapping_new(const double *markers_px,
+                                 double rectified_px,
+                                 double square_side_m,
+                                 tsk_table_mapping *out);
+
+/**
+ * Maps `n_points` image pixels (`pixels`, 2·n_points doubles x, y, …) to table coordinates [m]
+ * in `table_xy` (2·n_points doubles; may be `pixels`, in place). A non-finite mapping or pixel
+ * gives TSK_ERR_NON_FINITE, `metres_per_px` ≤ 0 TSK_ERR_INVALID_PARAMETER, a pixel on the line
+ * the homography sends to infinity TSK_ERR_DEGENERATE; on any failure nothing is written.
+ * Allocates nothing (usable per camera frame).
+ */
+tsk_status tsk_table_mapping_apply(const tsk_table_mapping *mapping,
+                                   const double *pixels,
+                                   size_t n_points,
+                                   double *table_xy);
+
+/**
+ * Statistics of `n` ≥ 2 heights (units of the input; fewer give TSK_ERR_SIZE_MISMATCH, NaN
+ * TSK_ERR_NON_FINITE). `*out` is written only on success.
+ */
+tsk_status tsk_thickness_statistics_of(const double *heights,
+                                       size_t n,
+                                       tsk_thickness_statistics *out);
+
+/**
+ * Ultrasound image centre deviation Δr = |L − 2r| / L (thesis eq 8.1): `image_width` L > 0
+ * (else TSK_ERR_INVALID_PARAMETER), `artery_centre_x` r in the same units; 0 when the artery
+ * is centred. NaN gives TSK_ERR_NON_FINITE.
+ */
+tsk_status tsk_ultrasound_centre_deviation(double image_width, double artery_centre_x, double *out);
+
+/**
+ * Second-order Butterworth low-pass designed by the bilinear transform with prewarping,
+ * `K = tan(π f_c T)`, `H(s) = 1/(s² + √2 s + 1)` — the same coefficients as scipy
+ * `butter(2, f_c/(f_s/2))`. `sample_time` T [s] > 0, 0 < `cutoff_hz` < 1/(2T) (Nyquist),
+ * `init` TSK_BIQUAD_INIT_ZERO or TSK_BIQUAD_INIT_FIRST_SAMPLE (other values:
+ * TSK_ERR_INVALID_PARAMETER), 1 ≤ `channels` ≤ TSK_FILTER_MAX_CHANNELS. Bad rates or channel
+ * counts give TSK_ERR_FILTER_CONFIG (or TSK_ERR_NON_FINITE) with the reason in
+ * tsk_last_error_message; `*out` is written only on success.
+ */
+tsk_status tsk_biquad_new_butterworth(double sample_time,
+                                      double cutoff_hz,
+                                      int32_t init,
+                                      size_t channels,
+                                      tsk_biquad **out);
+
+/**
+ * A biquad with caller-designed coefficients `b` (3 doubles) and `a` (3 doubles, scipy's
+ * `(b, a)` order, normalised: a[0] must be 1, else TSK_ERR_FILTER_CONFIG). Other arguments as
+ * in `tsk_biquad_new_butterworth`.
+ */
+tsk_status tsk_biquad_new(const double *b,
+                          const double *a,
+                          int32_t init,
+                          size_t channels,
+                          tsk_biquad **out);
+
+/**
+ * Releases the filter. NULL is a no-op.
+ */
+void tsk_biquad_free(tsk_biquad *filter);
+
+/**
+ * Filters one sample: `x` and `y` hold `channels` doubles each (`channels` must equal the
+ * count given at construction, else TSK_ERR_SIZE_MISMATCH; `y` may be `x`, in place). A
+ * non-finite sample gives TSK_ERR_NON_FINITE; the delay line is kept and `y` is not written.
+ */
+tsk_status tsk_biquad_step(tsk_biquad *filter, const double *x, double *y, size_t channels);
+
+/**
+ * Clears the delay line; the next sample starts again as chosen by `init` at construction.
+ */
+tsk_status tsk_biquad_reset(tsk_biquad *filter);
+
+/**
+ * Copies the coefficients into `b` and `a` (3 doubles each, a[0] = 1), e.g. to compare a
+ * Butterworth design with scipy `butter`.
+ */
+tsk_status tsk_biquad_coefficients(const tsk_biquad *filter, double *b, double *a);
+
+/**
+ * 1 ≤ `window` ≤ TSK_MOVING_AVERAGE_MAX_WINDOW samples, 1 ≤ `channels` ≤
+ * TSK_FILTER_MAX_CHANNELS; otherwise TSK_ERR_FILTER_CONFIG. `*out` is written only on success.
+ */
+tsk_status tsk_moving_average_new(size_t window, size_t channels, tsk_moving_average **out);
+
+/**
+ * Releases the filter. NULL is a no-op.
+ */
+void tsk_moving_average_free(tsk_moving_average *filter);
+
+/**
+ * Adds one sample (`x`, `channels` doubles) and writes the mean into `y` (`channels` doubles,
+ * may be `x`).
+ * A non-finite sample gives TSK_ERR_NON_FINITE: it does not enter the window, `y` is not written.
+ */
+tsk_status tsk_moving_average_step(tsk_moving_average *filter,
+                                   const double *x,
+                                   double *y,
+                                   size_t channels);
+
+/**
+ * Empties the window; the next sample starts a fresh mean. Allocates nothing.
+ */
+tsk_status tsk_moving_average_reset(tsk_moving_average *filter);
+
+/**
+ * Starts at rest at `initial` (`channels` doubles, 1 ≤ channels ≤ TSK_FILTER_MAX_CHANNELS). An
+ * invalid configuration gives TSK_ERR_FILTER_CONFIG (reason in tsk_last_error_message), a
+ * non-finite `initial` TSK_ERR_NON_FINITE. `*out` is written only on success.
+ */
+tsk_status tsk_critically_damped_new(const tsk_critically_damped_config *config,
+                                     const double *initial,
+                                     size_t channels,
+                                     tsk_critically_damped **out);
+
+/**
+ * Releases the filter. NULL is a no-op.
+ */
+void tsk_critically_damped_free(tsk_critically_damped *filter);
+
+/**
+ * Advances one sample towards `target`; `position` and `velocity` (NULL = not wanted; either
+ * may be `target`) receive the reference. All buffers hold `channels` doubles (the construction count, else
+ * TSK_ERR_SIZE_MISMATCH). A non-finite target gives TSK_ERR_NON_FINITE with the state kept and
+ * nothing written.
+ */
+tsk_status tsk_critically_damped_step(tsk_critically_damped *filter,
+                                      const double *target,
+                                      double *position,
+                                      double *velocity,
+                                      size_t channels);
+
+/**
+ * Restarts at rest at `initial` (`channels` doubles); a non-finite value gives
+ * TSK_ERR_NON_FINITE and keeps the current state. Allocates nothing.
+ */
+tsk_status tsk_critically_damped_reset(tsk_critically_damped *filter,
+                                       const double *initial,
+                                       size_t channels);
+
+/**
+ * Starts at rest at `initial` (`channels` doubles). Errors as in `tsk_critically_damped_new`.
+ */
+tsk_status tsk_jerk_limited_new(const tsk_jerk_limited_config *config,
+                                const double *initial,
+                                size_t channels,
+                                tsk_jerk_limited **out);
+
+/**
+ * Releases the filter. NULL is a no-op.
+ */
+void tsk_jerk_limited_free(tsk_jerk_limited *filter);
+
+/**
+ * Advances one sample towards `target`; `position`, and `velocity` / `acceleration` (each may
+ * be NULL) receive the reference, `channels` doubles each. A non-finite target gives
+ * TSK_ERR_NON_FINITE with the state kept and nothing written.
+ */
+tsk_status tsk_jerk_limited_step(tsk_jerk_limited *filter,
+                                 const double *target,
+                                 double *position,
+                                 double *velocity,
+                                 double *acceleration,
+                                 size_t channels);
+
+/**
+ * Restarts at rest (zero velocity and acceleration) at `initial` (`channels` doubles); a
+ * non-finite value gives TSK_ERR_NON_FINITE and keeps the current state.
+ */
+tsk_status tsk_jerk_limited_reset(tsk_jerk_limited *filter, const double *initial, size_t channels);
+
+/**
+ * Savitzky–Golay weights (Savitzky & Golay 1964): `weights[j]` multiplies sample j of a window
+ * of `window` equally spaced samples `delta` apart, to evaluate the `deriv`-th derivative of the
+ * least-squares polynomial of degree `polyorder` at window index `eval_at` (0…window−1;
+ * (window−1)/2 is the centre) — scipy `savgol_coeffs(window, polyorder, deriv, delta, pos=eval_at,
+ * use='dot')`. `window` odd, `polyorder` < `window`, `delta` > 0, finite `eval_at`, else
+ * TSK_ERR_FILTER_CONFIG; `len` must equal `window` (TSK_ERR_SIZE_MISMATCH). Offline call: it
+ * allocates (an SVD of the window's Vandermonde matrix).
+ */
+tsk_status tsk_savgol_weights(size_t window,
+                              size_t polyorder,
+                              size_t deriv,
+                              double delta,
+                              double eval_at,
+                              double *weights,
+                              size_t len);
+
+/**
+ * Offline Savitzky–Golay smoothing (`deriv` = 0) or differentiation of `x` (`n` uniformly
+ * spaced samples, `delta` apart) into `y` (`y_len` = `n` doubles), with scipy
+ * `savgol_filter(…, mode='interp')` edges: the first and last `window/2` outputs come from the
+ * polynomial fitted to the first/last full window. `n` ≥ `window` (else TSK_ERR_SIZE_MISMATCH);
+ * other parameters as in `tsk_savgol_weights`; NaN in `x` gives TSK_ERR_NON_FINITE. `y` is
+ * written only on success and may be `x` itself (in place). Offline call: it allocates.
+ */
+tsk_status tsk_savgol_filter(const double *x,
+                             size_t n,
+                             size_t window,
+                             size_t polyorder,
+                             size_t deriv,
+                             double delta,
+                             double *y,
+                             size_t y_len);
+
+/**
+ * Fills `*out` with the defaults documented on each field of `tsk_ft_kalman_config`.
+ */
+tsk_status tsk_ft_kalman_config_default(tsk_ft_kalman_config *out);
+
+/**
+ * Creates an F/T Kalman filter from a configuration (either model). Bad values give
+ * TSK_ERR_FILTER_CONFIG or TSK_ERR_NON_FINITE (reason in tsk_last_error_message), an unknown
+ * `model` TSK_ERR_INVALID_PARAMETER. `*out` is written only on success; step it with
+ * `tsk_ft_filter_step` (the estimate is the wrench part of the state).
+ */
+tsk_status tsk_ft_filter_new_with_config(const tsk_ft_kalman_config *config, tsk_ft_filter **out);
+
+/**
+ * Copies the filter's counters and last Mahalanobis distance into `*out`.
+ */
+tsk_status tsk_ft_filter_diagnostics(const tsk_ft_filter *filter, tsk_kalman_diagnostics *out);
+
+/**
+ * Copies the 6×6 covariance of the wrench estimate (column-major, [N², N²·m, N²·m²]) into
+ * `cov` (36 doubles).
+ */
+tsk_status tsk_ft_filter_covariance(const tsk_ft_filter *filter, double *cov);
+
+/**
+ * Copies the estimated wrench rate ẇ [N/s ×3, N·m/s ×3] (6 doubles) of a constant-rate
+ * filter into `rate`. A constant-model filter has no rate state: TSK_ERR_INVALID_PARAMETER,
+ * `rate` not written.
+ */
+tsk_status tsk_ft_filter_rate(const tsk_ft_filter *filter, double *rate);
+
+/**
+ * Fills `*out` with the defaults documented on each field of `tsk_wrench_config`: sensor and
+ * end effector at the flange, no tool, standard gravity, default Kalman filter.
+ */
+tsk_status tsk_wrench_config_default(tsk_wrench_config *out);
+
+/**
+ * Creates a pipeline with zero bias (tare it, or set the bias, before use). Invalid transforms
+ * give TSK_ERR_NOT_A_TRANSFORM, other bad values TSK_ERR_FILTER_CONFIG / TSK_ERR_NON_FINITE /
+ * TSK_ERR_INVALID_PARAMETER (reason in tsk_last_error_message). `*out` is written only on success.
+ */
+tsk_status tsk_wrench_pipeline_new(const tsk_wrench_config *config, tsk_wrench_pipeline **out);
+
+/**
+ * Releases the pipeline. NULL is a no-op.
+ */
+void tsk_wrench_pipeline_free(tsk_wrench_pipeline *pipeline);
+
+/**
+ * One cycle: compensates and filters `input->raw_in_sensor` at pose `input->o_t_ee` and writes
+ * `*out`. A non-finite reading or pose, or a gated outlier, is not fused: the call still
+ * succeeds, the time update runs, `out->sample_status` says why, and with a non-finite pose
+ * the base-frame output keeps its last value. A finite pose that is not a transform (module
+ * docs) gives TSK_ERR_NOT_A_TRANSFORM with the state unchanged and `*out` not written.
+ */
+tsk_status tsk_wrench_pipeline_step(tsk_wrench_pipeline *pipeline,
+                                    const tsk_wrench_input *input,
+                                    tsk_wrench_output *out);
+
+/**
+ * Tares at a contact-free pose: bias = raw − tool gravity at `input->o_t_ee` (pass a reading
+ * averaged over a few hundred samples); the wrench estimate restarts at zero. Non-finite input
+ * gives TSK_ERR_NON_FINITE, a pose that is not a transform TSK_ERR_NOT_A_TRANSFORM; nothing
+ * changes on failure.
+ */
+tsk_status tsk_wrench_pipeline_tare(tsk_wrench_pipeline *pipeline, const tsk_wrench_input *input);
+
+/**
+ * Sets the sensor bias [f; τ] (6 doubles, sensor frame), e.g. from `tsk_identify_tool`.
+ * Non-finite values give TSK_ERR_NON_FINITE and keep the old bias.
+ */
+tsk_status tsk_wrench_pipeline_set_bias(tsk_wrench_pipeline *pipeline, const double *bias);
+
+/**
+ * Copies the current sensor bias [f; τ] (sensor frame) into `bias` (6 doubles).
+ */
+tsk_status tsk_wrench_pipeline_bias(const tsk_wrench_pipeline *pipeline, double *bias);
+
+/**
+ * Copies the pipeline's Kalman counters and last Mahalanobis distance into `*out`.
+ */
+tsk_status tsk_wrench_pipeline_diagnostics(const tsk_wrench_pipeline *pipeline,
+                                           tsk_kalman_diagnostics *out);
+
+/**
+ * Creates the front-end with the Kalman filter `config` (errors as in
+ * `tsk_ft_filter_new_with_config`). The offset starts at zero.
+ */
+tsk_status tsk_franka_wrench_filter_new(const tsk_ft_kalman_config *config,
+                                        tsk_franka_wrench_filter **out);
+
+/**
+ * Releases the filter. NULL is a no-op.
+ */
+void tsk_franka_wrench_filter_free(tsk_franka_wrench_filter *filter);
+
+/**
+ * Records a contact-free `O_F_ext_hat_K` (6 doubles, ideally averaged) as the offset; the
+ * estimate restarts at zero. Non-finite values give TSK_ERR_NON_FINITE and change nothing.
+ */
+tsk_status tsk_franka_wrench_filter_tare(tsk_franka_wrench_filter *filter,
+                                         const double *o_f_ext_hat_k);
+
+/**
+ * One cycle: filters `o_f_ext_hat_k` (6 doubles, libfranka `RobotState::O_F_ext_hat_K`) minus
+ * the offset, and rotates it into EE axes with `o_t_ee` (16 doubles, column-major
+ * `RobotState::O_T_EE`), writing `*out`. Sample handling as in `tsk_wrench_pipeline_step`
+ * (a non-finite pose keeps the EE-frame output; a finite non-transform pose gives
+ * TSK_ERR_NOT_A_TRANSFORM with nothing changed).
+ */
+tsk_status tsk_franka_wrench_filter_step(tsk_franka_wrench_filter *filter,
+                                         const double *o_f_ext_hat_k,
+                                         const double *o_t_ee,
+                                         tsk_wrench_output *out);
+
+/**
+ * Copies the front-end's Kalman counters and last Mahalanobis distance into `*out`.
+ */
+tsk_status tsk_franka_wrench_filter_diagnostics(const tsk_franka_wrench_filter *filter,
+                                                tsk_kalman_diagnostics *out);
+
+/**
+ * Identifies the tool from `n_samples` static, contact-free readings at different
+ * orientations by the two-stage linear least squares of Kubus, Kröger & Wahl (ICRA 2008,
+ * static case): forces `f_i = m·g_i + b_f`, then torques `τ_i = c × (m·g_i) + b_τ`, with
+ * `g_i = S_R_O,i·g`. `raw_in_sensor` holds n_samples rows of 6 doubles [f; τ] (row-major);
+ * `o_t_ee` n_samples column-major 4×4 poses O_T_EE (16 doubles each). `mounting` gives F_T_S,
+ * F_T_EE and gravity (its tool and Kalman fields are ignored); NULL means the defaults (sensor
+ * at the flange, EE = flange, standard gravity). Fewer than 3 samples, or orientations that
+ * do not excite every parameter (e.g. rotations about one vertical axis), give
+ * TSK_ERR_DEGENERATE; `*out` is written only on success. Offline call: it allocates.
+ */
+tsk_status tsk_identify_tool(const tsk_wrench_config *mounting,
+                             const double *raw_in_sensor,
+                             const double *o_t_ee,
+                             size_t n_samples,
+                             tsk_identified_tool *out);
 
 /**
  * The built-in Franka Panda (franka_description parameters, flange `panda_link8`, Franka

@@ -385,6 +385,310 @@ class FtFilter {
 
 // ---- filters: Butterworth, moving average, wrench pipeline, smoothing, metrics ----
 
+/// Second-order Butterworth low-pass (scipy `butter(2, …)` coefficients) or any normalised biquad
+/// on N channels. The C filter takes its channel count at run time (1…TSK_FILTER_MAX_CHANNELS);
+/// here N is fixed at compile time so every step uses fixed-size Eigen vectors. `step` never
+/// allocates or throws; a NaN sample returns TSK_ERR_NON_FINITE and leaves `y` untouched.
+template <int N>
+class Biquad {
+  static_assert(N >= 1 && N <= TSK_FILTER_MAX_CHANNELS, "1 ≤ N ≤ TSK_FILTER_MAX_CHANNELS");
+
+ public:
+  using Vector = Eigen::Matrix<double, N, 1>;
+  /// `init`: TSK_BIQUAD_INIT_ZERO or TSK_BIQUAD_INIT_FIRST_SAMPLE.
+  static tsk_status butterworth(double sample_time, double cutoff_hz, int32_t init, Biquad& out) noexcept {
+    return tsk_biquad_new_butterworth(sample_time, cutoff_hz, init, N, out.h_.out());
+  }
+  static Biquad butterworth_or_throw(double sample_time, double cutoff_hz, int32_t init = TSK_BIQUAD_INIT_ZERO) {
+    Biquad f;
+    check(butterworth(sample_time, cutoff_hz, init, f));
+    return f;
+  }
+  /// scipy-order coefficients (b0, b1, b2), (1, a1, a2).
+  static tsk_status from_coefficients(const Eigen::Vector3d& b, const Eigen::Vector3d& a, int32_t init, Biquad& out) noexcept {
+    return tsk_biquad_new(b.data(), a.data(), init, N, out.h_.out());
+  }
+  static Biquad from_coefficients_or_throw(const Eigen::Vector3d& b, const Eigen::Vector3d& a, int32_t init = TSK_BIQUAD_INIT_ZERO) {
+    Biquad f;
+    check(from_coefficients(b, a, init, f));
+    return f;
+  }
+  tsk_status step(const Vector& x, Vector& y) noexcept { return tsk_biquad_step(h_.get(), x.data(), y.data(), N); }
+  tsk_status reset() noexcept { return tsk_biquad_reset(h_.get()); }
+  tsk_status coefficients(Eigen::Vector3d& b, Eigen::Vector3d& a) const noexcept { return tsk_biquad_coefficients(h_.get(), b.data(), a.data()); }
+
+ private:
+  detail::Handle<tsk_biquad, tsk_biquad_free> h_;
+};
+
+/// Moving average over the last `window` samples on N channels (mean of the samples so far
+/// until the window fills). The buffer is allocated once, at creation.
+template <int N>
+class MovingAverage {
+  static_assert(N >= 1 && N <= TSK_FILTER_MAX_CHANNELS, "1 ≤ N ≤ TSK_FILTER_MAX_CHANNELS");
+
+ public:
+  using Vector = Eigen::Matrix<double, N, 1>;
+  static tsk_status create(size_t window, MovingAverage& out) noexcept { return tsk_moving_average_new(window, N, out.h_.out()); }
+  static MovingAverage create_or_throw(size_t window) {
+    MovingAverage f;
+    check(create(window, f));
+    return f;
+  }
+  tsk_status step(const Vector& x, Vector& y) noexcept { return tsk_moving_average_step(h_.get(), x.data(), y.data(), N); }
+  tsk_status reset() noexcept { return tsk_moving_average_reset(h_.get()); }
+
+ private:
+  detail::Handle<tsk_moving_average, tsk_moving_average_free> h_;
+};
+
+/// Critically-damped reference filter with velocity/acceleration limits on N axes (thesis Ch. 8
+/// trajectory smoothing). Starts at rest at `initial`.
+template <int N>
+class CriticallyDamped {
+  static_assert(N >= 1 && N <= TSK_FILTER_MAX_CHANNELS, "1 ≤ N ≤ TSK_FILTER_MAX_CHANNELS");
+
+ public:
+  using Vector = Eigen::Matrix<double, N, 1>;
+  static tsk_status create(const tsk_critically_damped_config& config, const Vector& initial, CriticallyDamped& out) noexcept {
+    return tsk_critically_damped_new(&config, initial.data(), N, out.h_.out());
+  }
+  static CriticallyDamped create_or_throw(const tsk_critically_damped_config& config, const Vector& initial) {
+    CriticallyDamped f;
+    check(create(config, initial, f));
+    return f;
+  }
+  tsk_status step(const Vector& target, Vector& position, Vector& velocity) noexcept {
+    return tsk_critically_damped_step(h_.get(), target.data(), position.data(), velocity.data(), N);
+  }
+  tsk_status step(const Vector& target, Vector& position) noexcept {
+    return tsk_critically_damped_step(h_.get(), target.data(), position.data(), nullptr, N);
+  }
+  tsk_status reset(const Vector& initial) noexcept { return tsk_critically_damped_reset(h_.get(), initial.data(), N); }
+
+ private:
+  detail::Handle<tsk_critically_damped, tsk_critically_damped_free> h_;
+};
+
+/// Jerk-limited third-order reference filter on N axes. Starts at rest at `initial`.
+template <int N>
+class JerkLimited {
+  static_assert(N >= 1 && N <= TSK_FILTER_MAX_CHANNELS, "1 ≤ N ≤ TSK_FILTER_MAX_CHANNELS");
+
+ public:
+  using Vector = Eigen::Matrix<double, N, 1>;
+  static tsk_status create(const tsk_jerk_limited_config& config, const Vector& initial, JerkLimited& out) noexcept {
+    return tsk_jerk_limited_new(&config, initial.data(), N, out.h_.out());
+  }
+  static JerkLimited create_or_throw(const tsk_jerk_limited_config& config, const Vector& initial) {
+    JerkLimited f;
+    check(create(config, initial, f));
+    return f;
+  }
+  tsk_status step(const Vector& target, Vector& position, Vector& velocity, Vector& acceleration) noexcept {
+    return tsk_jerk_limited_step(h_.get(), target.data(), position.data(), velocity.data(), acceleration.data(), N);
+  }
+  tsk_status step(const Vector& target, Vector& position) noexcept {
+    return tsk_jerk_limited_step(h_.get(), target.data(), position.data(), nullptr, nullptr, N);
+  }
+  tsk_status reset(const Vector& initial) noexcept { return tsk_jerk_limited_reset(h_.get(), initial.data(), N); }
+
+ private:
+  detail::Handle<tsk_jerk_limited, tsk_jerk_limited_free> h_;
+};
+
+/// Savitzky–Golay weights of one window (scipy `savgol_coeffs(…, pos=eval_at, use='dot')`);
+/// `weights` is resized to `window` (offline code: allocates).
+inline tsk_status savgol_weights(size_t window, size_t polyorder, size_t deriv, double delta, double eval_at, Eigen::VectorXd& weights) {
+  Eigen::VectorXd w(static_cast<Eigen::Index>(window));
+  const tsk_status s = tsk_savgol_weights(window, polyorder, deriv, delta, eval_at, w.data(), window);
+  if (s == TSK_OK) weights = std::move(w);
+  return s;
+}
+
+/// Offline Savitzky–Golay smoothing/differentiation with scipy's mode='interp' edges; `y` is
+/// resized to x.size() and written only on success.
+inline tsk_status savgol_filter(const Eigen::VectorXd& x, size_t window, size_t polyorder, size_t deriv, double delta, Eigen::VectorXd& y) {
+  Eigen::VectorXd out(x.size());
+  const size_t n = static_cast<size_t>(x.size());
+  const tsk_status s = tsk_savgol_filter(x.data(), n, window, polyorder, deriv, delta, out.data(), n);
+  if (s == TSK_OK) y = std::move(out);
+  return s;
+}
+
+/// Kalman filter for a 6-axis F/T signal configured by tsk_ft_kalman_config: the constant or
+/// the constant-rate model, counters and last Mahalanobis distance. (FtFilter above is the
+/// short constant-model form.)
+class FtKalmanFilter {
+ public:
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+  using Matrix6 = Eigen::Matrix<double, 6, 6>;
+  static tsk_ft_kalman_config default_config() noexcept {
+    tsk_ft_kalman_config c{};
+    tsk_ft_kalman_config_default(&c);
+    return c;
+  }
+  static tsk_status create(const tsk_ft_kalman_config& config, FtKalmanFilter& out) noexcept {
+    return tsk_ft_filter_new_with_config(&config, out.h_.out());
+  }
+  static FtKalmanFilter create_or_throw(const tsk_ft_kalman_config& config) {
+    FtKalmanFilter f;
+    check(create(config, f));
+    return f;
+  }
+  /// `sample_status`: TSK_SAMPLE_FUSED, TSK_SAMPLE_REJECTED_NON_FINITE or TSK_SAMPLE_REJECTED_OUTLIER.
+  tsk_status step(const Vector6& z, Vector6& estimate, int32_t& sample_status) noexcept {
+    return tsk_ft_filter_step(h_.get(), z.data(), estimate.data(), &sample_status);
+  }
+  /// Wrench rate [N/s, N·m/s]; constant-rate model only (else TSK_ERR_INVALID_PARAMETER).
+  tsk_status rate(Vector6& rate) const noexcept { return tsk_ft_filter_rate(h_.get(), rate.data()); }
+  tsk_status covariance(Matrix6& cov) const noexcept { return tsk_ft_filter_covariance(h_.get(), cov.data()); }
+  tsk_status diagnostics(tsk_kalman_diagnostics& d) const noexcept { return tsk_ft_filter_diagnostics(h_.get(), &d); }
+
+ private:
+  detail::Handle<tsk_ft_filter, tsk_ft_filter_free> h_;
+};
+
+/// Eigen views of a tsk_wrench_output (no copy; column-major like the ABI).
+struct WrenchView {
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+  using Matrix6 = Eigen::Matrix<double, 6, 6>;
+  static Eigen::Map<const Vector6> in_sensor(const tsk_wrench_output& o) noexcept { return Eigen::Map<const Vector6>(o.in_sensor); }
+  static Eigen::Map<const Vector6> in_ee(const tsk_wrench_output& o) noexcept { return Eigen::Map<const Vector6>(o.in_ee); }
+  static Eigen::Map<const Vector6> in_base(const tsk_wrench_output& o) noexcept { return Eigen::Map<const Vector6>(o.in_base); }
+  static Eigen::Map<const Matrix6> cov_sensor(const tsk_wrench_output& o) noexcept { return Eigen::Map<const Matrix6>(o.cov_sensor); }
+  static Eigen::Map<const Matrix6> cov_ee(const tsk_wrench_output& o) noexcept { return Eigen::Map<const Matrix6>(o.cov_ee); }
+  static Eigen::Map<const Matrix6> cov_base(const tsk_wrench_output& o) noexcept { return Eigen::Map<const Matrix6>(o.cov_base); }
+};
+
+/// F/T wrench pipeline: tare, tool gravity, Kalman filter, sensor/EE/base frames with
+/// covariances. Poses are Eigen::Matrix4d, whose column-major storage is the ABI's (and
+/// libfranka's O_T_EE) layout. `step` never allocates or throws.
+class WrenchPipeline {
+ public:
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+  static tsk_wrench_config default_config() noexcept {
+    tsk_wrench_config c{};
+    tsk_wrench_config_default(&c);
+    return c;
+  }
+  /// Writes a 4×4 pose into a config or input field.
+  static void set_pose(double (&dst)[16], const Eigen::Matrix4d& pose) noexcept {
+    Eigen::Map<Eigen::Matrix4d> m(dst);
+    m = pose;
+  }
+  static tsk_status create(const tsk_wrench_config& config, WrenchPipeline& out) noexcept {
+    return tsk_wrench_pipeline_new(&config, out.h_.out());
+  }
+  static WrenchPipeline create_or_throw(const tsk_wrench_config& config) {
+    WrenchPipeline p;
+    check(create(config, p));
+    return p;
+  }
+  tsk_status step(const tsk_wrench_input& in, tsk_wrench_output& out) noexcept { return tsk_wrench_pipeline_step(h_.get(), &in, &out); }
+  tsk_status step(const Vector6& raw_in_sensor, const Eigen::Matrix4d& o_t_ee, tsk_wrench_output& out) noexcept {
+    tsk_wrench_input in;
+    Eigen::Map<Vector6>(in.raw_in_sensor) = raw_in_sensor;
+    set_pose(in.o_t_ee, o_t_ee);
+    return step(in, out);
+  }
+  tsk_status tare(const Vector6& raw_in_sensor, const Eigen::Matrix4d& o_t_ee) noexcept {
+    tsk_wrench_input in;
+    Eigen::Map<Vector6>(in.raw_in_sensor) = raw_in_sensor;
+    set_pose(in.o_t_ee, o_t_ee);
+    return tsk_wrench_pipeline_tare(h_.get(), &in);
+  }
+  tsk_status set_bias(const Vector6& bias) noexcept { return tsk_wrench_pipeline_set_bias(h_.get(), bias.data()); }
+  tsk_status bias(Vector6& bias) const noexcept { return tsk_wrench_pipeline_bias(h_.get(), bias.data()); }
+  tsk_status diagnostics(tsk_kalman_diagnostics& d) const noexcept { return tsk_wrench_pipeline_diagnostics(h_.get(), &d); }
+
+ private:
+  detail::Handle<tsk_wrench_pipeline, tsk_wrench_pipeline_free> h_;
+};
+
+/// Filter for libfranka's O_F_ext_hat_K (offset tare, Kalman filter, base and EE frames).
+class FrankaWrenchFilter {
+ public:
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+  static tsk_status create(const tsk_ft_kalman_config& config, FrankaWrenchFilter& out) noexcept {
+    return tsk_franka_wrench_filter_new(&config, out.h_.out());
+  }
+  static FrankaWrenchFilter create_or_throw(const tsk_ft_kalman_config& config) {
+    FrankaWrenchFilter f;
+    check(create(config, f));
+    return f;
+  }
+  tsk_status tare(const Vector6& o_f_ext_hat_k) noexcept { return tsk_franka_wrench_filter_tare(h_.get(), o_f_ext_hat_k.data()); }
+  tsk_status step(const Vector6& o_f_ext_hat_k, const Eigen::Matrix4d& o_t_ee, tsk_wrench_output& out) noexcept {
+    return tsk_franka_wrench_filter_step(h_.get(), o_f_ext_hat_k.data(), o_t_ee.data(), &out);
+  }
+  tsk_status diagnostics(tsk_kalman_diagnostics& d) const noexcept { return tsk_franka_wrench_filter_diagnostics(h_.get(), &d); }
+
+ private:
+  detail::Handle<tsk_franka_wrench_filter, tsk_franka_wrench_filter_free> h_;
+};
+
+/// Tool mass, centre of mass and bias from static readings: column k of `raw_in_sensor` is
+/// sample k's [f; τ], `o_t_ee[k]` its pose. `mounting` may be null (sensor = EE = flange).
+/// Offline code: allocates.
+inline tsk_status identify_tool(const tsk_wrench_config* mounting, const Eigen::Matrix<double, 6, Eigen::Dynamic>& raw_in_sensor,
+                                const std::vector<Eigen::Matrix4d>& o_t_ee, tsk_identified_tool& out) {
+  if (static_cast<size_t>(raw_in_sensor.cols()) != o_t_ee.size()) return TSK_ERR_SIZE_MISMATCH;
+  std::vector<double> poses(16 * o_t_ee.size());
+  for (size_t k = 0; k < o_t_ee.size(); ++k) Eigen::Map<Eigen::Matrix4d>(poses.data() + 16 * k) = o_t_ee[k];
+  return tsk_identify_tool(mounting, raw_in_sensor.data(), poses.data(), o_t_ee.size(), &out);
+}
+
+/// Pixel → table mapping through four markers (thesis §6.3.1); plain data, copyable.
+class TableMapping {
+ public:
+  /// Column i of `markers_px` is marker i's pixel, in the order of the rectified corners
+  /// (0, 0), (0, P), (P, P), (P, 0).
+  static tsk_status create(const Eigen::Matrix<double, 2, 4>& markers_px, double rectified_px, double square_side_m, TableMapping& out) noexcept {
+    return tsk_table_mapping_new(markers_px.data(), rectified_px, square_side_m, &out.m_);
+  }
+  static TableMapping create_or_throw(const Eigen::Matrix<double, 2, 4>& markers_px, double rectified_px = TSK_THESIS_RECTIFIED_PX,
+                                      double square_side_m = TSK_THESIS_TABLE_SQUARE_M) {
+    TableMapping t;
+    check(create(markers_px, rectified_px, square_side_m, t));
+    return t;
+  }
+  /// Table coordinates [m] of one pixel (allocation-free).
+  tsk_status map(const Eigen::Vector2d& pixel, Eigen::Vector2d& table) const noexcept {
+    return tsk_table_mapping_apply(&m_, pixel.data(), 1, table.data());
+  }
+  /// Image → rectified-pixel homography (h33 = 1).
+  Eigen::Matrix3d homography() const noexcept { return Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(m_.image_to_rectified); }
+  double metres_per_px() const noexcept { return m_.metres_per_px; }
+  const tsk_table_mapping& raw() const noexcept { return m_; }
+
+ private:
+  tsk_table_mapping m_{};
+};
+
+/// Region properties of a closed contour (column k = point k; OpenCV contourArea/moments).
+inline tsk_status contour_properties(const Eigen::Matrix<double, 2, Eigen::Dynamic>& xy, tsk_region_properties& out) noexcept {
+  return tsk_contour_properties(xy.data(), static_cast<size_t>(xy.cols()), &out);
+}
+
+/// NASA-TLX raw and weighted workload (ratings MD, PD, TD, PE, EF, FR; thesis scale 0–21).
+inline tsk_status tlx_raw(const Eigen::Matrix<double, 6, 1>& ratings, double scale_max, double& out) noexcept {
+  return tsk_tlx_raw(ratings.data(), scale_max, &out);
+}
+inline tsk_status tlx_weighted(const Eigen::Matrix<double, 6, 1>& ratings, const Eigen::Matrix<double, 6, 1>& weights, double scale_max, double& out) noexcept {
+  return tsk_tlx_weighted(ratings.data(), weights.data(), scale_max, &out);
+}
+
+/// Contact-force statistics; `desired` may be null.
+inline tsk_status force_statistics(const Eigen::VectorXd& samples, const double* desired, tsk_force_statistics& out) noexcept {
+  return tsk_force_statistics_of(samples.data(), static_cast<size_t>(samples.size()), desired, &out);
+}
+
+/// Thickness statistics of Table 6.2 (n ≥ 2).
+inline tsk_status thickness_statistics(const Eigen::VectorXd& heights, tsk_thickness_statistics& out) noexcept {
+  return tsk_thickness_statistics_of(heights.data(), static_cast<size_t>(heights.size()), &out);
+}
+
 // ---- control: configuration, target bridge, teleoperation ----
 
 /// The whole controller configuration, starting from the Panda defaults for `model`.

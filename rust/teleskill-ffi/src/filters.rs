@@ -1,5 +1,9 @@
 //! Filters and perception geometry over the C ABI: the 6-axis F/T Kalman filter, the
-//! libfranka-convention low-pass (6 channels) and the 4-point homography.
+//! libfranka-convention low-pass (6 channels), the 4-point homography, Table 6.1 shape metrics
+//! and the EMG chain. The rest of the filters crate is in `filters_signal.rs` (Butterworth,
+//! moving average, reference smoothing, Savitzky–Golay), `filters_wrench.rs` (F/T Kalman
+//! configuration, wrench pipeline, tool identification) and `filters_metrics.rs` (study and
+//! perception metrics).
 
 use crate::{f64_slice, f64_slice_mut, guard, set_last_error, tsk_status};
 use nalgebra::{SMatrix, SVector};
@@ -7,7 +11,9 @@ use teleskill_filters::kalman::{ft_constant_model, Gate, KalmanFilter, KalmanSta
 use teleskill_filters::lowpass::FrankaLowPass;
 use teleskill_filters::perception::Homography;
 
-fn filter_error(e: teleskill_filters::Error) -> tsk_status {
+/// Maps a filters-crate error to its status and keeps the message for tsk_last_error_message
+/// (construction and offline calls only: the per-sample paths never get here).
+pub(crate) fn filter_error(e: teleskill_filters::Error) -> tsk_status {
     use teleskill_filters::Error as E;
     let status = match &e {
         E::NonFinite { .. } => tsk_status::TSK_ERR_NON_FINITE,
@@ -20,10 +26,23 @@ fn filter_error(e: teleskill_filters::Error) -> tsk_status {
     status
 }
 
-/// Kalman filter for a 6-axis force/torque signal (constant-wrench model, Joseph-form update,
-/// optional χ² innovation gate). Not thread-safe; `tsk_ft_filter_step` allocates nothing.
+/// The two F/T state models behind one handle (which is boxed, so the variants' size
+/// difference costs nothing).
+#[allow(clippy::large_enum_variant)]
+pub(crate) enum FtKalman {
+    /// x = wrench (6).
+    Constant(KalmanFilter<6, 6>),
+    /// x = (wrench, wrench rate) (12).
+    ConstantRate(KalmanFilter<12, 6>),
+}
+
+/// Kalman filter for a 6-axis force/torque signal (Joseph-form update, optional χ² innovation
+/// gate): the constant-wrench model (`tsk_ft_filter_new`) or, through
+/// `tsk_ft_filter_new_with_config`, the constant-rate model whose state also holds the wrench
+/// rate. Not thread-safe (one handle per thread); `tsk_ft_filter_step` allocates nothing.
+/// Ownership: created by `tsk_ft_filter_new*`, released by `tsk_ft_filter_free`.
 pub struct tsk_ft_filter {
-    inner: KalmanFilter<6, 6>,
+    pub(crate) inner: FtKalman,
 }
 
 /// Creates the filter: sample time `dt` [s], process noise `q` and measurement noise `r`
@@ -39,7 +58,7 @@ pub unsafe extern "C" fn tsk_ft_filter_new(dt: f64, q: *const f64, r: *const f64
             (Ok(a), Ok(b)) => (a, b),
             (Err(e), _) | (_, Err(e)) => return e,
         };
-        if !(p0.is_finite() && p0 > 0.0) || !gate.is_finite() {
+        if !(p0.is_finite() && p0 > 0.0 && gate.is_finite()) {
             return tsk_status::TSK_ERR_FILTER_CONFIG;
         }
         let (mut qa, mut ra) = ([0.0; 6], [0.0; 6]);
@@ -53,7 +72,7 @@ pub unsafe extern "C" fn tsk_ft_filter_new(dt: f64, q: *const f64, r: *const f64
         let gate = if gate > 0.0 { Gate::Mahalanobis(gate) } else { Gate::Off };
         match KalmanFilter::new(model, initial, gate) {
             Ok(f) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_ft_filter { inner: f })) };
+                unsafe { *out = Box::into_raw(Box::new(tsk_ft_filter { inner: FtKalman::Constant(f) })) };
                 tsk_status::TSK_OK
             }
             Err(e) => filter_error(e),
@@ -76,13 +95,30 @@ pub unsafe extern "C" fn tsk_ft_filter_step(filter: *mut tsk_ft_filter, z: *cons
         if filter.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let (z, est) = match unsafe { (f64_slice(z, 6), f64_slice_mut(estimate, 6)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
+        if estimate.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        // Copied before `estimate` is borrowed, so the two may alias.
+        let z = match unsafe { f64_slice(z, 6) } {
+            Ok(z) => SVector::<f64, 6>::from_column_slice(z),
+            Err(e) => return e,
         };
-        let f = unsafe { &mut (*filter).inner };
-        let s = f.step(&SVector::<f64, 6>::from_column_slice(z));
-        est.copy_from_slice(f.state().x.as_slice());
+        let est = match unsafe { f64_slice_mut(estimate, 6) } {
+            Ok(e) => e,
+            Err(e) => return e,
+        };
+        let s = match unsafe { &mut (*filter).inner } {
+            FtKalman::Constant(f) => {
+                let s = f.step(&z);
+                est.copy_from_slice(f.state().x.as_slice());
+                s
+            }
+            FtKalman::ConstantRate(f) => {
+                let s = f.step(&z);
+                est.copy_from_slice(&f.state().x.as_slice()[..6]);
+                s
+            }
+        };
         if !sample_status.is_null() {
             unsafe { *sample_status = s as i32 };
         }
@@ -126,16 +162,22 @@ pub unsafe extern "C" fn tsk_lowpass6_step(filter: *mut tsk_lowpass6, x: *const 
         if filter.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let (x, y) = match unsafe { (f64_slice(x, 6), f64_slice_mut(y, 6)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
+        if y.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
         let mut xa = [0.0; 6];
-        xa.copy_from_slice(x);
+        match unsafe { f64_slice(x, 6) } {
+            Ok(x) => xa.copy_from_slice(x),
+            Err(e) => return e,
+        }
         let f = unsafe { &mut (*filter).inner };
         match f.step(&xa) {
             teleskill_filters::Status::Updated => {
-                y.copy_from_slice(f.output());
+                // `x` is no longer borrowed: `y` may be the same buffer.
+                match unsafe { f64_slice_mut(y, 6) } {
+                    Ok(y) => y.copy_from_slice(f.output()),
+                    Err(e) => return e,
+                }
                 tsk_status::TSK_OK
             }
             _ => tsk_status::TSK_ERR_NON_FINITE,
@@ -198,19 +240,18 @@ pub unsafe extern "C" fn tsk_shape_metrics_of_contour(xy: *const f64, n_points: 
         if out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let (pts, c) = match unsafe { (f64_slice(xy, 2 * n_points), f64_slice(centre, 2)) } {
+        let (contour, c) = match unsafe { (crate::filters_metrics::points(xy, n_points), f64_slice(centre, 2)) } {
             (Ok(a), Ok(b)) => (a, b),
             (Err(e), _) | (_, Err(e)) => return e,
         };
-        if !radius.is_finite() || !c.iter().chain(pts.iter()).all(|v| v.is_finite()) {
+        if !radius.is_finite() || !c.iter().chain(contour.iter().flatten()).all(|v| v.is_finite()) {
             return tsk_status::TSK_ERR_NON_FINITE;
         }
-        let contour: Vec<[f64; 2]> = pts.chunks_exact(2).map(|p| [p[0], p[1]]).collect();
-        let props = match teleskill_filters::perception::contour_properties(&contour) {
+        let props = match teleskill_filters::perception::contour_properties(contour) {
             Ok(p) => p,
             Err(e) => return filter_error(e),
         };
-        match teleskill_filters::perception::shape_metrics(&contour, [c[0], c[1]], radius) {
+        match teleskill_filters::perception::shape_metrics(contour, [c[0], c[1]], radius) {
             Ok(m) => {
                 unsafe {
                     *out = tsk_shape_metrics {

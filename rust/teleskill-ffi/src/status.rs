@@ -41,6 +41,9 @@ pub enum tsk_status {
     TSK_ERR_FILTER_CONFIG = 600,
     /// Geometry with no unique answer (collinear points, zero-area contour).
     TSK_ERR_DEGENERATE = 601,
+    /// A pose was not a homogeneous transform: rotation not orthonormal with det +1, or last row
+    /// not (0, 0, 0, 1) — often a row-major matrix where column-major is expected.
+    TSK_ERR_NOT_A_TRANSFORM = 602,
 }
 
 impl From<&teleskill_core::Error> for tsk_status {
@@ -78,6 +81,7 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         501 => "invalid skill parameter or demonstration\0",
         600 => "filter parameter out of range\0",
         601 => "degenerate geometry\0",
+        602 => "pose is not a homogeneous transform (check the column-major layout)\0",
         _ => "unknown status\0",
     };
     s.as_ptr() as *const c_char

@@ -263,6 +263,14 @@ impl<const N: usize> MovingAverage<N> {
     pub fn output(&self) -> &[f64; N] {
         &self.y
     }
+
+    /// Empties the window (the buffer is kept, nothing is allocated); the output keeps its last
+    /// value until the next sample, which starts a fresh mean.
+    pub fn reset(&mut self) {
+        self.next = 0;
+        self.count = 0;
+        self.sum = [0.0; N];
+    }
 }
 
 #[cfg(test)]
@@ -344,5 +352,10 @@ mod tests {
         assert_eq!(m.step(&[f64::NAN]), Status::RejectedNonFinite);
         assert!((m.output()[0] - 10.0 / 3.0).abs() < 1e-12);
         assert!(MovingAverage::<1>::new(0).is_err());
+        m.reset();
+        m.step(&[4.0]);
+        assert_eq!(m.output()[0], 4.0);
+        m.step(&[8.0]);
+        assert_eq!(m.output()[0], 6.0);
     }
 }

@@ -293,6 +293,10 @@ impl<const NX: usize> FrankaWrenchFilter<NX> {
     pub fn offset_in_base(&self) -> &Vector6<f64> {
         &self.offset_in_base
     }
+    /// The Kalman filter (counters, last Mahalanobis distance, state).
+    pub fn kalman(&self) -> &KalmanFilter<NX, 6> {
+        &self.kalman
+    }
     pub fn output(&self) -> &WrenchOutput {
         &self.output
     }

@@ -1,0 +1,648 @@
+//! Signal filters over the C ABI with a runtime channel count: the second-order Butterworth
+//! biquad, the moving average, the critically-damped and jerk-limited reference filters
+//! (thesis Ch. 8, "trajectory smooth process"), and offline Savitzky–Golay smoothing over
+//! caller buffers.
+//!
+//! Channel count: every online filter here takes `channels` in 1..=[`TSK_FILTER_MAX_CHANNELS`]
+//! at construction, so one C type serves a wrench (6), a Panda joint vector (7), an EMG armband
+//! (8) or a Cartesian position (3). Internally the crate's fixed-size filter runs on
+//! `TSK_FILTER_MAX_CHANNELS` lanes and the unused lanes carry zeros; the channels are
+//! independent, so the padding never changes a result, and the extra lanes cost a few
+//! multiplications — cheaper than a C type per size and still allocation-free per sample.
+//!
+//! NaN policy (all online filters): a sample with any non-finite channel is rejected with
+//! TSK_ERR_NON_FINITE, the filter state is kept and no output is written.
+
+use crate::filters::filter_error;
+use crate::{f64_slice, f64_slice_mut, guard, set_last_error, tsk_status};
+use nalgebra::SVector;
+use teleskill_filters::lowpass::{Biquad, BiquadFilter, BiquadInit, MovingAverage};
+use teleskill_filters::smoothing::{
+    savgol_filter, savgol_weights, CriticallyDampedConfig, CriticallyDampedFilter, JerkLimitedConfig, JerkLimitedFilter,
+};
+use teleskill_filters::Status;
+
+/// Largest channel count of the runtime-sized filters (8: the Myo EMG armband; 6 for a wrench,
+/// 7 for Panda joints fit too).
+pub const TSK_FILTER_MAX_CHANNELS: usize = 8;
+/// Largest moving-average window [samples] (65 s at 1 kHz; bounds the buffer to 4 MiB).
+pub const TSK_MOVING_AVERAGE_MAX_WINDOW: usize = 65536;
+
+/// `init` of the biquad constructors: zero initial conditions (scipy `lfilter` without `zi`).
+pub const TSK_BIQUAD_INIT_ZERO: i32 = 0;
+/// `init` of the biquad constructors: steady state at the first accepted sample (scipy
+/// `lfilter_zi(b, a) * x[0]`), so a constant signal passes without a start-up transient.
+pub const TSK_BIQUAD_INIT_FIRST_SAMPLE: i32 = 1;
+
+const LANES: usize = TSK_FILTER_MAX_CHANNELS;
+
+fn check_channels(channels: usize) -> Result<(), tsk_status> {
+    if channels == 0 || channels > LANES {
+        set_last_error(format!("channels must be 1..={LANES}, got {channels}"));
+        return Err(tsk_status::TSK_ERR_FILTER_CONFIG);
+    }
+    Ok(())
+}
+
+/// Reads `len` doubles at `x` into zero-padded lanes (the borrow ends here, so an output
+/// buffer may alias `x`: in-place filtering is allowed).
+unsafe fn read_lanes(x: *const f64, len: usize) -> Result<[f64; LANES], tsk_status> {
+    let x = unsafe { f64_slice(x, len) }?;
+    let mut v = [0.0; LANES];
+    v[..len].copy_from_slice(x);
+    Ok(v)
+}
+
+/// Copies `src` to `dst` (`src.len()` writable doubles; NULL = not wanted).
+unsafe fn copy_to(dst: *mut f64, src: &[f64]) {
+    if !dst.is_null() {
+        // SAFETY: the caller's contract gives `src.len()` writable doubles at `dst`.
+        unsafe { std::ptr::copy(src.as_ptr(), dst, src.len()) };
+    }
+}
+
+/// Common checks of a step: required pointers non-NULL and `len` equal to the channel count.
+fn check_step(required: &[bool], len: usize, channels: usize) -> Result<(), tsk_status> {
+    if required.iter().any(|&null| null) {
+        return Err(tsk_status::TSK_ERR_NULL_POINTER);
+    }
+    if len != channels {
+        return Err(tsk_status::TSK_ERR_SIZE_MISMATCH);
+    }
+    Ok(())
+}
+
+fn biquad_init(init: i32) -> Result<BiquadInit, tsk_status> {
+    match init {
+        TSK_BIQUAD_INIT_ZERO => Ok(BiquadInit::Zero),
+        TSK_BIQUAD_INIT_FIRST_SAMPLE => Ok(BiquadInit::FirstSample),
+        _ => Err(tsk_status::TSK_ERR_INVALID_PARAMETER),
+    }
+}
+
+/// A biquad `H(z) = (b0 + b1 z⁻¹ + b2 z⁻²)/(1 + a1 z⁻¹ + a2 z⁻²)` in direct form II transposed
+/// (the structure of scipy `lfilter`) on `channels` independent channels. Not thread-safe (one
+/// handle per thread); `tsk_biquad_step` allocates nothing. Ownership: `tsk_biquad_new*`,
+/// released by `tsk_biquad_free`.
+pub struct tsk_biquad {
+    inner: BiquadFilter<LANES>,
+    channels: usize,
+}
+
+fn new_biquad(coeffs: Result<Biquad, teleskill_filters::Error>, init: i32, channels: usize, out: *mut *mut tsk_biquad) -> tsk_status {
+    if out.is_null() {
+        return tsk_status::TSK_ERR_NULL_POINTER;
+    }
+    let init = match biquad_init(init) {
+        Ok(i) => i,
+        Err(e) => return e,
+    };
+    if let Err(e) = check_channels(channels) {
+        return e;
+    }
+    match coeffs.and_then(|c| BiquadFilter::new(c, init)) {
+        Ok(f) => {
+            unsafe { *out = Box::into_raw(Box::new(tsk_biquad { inner: f, channels })) };
+            tsk_status::TSK_OK
+        }
+        Err(e) => filter_error(e),
+    }
+}
+
+/// Second-order Butterworth low-pass designed by the bilinear transform with prewarping,
+/// `K = tan(π f_c T)`, `H(s) = 1/(s² + √2 s + 1)` — the same coefficients as scipy
+/// `butter(2, f_c/(f_s/2))`. `sample_time` T [s] > 0, 0 < `cutoff_hz` < 1/(2T) (Nyquist),
+/// `init` TSK_BIQUAD_INIT_ZERO or TSK_BIQUAD_INIT_FIRST_SAMPLE (other values:
+/// TSK_ERR_INVALID_PARAMETER), 1 ≤ `channels` ≤ TSK_FILTER_MAX_CHANNELS. Bad rates or channel
+/// counts give TSK_ERR_FILTER_CONFIG (or TSK_ERR_NON_FINITE) with the reason in
+/// tsk_last_error_message; `*out` is written only on success.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_biquad_new_butterworth(sample_time: f64, cutoff_hz: f64, init: i32, channels: usize, out: *mut *mut tsk_biquad) -> tsk_status {
+    guard(|| new_biquad(Biquad::butterworth_lowpass(sample_time, cutoff_hz), init, channels, out))
+}
+
+/// A biquad with caller-designed coefficients `b` (3 doubles) and `a` (3 doubles, scipy's
+/// `(b, a)` order, normalised: a[0] must be 1, else TSK_ERR_FILTER_CONFIG). Other arguments as
+/// in `tsk_biquad_new_butterworth`.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_biquad_new(b: *const f64, a: *const f64, init: i32, channels: usize, out: *mut *mut tsk_biquad) -> tsk_status {
+    guard(|| {
+        let (b, a) = match unsafe { (f64_slice(b, 3), f64_slice(a, 3)) } {
+            (Ok(b), Ok(a)) => (b, a),
+            (Err(e), _) | (_, Err(e)) => return e,
+        };
+        let coeffs = Biquad { b: [b[0], b[1], b[2]], a: [a[0], a[1], a[2]] };
+        new_biquad(Ok(coeffs), init, channels, out)
+    })
+}
+
+/// Releases the filter. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_biquad_free(filter: *mut tsk_biquad) {
+    unsafe { crate::free_handle(filter) }
+}
+
+/// Filters one sample: `x` and `y` hold `channels` doubles each (`channels` must equal the
+/// count given at construction, else TSK_ERR_SIZE_MISMATCH; `y` may be `x`, in place). A
+/// non-finite sample gives TSK_ERR_NON_FINITE; the delay line is kept and `y` is not written.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_biquad_step(filter: *mut tsk_biquad, x: *const f64, y: *mut f64, channels: usize) -> tsk_status {
+    guard(|| {
+        if filter.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let f = unsafe { &mut *filter };
+        if let Err(e) = check_step(&[x.is_null(), y.is_null()], channels, f.channels) {
+            return e;
+        }
+        let xl = match unsafe { read_lanes(x, channels) } {
+            Ok(v) => v,
+            Err(e) => return e,
+        };
+        match f.inner.step(&xl) {
+            Status::Updated => {
+                unsafe { copy_to(y, &f.inner.output()[..channels]) };
+                tsk_status::TSK_OK
+            }
+            _ => tsk_status::TSK_ERR_NON_FINITE,
+        }
+    })
+}
+
+/// Clears the delay line; the next sample starts again as chosen by `init` at construction.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_biquad_reset(filter: *mut tsk_biquad) -> tsk_status {
+    guard(|| {
+        if filter.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        unsafe { (*filter).inner.reset() };
+        tsk_status::TSK_OK
+    })
+}
+
+/// Copies the coefficients into `b` and `a` (3 doubles each, a[0] = 1), e.g. to compare a
+/// Butterworth design with scipy `butter`.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_biquad_coefficients(filter: *const tsk_biquad, b: *mut f64, a: *mut f64) -> tsk_status {
+    guard(|| {
+        if filter.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let (b, a) = match unsafe { (f64_slice_mut(b, 3), f64_slice_mut(a, 3)) } {
+            (Ok(b), Ok(a)) => (b, a),
+            (Err(e), _) | (_, Err(e)) => return e,
+        };
+        let c = unsafe { (*filter).inner.coeffs() };
+        b.copy_from_slice(&c.b);
+        a.copy_from_slice(&c.a);
+        tsk_status::TSK_OK
+    })
+}
+
+/// Moving average over the last `window` accepted samples on `channels` channels; until the
+/// window has filled, the mean of the samples so far. The running sum is recomputed from the
+/// buffer once per window so rounding error does not accumulate. Not thread-safe;
+/// `tsk_moving_average_step` allocates nothing (the buffer is allocated once, at creation).
+/// Ownership: `tsk_moving_average_new`, released by `tsk_moving_average_free`.
+pub struct tsk_moving_average {
+    inner: MovingAverage<LANES>,
+    channels: usize,
+}
+
+/// 1 ≤ `window` ≤ TSK_MOVING_AVERAGE_MAX_WINDOW samples, 1 ≤ `channels` ≤
+/// TSK_FILTER_MAX_CHANNELS; otherwise TSK_ERR_FILTER_CONFIG. `*out` is written only on success.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_moving_average_new(window: usize, channels: usize, out: *mut *mut tsk_moving_average) -> tsk_status {
+    guard(|| {
+        if out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if let Err(e) = check_channels(channels) {
+            return e;
+        }
+        if window > TSK_MOVING_AVERAGE_MAX_WINDOW {
+            set_last_error(format!("window must be ≤ {TSK_MOVING_AVERAGE_MAX_WINDOW} samples, got {window}"));
+            return tsk_status::TSK_ERR_FILTER_CONFIG;
+        }
+        match MovingAverage::<LANES>::new(window) {
+            Ok(f) => {
+                unsafe { *out = Box::into_raw(Box::new(tsk_moving_average { inner: f, channels })) };
+                tsk_status::TSK_OK
+            }
+            Err(e) => filter_error(e),
+        }
+    })
+}
+
+/// Releases the filter. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_moving_average_free(filter: *mut tsk_moving_average) {
+    unsafe { crate::free_handle(filter) }
+}
+
+/// Adds one sample (`x`, `channels` doubles) and writes the mean into `y` (`channels` doubles,
+/// may be `x`).
+/// A non-finite sample gives TSK_ERR_NON_FINITE: it does not enter the window, `y` is not written.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_moving_average_step(filter: *mut tsk_moving_average, x: *const f64, y: *mut f64, channels: usize) -> tsk_status {
+    guard(|| {
+        if filter.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let f = unsafe { &mut *filter };
+        if let Err(e) = check_step(&[x.is_null(), y.is_null()], channels, f.channels) {
+            return e;
+        }
+        let xl = match unsafe { read_lanes(x, channels) } {
+            Ok(v) => v,
+            Err(e) => return e,
+        };
+        match f.inner.step(&xl) {
+            Status::Updated => {
+                unsafe { copy_to(y, &f.inner.output()[..channels]) };
+                tsk_status::TSK_OK
+            }
+            _ => tsk_status::TSK_ERR_NON_FINITE,
+        }
+    })
+}
+
+/// Empties the window; the next sample starts a fresh mean. Allocates nothing.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_moving_average_reset(filter: *mut tsk_moving_average) -> tsk_status {
+    guard(|| {
+        if filter.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        unsafe { (*filter).inner.reset() };
+        tsk_status::TSK_OK
+    })
+}
+
+/// Configuration of the critically-damped reference filter; the limits apply per axis.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct tsk_critically_damped_config {
+    /// Sample time [s] > 0.
+    pub sample_time: f64,
+    /// Natural frequency ω [rad/s] > 0; a step is 95 % done after ≈ 4.74/ω.
+    pub natural_frequency: f64,
+    /// Speed limit [unit/s] > 0; INFINITY for none.
+    pub max_velocity: f64,
+    /// Acceleration limit [unit/s²] > 0; INFINITY for none.
+    pub max_acceleration: f64,
+}
+
+impl tsk_critically_damped_config {
+    fn to_core(self) -> CriticallyDampedConfig {
+        CriticallyDampedConfig {
+            dt: self.sample_time,
+            natural_frequency: self.natural_frequency,
+            max_velocity: self.max_velocity,
+            max_acceleration: self.max_acceleration,
+        }
+    }
+}
+
+/// Online reference filter `ẍ = ω²(r − x) − 2ω ẋ` (critical damping: the fastest step response
+/// without overshoot), discretised exactly under a zero-order hold on the target, with per-axis
+/// velocity and acceleration limits — the smoothing stage between a learned policy and the
+/// impedance controller (thesis §8.3, which raised the phantom success rate from 75 % to 90 %).
+/// Not thread-safe; `tsk_critically_damped_step` allocates nothing. Ownership:
+/// `tsk_critically_damped_new`, released by `tsk_critically_damped_free`.
+pub struct tsk_critically_damped {
+    inner: CriticallyDampedFilter<LANES>,
+    config: CriticallyDampedConfig,
+    channels: usize,
+}
+
+/// Starts at rest at `initial` (`channels` doubles, 1 ≤ channels ≤ TSK_FILTER_MAX_CHANNELS). An
+/// invalid configuration gives TSK_ERR_FILTER_CONFIG (reason in tsk_last_error_message), a
+/// non-finite `initial` TSK_ERR_NON_FINITE. `*out` is written only on success.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_critically_damped_new(
+    config: *const tsk_critically_damped_config,
+    initial: *const f64,
+    channels: usize,
+    out: *mut *mut tsk_critically_damped,
+) -> tsk_status {
+    guard(|| {
+        if config.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if let Err(e) = check_channels(channels) {
+            return e;
+        }
+        let x0 = match unsafe { read_lanes(initial, channels) } {
+            Ok(v) => v,
+            Err(e) => return e,
+        };
+        let cfg = unsafe { *config }.to_core();
+        match CriticallyDampedFilter::new(cfg, SVector::from(x0)) {
+            Ok(f) => {
+                unsafe { *out = Box::into_raw(Box::new(tsk_critically_damped { inner: f, config: cfg, channels })) };
+                tsk_status::TSK_OK
+            }
+            Err(e) => filter_error(e),
+        }
+    })
+}
+
+/// Releases the filter. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_critically_damped_free(filter: *mut tsk_critically_damped) {
+    unsafe { crate::free_handle(filter) }
+}
+
+/// Advances one sample towards `target`; `position` and `velocity` (NULL = not wanted; either
+/// may be `target`) receive the reference. All buffers hold `channels` doubles (the construction count, else
+/// TSK_ERR_SIZE_MISMATCH). A non-finite target gives TSK_ERR_NON_FINITE with the state kept and
+/// nothing written.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_critically_damped_step(
+    filter: *mut tsk_critically_damped,
+    target: *const f64,
+    position: *mut f64,
+    velocity: *mut f64,
+    channels: usize,
+) -> tsk_status {
+    guard(|| {
+        if filter.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let f = unsafe { &mut *filter };
+        if let Err(e) = check_step(&[target.is_null(), position.is_null()], channels, f.channels) {
+            return e;
+        }
+        let r = match unsafe { read_lanes(target, channels) } {
+            Ok(v) => v,
+            Err(e) => return e,
+        };
+        match f.inner.step(&SVector::from(r)) {
+            Status::Updated => {
+                unsafe {
+                    copy_to(position, &f.inner.position().as_slice()[..channels]);
+                    copy_to(velocity, &f.inner.velocity().as_slice()[..channels]);
+                }
+                tsk_status::TSK_OK
+            }
+            _ => tsk_status::TSK_ERR_NON_FINITE,
+        }
+    })
+}
+
+/// Restarts at rest at `initial` (`channels` doubles); a non-finite value gives
+/// TSK_ERR_NON_FINITE and keeps the current state. Allocates nothing.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_critically_damped_reset(filter: *mut tsk_critically_damped, initial: *const f64, channels: usize) -> tsk_status {
+    guard(|| {
+        if filter.is_null() || initial.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let f = unsafe { &mut *filter };
+        if channels != f.channels {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let x0 = match unsafe { read_lanes(initial, channels) } {
+            Ok(v) => v,
+            Err(e) => return e,
+        };
+        if x0.iter().any(|v| !v.is_finite()) {
+            return tsk_status::TSK_ERR_NON_FINITE;
+        }
+        match CriticallyDampedFilter::new(f.config, SVector::from(x0)) {
+            Ok(n) => {
+                f.inner = n;
+                tsk_status::TSK_OK
+            }
+            Err(_) => tsk_status::TSK_ERR_FILTER_CONFIG,
+        }
+    })
+}
+
+/// Configuration of the jerk-limited reference filter; the limits apply per axis.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct tsk_jerk_limited_config {
+    /// Sample time [s] > 0.
+    pub sample_time: f64,
+    /// Triple-pole frequency ω [rad/s] > 0 of the unconstrained response.
+    pub natural_frequency: f64,
+    /// Speed limit [unit/s] > 0; INFINITY for none.
+    pub max_velocity: f64,
+    /// Acceleration limit [unit/s²] > 0; INFINITY for none.
+    pub max_acceleration: f64,
+    /// Jerk limit [unit/s³] > 0, finite.
+    pub max_jerk: f64,
+}
+
+impl tsk_jerk_limited_config {
+    fn to_core(self) -> JerkLimitedConfig {
+        JerkLimitedConfig {
+            dt: self.sample_time,
+            natural_frequency: self.natural_frequency,
+            max_velocity: self.max_velocity,
+            max_acceleration: self.max_acceleration,
+            max_jerk: self.max_jerk,
+        }
+    }
+}
+
+/// Online third-order reference filter with a triple pole at −ω,
+/// `j = −ω³(x − r) − 3ω² ẋ − 3ω ẍ`, its jerk saturated and bounded so the acceleration stays
+/// within its limit and the braking envelope `|ẍ| ≤ √(2 j_max (v_max ∓ ẋ))` (the time-optimal
+/// braking curve of Kröger & Wahl 2010). Constant jerk is integrated exactly per sample. Not
+/// thread-safe; `tsk_jerk_limited_step` allocates nothing. Ownership: `tsk_jerk_limited_new`,
+/// released by `tsk_jerk_limited_free`.
+pub struct tsk_jerk_limited {
+    inner: JerkLimitedFilter<LANES>,
+    config: JerkLimitedConfig,
+    channels: usize,
+}
+
+/// Starts at rest at `initial` (`channels` doubles). Errors as in `tsk_critically_damped_new`.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_jerk_limited_new(
+    config: *const tsk_jerk_limited_config,
+    initial: *const f64,
+    channels: usize,
+    out: *mut *mut tsk_jerk_limited,
+) -> tsk_status {
+    guard(|| {
+        if config.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if let Err(e) = check_channels(channels) {
+            return e;
+        }
+        let x0 = match unsafe { read_lanes(initial, channels) } {
+            Ok(v) => v,
+            Err(e) => return e,
+        };
+        let cfg = unsafe { *config }.to_core();
+        match JerkLimitedFilter::new(cfg, SVector::from(x0)) {
+            Ok(f) => {
+                unsafe { *out = Box::into_raw(Box::new(tsk_jerk_limited { inner: f, config: cfg, channels })) };
+                tsk_status::TSK_OK
+            }
+            Err(e) => filter_error(e),
+        }
+    })
+}
+
+/// Releases the filter. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_jerk_limited_free(filter: *mut tsk_jerk_limited) {
+    unsafe { crate::free_handle(filter) }
+}
+
+/// Advances one sample towards `target`; `position`, and `velocity` / `acceleration` (each may
+/// be NULL) receive the reference, `channels` doubles each. A non-finite target gives
+/// TSK_ERR_NON_FINITE with the state kept and nothing written.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_jerk_limited_step(
+    filter: *mut tsk_jerk_limited,
+    target: *const f64,
+    position: *mut f64,
+    velocity: *mut f64,
+    acceleration: *mut f64,
+    channels: usize,
+) -> tsk_status {
+    guard(|| {
+        if filter.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let f = unsafe { &mut *filter };
+        if let Err(e) = check_step(&[target.is_null(), position.is_null()], channels, f.channels) {
+            return e;
+        }
+        let r = match unsafe { read_lanes(target, channels) } {
+            Ok(v) => v,
+            Err(e) => return e,
+        };
+        match f.inner.step(&SVector::from(r)) {
+            Status::Updated => {
+                unsafe {
+                    copy_to(position, &f.inner.position().as_slice()[..channels]);
+                    copy_to(velocity, &f.inner.velocity().as_slice()[..channels]);
+                    copy_to(acceleration, &f.inner.acceleration().as_slice()[..channels]);
+                }
+                tsk_status::TSK_OK
+            }
+            _ => tsk_status::TSK_ERR_NON_FINITE,
+        }
+    })
+}
+
+/// Restarts at rest (zero velocity and acceleration) at `initial` (`channels` doubles); a
+/// non-finite value gives TSK_ERR_NON_FINITE and keeps the current state.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_jerk_limited_reset(filter: *mut tsk_jerk_limited, initial: *const f64, channels: usize) -> tsk_status {
+    guard(|| {
+        if filter.is_null() || initial.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let f = unsafe { &mut *filter };
+        if channels != f.channels {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let x0 = match unsafe { read_lanes(initial, channels) } {
+            Ok(v) => v,
+            Err(e) => return e,
+        };
+        if x0.iter().any(|v| !v.is_finite()) {
+            return tsk_status::TSK_ERR_NON_FINITE;
+        }
+        match JerkLimitedFilter::new(f.config, SVector::from(x0)) {
+            Ok(n) => {
+                f.inner = n;
+                tsk_status::TSK_OK
+            }
+            Err(_) => tsk_status::TSK_ERR_FILTER_CONFIG,
+        }
+    })
+}
+
+/// Savitzky–Golay weights (Savitzky & Golay 1964): `weights[j]` multiplies sample j of a window
+/// of `window` equally spaced samples `delta` apart, to evaluate the `deriv`-th derivative of the
+/// least-squares polynomial of degree `polyorder` at window index `eval_at` (0…window−1;
+/// (window−1)/2 is the centre) — scipy `savgol_coeffs(window, polyorder, deriv, delta, pos=eval_at,
+/// use='dot')`. `window` odd, `polyorder` < `window`, `delta` > 0, finite `eval_at`, else
+/// TSK_ERR_FILTER_CONFIG; `len` must equal `window` (TSK_ERR_SIZE_MISMATCH). Offline call: it
+/// allocates (an SVD of the window's Vandermonde matrix).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_savgol_weights(
+    window: usize,
+    polyorder: usize,
+    deriv: usize,
+    delta: f64,
+    eval_at: f64,
+    weights: *mut f64,
+    len: usize,
+) -> tsk_status {
+    guard(|| {
+        if weights.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if len != window {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        if !eval_at.is_finite() {
+            return tsk_status::TSK_ERR_NON_FINITE;
+        }
+        let out = match unsafe { f64_slice_mut(weights, len) } {
+            Ok(o) => o,
+            Err(e) => return e,
+        };
+        match savgol_weights(window, polyorder, deriv, delta, eval_at) {
+            Ok(w) => {
+                out.copy_from_slice(&w);
+                tsk_status::TSK_OK
+            }
+            Err(e) => filter_error(e),
+        }
+    })
+}
+
+/// Offline Savitzky–Golay smoothing (`deriv` = 0) or differentiation of `x` (`n` uniformly
+/// spaced samples, `delta` apart) into `y` (`y_len` = `n` doubles), with scipy
+/// `savgol_filter(…, mode='interp')` edges: the first and last `window/2` outputs come from the
+/// polynomial fitted to the first/last full window. `n` ≥ `window` (else TSK_ERR_SIZE_MISMATCH);
+/// other parameters as in `tsk_savgol_weights`; NaN in `x` gives TSK_ERR_NON_FINITE. `y` is
+/// written only on success and may be `x` itself (in place). Offline call: it allocates.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_savgol_filter(
+    x: *const f64,
+    n: usize,
+    window: usize,
+    polyorder: usize,
+    deriv: usize,
+    delta: f64,
+    y: *mut f64,
+    y_len: usize,
+) -> tsk_status {
+    guard(|| {
+        if x.is_null() || y.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if y_len != n {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let xs = match unsafe { f64_slice(x, n) } {
+            Ok(a) => a,
+            Err(e) => return e,
+        };
+        match savgol_filter(xs, window, polyorder, deriv, delta) {
+            Ok(v) => {
+                unsafe { copy_to(y, &v) };
+                tsk_status::TSK_OK
+            }
+            Err(e @ teleskill_filters::Error::TooFew { .. }) => {
+                set_last_error(e.to_string());
+                tsk_status::TSK_ERR_SIZE_MISMATCH
+            }
+            Err(e) => filter_error(e),
+        }
+    })
+}
