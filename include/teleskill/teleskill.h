@@ -136,6 +136,77 @@
 #define TSK_SAMPLE_REJECTED_OUTLIER 2
 
 /**
+ * Deepest tree accepted: ticking recurses once per level, so the depth is bounded to keep the
+ * stack use of a tick small on any thread.
+ */
+#define TSK_BT_MAX_DEPTH 64
+
+/**
+ * Node kinds of a behaviour tree.
+ */
+typedef enum {
+  /**
+   * Leaf: the callback answers TSK_BT_SUCCESS (holds) or TSK_BT_FAILURE.
+   */
+  TSK_BT_CONDITION = 0,
+  /**
+   * Leaf: the callback ticks the action once and answers SUCCESS, FAILURE or RUNNING.
+   */
+  TSK_BT_ACTION = 1,
+  /**
+   * Ticks its children in order; fails on the first failure, succeeds when all succeed;
+   * resumes at the running child on the next tick.
+   */
+  TSK_BT_SEQUENCE = 2,
+  /**
+   * Ticks its children in order; succeeds on the first success, fails when all fail;
+   * resumes at the running child on the next tick.
+   */
+  TSK_BT_FALLBACK = 3,
+  /**
+   * Two children [condition, body]: `while !condition { body }` — succeeds when the condition
+   * holds, fails when the body fails, otherwise runs (and restarts) the body.
+   */
+  TSK_BT_REPEAT_UNTIL = 4,
+} tsk_bt_node_kind;
+
+/**
+ * Result of a node or of a tick.
+ */
+typedef enum {
+  TSK_BT_SUCCESS = 0,
+  TSK_BT_FAILURE = 1,
+  TSK_BT_RUNNING = 2,
+} tsk_bt_status;
+
+/**
+ * Autonomous (γ = 0, H = 0) or human-correction (γ = 1, H = h(s)) mode of eq. 5.11.
+ */
+typedef enum {
+  TSK_CORRECTION_AUTONOMOUS = 0,
+  TSK_CORRECTION_ACTIVE = 1,
+} tsk_correction_mode;
+
+/**
+ * Whether a learned primitive ends at rest or keeps the demonstrated end (junction) velocity,
+ * which lets a sequence flow through the junction (eqs. 5.12–5.13).
+ */
+typedef enum {
+  /**
+   * Keep the demonstrated end velocity if it exceeds 10 % of the peak speed, else rest.
+   */
+  TSK_END_VELOCITY_AUTO = 0,
+  /**
+   * Always end at rest.
+   */
+  TSK_END_VELOCITY_REST = 1,
+  /**
+   * Always keep the (smoothed) demonstrated end velocity.
+   */
+  TSK_END_VELOCITY_FROM_DEMO = 2,
+} tsk_end_velocity;
+
+/**
  * Matrix layout of an output buffer.
  */
 typedef enum {
@@ -209,6 +280,24 @@ typedef enum {
 } tsk_quantity;
 
 /**
+ * Spatial scaling of the forcing term for a new start/goal (see teleskill-skills `transform`).
+ */
+typedef enum {
+  /**
+   * `S = (‖b‖/‖a‖)·R(a→b)` (Koutras & Doulgeri 2020): the demo shape rotated and scaled; the default.
+   */
+  TSK_SCALING_ROTATION_SCALE = 0,
+  /**
+   * Per-axis `(g − y₀)ᵢ/(g_d − y₀_d)ᵢ` (thesis eqs. 4.6, 4.11, 4.27); ill-posed for a near-zero demo axis.
+   */
+  TSK_SCALING_DIAGONAL = 1,
+  /**
+   * `S = I`: the forcing term as learned.
+   */
+  TSK_SCALING_IDENTITY = 2,
+} tsk_scaling;
+
+/**
  * Result of every fallible call. 0 = success; 100s: arguments; 200s: models and files;
  * 300s: dynamics; 400s: control; 500s: skills; 600s: filters. Numbers never change meaning.
  */
@@ -274,6 +363,19 @@ typedef enum {
    */
   TSK_ERR_SKILL_CONFIG = 501,
   /**
+   * No skill of that name in the library.
+   */
+  TSK_ERR_SKILL_NOT_FOUND = 502,
+  /**
+   * A behaviour-tree leaf callback returned a value that is not a tsk_bt_status for its leaf
+   * kind, or panicked (the tree was reset; details: tsk_last_error_message).
+   */
+  TSK_ERR_BT_LEAF = 503,
+  /**
+   * Coverage geometry was degenerate or not planar (details: tsk_last_error_message).
+   */
+  TSK_ERR_SKILL_GEOMETRY = 504,
+  /**
    * A filter parameter was out of range (details: tsk_last_error_message).
    */
   TSK_ERR_FILTER_CONFIG = 600,
@@ -304,11 +406,26 @@ typedef struct tsk_biquad tsk_biquad;
 typedef struct tsk_bridge tsk_bridge;
 
 /**
+ * A behaviour tree (flat arena, root first). Not thread-safe; tsk_bt_tick allocates nothing
+ * (when every leaf answers correctly).
+ */
+typedef struct tsk_bt tsk_bt;
+
+/**
  * A 7-DoF task controller with its own dynamics workspace and safety layer. Not thread-safe;
  * `tsk_controller_step` allocates nothing. Ownership: `tsk_controller_new` or
  * `tsk_controller_new_panda`, then `tsk_controller_free`.
  */
 typedef struct tsk_controller tsk_controller;
+
+/**
+ * A correction of one skill: the correction dynamics (eq. 5.22) and the interaction term H(·)
+ * over the skill's basis, learned per basis function by recursive least squares (a
+ * receptive-field scheme like LWPR's; thesis §5.3.1). It keeps its own copy of the skill (which
+ * may be freed afterwards). Starts in autonomous mode. Not thread-safe; input, update and eval
+ * allocate nothing.
+ */
+typedef struct tsk_correction tsk_correction;
 
 /**
  * Online reference filter `ẍ = ω²(r − x) − 2ω ẋ` (critical damping: the fastest step response
@@ -322,7 +439,8 @@ typedef struct tsk_critically_damped tsk_critically_damped;
 
 /**
  * Rollout state of a skill's composite Cartesian DMP (one canonical system for position and
- * orientation). Not thread-safe; `tsk_dmp_step` allocates nothing.
+ * orientation). Not thread-safe (one thread steps it); every tsk_dmp_step* call allocates nothing.
+ * It does not own the skill: pass the skill it was made for to every call that takes one.
  */
 typedef struct tsk_dmp tsk_dmp;
 
@@ -338,6 +456,18 @@ typedef struct tsk_dynamics tsk_dynamics;
  * The EMG processor. Not thread-safe; `tsk_emg_step` allocates nothing.
  */
 typedef struct tsk_emg tsk_emg;
+
+/**
+ * Rollout state of a force skill (holds a reference to it). Not thread-safe;
+ * tsk_force_dmp_step allocates nothing.
+ */
+typedef struct tsk_force_dmp tsk_force_dmp;
+
+/**
+ * A learned force profile (immutable; thread-safe to read). Rollouts share it (reference
+ * counted): the skill may be freed while rollouts made from it are still in use.
+ */
+typedef struct tsk_force_skill tsk_force_skill;
 
 /**
  * Filter for libfranka's `O_F_ext_hat_K` (external wrench estimated from the joint torque
@@ -371,6 +501,12 @@ typedef struct tsk_ft_filter tsk_ft_filter;
 typedef struct tsk_jerk_limited tsk_jerk_limited;
 
 /**
+ * Named skills, sorted by name (byte order). Reading (count, name, get, save) is thread-safe;
+ * insert and remove need exclusive access. Skills taken out with tsk_library_get are copies.
+ */
+typedef struct tsk_library tsk_library;
+
+/**
  * libfranka's first-order low-pass (`lowpassFilter` convention) on 6 channels.
  */
 typedef struct tsk_lowpass6 tsk_lowpass6;
@@ -393,12 +529,20 @@ typedef struct tsk_model tsk_model;
 typedef struct tsk_moving_average tsk_moving_average;
 
 /**
+ * A sequence of primitives with continuity at the junctions. It owns copies of the skills it
+ * was built from (they may be freed afterwards) and one rollout state per item, so stepping,
+ * including the switch to the next item, allocates nothing. Not thread-safe.
+ */
+typedef struct tsk_sequence tsk_sequence;
+
+/**
  * A simulated 7-DoF arm. Not thread-safe. Ownership: `tsk_simulator_new`, `tsk_simulator_free`.
  */
 typedef struct tsk_simulator tsk_simulator;
 
 /**
- * A learned skill (immutable). Thread-safe to read from several threads.
+ * A learned skill (immutable). Thread-safe to read from several threads at once; every handle
+ * made from it (rollouts, sequences, corrections) copies what it needs or borrows it per call.
  */
 typedef struct tsk_skill tsk_skill;
 
@@ -1156,6 +1300,253 @@ typedef struct {
   double rms_force_residual;
   double rms_torque_residual;
 } tsk_identified_tool;
+
+/**
+ * Learning settings for tsk_skill_fit_with_config; start from tsk_learn_config_default. The
+ * desired forcing term `f_d = τ_d² ë + α_z(β_z e + τ_d ė)` (eqs. 4.27–4.28 on e = g − y) is fitted
+ * by ridge regression over the normalised basis (the minimiser of eq. 4.29 over all samples).
+ */
+typedef struct {
+  /**
+   * Basis functions per degree of freedom N (2 … 10000; default 50).
+   */
+  size_t n_basis;
+  /**
+   * α_z of the transformation system, β_z = α_z/4 (critical damping); thesis Table 4.1: 60.
+   */
+  double alpha_z;
+  /**
+   * Canonical-system gain α_x (eq. 4.8; default ln 100: the phase is 1 % at t = τ).
+   */
+  double alpha_x;
+  /**
+   * A tsk_scaling value.
+   */
+  tsk_scaling scaling;
+  /**
+   * Smoothing cutoff of the demonstration [Hz]: < 0 = automatic (0.5·N/T_d), 0 = no smoothing.
+   */
+  double cutoff_hz;
+  /**
+   * Ridge factor relative to the mean diagonal of the Gram matrix (≥ 0; default 1e-9).
+   */
+  double ridge;
+  /**
+   * A tsk_end_velocity value.
+   */
+  tsk_end_velocity end_velocity;
+} tsk_learn_config;
+
+/**
+ * What a skill learned (read-only summary). Poses are x, y, z [m], qw, qx, qy, qz (base frame).
+ */
+typedef struct {
+  /**
+   * Basis functions per degree of freedom N.
+   */
+  size_t n_basis;
+  /**
+   * Demonstrated duration τ_d [s].
+   */
+  double duration;
+  /**
+   * α_z (β_z = α_z/4) and α_x the weights were learned with.
+   */
+  double alpha_z;
+  double alpha_x;
+  /**
+   * Spatial scaling for new starts/goals.
+   */
+  tsk_scaling scaling;
+  /**
+   * Whether the demonstration carried orientation.
+   */
+  bool has_orientation;
+  /**
+   * Demonstrated start and goal poses.
+   */
+  double demo_start[7];
+  double demo_goal[7];
+  /**
+   * Demonstrated end (junction) velocity [m/s]; zero for a movement ending at rest.
+   */
+  double demo_goal_velocity[3];
+} tsk_skill_info;
+
+/**
+ * Rollout settings (validated by tsk_dmp_new_with_config); start from tsk_dmp_config_default.
+ */
+typedef struct {
+  /**
+   * Control period [s] (> 0; default 1e-3).
+   */
+  double dt;
+  /**
+   * Nominal duration τ [s] for a motion the size of the demonstration; ≤ 0 = the demo's.
+   */
+  double duration;
+  /**
+   * Phase-stopping gain α_e [1/m²] (≥ 0; 0 = off): `τ ẋ = −α_x x/(1 + α_e ε²)` (eq. 4.8 with
+   * Ijspeert et al. 2013's coupling), ε = tsk_dmp_input.tracking_error.
+   */
+  double phase_stop_gain;
+  /**
+   * Temporal coupling gain γ [1/s] of `τ̇ = −γ(τ − τ_a) + τ̇_a` (eqs. 4.20–4.22; ≥ 0; 0 keeps τ fixed).
+   */
+  double temporal_coupling_gain;
+} tsk_dmp_config;
+
+/**
+ * Everything that may change every control cycle (the DMP's CartesianInput).
+ */
+typedef struct {
+  /**
+   * Goal pose x, y, z [m], qw, qx, qy, qz (base frame). It may move every step; a new goal
+   * orientation re-anchors the orientation error at the current pose.
+   */
+  double goal[7];
+  /**
+   * Goal velocity ġ [m/s] (feed-forward of a moving goal; zero for a fixed goal).
+   */
+  double goal_velocity[3];
+  /**
+   * Tracking error ε [m] of the robot w.r.t. the last reference: slows the phase when the
+   * rollout was made with a phase-stopping gain α_e > 0.
+   */
+  double tracking_error;
+  /**
+   * Additive coupling on the forcing term (position x, y, z | orientation x, y, z), e.g. the
+   * human correction H(·) of eq. 5.10 (tsk_correction_eval); zero in autonomous mode (eq. 5.11).
+   */
+  double coupling[6];
+} tsk_dmp_input;
+
+/**
+ * The reference a step produces.
+ */
+typedef struct {
+  /**
+   * Reference pose x, y, z [m], qw, qx, qy, qz (unit), base frame.
+   */
+  double pose[7];
+  /**
+   * Reference twist: linear [m/s] then angular [rad/s], base frame.
+   */
+  double twist[6];
+  /**
+   * Reference linear acceleration [m/s²].
+   */
+  double acceleration[3];
+  /**
+   * Phase x ∈ (0, 1] (eq. 4.8).
+   */
+  double phase;
+  /**
+   * Normalised canonical time s = t/τ (1 at the demonstrated end).
+   */
+  double canonical_time;
+  /**
+   * Current temporal scale τ [s].
+   */
+  double tau;
+} tsk_dmp_output;
+
+/**
+ * One node of a tree description. Leaves (condition, action) carry `leaf_id`, passed to the
+ * callback, and no children; composites list their children as `n_children` node indices
+ * starting at `children[first_child]` (in tick order).
+ */
+typedef struct {
+  /**
+   * A tsk_bt_node_kind value.
+   */
+  tsk_bt_node_kind kind;
+  uint16_t leaf_id;
+  size_t first_child;
+  size_t n_children;
+} tsk_bt_node;
+
+/**
+ * Answers one leaf: `kind` is TSK_BT_CONDITION or TSK_BT_ACTION, the return value a
+ * tsk_bt_status (conditions: SUCCESS or FAILURE only). Any other value makes the tick fail with
+ * TSK_ERR_BT_LEAF. The callback must not call back into the tree being ticked.
+ */
+typedef int32_t (*tsk_bt_leaf_fn)(void *user, uint16_t leaf_id, tsk_bt_node_kind kind);
+
+/**
+ * Settings of a correction (start from tsk_correction_config_default).
+ */
+typedef struct {
+  /**
+   * Corrected degrees of freedom, bit k for DoF k of (x, y, z, rx, ry, rz): 0x3F = all six,
+   * 0x07 = position only. Other DoFs keep H = 0. Bits above 5 are invalid.
+   */
+  uint32_t dof_mask;
+  /**
+   * RLS forgetting factor λ ∈ (0, 1] (1 = never forget; default 0.999).
+   */
+  double forgetting;
+  /**
+   * Initial RLS covariance (> 0; larger learns faster; default 1e3).
+   */
+  double p0;
+  /**
+   * Stiffness k_c [1/s²] of the correction dynamics δÿ + b_c δẏ + k_c δy = u (eq. 5.22; > 0; default 100).
+   */
+  double stiffness;
+  /**
+   * Damping b_c [1/s] (≥ 0; default 20, critical for the default stiffness).
+   */
+  double damping;
+} tsk_correction_config;
+
+/**
+ * State of the correction dynamics: δy (position DoFs [m], orientation DoFs [rad]), δẏ, δÿ,
+ * ordered x, y, z, rx, ry, rz. Also a correction sample for tsk_correction_update.
+ */
+typedef struct {
+  double offset[6];
+  double rate[6];
+  double accel[6];
+} tsk_correction_state;
+
+/**
+ * What a force skill learned. Components are in the units of the samples (N, N·m).
+ */
+typedef struct {
+  /**
+   * Number of components D (1 … 6).
+   */
+  size_t dims;
+  /**
+   * Basis functions N.
+   */
+  size_t n_basis;
+  /**
+   * Demonstrated duration [s].
+   */
+  double duration;
+  /**
+   * Scaling of new start/goal levels (TSK_SCALING_DIAGONAL rescales per component; the
+   * others keep the learned profile and move only the levels).
+   */
+  tsk_scaling scaling;
+  /**
+   * Smoothed demonstrated first and last values (the first `dims` entries; the rest are 0).
+   */
+  double demo_start[6];
+  double demo_goal[6];
+} tsk_force_skill_info;
+
+/**
+ * One primitive of a sequence: which skill (index into the `skills` array given to
+ * tsk_sequence_new; a skill may appear in several items) and its goal pose
+ * x, y, z [m], qw, qx, qy, qz (unit quaternion, base frame).
+ */
+typedef struct {
+  size_t skill;
+  double goal[7];
+} tsk_sequence_item;
 
 /**
  * Limits of the target bridge; index 0 is translation, 1 rotation.
@@ -1987,6 +2378,11 @@ tsk_status tsk_model_set_load(tsk_model *model,
                               const double *inertia);
 
 /**
+ * Writes the default learning settings into `*out` (what tsk_skill_fit uses).
+ */
+tsk_status tsk_learn_config_default(tsk_learn_config *out);
+
+/**
  * Loads a skill file. Corrupt, truncated or future-version files give TSK_ERR_SKILL_FILE with
  * the reason in tsk_last_error_message.
  */
@@ -2008,6 +2404,18 @@ tsk_status tsk_skill_fit(const double *samples,
                          tsk_skill **out);
 
 /**
+ * tsk_skill_fit with every learning setting of `config` (see tsk_learn_config_default). A value
+ * out of range gives TSK_ERR_SKILL_CONFIG (or TSK_ERR_INVALID_PARAMETER for an undeclared enum
+ * value, TSK_ERR_NON_FINITE for NaN), with the field named in tsk_last_error_message.
+ */
+tsk_status tsk_skill_fit_with_config(const double *samples,
+                                     size_t n_samples,
+                                     size_t n_columns,
+                                     const tsk_learn_config *config,
+                                     const char *name,
+                                     tsk_skill **out);
+
+/**
  * Saves a skill to `path` in the versioned JSON format (written to a temporary file, then
  * renamed: an existing file is never left half-written).
  */
@@ -2017,6 +2425,23 @@ tsk_status tsk_skill_save(const tsk_skill *skill, const char *path);
  * Releases a skill. NULL is a no-op.
  */
 void tsk_skill_free(tsk_skill *skill);
+
+/**
+ * Fills `*out` with the skill's learned summary.
+ */
+tsk_status tsk_skill_get_info(const tsk_skill *skill, tsk_skill_info *out);
+
+/**
+ * Copies the skill's name into `buf` (NUL-terminated, truncated to `len` bytes); `*written`
+ * (may be NULL) receives its full length in bytes without the NUL.
+ */
+tsk_status tsk_skill_name(const tsk_skill *skill, char *buf, size_t len, size_t *written);
+
+/**
+ * Writes the default rollout settings (1 kHz, the demo's duration, no phase stopping, no
+ * temporal coupling: what tsk_dmp_new uses) into `*out`.
+ */
+tsk_status tsk_dmp_config_default(tsk_dmp_config *out);
 
 /**
  * A rollout at control period `dt` [s] and duration `duration` [s] (≤ 0: the demonstration's),
@@ -2030,9 +2455,34 @@ tsk_status tsk_dmp_new(const tsk_skill *skill,
                        tsk_dmp **out);
 
 /**
+ * A rollout with every setting of `config` (phase stopping, temporal coupling), starting at rest
+ * at `start` and aimed at `goal` (7 doubles each: x, y, z, qw, qx, qy, qz; unit quaternions,
+ * |‖q‖ − 1| ≤ 1e-6). An invalid setting gives TSK_ERR_SKILL_CONFIG naming the field.
+ */
+tsk_status tsk_dmp_new_with_config(const tsk_skill *skill,
+                                   const tsk_dmp_config *config,
+                                   const double *start,
+                                   const double *goal,
+                                   tsk_dmp **out);
+
+/**
  * Releases a rollout. NULL is a no-op.
  */
 void tsk_dmp_free(tsk_dmp *dmp);
+
+/**
+ * Restarts the rollout (phase 1, canonical time 0) at `start` aimed at `goal` (7 doubles each,
+ * unit quaternions) with initial `velocity` [m/s] and `angular_velocity` [rad/s] (3 doubles each,
+ * base frame; NULL = at rest) — a non-zero start velocity continues a previous primitive
+ * (eqs. 5.12–5.13). The spatial scaling is recomputed for the new start/goal. On failure the
+ * state is unchanged. Allocation-free.
+ */
+tsk_status tsk_dmp_reset(tsk_dmp *dmp,
+                         const tsk_skill *skill,
+                         const double *start,
+                         const double *velocity,
+                         const double *angular_velocity,
+                         const double *goal);
 
 /**
  * One step towards `goal` (7 doubles; may move every step, `goal_velocity` 3 doubles [m/s] or
@@ -2047,6 +2497,336 @@ tsk_status tsk_dmp_step(tsk_dmp *dmp,
                         double *pose,
                         double *twist,
                         int32_t *status);
+
+/**
+ * One step with the full input (moving goal and its velocity, tracking error for phase stopping,
+ * 6-D coupling term): position `τ²ë = −α_z(β_z e + τė) + S_p f(x) + H_p` on `e = g − p`
+ * (eqs. 4.11–4.12, 5.10), orientation on `e_o = 2 log(q_g * q̄)` (eqs. 4.13–4.16), then temporal
+ * coupling (eq. 4.20). `*output` receives the reference; `*status` 0 = running, 1 = past the
+ * demonstrated duration, -1 = non-finite input or state (nothing advanced, `*output` not written).
+ * Allocation-free.
+ */
+tsk_status tsk_dmp_step_input(tsk_dmp *dmp,
+                              const tsk_skill *skill,
+                              const tsk_dmp_input *input,
+                              tsk_dmp_output *output,
+                              int32_t *status);
+
+/**
+ * Changes the nominal duration to `duration` [s] (> 0) online: the motion speeds up or slows
+ * down from this step on, keeping phase, pose and velocity (τ and the temporal-coupling
+ * attractor of eq. 4.21 scale by the ratio). Right after a reset it equals a rollout made with
+ * that duration. A non-positive value gives TSK_ERR_SKILL_CONFIG, NaN TSK_ERR_NON_FINITE.
+ * Allocation-free on success.
+ */
+tsk_status tsk_dmp_set_duration(tsk_dmp *dmp, double duration);
+
+/**
+ * The current reference without stepping: the last step's output (after a reset: the start
+ * pose at rest, phase 1, canonical time 0, τ).
+ */
+tsk_status tsk_dmp_get_output(const tsk_dmp *dmp, tsk_dmp_output *output);
+
+/**
+ * Builds a tree from `n_nodes` node descriptions (1 … 65534) and the `n_children` child indices
+ * they refer to; `root` is the node ticked first. Every node must be reachable from the root
+ * exactly once (no cycles, no shared subtrees), at most TSK_BT_MAX_DEPTH levels deep. An
+ * undeclared kind or an index out of range gives TSK_ERR_INVALID_PARAMETER, a wrong child count,
+ * cycle, shared or unreachable node TSK_ERR_SKILL_CONFIG (the node named in tsk_last_error_message).
+ */
+tsk_status tsk_bt_new(const tsk_bt_node *nodes,
+                      size_t n_nodes,
+                      const size_t *children,
+                      size_t n_children,
+                      size_t root,
+                      tsk_bt **out);
+
+/**
+ * Releases a tree. NULL is a no-op.
+ */
+void tsk_bt_free(tsk_bt *tree);
+
+/**
+ * Number of nodes in the tree.
+ */
+tsk_status tsk_bt_node_count(const tsk_bt *tree, size_t *count);
+
+/**
+ * Ticks the tree once from the root, asking `leaf(user, leaf_id, kind)` for every leaf reached;
+ * `*result` receives the root's status. If the callback answers a value that is not a
+ * tsk_bt_status for its leaf kind (RUNNING from a condition, any other number), or unwinds
+ * (a Rust panic through the "C-unwind" callback), the tick stops asking leaves, the tree is reset
+ * (tsk_bt_reset), `*result` is not written and TSK_ERR_BT_LEAF names the leaf in
+ * tsk_last_error_message. Allocation-free when every leaf answers correctly.
+ */
+tsk_status tsk_bt_tick(tsk_bt *tree, tsk_bt_leaf_fn leaf, void *user, tsk_bt_status *result);
+
+/**
+ * Clears every composite's memory: the next tick starts from the first children.
+ */
+tsk_status tsk_bt_reset(tsk_bt *tree);
+
+/**
+ * Writes the default correction settings into `*out`.
+ */
+tsk_status tsk_correction_config_default(tsk_correction_config *out);
+
+/**
+ * A zero correction for `skill` with `config`. Invalid settings give TSK_ERR_SKILL_CONFIG
+ * (bad mask bits: TSK_ERR_INVALID_PARAMETER, NaN: TSK_ERR_NON_FINITE) naming the field.
+ */
+tsk_status tsk_correction_new(const tsk_skill *skill,
+                              const tsk_correction_config *config,
+                              tsk_correction **out);
+
+/**
+ * Releases a correction. NULL is a no-op.
+ */
+void tsk_correction_free(tsk_correction *correction);
+
+/**
+ * Switches between autonomous mode (H = 0, updates ignored) and correction mode (eq. 5.11);
+ * `mode` is a tsk_correction_mode value (others: TSK_ERR_INVALID_PARAMETER). The learned term
+ * is kept across switches.
+ */
+tsk_status tsk_correction_set_mode(tsk_correction *correction, int32_t mode);
+
+/**
+ * The current mode.
+ */
+tsk_status tsk_correction_get_mode(const tsk_correction *correction, tsk_correction_mode *mode);
+
+/**
+ * One semi-implicit Euler step of the correction dynamics `δÿ + b_c δẏ + k_c δy = u` (eq. 5.22)
+ * over `dt` [s] (> 0) with the operator's input `u` (6 doubles, e.g. the haptic device's output);
+ * the commanded state is `x = x_n + δy` (eq. 5.21). `*state` (may be NULL) receives δy, δẏ, δÿ.
+ * A non-finite `u` gives TSK_ERR_NON_FINITE with the state unchanged. Allocation-free.
+ */
+tsk_status tsk_correction_input(tsk_correction *correction,
+                                const double *u,
+                                double dt,
+                                tsk_correction_state *state);
+
+/**
+ * Learns from one correction sample (δy, δẏ, δÿ in `sample`, e.g. from tsk_correction_input)
+ * observed at phase `phase` (tsk_dmp_output.phase, 0 … 1) of a rollout at temporal scale `tau`
+ * [s] (tsk_dmp_output.tau): the forcing that reproduces it, `H_target = −(τ² δÿ + α_z τ δẏ +
+ * α_z β_z δy)` (the DMP of eq. 5.10 on e = g − y), updates the RLS model of every active basis
+ * function on the corrected DoFs. Ignored in autonomous mode. Non-finite values give
+ * TSK_ERR_NON_FINITE, a phase outside [0, 1] TSK_ERR_INVALID_PARAMETER, τ ≤ 0
+ * TSK_ERR_SKILL_CONFIG; nothing is learned then. Allocation-free.
+ */
+tsk_status tsk_correction_update(tsk_correction *correction,
+                                 double phase,
+                                 double tau,
+                                 const tsk_correction_state *sample);
+
+/**
+ * H(x) at phase `phase` (eq. 5.11; 0 … 1) into `h` (6 doubles: position x, y, z | orientation):
+ * zero in autonomous mode and on uncorrected DoFs. Pass it as tsk_dmp_input.coupling of the
+ * rollout to apply the correction (eq. 5.10). Allocation-free.
+ */
+tsk_status tsk_correction_eval(const tsk_correction *correction, double phase, double *h);
+
+/**
+ * The corrected skill as a new tsk_skill named `name`: the learned term is added to the weights,
+ * `w ← w + S⁻¹ h`, with S_p, S_o the spatial scalings of the rollout `dmp` the corrections were
+ * recorded on (NULL: recorded at the demonstrated start and goal, S = I). The mode does not
+ * matter. A rollout whose goal equals its start (singular S) gives TSK_ERR_SKILL_CONFIG.
+ * Free the result with tsk_skill_free.
+ */
+tsk_status tsk_correction_fold(const tsk_correction *correction,
+                               const tsk_dmp *dmp,
+                               const char *name,
+                               tsk_skill **out);
+
+/**
+ * Plans the strips over the part with corners `vertices` (12 doubles: P1, P2, P3, P4 as x, y, z
+ * [m], in order around the part; they may deviate from their plane by `planarity_tolerance` [m]).
+ * Strips run along P1→P2, stacked from edge P1P2 towards P4P3, ⌈part width / `roller_width`⌉ of
+ * them, alternating direction; the tool z axis points into the part (along −normal), its x axis
+ * along the rolling direction.
+ *
+ * Outputs: `*n_strips` the number of strips n; `strips` (`strips_len` ≥ 14·n doubles) the strips
+ * in execution order, each start pose then goal pose (x, y, z, qw, qx, qy, qz); `transitions`
+ * (may be NULL; else `transitions_len` ≥ 21·(n − 1)) three waypoint poses per junction: lifted
+ * by `clearance` [m] above the previous goal, above the next start, the next start; `normal` (3
+ * doubles, may be NULL) the unit plane normal (z ≥ 0). Pass `strips` = NULL with `strips_len` = 0
+ * to ask only for n. A buffer too short gives TSK_ERR_SIZE_MISMATCH and nothing is written;
+ * collinear or non-planar corners give TSK_ERR_SKILL_GEOMETRY, a non-positive roller width
+ * TSK_ERR_SKILL_CONFIG. Slow path (allocates).
+ */
+tsk_status tsk_coverage_plan(const double *vertices,
+                             double roller_width,
+                             double clearance,
+                             double planarity_tolerance,
+                             double *strips,
+                             size_t strips_len,
+                             double *transitions,
+                             size_t transitions_len,
+                             double *normal,
+                             size_t *n_strips);
+
+/**
+ * Learns a force profile sampled uniformly every `dt` [s]: `samples` holds `n_samples` rows of
+ * `dims` doubles (1 … 6; row-major), `n_basis` basis functions (0 = 50), `scaling` a tsk_scaling
+ * value. The profile is smoothed (cutoff 0.5·N/T Hz) and differentiated, and the forcing term of
+ * the error dynamics (eqs. 4.11–4.12 on y = force) fitted by ridge regression. Fewer than 5
+ * samples or dt ≤ 0 give TSK_ERR_SKILL_CONFIG, NaN TSK_ERR_NON_FINITE, dims outside 1 … 6
+ * TSK_ERR_SIZE_MISMATCH, an undeclared scaling TSK_ERR_INVALID_PARAMETER.
+ */
+tsk_status tsk_force_skill_fit(const double *samples,
+                               size_t n_samples,
+                               size_t dims,
+                               double dt,
+                               size_t n_basis,
+                               int32_t scaling,
+                               tsk_force_skill **out);
+
+/**
+ * Releases a force skill (rollouts made from it stay valid). NULL is a no-op.
+ */
+void tsk_force_skill_free(tsk_force_skill *skill);
+
+/**
+ * Fills `*out` with the force skill's summary.
+ */
+tsk_status tsk_force_skill_get_info(const tsk_force_skill *skill, tsk_force_skill_info *out);
+
+/**
+ * A rollout at period `dt` [s] over `duration` [s] (≤ 0: the demonstration's), from the
+ * demonstrated start level to the demonstrated goal level (change them with tsk_force_dmp_reset).
+ */
+tsk_status tsk_force_dmp_new(const tsk_force_skill *skill,
+                             double dt,
+                             double duration,
+                             tsk_force_dmp **out);
+
+/**
+ * Releases a force rollout. NULL is a no-op.
+ */
+void tsk_force_dmp_free(tsk_force_dmp *dmp);
+
+/**
+ * Restarts from `start` (at rest) towards the level `goal` (`dims` doubles each, the skill's
+ * component count; otherwise TSK_ERR_SIZE_MISMATCH). NaN gives TSK_ERR_NON_FINITE with the
+ * state unchanged. Allocation-free.
+ */
+tsk_status tsk_force_dmp_reset(tsk_force_dmp *dmp,
+                               const double *start,
+                               const double *goal,
+                               size_t dims);
+
+/**
+ * One period: `wrench` (`dims` doubles, the skill's component count; otherwise
+ * TSK_ERR_SIZE_MISMATCH) receives the desired force/torque components; `*canonical_time` (may
+ * be NULL) the normalised time s = t/τ (1 at the demonstrated end). Allocation-free.
+ */
+tsk_status tsk_force_dmp_step(tsk_force_dmp *dmp,
+                              double *wrench,
+                              size_t dims,
+                              double *canonical_time);
+
+/**
+ * An empty library.
+ */
+tsk_status tsk_library_new(tsk_library **out);
+
+/**
+ * Reads a library file. A missing or unreadable file gives TSK_ERR_IO; corrupt or truncated
+ * JSON, another format, a newer format version (of the library or of any skill in it) or
+ * inconsistent skill content give TSK_ERR_SKILL_FILE, with the reason in tsk_last_error_message.
+ */
+tsk_status tsk_library_load(const char *path, tsk_library **out);
+
+/**
+ * Writes the library to `path` (temporary file + rename: an existing file is never left
+ * half-written). Failures give TSK_ERR_IO.
+ */
+tsk_status tsk_library_save(const tsk_library *library, const char *path);
+
+/**
+ * Releases a library. NULL is a no-op.
+ */
+void tsk_library_free(tsk_library *library);
+
+/**
+ * Number of skills.
+ */
+tsk_status tsk_library_count(const tsk_library *library, size_t *count);
+
+/**
+ * The name of skill `index` (0 … count − 1, names in byte order) into `buf` (NUL-terminated,
+ * truncated to `len` bytes); `*written` (may be NULL) receives the full length without the NUL,
+ * so `*written >= len` means the name was truncated. An index out of range gives
+ * TSK_ERR_INVALID_PARAMETER.
+ */
+tsk_status tsk_library_name(const tsk_library *library,
+                            size_t index,
+                            char *buf,
+                            size_t len,
+                            size_t *written);
+
+/**
+ * A copy of the skill named `name` as a new tsk_skill (free it with tsk_skill_free); an unknown
+ * name gives TSK_ERR_SKILL_NOT_FOUND.
+ */
+tsk_status tsk_library_get(const tsk_library *library, const char *name, tsk_skill **out);
+
+/**
+ * Adds a copy of `skill` under `name` (NULL: the skill's own name; the stored copy takes that
+ * name), replacing a skill of the same name. An empty name gives TSK_ERR_INVALID_PARAMETER.
+ */
+tsk_status tsk_library_insert(tsk_library *library, const tsk_skill *skill, const char *name);
+
+/**
+ * Removes the skill named `name`; an unknown name gives TSK_ERR_SKILL_NOT_FOUND.
+ */
+tsk_status tsk_library_remove(tsk_library *library, const char *name);
+
+/**
+ * Builds a sequence over `n_items` items (≥ 1) referring to `n_skills` skills, starting at rest
+ * at `start` (7 doubles, unit quaternion) with the rollout settings `config` (the duration field
+ * is ignored: each item runs for its own skill's demonstrated duration). Every goal is checked
+ * here: a bad skill index gives TSK_ERR_INVALID_PARAMETER, NaN TSK_ERR_NON_FINITE, a non-unit
+ * quaternion TSK_ERR_SKILL_CONFIG (the item is named in tsk_last_error_message).
+ */
+tsk_status tsk_sequence_new(const tsk_skill *const *skills,
+                            size_t n_skills,
+                            const tsk_sequence_item *items,
+                            size_t n_items,
+                            const double *start,
+                            const tsk_dmp_config *config,
+                            tsk_sequence **out);
+
+/**
+ * Releases a sequence. NULL is a no-op.
+ */
+void tsk_sequence_free(tsk_sequence *sequence);
+
+/**
+ * Advances the running item one control period; when it reaches its demonstrated end the next
+ * item starts from its pose, velocity and angular velocity (eqs. 5.12–5.13). `*output`
+ * receives the reference, `*status` 0 = running, 1 = the last item has reached its end (stepping
+ * further keeps converging to its goal), -1 = non-finite state (nothing advanced, `*output` not
+ * written); `*current` (may be NULL) the index of the item now running. Allocation-free.
+ */
+tsk_status tsk_sequence_step(tsk_sequence *sequence,
+                             tsk_dmp_output *output,
+                             int32_t *status,
+                             size_t *current);
+
+/**
+ * Index of the item now running (0 … n_items − 1).
+ */
+tsk_status tsk_sequence_current(const tsk_sequence *sequence, size_t *current);
+
+/**
+ * Starts the sequence over from its first item, at rest at `start` (7 doubles, unit
+ * quaternion). Set-up call: it rebuilds the rollout states (allocates). On failure the
+ * sequence is unchanged.
+ */
+tsk_status tsk_sequence_restart(tsk_sequence *sequence, const double *start);
 
 /**
  * A static, NUL-terminated description of `status` ("unknown status" for unassigned numbers).

@@ -336,6 +336,9 @@ class Simulator {
 /// A learned skill (JSON file or fitted from samples) and its composite Cartesian DMP rollout.
 class Skill {
  public:
+  Skill() = default;
+  /// Takes ownership of a skill made by the C ABI (tsk_library_get, tsk_correction_fold, …).
+  explicit Skill(tsk_skill* h) noexcept : h_(h) {}
   static tsk_status load(const std::string& path, Skill& out) { return tsk_skill_load(path.c_str(), out.h_.out()); }
   static Skill load_or_throw(const std::string& path) {
     Skill s;
@@ -382,6 +385,375 @@ class FtFilter {
 };
 
 // ---- skills: sequencing, behaviour tree, correction, force DMP, library ----
+
+/// The default learning, rollout and correction settings (fill, then change what you need).
+inline tsk_learn_config learn_config_default() noexcept {
+  tsk_learn_config c{};
+  tsk_learn_config_default(&c);
+  return c;
+}
+inline tsk_dmp_config dmp_config_default() noexcept {
+  tsk_dmp_config c{};
+  tsk_dmp_config_default(&c);
+  return c;
+}
+inline tsk_correction_config correction_config_default() noexcept {
+  tsk_correction_config c{};
+  tsk_correction_config_default(&c);
+  return c;
+}
+
+/// A demonstration: rows t, x, y, z (4 columns) or t, x, y, z, qw, qx, qy, qz (8 columns).
+using DemoMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+/// Learns a skill named `name` from `demo` with `config` (see learn_config_default).
+inline tsk_status fit_skill(const DemoMatrix& demo, const tsk_learn_config& config, const std::string& name, Skill& out) {
+  tsk_skill* h = nullptr;
+  const tsk_status s = tsk_skill_fit_with_config(demo.data(), static_cast<size_t>(demo.rows()), static_cast<size_t>(demo.cols()), &config,
+                                                 name.c_str(), &h);
+  if (s == TSK_OK) out = Skill(h);
+  return s;
+}
+inline Skill fit_skill_or_throw(const DemoMatrix& demo, const tsk_learn_config& config = learn_config_default(), const std::string& name = "skill") {
+  Skill s;
+  check(fit_skill(demo, config, name, s));
+  return s;
+}
+
+/// What a skill learned (basis count, duration, demo start/goal, junction velocity).
+inline tsk_status skill_info(const Skill& skill, tsk_skill_info& out) noexcept { return tsk_skill_get_info(skill.get(), &out); }
+inline tsk_skill_info skill_info_or_throw(const Skill& skill) {
+  tsk_skill_info i{};
+  check(skill_info(skill, i));
+  return i;
+}
+/// The skill's name (set-up code: allocates).
+inline std::string skill_name(const Skill& skill) {
+  char buf[256];
+  size_t n = 0;
+  if (tsk_skill_name(skill.get(), buf, sizeof buf, &n) != TSK_OK) return {};
+  if (n < sizeof buf) return std::string(buf, n);
+  std::string s(n + 1, '\0');
+  tsk_skill_name(skill.get(), &s[0], s.size(), &n);
+  s.resize(n);
+  return s;
+}
+
+/// A composite Cartesian DMP rollout with every control: phase stopping, temporal coupling,
+/// moving goal, coupling term (tsk_dmp_input), reset to a new start/goal with a start velocity,
+/// online duration change. Poses are (x, y, z, qw, qx, qy, qz). The step calls never allocate or
+/// throw; pass the skill the rollout was made for.
+class DmpRollout {
+ public:
+  using Pose = Eigen::Matrix<double, 7, 1>;
+  using Vector3 = Eigen::Matrix<double, 3, 1>;
+  static tsk_status create(const Skill& skill, const tsk_dmp_config& config, const Pose& start, const Pose& goal, DmpRollout& out) noexcept {
+    return tsk_dmp_new_with_config(skill.get(), &config, start.data(), goal.data(), out.h_.out());
+  }
+  static DmpRollout create_or_throw(const Skill& skill, const tsk_dmp_config& config, const Pose& start, const Pose& goal) {
+    DmpRollout d;
+    check(create(skill, config, start, goal, d));
+    return d;
+  }
+  /// Restarts at `start` moving at `velocity` [m/s] and `angular_velocity` [rad/s], aimed at `goal`.
+  tsk_status reset(const Skill& skill, const Pose& start, const Pose& goal, const Vector3& velocity = Vector3::Zero(),
+                   const Vector3& angular_velocity = Vector3::Zero()) noexcept {
+    return tsk_dmp_reset(h_.get(), skill.get(), start.data(), velocity.data(), angular_velocity.data(), goal.data());
+  }
+  /// One step; `status` 0 running, 1 past the demonstrated duration, -1 non-finite input.
+  tsk_status step(const Skill& skill, const tsk_dmp_input& input, tsk_dmp_output& output, int32_t& status) noexcept {
+    return tsk_dmp_step_input(h_.get(), skill.get(), &input, &output, &status);
+  }
+  /// A fixed-goal input (no tracking error, no coupling).
+  static tsk_dmp_input fixed_input(const Pose& goal) noexcept {
+    tsk_dmp_input in{};
+    Eigen::Map<Pose>(in.goal) = goal;
+    return in;
+  }
+  tsk_status set_duration(double duration) noexcept { return tsk_dmp_set_duration(h_.get(), duration); }
+  tsk_status output(tsk_dmp_output& out) const noexcept { return tsk_dmp_get_output(h_.get(), &out); }
+  const tsk_dmp* get() const noexcept { return h_.get(); }
+
+ private:
+  detail::Handle<tsk_dmp, tsk_dmp_free> h_;
+};
+
+/// Primitives one after the other with continuous pose and velocity at the junctions (thesis
+/// eqs. 5.12–5.13). Owns copies of its skills; `step` never allocates or throws.
+class Sequence {
+ public:
+  using Pose = Eigen::Matrix<double, 7, 1>;
+  /// `items[k].skill` indexes `skills`.
+  static tsk_status create(const std::vector<const Skill*>& skills, const std::vector<tsk_sequence_item>& items, const Pose& start,
+                           const tsk_dmp_config& config, Sequence& out) {
+    std::vector<const tsk_skill*> raw;
+    raw.reserve(skills.size());
+    for (const Skill* s : skills) raw.push_back(s ? s->get() : nullptr);
+    return tsk_sequence_new(raw.data(), raw.size(), items.data(), items.size(), start.data(), &config, out.h_.out());
+  }
+  static Sequence create_or_throw(const std::vector<const Skill*>& skills, const std::vector<tsk_sequence_item>& items, const Pose& start,
+                                  const tsk_dmp_config& config = dmp_config_default()) {
+    Sequence s;
+    check(create(skills, items, start, config, s));
+    return s;
+  }
+  /// An item running skill `skill` (index) towards `goal`.
+  static tsk_sequence_item item(size_t skill, const Pose& goal) noexcept {
+    tsk_sequence_item it{};
+    it.skill = skill;
+    Eigen::Map<Pose>(it.goal) = goal;
+    return it;
+  }
+  /// `status` 0 running, 1 the last item reached its end, -1 non-finite; `current` the running item.
+  tsk_status step(tsk_dmp_output& output, int32_t& status, size_t& current) noexcept {
+    return tsk_sequence_step(h_.get(), &output, &status, &current);
+  }
+  size_t current() const noexcept {
+    size_t c = 0;
+    tsk_sequence_current(h_.get(), &c);
+    return c;
+  }
+  /// Set-up call (rebuilds the rollout states).
+  tsk_status restart(const Pose& start) noexcept { return tsk_sequence_restart(h_.get(), start.data()); }
+
+ private:
+  detail::Handle<tsk_sequence, tsk_sequence_free> h_;
+};
+
+/// A behaviour tree over a flat node description (see tsk_bt_new); ticked with any callable
+/// `leaf(uint16_t id, tsk_bt_node_kind kind)` returning a tsk_bt_status (or its int32_t value).
+/// An exception thrown by the callable never crosses the C ABI: it makes the tick return
+/// TSK_ERR_BT_LEAF (and resets the tree) instead.
+class BehaviorTree {
+ public:
+  static tsk_bt_node leaf(tsk_bt_node_kind kind, uint16_t id) noexcept {
+    tsk_bt_node n{};
+    n.kind = kind;
+    n.leaf_id = id;
+    return n;
+  }
+  static tsk_bt_node composite(tsk_bt_node_kind kind, size_t first_child, size_t n_children) noexcept {
+    tsk_bt_node n{};
+    n.kind = kind;
+    n.first_child = first_child;
+    n.n_children = n_children;
+    return n;
+  }
+  static tsk_status create(const std::vector<tsk_bt_node>& nodes, const std::vector<size_t>& children, size_t root, BehaviorTree& out) noexcept {
+    return tsk_bt_new(nodes.data(), nodes.size(), children.data(), children.size(), root, out.h_.out());
+  }
+  static BehaviorTree create_or_throw(const std::vector<tsk_bt_node>& nodes, const std::vector<size_t>& children, size_t root = 0) {
+    BehaviorTree t;
+    check(create(nodes, children, root, t));
+    return t;
+  }
+  /// One tick; `leaf` is called for every leaf reached (it must not tick this tree).
+  template <class Leaf>
+  tsk_status tick(Leaf& leaf, tsk_bt_status& result) noexcept {
+    return tsk_bt_tick(h_.get(), &BehaviorTree::trampoline<Leaf>, &leaf, &result);
+  }
+  tsk_status reset() noexcept { return tsk_bt_reset(h_.get()); }
+
+ private:
+  template <class Leaf>
+  static int32_t trampoline(void* user, uint16_t id, tsk_bt_node_kind kind) noexcept {
+    try {
+      return static_cast<int32_t>((*static_cast<Leaf*>(user))(id, kind));
+    } catch (...) {
+      return -1;  // not a tsk_bt_status: the tick reports TSK_ERR_BT_LEAF
+    }
+  }
+  detail::Handle<tsk_bt, tsk_bt_free> h_;
+};
+
+/// Human correction of one skill (thesis eqs. 5.10–5.11, 5.21–5.22): correction dynamics driven
+/// by the operator's input, the interaction term H learned online, folded into a new skill.
+/// `input`, `update` and `eval` never allocate or throw.
+class Correction {
+ public:
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+  static tsk_status create(const Skill& skill, const tsk_correction_config& config, Correction& out) noexcept {
+    return tsk_correction_new(skill.get(), &config, out.h_.out());
+  }
+  static Correction create_or_throw(const Skill& skill, const tsk_correction_config& config = correction_config_default()) {
+    Correction c;
+    check(create(skill, config, c));
+    return c;
+  }
+  tsk_status set_mode(tsk_correction_mode mode) noexcept { return tsk_correction_set_mode(h_.get(), static_cast<int32_t>(mode)); }
+  tsk_correction_mode mode() const noexcept {
+    tsk_correction_mode m = TSK_CORRECTION_AUTONOMOUS;
+    tsk_correction_get_mode(h_.get(), &m);
+    return m;
+  }
+  /// One step of δÿ + b_c δẏ + k_c δy = u over `dt`; `state` receives δy, δẏ, δÿ.
+  tsk_status input(const Vector6& u, double dt, tsk_correction_state& state) noexcept { return tsk_correction_input(h_.get(), u.data(), dt, &state); }
+  /// Learns from a correction sample seen at `phase` of a rollout at temporal scale `tau`.
+  tsk_status update(double phase, double tau, const tsk_correction_state& sample) noexcept {
+    return tsk_correction_update(h_.get(), phase, tau, &sample);
+  }
+  /// H(phase), to pass as tsk_dmp_input::coupling.
+  tsk_status eval(double phase, Vector6& h) const noexcept { return tsk_correction_eval(h_.get(), phase, h.data()); }
+  /// The corrected skill; `recorded_on` is the rollout the corrections were made on (nullptr:
+  /// recorded at the demonstrated start and goal).
+  tsk_status fold(const DmpRollout* recorded_on, const std::string& name, Skill& out) const {
+    tsk_skill* h = nullptr;
+    const tsk_status s = tsk_correction_fold(h_.get(), recorded_on ? recorded_on->get() : nullptr, name.c_str(), &h);
+    if (s == TSK_OK) out = Skill(h);
+    return s;
+  }
+  Skill fold_or_throw(const DmpRollout* recorded_on, const std::string& name) const {
+    Skill s;
+    check(fold(recorded_on, name, s));
+    return s;
+  }
+
+ private:
+  detail::Handle<tsk_correction, tsk_correction_free> h_;
+};
+
+/// A learned force/wrench profile of D components (1…6) and its rollout (the desired wrench of
+/// the hybrid force/position controller). The skill lives in memory only (no file format).
+template <int D>
+class ForceSkill {
+  static_assert(D >= 1 && D <= 6, "a force profile has 1…6 components");
+
+ public:
+  /// Rows of D samples, uniformly spaced in time.
+  using Samples = Eigen::Matrix<double, Eigen::Dynamic, D, D == 1 ? Eigen::ColMajor : Eigen::RowMajor>;
+  static tsk_status fit(const Samples& samples, double dt, size_t n_basis, tsk_scaling scaling, ForceSkill& out) noexcept {
+    return tsk_force_skill_fit(samples.data(), static_cast<size_t>(samples.rows()), D, dt, n_basis, static_cast<int32_t>(scaling), out.h_.out());
+  }
+  static ForceSkill fit_or_throw(const Samples& samples, double dt, size_t n_basis = 0, tsk_scaling scaling = TSK_SCALING_IDENTITY) {
+    ForceSkill s;
+    check(fit(samples, dt, n_basis, scaling, s));
+    return s;
+  }
+  tsk_status info(tsk_force_skill_info& out) const noexcept { return tsk_force_skill_get_info(h_.get(), &out); }
+  const tsk_force_skill* get() const noexcept { return h_.get(); }
+
+ private:
+  detail::Handle<tsk_force_skill, tsk_force_skill_free> h_;
+};
+
+template <int D>
+class ForceDmp {
+ public:
+  using Vector = Eigen::Matrix<double, D, 1>;
+  /// `duration` ≤ 0: the demonstration's.
+  static tsk_status create(const ForceSkill<D>& skill, double dt, double duration, ForceDmp& out) noexcept {
+    return tsk_force_dmp_new(skill.get(), dt, duration, out.h_.out());
+  }
+  static ForceDmp create_or_throw(const ForceSkill<D>& skill, double dt, double duration = 0.0) {
+    ForceDmp d;
+    check(create(skill, dt, duration, d));
+    return d;
+  }
+  tsk_status reset(const Vector& start, const Vector& goal) noexcept { return tsk_force_dmp_reset(h_.get(), start.data(), goal.data(), D); }
+  /// One period: the desired components and the canonical time s.
+  tsk_status step(Vector& wrench, double& canonical_time) noexcept { return tsk_force_dmp_step(h_.get(), wrench.data(), D, &canonical_time); }
+
+ private:
+  detail::Handle<tsk_force_dmp, tsk_force_dmp_free> h_;
+};
+
+/// Named skills in one versioned file. Set-up code (names and skills are copied out).
+class SkillLibrary {
+ public:
+  static tsk_status create(SkillLibrary& out) noexcept { return tsk_library_new(out.h_.out()); }
+  static SkillLibrary create_or_throw() {
+    SkillLibrary l;
+    check(create(l));
+    return l;
+  }
+  static tsk_status load(const std::string& path, SkillLibrary& out) noexcept { return tsk_library_load(path.c_str(), out.h_.out()); }
+  static SkillLibrary load_or_throw(const std::string& path) {
+    SkillLibrary l;
+    check(load(path, l));
+    return l;
+  }
+  tsk_status save(const std::string& path) const noexcept { return tsk_library_save(h_.get(), path.c_str()); }
+  size_t size() const noexcept {
+    size_t n = 0;
+    tsk_library_count(h_.get(), &n);
+    return n;
+  }
+  /// Names in byte order.
+  std::vector<std::string> names() const {
+    std::vector<std::string> out;
+    for (size_t i = 0, n = size(); i < n; ++i) {
+      size_t len = 0;
+      char probe[1];
+      if (tsk_library_name(h_.get(), i, probe, 1, &len) != TSK_OK) break;
+      std::string s(len + 1, '\0');
+      tsk_library_name(h_.get(), i, &s[0], s.size(), &len);
+      s.resize(len);
+      out.push_back(std::move(s));
+    }
+    return out;
+  }
+  /// A copy of the skill `name`; TSK_ERR_SKILL_NOT_FOUND when there is none.
+  tsk_status get(const std::string& name, Skill& out) const {
+    tsk_skill* h = nullptr;
+    const tsk_status s = tsk_library_get(h_.get(), name.c_str(), &h);
+    if (s == TSK_OK) out = Skill(h);
+    return s;
+  }
+  Skill get_or_throw(const std::string& name) const {
+    Skill s;
+    check(get(name, s));
+    return s;
+  }
+  /// Adds a copy under `name` (empty: the skill's own name), replacing one of that name.
+  tsk_status insert(const Skill& skill, const std::string& name = "") noexcept {
+    return tsk_library_insert(h_.get(), skill.get(), name.empty() ? nullptr : name.c_str());
+  }
+  tsk_status remove(const std::string& name) noexcept { return tsk_library_remove(h_.get(), name.c_str()); }
+
+ private:
+  detail::Handle<tsk_library, tsk_library_free> h_;
+};
+
+/// The layup coverage plan (thesis §7.5.4): strips as (start, goal) poses, junction waypoints,
+/// the plane normal. Set-up code.
+struct CoveragePlan {
+  using Pose = Eigen::Matrix<double, 7, 1>;
+  /// Lifted by the clearance above the previous goal, above the next start, the next start.
+  struct Transition {
+    Pose lift, above_next, next_start;
+  };
+  std::vector<std::pair<Pose, Pose>> strips;
+  std::vector<Transition> transitions;
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+};
+
+/// Plans the strips over the part with corners `vertices` (rows P1…P4, x, y, z [m]).
+inline tsk_status coverage_plan(const Eigen::Matrix<double, 4, 3, Eigen::RowMajor>& vertices, double roller_width, double clearance,
+                                double planarity_tolerance, CoveragePlan& out) {
+  size_t n = 0;
+  tsk_status s = tsk_coverage_plan(vertices.data(), roller_width, clearance, planarity_tolerance, nullptr, 0, nullptr, 0, nullptr, &n);
+  if (s != TSK_OK) return s;
+  std::vector<double> strips(14 * n), transitions(21 * (n - 1));
+  Eigen::Vector3d normal;
+  s = tsk_coverage_plan(vertices.data(), roller_width, clearance, planarity_tolerance, strips.data(), strips.size(), transitions.data(),
+                        transitions.size(), normal.data(), &n);
+  if (s != TSK_OK) return s;
+  out.strips.clear();
+  out.transitions.clear();
+  for (size_t k = 0; k < n; ++k)
+    out.strips.emplace_back(Eigen::Map<const CoveragePlan::Pose>(&strips[14 * k]), Eigen::Map<const CoveragePlan::Pose>(&strips[14 * k + 7]));
+  for (size_t k = 0; k + 1 < n; ++k)
+    out.transitions.push_back({Eigen::Map<const CoveragePlan::Pose>(&transitions[21 * k]), Eigen::Map<const CoveragePlan::Pose>(&transitions[21 * k + 7]),
+                               Eigen::Map<const CoveragePlan::Pose>(&transitions[21 * k + 14])});
+  out.normal = normal;
+  return TSK_OK;
+}
+inline CoveragePlan coverage_plan_or_throw(const Eigen::Matrix<double, 4, 3, Eigen::RowMajor>& vertices, double roller_width, double clearance,
+                                           double planarity_tolerance) {
+  CoveragePlan p;
+  check(coverage_plan(vertices, roller_width, clearance, planarity_tolerance, p));
+  return p;
+}
 
 // ---- filters: Butterworth, moving average, wrench pipeline, smoothing, metrics ----
 

@@ -20,6 +20,12 @@ mod filters_signal;
 mod filters_wrench;
 mod model;
 mod skills;
+mod skills_bt;
+mod skills_correction;
+mod skills_coverage;
+mod skills_force;
+mod skills_library;
+mod skills_sequence;
 mod status;
 mod teleop;
 
@@ -32,6 +38,12 @@ pub use filters_signal::*;
 pub use filters_wrench::*;
 pub use model::*;
 pub use skills::*;
+pub use skills_bt::*;
+pub use skills_correction::*;
+pub use skills_coverage::*;
+pub use skills_force::*;
+pub use skills_library::*;
+pub use skills_sequence::*;
 pub use status::*;
 pub use teleop::*;
 

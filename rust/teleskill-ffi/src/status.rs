@@ -37,6 +37,13 @@ pub enum tsk_status {
     TSK_ERR_SKILL_FILE = 500,
     /// A skill parameter or demonstration was invalid (non-unit quaternion, dt ≤ 0, non-monotonic time, …).
     TSK_ERR_SKILL_CONFIG = 501,
+    /// No skill of that name in the library.
+    TSK_ERR_SKILL_NOT_FOUND = 502,
+    /// A behaviour-tree leaf callback returned a value that is not a tsk_bt_status for its leaf
+    /// kind, or panicked (the tree was reset; details: tsk_last_error_message).
+    TSK_ERR_BT_LEAF = 503,
+    /// Coverage geometry was degenerate or not planar (details: tsk_last_error_message).
+    TSK_ERR_SKILL_GEOMETRY = 504,
     /// A filter parameter was out of range (details: tsk_last_error_message).
     TSK_ERR_FILTER_CONFIG = 600,
     /// Geometry with no unique answer (collinear points, zero-area contour).
@@ -79,6 +86,9 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         400 => "invalid controller configuration\0",
         500 => "corrupt, truncated or unsupported skill file\0",
         501 => "invalid skill parameter or demonstration\0",
+        502 => "no skill of that name\0",
+        503 => "behaviour-tree leaf callback failed\0",
+        504 => "degenerate or non-planar coverage geometry\0",
         600 => "filter parameter out of range\0",
         601 => "degenerate geometry\0",
         602 => "pose is not a homogeneous transform (check the column-major layout)\0",

@@ -498,6 +498,24 @@ impl CartesianDmp {
         self.tau
     }
 
+    /// Changes the nominal duration online (the motion speeds up or slows down from here on):
+    /// τ and the temporal-coupling attractor τ_a (eq. 4.21) scale by `duration / old`, the phase
+    /// and the pose are kept, and the orientation state `z_o = τ ė_o` is rescaled so the angular
+    /// velocity does not jump (the position state is held as a velocity already). Right after
+    /// `reset` this equals a rollout built with `DmpConfig::duration = Some(duration)`.
+    /// Allocation-free.
+    pub fn set_duration(&mut self, duration: f64) -> Result<(), Error> {
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(Error::InvalidConfig { field: "duration", reason: format!("must be > 0, got {duration}") });
+        }
+        let ratio = duration / self.nominal_tau;
+        self.nominal_tau = duration;
+        self.config.duration = Some(duration);
+        self.tau *= ratio;
+        self.z_o *= ratio;
+        Ok(())
+    }
+
     /// Spatial scaling of the position forcing term S_p (3×3).
     pub fn position_scaling(&self) -> &Matrix3<f64> {
         &self.scale_p

@@ -1,0 +1,272 @@
+//! Human-in-the-loop correction over the C ABI (thesis §5.3, eqs. 5.10–5.11 and 5.21–5.22):
+//! the operator's input drives the correction dynamics, the interaction term H(·) is learned
+//! online from the corrections it produced, and the learned term is folded into a new skill.
+
+use crate::skills::{fail, new_skill, skill_error, tsk_dmp, tsk_skill};
+use crate::{c_str, f64_slice, f64_slice_mut, guard, tsk_status};
+use nalgebra::{Matrix3, Vector6};
+use std::ffi::c_char;
+use teleskill_skills::correction::{CorrectionDynamics, CorrectionTerm, Mode};
+use teleskill_skills::library::Skill;
+
+/// Autonomous (γ = 0, H = 0) or human-correction (γ = 1, H = h(s)) mode of eq. 5.11.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum tsk_correction_mode {
+    TSK_CORRECTION_AUTONOMOUS = 0,
+    TSK_CORRECTION_ACTIVE = 1,
+}
+
+/// Settings of a correction (start from tsk_correction_config_default).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct tsk_correction_config {
+    /// Corrected degrees of freedom, bit k for DoF k of (x, y, z, rx, ry, rz): 0x3F = all six,
+    /// 0x07 = position only. Other DoFs keep H = 0. Bits above 5 are invalid.
+    pub dof_mask: u32,
+    /// RLS forgetting factor λ ∈ (0, 1] (1 = never forget; default 0.999).
+    pub forgetting: f64,
+    /// Initial RLS covariance (> 0; larger learns faster; default 1e3).
+    pub p0: f64,
+    /// Stiffness k_c [1/s²] of the correction dynamics δÿ + b_c δẏ + k_c δy = u (eq. 5.22; > 0; default 100).
+    pub stiffness: f64,
+    /// Damping b_c [1/s] (≥ 0; default 20, critical for the default stiffness).
+    pub damping: f64,
+}
+
+/// Writes the default correction settings into `*out`.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_correction_config_default(out: *mut tsk_correction_config) -> tsk_status {
+    guard(|| {
+        if out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        unsafe { *out = tsk_correction_config { dof_mask: 0x3F, forgetting: 0.999, p0: 1e3, stiffness: 100.0, damping: 20.0 } };
+        tsk_status::TSK_OK
+    })
+}
+
+/// State of the correction dynamics: δy (position DoFs [m], orientation DoFs [rad]), δẏ, δÿ,
+/// ordered x, y, z, rx, ry, rz. Also a correction sample for tsk_correction_update.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct tsk_correction_state {
+    pub offset: [f64; 6],
+    pub rate: [f64; 6],
+    pub accel: [f64; 6],
+}
+
+/// A correction of one skill: the correction dynamics (eq. 5.22) and the interaction term H(·)
+/// over the skill's basis, learned per basis function by recursive least squares (a
+/// receptive-field scheme like LWPR's; thesis §5.3.1). It keeps its own copy of the skill (which
+/// may be freed afterwards). Starts in autonomous mode. Not thread-safe; input, update and eval
+/// allocate nothing.
+pub struct tsk_correction {
+    skill: Skill,
+    term: CorrectionTerm,
+    dynamics: CorrectionDynamics,
+}
+
+/// A zero correction for `skill` with `config`. Invalid settings give TSK_ERR_SKILL_CONFIG
+/// (bad mask bits: TSK_ERR_INVALID_PARAMETER, NaN: TSK_ERR_NON_FINITE) naming the field.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_correction_new(skill: *const tsk_skill, config: *const tsk_correction_config, out: *mut *mut tsk_correction) -> tsk_status {
+    guard(|| {
+        if skill.is_null() || config.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let c = unsafe { *config };
+        if c.dof_mask & !0x3F != 0 {
+            return fail(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("dof_mask {:#x} has bits above 5", c.dof_mask));
+        }
+        if ![c.forgetting, c.p0, c.stiffness, c.damping].iter().all(|v| v.is_finite()) {
+            return fail(tsk_status::TSK_ERR_NON_FINITE, "correction config: non-finite value");
+        }
+        let skill = unsafe { (*skill).inner.clone() };
+        let mask = std::array::from_fn(|k| c.dof_mask & (1 << k) != 0);
+        let term = match CorrectionTerm::new(&skill.model.basis, mask, c.forgetting, c.p0) {
+            Ok(t) => t,
+            Err(e) => return skill_error(e),
+        };
+        let dynamics = match CorrectionDynamics::new(c.stiffness, c.damping) {
+            Ok(d) => d,
+            Err(e) => return skill_error(e),
+        };
+        unsafe { *out = Box::into_raw(Box::new(tsk_correction { skill, term, dynamics })) };
+        tsk_status::TSK_OK
+    })
+}
+
+/// Releases a correction. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_correction_free(correction: *mut tsk_correction) {
+    unsafe { crate::free_handle(correction) }
+}
+
+/// Switches between autonomous mode (H = 0, updates ignored) and correction mode (eq. 5.11);
+/// `mode` is a tsk_correction_mode value (others: TSK_ERR_INVALID_PARAMETER). The learned term
+/// is kept across switches.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_correction_set_mode(correction: *mut tsk_correction, mode: i32) -> tsk_status {
+    guard(|| {
+        if correction.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let m = match mode {
+            0 => Mode::Autonomous,
+            1 => Mode::Correction,
+            _ => return tsk_status::TSK_ERR_INVALID_PARAMETER,
+        };
+        unsafe { (*correction).term.mode = m };
+        tsk_status::TSK_OK
+    })
+}
+
+/// The current mode.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_correction_get_mode(correction: *const tsk_correction, mode: *mut tsk_correction_mode) -> tsk_status {
+    guard(|| {
+        if correction.is_null() || mode.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let m = match unsafe { (*correction).term.mode } {
+            Mode::Autonomous => tsk_correction_mode::TSK_CORRECTION_AUTONOMOUS,
+            Mode::Correction => tsk_correction_mode::TSK_CORRECTION_ACTIVE,
+        };
+        unsafe { *mode = m };
+        tsk_status::TSK_OK
+    })
+}
+
+fn vec6(v: &[f64]) -> Vector6<f64> {
+    Vector6::from_column_slice(v)
+}
+
+/// One semi-implicit Euler step of the correction dynamics `δÿ + b_c δẏ + k_c δy = u` (eq. 5.22)
+/// over `dt` [s] (> 0) with the operator's input `u` (6 doubles, e.g. the haptic device's output);
+/// the commanded state is `x = x_n + δy` (eq. 5.21). `*state` (may be NULL) receives δy, δẏ, δÿ.
+/// A non-finite `u` gives TSK_ERR_NON_FINITE with the state unchanged. Allocation-free.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_correction_input(correction: *mut tsk_correction, u: *const f64, dt: f64, state: *mut tsk_correction_state) -> tsk_status {
+    guard(|| {
+        if correction.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let u = match unsafe { f64_slice(u, 6) } {
+            Ok(u) => u,
+            Err(e) => return e,
+        };
+        if !dt.is_finite() || !u.iter().all(|v| v.is_finite()) {
+            return tsk_status::TSK_ERR_NON_FINITE;
+        }
+        if dt <= 0.0 {
+            return tsk_status::TSK_ERR_SKILL_CONFIG;
+        }
+        let d = unsafe { &mut (*correction).dynamics };
+        d.step(&vec6(u), dt);
+        if !state.is_null() {
+            unsafe {
+                *state = tsk_correction_state { offset: d.offset.into(), rate: d.rate.into(), accel: d.accel.into() };
+            }
+        }
+        tsk_status::TSK_OK
+    })
+}
+
+/// Checks a phase x ∈ [0, 1].
+fn check_phase(phase: f64) -> Result<(), tsk_status> {
+    if !phase.is_finite() {
+        Err(tsk_status::TSK_ERR_NON_FINITE)
+    } else if !(0.0..=1.0).contains(&phase) {
+        Err(tsk_status::TSK_ERR_INVALID_PARAMETER)
+    } else {
+        Ok(())
+    }
+}
+
+/// Learns from one correction sample (δy, δẏ, δÿ in `sample`, e.g. from tsk_correction_input)
+/// observed at phase `phase` (tsk_dmp_output.phase, 0 … 1) of a rollout at temporal scale `tau`
+/// [s] (tsk_dmp_output.tau): the forcing that reproduces it, `H_target = −(τ² δÿ + α_z τ δẏ +
+/// α_z β_z δy)` (the DMP of eq. 5.10 on e = g − y), updates the RLS model of every active basis
+/// function on the corrected DoFs. Ignored in autonomous mode. Non-finite values give
+/// TSK_ERR_NON_FINITE, a phase outside [0, 1] TSK_ERR_INVALID_PARAMETER, τ ≤ 0
+/// TSK_ERR_SKILL_CONFIG; nothing is learned then. Allocation-free.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_correction_update(correction: *mut tsk_correction, phase: f64, tau: f64, sample: *const tsk_correction_state) -> tsk_status {
+    guard(|| {
+        if correction.is_null() || sample.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if let Err(e) = check_phase(phase) {
+            return e;
+        }
+        let s = unsafe { *sample };
+        if !tau.is_finite() || !s.offset.iter().chain(&s.rate).chain(&s.accel).all(|v| v.is_finite()) {
+            return tsk_status::TSK_ERR_NON_FINITE;
+        }
+        if tau <= 0.0 {
+            return tsk_status::TSK_ERR_SKILL_CONFIG;
+        }
+        let c = unsafe { &mut *correction };
+        let model = &c.skill.model;
+        let target = CorrectionTerm::target(&vec6(&s.offset), &vec6(&s.rate), &vec6(&s.accel), tau, model.gains.alpha_z);
+        c.term.update(&model.basis, phase, &target);
+        tsk_status::TSK_OK
+    })
+}
+
+/// H(x) at phase `phase` (eq. 5.11; 0 … 1) into `h` (6 doubles: position x, y, z | orientation):
+/// zero in autonomous mode and on uncorrected DoFs. Pass it as tsk_dmp_input.coupling of the
+/// rollout to apply the correction (eq. 5.10). Allocation-free.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_correction_eval(correction: *const tsk_correction, phase: f64, h: *mut f64) -> tsk_status {
+    guard(|| {
+        if correction.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let out = match unsafe { f64_slice_mut(h, 6) } {
+            Ok(o) => o,
+            Err(e) => return e,
+        };
+        if let Err(e) = check_phase(phase) {
+            return e;
+        }
+        let c = unsafe { &*correction };
+        out.copy_from_slice(c.term.eval(&c.skill.model.basis, phase).as_slice());
+        tsk_status::TSK_OK
+    })
+}
+
+/// The corrected skill as a new tsk_skill named `name`: the learned term is added to the weights,
+/// `w ← w + S⁻¹ h`, with S_p, S_o the spatial scalings of the rollout `dmp` the corrections were
+/// recorded on (NULL: recorded at the demonstrated start and goal, S = I). The mode does not
+/// matter. A rollout whose goal equals its start (singular S) gives TSK_ERR_SKILL_CONFIG.
+/// Free the result with tsk_skill_free.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_correction_fold(correction: *const tsk_correction, dmp: *const tsk_dmp, name: *const c_char, out: *mut *mut tsk_skill) -> tsk_status {
+    guard(|| {
+        if correction.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let name = match unsafe { c_str(name) } {
+            Ok(n) => n,
+            Err(e) => return e,
+        };
+        let c = unsafe { &*correction };
+        let (sp, so) = if dmp.is_null() {
+            (Matrix3::identity(), Matrix3::identity())
+        } else {
+            let d = unsafe { &(*dmp).dmp };
+            (*d.position_scaling(), *d.orientation_scaling())
+        };
+        match c.term.fold_into(&c.skill.model, &sp, &so) {
+            Ok(model) => {
+                let mut metadata = c.skill.metadata.clone();
+                metadata.notes = format!("corrected from `{}` by the learned interaction term H (thesis eq. 5.10)", c.skill.name);
+                unsafe { *out = new_skill(Skill { name: name.to_string(), metadata, model }) };
+                tsk_status::TSK_OK
+            }
+            Err(e) => skill_error(e),
+        }
+    })
+}
