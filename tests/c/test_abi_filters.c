@@ -724,7 +724,8 @@ static void test_metrics(void) {
   CHECK(NEAR(rp.area, 8.0, 1e-12) && NEAR(rp.centroid[0], 3.0, 1e-12) && NEAR(rp.centroid[1], 2.0, 1e-12));
   CHECK(NEAR(rp.moments.mu20, 8.0 * 16.0 / 12.0, 1e-12) && NEAR(rp.moments.mu02, 8.0 * 4.0 / 12.0, 1e-12) && NEAR(rp.moments.mu11, 0.0, 1e-12));
   CHECK(NEAR(rp.moments.m00, rp2.moments.m00, 1e-15) && NEAR(rp.moments.m11, rp2.moments.m11, 1e-12));
-  CHECK(NEAR(rp.orientation, 0.0, 1e-12) && NEAR(rp.major_axis, 4.0 * sqrt(16.0 / 12.0), 1e-12) && NEAR(rp.minor_axis, 4.0 * sqrt(4.0 / 12.0), 1e-12));
+  CHECK(NEAR(rp.orientation, 0.0, 1e-12));
+  CHECK(NEAR(rp.major_axis, 4.0 * sqrt(16.0 / 12.0), 1e-12) && NEAR(rp.minor_axis, 4.0 * sqrt(4.0 / 12.0), 1e-12));
   double rot[8];
   const double ang = PI / 6;
   for (int i = 0; i < 4; ++i) {

@@ -73,7 +73,10 @@ static void test_signal() {
   auto ma = teleskill::MovingAverage<2>::create_or_throw(3);
   const double xs[5] = {1.0, 2.0, 6.0, 10.0, -2.0}, mean[5] = {1.0, 1.5, 3.0, 6.0, 14.0 / 3.0};
   Eigen::Vector2d m;
-  for (int k = 0; k < 5; ++k) CHECK(ma.step(Eigen::Vector2d(xs[k], -xs[k]), m) == TSK_OK && std::fabs(m[0] - mean[k]) < 1e-12 && std::fabs(m[1] + mean[k]) < 1e-12);
+  for (int k = 0; k < 5; ++k) {
+    CHECK(ma.step(Eigen::Vector2d(xs[k], -xs[k]), m) == TSK_OK);
+    CHECK(std::fabs(m[0] - mean[k]) < 1e-12 && std::fabs(m[1] + mean[k]) < 1e-12);
+  }
   CHECK(ma.reset() == TSK_OK && ma.step(Eigen::Vector2d(4, 4), m) == TSK_OK && m[0] == 4.0);
   threw = false;
   try {
@@ -179,7 +182,8 @@ static void test_force() {
   expect_base << contact_base, rb * lever_ee.cross(f_ee);
   CHECK((teleskill::WrenchView::in_ee(out) - expect_ee).cwiseAbs().maxCoeff() < 1e-6);
   CHECK((teleskill::WrenchView::in_base(out) - expect_base).cwiseAbs().maxCoeff() < 1e-6);
-  CHECK(std::fabs(teleskill::WrenchView::cov_base(out).topLeftCorner<3, 3>().trace() - teleskill::WrenchView::cov_sensor(out).topLeftCorner<3, 3>().trace()) < 1e-15);
+  const double tr_base = teleskill::WrenchView::cov_base(out).topLeftCorner<3, 3>().trace();
+  CHECK(std::fabs(tr_base - teleskill::WrenchView::cov_sensor(out).topLeftCorner<3, 3>().trace()) < 1e-15);
   // The transposed (row-major) pose is refused and the output kept.
   const tsk_wrench_output before = out;
   CHECK(pipe.step(reading(o_r_s(rb), mass, com_s, bias, contact_s), Eigen::Matrix4d(o_t_ee.transpose()), out) == TSK_ERR_NOT_A_TRANSFORM);

@@ -290,7 +290,12 @@ pub unsafe extern "C" fn tsk_table_mapping_new(markers_px: *const f64, rectified
 /// the homography sends to infinity TSK_ERR_DEGENERATE; on any failure nothing is written.
 /// Allocates nothing (usable per camera frame).
 #[no_mangle]
-pub unsafe extern "C" fn tsk_table_mapping_apply(mapping: *const tsk_table_mapping, pixels: *const f64, n_points: usize, table_xy: *mut f64) -> tsk_status {
+pub unsafe extern "C" fn tsk_table_mapping_apply(
+    mapping: *const tsk_table_mapping,
+    pixels: *const f64,
+    n_points: usize,
+    table_xy: *mut f64,
+) -> tsk_status {
     guard(|| {
         if mapping.is_null() || (n_points > 0 && table_xy.is_null()) {
             return tsk_status::TSK_ERR_NULL_POINTER;

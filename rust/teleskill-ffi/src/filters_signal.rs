@@ -117,7 +117,13 @@ fn new_biquad(coeffs: Result<Biquad, teleskill_filters::Error>, init: i32, chann
 /// counts give TSK_ERR_FILTER_CONFIG (or TSK_ERR_NON_FINITE) with the reason in
 /// tsk_last_error_message; `*out` is written only on success.
 #[no_mangle]
-pub unsafe extern "C" fn tsk_biquad_new_butterworth(sample_time: f64, cutoff_hz: f64, init: i32, channels: usize, out: *mut *mut tsk_biquad) -> tsk_status {
+pub unsafe extern "C" fn tsk_biquad_new_butterworth(
+    sample_time: f64,
+    cutoff_hz: f64,
+    init: i32,
+    channels: usize,
+    out: *mut *mut tsk_biquad,
+) -> tsk_status {
     guard(|| new_biquad(Biquad::butterworth_lowpass(sample_time, cutoff_hz), init, channels, out))
 }
 

@@ -77,7 +77,8 @@ pub struct tsk_ft_kalman_config {
 
 impl Default for tsk_ft_kalman_config {
     fn default() -> Self {
-        let r = [DEFAULT_FORCE_VARIANCE, DEFAULT_FORCE_VARIANCE, DEFAULT_FORCE_VARIANCE, DEFAULT_TORQUE_VARIANCE, DEFAULT_TORQUE_VARIANCE, DEFAULT_TORQUE_VARIANCE];
+        let (f, t) = (DEFAULT_FORCE_VARIANCE, DEFAULT_TORQUE_VARIANCE);
+        let r = [f, f, f, t, t, t];
         Self {
             sample_time: teleskill_filters::lowpass::FRANKA_SAMPLE_TIME_S,
             model: TSK_FT_MODEL_CONSTANT,
@@ -324,7 +325,8 @@ fn pipeline_config(c: &tsk_wrench_config) -> Result<WrenchPipelineConfig, tsk_st
             set_last_error(format!("{field} is NaN or infinite"));
         } else {
             set_last_error(format!(
-                "{field}: not a column-major homogeneous transform with a proper rotation (orthonormal to {SETUP_ROTATION_TOLERANCE:e}, last row 0 0 0 1)"
+                "{field}: not a column-major homogeneous transform (rotation orthonormal to {SETUP_ROTATION_TOLERANCE:e} \
+                 with det +1, last row 0 0 0 1)"
             ));
         }
         e
@@ -470,7 +472,11 @@ pub unsafe extern "C" fn tsk_wrench_pipeline_free(pipeline: *mut tsk_wrench_pipe
 /// the base-frame output keeps its last value. A finite pose that is not a transform (module
 /// docs) gives TSK_ERR_NOT_A_TRANSFORM with the state unchanged and `*out` not written.
 #[no_mangle]
-pub unsafe extern "C" fn tsk_wrench_pipeline_step(pipeline: *mut tsk_wrench_pipeline, input: *const tsk_wrench_input, out: *mut tsk_wrench_output) -> tsk_status {
+pub unsafe extern "C" fn tsk_wrench_pipeline_step(
+    pipeline: *mut tsk_wrench_pipeline,
+    input: *const tsk_wrench_input,
+    out: *mut tsk_wrench_output,
+) -> tsk_status {
     guard(|| {
         if pipeline.is_null() || input.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
@@ -675,7 +681,10 @@ pub unsafe extern "C" fn tsk_franka_wrench_filter_step(
 
 /// Copies the front-end's Kalman counters and last Mahalanobis distance into `*out`.
 #[no_mangle]
-pub unsafe extern "C" fn tsk_franka_wrench_filter_diagnostics(filter: *const tsk_franka_wrench_filter, out: *mut tsk_kalman_diagnostics) -> tsk_status {
+pub unsafe extern "C" fn tsk_franka_wrench_filter_diagnostics(
+    filter: *const tsk_franka_wrench_filter,
+    out: *mut tsk_kalman_diagnostics,
+) -> tsk_status {
     guard(|| {
         if filter.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;

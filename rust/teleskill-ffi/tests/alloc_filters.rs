@@ -43,7 +43,7 @@ fn filter_steps_do_not_allocate() {
         let mut jl: *mut tsk_jerk_limited = ptr::null_mut();
         assert_eq!(tsk_jerk_limited_new(&jl_cfg, [0.0; 7].as_ptr(), 7, &mut jl), tsk_status::TSK_OK);
 
-        let mut kcfg = tsk_ft_kalman_config { sample_time: 0.0, model: 0, process_noise: [0.0; 6], measurement_noise: [0.0; 6], initial_variance: 0.0, gate: 0.0 };
+        let mut kcfg: tsk_ft_kalman_config = std::mem::zeroed();
         assert_eq!(tsk_ft_kalman_config_default(&mut kcfg), tsk_status::TSK_OK);
         kcfg.gate = TSK_FT_GATE_CHI2_999;
         let mut ft6: *mut tsk_ft_filter = ptr::null_mut();
