@@ -1910,6 +1910,7 @@ tsk_status tsk_emg_step(tsk_emg *emg, const double *raw, tsk_emg_output *out);
  * doubles, each in [0, scale_max]; the thesis uses TSK_THESIS_TLX_SCALE_MAX = 21), on the rating
  * scale. A rating out of range or `scale_max` ≤ 0 gives TSK_ERR_INVALID_PARAMETER, NaN
  * TSK_ERR_NON_FINITE; `*out` is written only on success.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_tlx_raw(const double *ratings, double scale_max, double *out);
 
@@ -1917,6 +1918,7 @@ tsk_status tsk_tlx_raw(const double *ratings, double scale_max, double *out);
  * Weighted TLX (Hart & Staveland 1988): Σ wᵢ rᵢ / 15, where `weights` (6 doubles) are the
  * integer tallies 0…5 of the 15 pairwise comparisons and sum to 15. Errors as in `tsk_tlx_raw`;
  * weights that are not such tallies give TSK_ERR_INVALID_PARAMETER.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_tlx_weighted(const double *ratings,
                             const double *weights,
@@ -1927,6 +1929,7 @@ tsk_status tsk_tlx_weighted(const double *ratings,
  * Statistics of `n` force samples [N] (n ≥ 1, else TSK_ERR_SIZE_MISMATCH; NaN gives
  * TSK_ERR_NON_FINITE) against `*desired` [N] (NULL = no desired force). `*out` is written only
  * on success.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_force_statistics_of(const double *samples,
                                    size_t n,
@@ -1939,6 +1942,7 @@ tsk_status tsk_force_statistics_of(const double *samples,
  * — the definitions of OpenCV `contourArea` and `moments` on a contour, independent of the
  * winding direction. Fewer than 3 points or zero area give TSK_ERR_DEGENERATE, NaN
  * TSK_ERR_NON_FINITE.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_contour_properties(const double *xy, size_t n_points, tsk_region_properties *out);
 
@@ -1946,6 +1950,7 @@ tsk_status tsk_contour_properties(const double *xy, size_t n_points, tsk_region_
  * Properties of a binary mask: `width`·`height` bytes, row-major, nonzero = inside, pixel (x, y)
  * at column x, row y — OpenCV `moments(mask, binaryImage=true)`; area in pixels. An empty mask
  * gives TSK_ERR_DEGENERATE; a size that overflows TSK_ERR_SIZE_MISMATCH.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_mask_properties(const uint8_t *mask,
                                size_t width,
@@ -1958,6 +1963,7 @@ tsk_status tsk_mask_properties(const uint8_t *mask,
  * P = `rectified_px` (thesis: TSK_THESIS_RECTIFIED_PX) for a square of side `square_side_m`
  * (thesis: TSK_THESIS_TABLE_SQUARE_M) [m]; the table origin is the first marker. Non-positive
  * sizes give TSK_ERR_FILTER_CONFIG, three collinear markers TSK_ERR_DEGENERATE.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_table_mapping_new(const double *markers_px,
                                  double rectified_px,
@@ -1970,6 +1976,7 @@ tsk_status tsk_table_mapping_new(const double *markers_px,
  * gives TSK_ERR_NON_FINITE, `metres_per_px` ≤ 0 TSK_ERR_INVALID_PARAMETER, a pixel on the line
  * the homography sends to infinity TSK_ERR_DEGENERATE; on any failure nothing is written.
  * Allocates nothing (usable per camera frame).
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_table_mapping_apply(const tsk_table_mapping *mapping,
                                    const double *pixels,
@@ -1979,6 +1986,7 @@ tsk_status tsk_table_mapping_apply(const tsk_table_mapping *mapping,
 /**
  * Statistics of `n` ≥ 2 heights (units of the input; fewer give TSK_ERR_SIZE_MISMATCH, NaN
  * TSK_ERR_NON_FINITE). `*out` is written only on success.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_thickness_statistics_of(const double *heights,
                                        size_t n,
@@ -1988,6 +1996,7 @@ tsk_status tsk_thickness_statistics_of(const double *heights,
  * Ultrasound image centre deviation Δr = |L − 2r| / L (thesis eq 8.1): `image_width` L > 0
  * (else TSK_ERR_INVALID_PARAMETER), `artery_centre_x` r in the same units; 0 when the artery
  * is centred. NaN gives TSK_ERR_NON_FINITE.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_ultrasound_centre_deviation(double image_width, double artery_centre_x, double *out);
 
@@ -2140,6 +2149,7 @@ tsk_status tsk_jerk_limited_reset(tsk_jerk_limited *filter, const double *initia
  * use='dot')`. `window` odd, `polyorder` < `window`, `delta` > 0, finite `eval_at`, else
  * TSK_ERR_FILTER_CONFIG; `len` must equal `window` (TSK_ERR_SIZE_MISMATCH). Offline call: it
  * allocates (an SVD of the window's Vandermonde matrix).
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_savgol_weights(size_t window,
                               size_t polyorder,
@@ -2156,6 +2166,7 @@ tsk_status tsk_savgol_weights(size_t window,
  * polynomial fitted to the first/last full window. `n` ≥ `window` (else TSK_ERR_SIZE_MISMATCH);
  * other parameters as in `tsk_savgol_weights`; NaN in `x` gives TSK_ERR_NON_FINITE. `y` is
  * written only on success and may be `x` itself (in place). Offline call: it allocates.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_savgol_filter(const double *x,
                              size_t n,
@@ -2168,6 +2179,7 @@ tsk_status tsk_savgol_filter(const double *x,
 
 /**
  * Fills `*out` with the defaults documented on each field of `tsk_ft_kalman_config`.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_ft_kalman_config_default(tsk_ft_kalman_config *out);
 
@@ -2200,6 +2212,7 @@ tsk_status tsk_ft_filter_rate(const tsk_ft_filter *filter, double *rate);
 /**
  * Fills `*out` with the defaults documented on each field of `tsk_wrench_config`: sensor and
  * end effector at the flange, no tool, standard gravity, default Kalman filter.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_wrench_config_default(tsk_wrench_config *out);
 
@@ -2298,6 +2311,7 @@ tsk_status tsk_franka_wrench_filter_diagnostics(const tsk_franka_wrench_filter *
  * at the flange, EE = flange, standard gravity). Fewer than 3 samples, or orientations that
  * do not excite every parameter (e.g. rotations about one vertical axis), give
  * TSK_ERR_DEGENERATE; `*out` is written only on success. Offline call: it allocates.
+ * Thread-safe: the call keeps no state.
  */
 tsk_status tsk_identify_tool(const tsk_wrench_config *mounting,
                              const double *raw_in_sensor,

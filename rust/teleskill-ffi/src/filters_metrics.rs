@@ -58,6 +58,7 @@ unsafe fn six(p: *const f64) -> Result<[f64; 6], tsk_status> {
 /// doubles, each in [0, scale_max]; the thesis uses TSK_THESIS_TLX_SCALE_MAX = 21), on the rating
 /// scale. A rating out of range or `scale_max` ≤ 0 gives TSK_ERR_INVALID_PARAMETER, NaN
 /// TSK_ERR_NON_FINITE; `*out` is written only on success.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_tlx_raw(ratings: *const f64, scale_max: f64, out: *mut f64) -> tsk_status {
     guard(|| {
@@ -81,6 +82,7 @@ pub unsafe extern "C" fn tsk_tlx_raw(ratings: *const f64, scale_max: f64, out: *
 /// Weighted TLX (Hart & Staveland 1988): Σ wᵢ rᵢ / 15, where `weights` (6 doubles) are the
 /// integer tallies 0…5 of the 15 pairwise comparisons and sum to 15. Errors as in `tsk_tlx_raw`;
 /// weights that are not such tallies give TSK_ERR_INVALID_PARAMETER.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_tlx_weighted(ratings: *const f64, weights: *const f64, scale_max: f64, out: *mut f64) -> tsk_status {
     guard(|| {
@@ -121,6 +123,7 @@ pub struct tsk_force_statistics {
 /// Statistics of `n` force samples [N] (n ≥ 1, else TSK_ERR_SIZE_MISMATCH; NaN gives
 /// TSK_ERR_NON_FINITE) against `*desired` [N] (NULL = no desired force). `*out` is written only
 /// on success.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_force_statistics_of(samples: *const f64, n: usize, desired: *const f64, out: *mut tsk_force_statistics) -> tsk_status {
     guard(|| {
@@ -193,6 +196,7 @@ fn region_out(p: &RegionProperties) -> tsk_region_properties {
 /// — the definitions of OpenCV `contourArea` and `moments` on a contour, independent of the
 /// winding direction. Fewer than 3 points or zero area give TSK_ERR_DEGENERATE, NaN
 /// TSK_ERR_NON_FINITE.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_contour_properties(xy: *const f64, n_points: usize, out: *mut tsk_region_properties) -> tsk_status {
     guard(|| {
@@ -216,6 +220,7 @@ pub unsafe extern "C" fn tsk_contour_properties(xy: *const f64, n_points: usize,
 /// Properties of a binary mask: `width`·`height` bytes, row-major, nonzero = inside, pixel (x, y)
 /// at column x, row y — OpenCV `moments(mask, binaryImage=true)`; area in pixels. An empty mask
 /// gives TSK_ERR_DEGENERATE; a size that overflows TSK_ERR_SIZE_MISMATCH.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_mask_properties(mask: *const u8, width: usize, height: usize, out: *mut tsk_region_properties) -> tsk_status {
     guard(|| {
@@ -258,6 +263,7 @@ pub struct tsk_table_mapping {
 /// P = `rectified_px` (thesis: TSK_THESIS_RECTIFIED_PX) for a square of side `square_side_m`
 /// (thesis: TSK_THESIS_TABLE_SQUARE_M) [m]; the table origin is the first marker. Non-positive
 /// sizes give TSK_ERR_FILTER_CONFIG, three collinear markers TSK_ERR_DEGENERATE.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_table_mapping_new(markers_px: *const f64, rectified_px: f64, square_side_m: f64, out: *mut tsk_table_mapping) -> tsk_status {
     guard(|| {
@@ -289,6 +295,7 @@ pub unsafe extern "C" fn tsk_table_mapping_new(markers_px: *const f64, rectified
 /// gives TSK_ERR_NON_FINITE, `metres_per_px` ≤ 0 TSK_ERR_INVALID_PARAMETER, a pixel on the line
 /// the homography sends to infinity TSK_ERR_DEGENERATE; on any failure nothing is written.
 /// Allocates nothing (usable per camera frame).
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_table_mapping_apply(
     mapping: *const tsk_table_mapping,
@@ -353,6 +360,7 @@ pub struct tsk_thickness_statistics {
 
 /// Statistics of `n` ≥ 2 heights (units of the input; fewer give TSK_ERR_SIZE_MISMATCH, NaN
 /// TSK_ERR_NON_FINITE). `*out` is written only on success.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_thickness_statistics_of(heights: *const f64, n: usize, out: *mut tsk_thickness_statistics) -> tsk_status {
     guard(|| {
@@ -376,6 +384,7 @@ pub unsafe extern "C" fn tsk_thickness_statistics_of(heights: *const f64, n: usi
 /// Ultrasound image centre deviation Δr = |L − 2r| / L (thesis eq 8.1): `image_width` L > 0
 /// (else TSK_ERR_INVALID_PARAMETER), `artery_centre_x` r in the same units; 0 when the artery
 /// is centred. NaN gives TSK_ERR_NON_FINITE.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ultrasound_centre_deviation(image_width: f64, artery_centre_x: f64, out: *mut f64) -> tsk_status {
     guard(|| {

@@ -577,6 +577,7 @@ pub unsafe extern "C" fn tsk_jerk_limited_reset(filter: *mut tsk_jerk_limited, i
 /// use='dot')`. `window` odd, `polyorder` < `window`, `delta` > 0, finite `eval_at`, else
 /// TSK_ERR_FILTER_CONFIG; `len` must equal `window` (TSK_ERR_SIZE_MISMATCH). Offline call: it
 /// allocates (an SVD of the window's Vandermonde matrix).
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_savgol_weights(
     window: usize,
@@ -617,6 +618,7 @@ pub unsafe extern "C" fn tsk_savgol_weights(
 /// polynomial fitted to the first/last full window. `n` ≥ `window` (else TSK_ERR_SIZE_MISMATCH);
 /// other parameters as in `tsk_savgol_weights`; NaN in `x` gives TSK_ERR_NON_FINITE. `y` is
 /// written only on success and may be `x` itself (in place). Offline call: it allocates.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_savgol_filter(
     x: *const f64,

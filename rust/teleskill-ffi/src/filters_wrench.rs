@@ -130,6 +130,7 @@ fn build_kalman(c: &tsk_ft_kalman_config) -> Result<FtKalman, tsk_status> {
 }
 
 /// Fills `*out` with the defaults documented on each field of `tsk_ft_kalman_config`.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ft_kalman_config_default(out: *mut tsk_ft_kalman_config) -> tsk_status {
     guard(|| {
@@ -345,6 +346,7 @@ fn pipeline_config(c: &tsk_wrench_config) -> Result<WrenchPipelineConfig, tsk_st
 
 /// Fills `*out` with the defaults documented on each field of `tsk_wrench_config`: sensor and
 /// end effector at the flange, no tool, standard gravity, default Kalman filter.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_config_default(out: *mut tsk_wrench_config) -> tsk_status {
     guard(|| {
@@ -720,6 +722,7 @@ pub struct tsk_identified_tool {
 /// at the flange, EE = flange, standard gravity). Fewer than 3 samples, or orientations that
 /// do not excite every parameter (e.g. rotations about one vertical axis), give
 /// TSK_ERR_DEGENERATE; `*out` is written only on success. Offline call: it allocates.
+/// Thread-safe: the call keeps no state.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_identify_tool(
     mounting: *const tsk_wrench_config,
