@@ -14,7 +14,7 @@ import numpy as np
 
 from ._core import _HEADER, TeleskillError, _check, _out_ptr, _ptr, _vector, constants, ffi, lib
 
-__all__ = ["homography", "FtFilter", "Biquad", "MovingAverage", "CriticallyDamped", "JerkLimited", "savgol_weights",
+__all__ = ["homography", "FtFilter", "FrankaLowPass", "Emg", "EmgOutput", "Biquad", "MovingAverage", "CriticallyDamped", "JerkLimited", "savgol_weights",
            "savgol_filter", "WrenchEstimate", "WrenchPipeline", "FrankaWrenchFilter", "identify_tool", "tlx_raw", "tlx_weighted",
            "force_statistics", "RegionProperties", "contour_properties", "mask_properties", "shape_metrics", "TableMapping",
            "thickness_statistics", "ultrasound_centre_deviation", "FILTER_MAX_CHANNELS", "FT_GATE_CHI2_999",
@@ -156,6 +156,72 @@ class FtFilter:
         d = ffi.new("tsk_kalman_diagnostics *")
         _check(lib.tsk_ft_filter_diagnostics(self._h, d))
         return _diagnostics(d)
+
+
+class FrankaLowPass:
+    """libfranka's first-order low-pass (`franka::lowpassFilter`, gain T/(T + 1/(2π f_c))) on a
+    6-axis signal; the first sample initialises the output. 0 < cutoff_hz ≤ 1000."""
+
+    def __init__(self, sample_time: float, cutoff_hz: float):
+        out = ffi.new("tsk_lowpass6 **")
+        _check(lib.tsk_lowpass6_new(float(sample_time), float(cutoff_hz), out))
+        self._h = ffi.gc(out[0], lib.tsk_lowpass6_free)
+        self._y = np.empty(6)
+
+    def step(self, x) -> np.ndarray:
+        """Filters one 6-vector; NaN raises (state kept)."""
+        _check(lib.tsk_lowpass6_step(self._h, _ptr(_vector(x, 6, "x")), _out_ptr(self._y)))
+        return self._y.copy()
+
+    def filter(self, x) -> np.ndarray:
+        """Filters an (n, 6) signal row by row."""
+        a = np.asarray(x, dtype=np.float64)
+        if a.ndim != 2 or a.shape[1] != 6:
+            raise _size_error(f"x: expected (n, 6), got {a.shape}")
+        return np.array([self.step(row) for row in a]).reshape(a.shape)
+
+
+@dataclass
+class EmgOutput:
+    """One EMG sample's result: envelope and normalised activation per channel, group
+    activations, co-contraction min(agonist, antagonist) and the stiffness scale."""
+
+    envelope: np.ndarray
+    normalised: np.ndarray
+    agonist: float
+    antagonist: float
+    cocontraction: float
+    stiffness_scale: float
+
+
+class Emg:
+    """8-channel EMG chain (Myo, 200 Hz): rectification → 2nd-order Butterworth envelope →
+    normalisation between `rest` and `mvc` → co-contraction of the `agonist` / `antagonist`
+    channel groups (8 booleans each) → stiffness scale, linear between `cocontraction_low` and
+    `cocontraction_high` onto [`min_scale`, `max_scale`]."""
+
+    def __init__(self, rest, mvc, agonist, antagonist, sample_time: float = 1 / 200.0, envelope_cutoff_hz: float = 4.0,
+                 cocontraction_low: float = 0.1, cocontraction_high: float = 0.6, min_scale: float = 0.2, max_scale: float = 1.0):
+        c = ffi.new("tsk_emg_config *")
+        c.sample_time, c.envelope_cutoff_hz = float(sample_time), float(envelope_cutoff_hz)
+        c.rest, c.mvc = _vector(rest, 8, "rest").tolist(), _vector(mvc, 8, "mvc").tolist()
+        for name, flags in [("agonist", agonist), ("antagonist", antagonist)]:
+            f = np.asarray(flags, dtype=bool).ravel()
+            if f.shape != (8,):
+                raise _size_error(f"{name}: expected 8 flags, got shape {f.shape}")
+            setattr(c, name, f.tolist())
+        c.cocontraction_low, c.cocontraction_high = float(cocontraction_low), float(cocontraction_high)
+        c.min_scale, c.max_scale = float(min_scale), float(max_scale)
+        out = ffi.new("tsk_emg **")
+        _check(lib.tsk_emg_new(c, out))
+        self._h = ffi.gc(out[0], lib.tsk_emg_free)
+        self._out = ffi.new("tsk_emg_output *")
+
+    def step(self, raw) -> EmgOutput:
+        """Processes one raw 8-channel sample; NaN raises (state kept)."""
+        _check(lib.tsk_emg_step(self._h, _ptr(_vector(raw, 8, "raw")), self._out))
+        o = self._out
+        return EmgOutput(_vec(o.envelope), _vec(o.normalised), o.agonist, o.antagonist, o.cocontraction, o.stiffness_scale)
 
 
 class _Channels:

@@ -124,6 +124,58 @@ def test_moving_average_matches_numpy(window):
         f.step(np.full(7, np.inf))
 
 
+def test_franka_lowpass_matches_libfranka():
+    # libfranka test/lowpass_filter_tests.cpp "DoesFilter": one step from 0 towards 1.
+    for fc, expect in [(100.0, 0.3859), (500.0, 0.7585), (900.0, 0.8497)]:
+        f = teleskill.FrankaLowPass(1e-3, fc)
+        f.step(np.zeros(6))
+        assert np.allclose(f.step(np.ones(6)), expect, atol=1e-4)
+    rng = np.random.default_rng(9)
+    x = noisy(rng, 500, 6)
+    gain = 1e-3 / (1e-3 + 1 / (2 * np.pi * 50.0))
+    ref = np.empty_like(x)
+    ref[0] = x[0]
+    for k in range(1, len(x)):
+        ref[k] = gain * x[k] + (1 - gain) * ref[k - 1]
+    f = teleskill.FrankaLowPass(1e-3, 50.0)
+    assert rel_err(f.filter(x), ref) <= 1e-12
+    with pytest.raises(TeleskillError) as e:
+        f.step([np.nan, 0, 0, 0, 0, 0])
+    assert e.value.status == lib.TSK_ERR_NON_FINITE
+    with pytest.raises(TeleskillError) as e:
+        teleskill.FrankaLowPass(1e-3, 2000.0)
+    assert e.value.status == lib.TSK_ERR_FILTER_CONFIG
+
+
+def test_emg_chain_matches_scipy():
+    rng = np.random.default_rng(8)
+    fs, n = 200.0, 800
+    raw = 2 * rng.normal(size=(n, 8))
+    raw[: n // 2, :4] += 60 * rng.normal(size=(n // 2, 4))
+    raw[n // 2:] += 45 * rng.normal(size=(n - n // 2, 8))
+    rest, mvc = np.full(8, 1.6), np.array([50.0, 48, 52, 47, 40, 42, 39, 41])
+    ag = [True] * 4 + [False] * 4
+    emg = teleskill.Emg(rest, mvc, ag, [not a for a in ag], sample_time=1 / fs, envelope_cutoff_hz=4.0, min_scale=0.25)
+    outs = [emg.step(r) for r in raw]
+    b, a = signal.butter(2, 4.0 / (fs / 2))
+    env = signal.lfilter(b, a, np.abs(raw), axis=0)
+    norm = np.clip((env - rest) / (mvc - rest), 0, 1)
+    cc = np.minimum(norm[:, :4].mean(axis=1), norm[:, 4:].mean(axis=1))
+    scale = 0.25 + 0.75 * np.clip((cc - 0.1) / 0.5, 0, 1)
+    assert rel_err([o.envelope for o in outs], env) <= TOL
+    assert np.max(np.abs(np.array([o.normalised for o in outs]) - norm)) <= TOL
+    assert np.max(np.abs(np.array([o.cocontraction for o in outs]) - cc)) <= TOL
+    assert np.max(np.abs(np.array([o.stiffness_scale for o in outs]) - scale)) <= TOL
+    assert outs[n // 2 - 1].stiffness_scale < 0.3 and outs[-1].stiffness_scale > 0.6
+    with pytest.raises(TeleskillError) as e:
+        emg.step([np.nan] + [0.0] * 7)
+    assert e.value.status == lib.TSK_ERR_NON_FINITE
+    with pytest.raises(TeleskillError):
+        teleskill.Emg(mvc, rest, ag, [not a for a in ag])  # MVC below rest
+    with pytest.raises(TeleskillError):
+        teleskill.Emg(rest, mvc, ag[:7], ag)
+
+
 # ---------------------------------------------------------------- Savitzky–Golay and reference filters
 
 @pytest.mark.parametrize("window,order,deriv", [(11, 3, 0), (21, 2, 0), (7, 4, 0), (15, 3, 1), (9, 2, 2), (31, 5, 0)])
