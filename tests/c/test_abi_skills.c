@@ -159,6 +159,21 @@ static void test_learning(tsk_skill** reach) {
   CHECK(tsk_skill_fit_with_config(rows8, 3, 8, &lc, "x", &s) == TSK_ERR_SKILL_CONFIG && s == sentinel);
   CHECK(tsk_skill_fit_with_config(rows8, N_DEMO, 8, &lc, NULL, &s) == TSK_ERR_NULL_POINTER && s == sentinel);
 
+  /* tsk_skill_fit is tsk_skill_fit_with_config with the defaults (and n_basis) */
+  CHECK(tsk_skill_fit(rows8, N_DEMO, 6, 30, "x", &s) == TSK_ERR_SIZE_MISMATCH && s == sentinel);
+  CHECK(tsk_skill_fit(rows8, N_DEMO, 8, 30, NULL, &s) == TSK_ERR_NULL_POINTER && s == sentinel);
+  CHECK(tsk_skill_fit(rows8, N_DEMO, 8, 30, "x", NULL) == TSK_ERR_NULL_POINTER);
+  tsk_skill *plain = NULL, *configured = NULL;
+  tsk_learn_config lc30 = lc;
+  lc30.n_basis = 30;
+  CHECK(tsk_skill_fit(rows8, N_DEMO, 8, 30, "plain", &plain) == TSK_OK);
+  CHECK(tsk_skill_fit_with_config(rows8, N_DEMO, 8, &lc30, "configured", &configured) == TSK_OK);
+  static double r_plain[200 * 7], r_configured[200 * 7];
+  CHECK(plain && configured && rollout(plain, 200, r_plain) && rollout(configured, 200, r_configured) &&
+        memcmp(r_plain, r_configured, sizeof r_plain) == 0);
+  tsk_skill_free(plain);
+  tsk_skill_free(configured);
+
   /* good: 30 basis functions, diagonal scaling; the summary reports what was learned */
   lc.n_basis = 30;
   lc.scaling = TSK_SCALING_DIAGONAL;
