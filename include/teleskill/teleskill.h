@@ -1402,7 +1402,8 @@ typedef struct {
 typedef struct {
   /**
    * Goal pose x, y, z [m], qw, qx, qy, qz (base frame). It may move every step; a new goal
-   * orientation re-anchors the orientation error at the current pose.
+   * orientation is normalised and re-anchors the orientation error at the current pose (a
+   * quaternion of norm < 0.5 counts as non-finite input).
    */
   double goal[7];
   /**
@@ -2799,7 +2800,8 @@ tsk_status tsk_library_insert(tsk_library *library, const tsk_skill *skill, cons
 tsk_status tsk_library_remove(tsk_library *library, const char *name);
 
 /**
- * Builds a sequence over `n_items` items (≥ 1) referring to `n_skills` skills, starting at rest
+ * Builds a sequence over `n_items` items referring to `n_skills` skills (none of either gives
+ * TSK_ERR_SIZE_MISMATCH), starting at rest
  * at `start` (7 doubles, unit quaternion) with the rollout settings `config` (the duration field
  * is ignored: each item runs for its own skill's demonstrated duration). Every goal is checked
  * here: a bad skill index gives TSK_ERR_INVALID_PARAMETER, NaN TSK_ERR_NON_FINITE, a non-unit

@@ -609,7 +609,8 @@ pub unsafe extern "C" fn tsk_dmp_step(
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct tsk_dmp_input {
     /// Goal pose x, y, z [m], qw, qx, qy, qz (base frame). It may move every step; a new goal
-    /// orientation re-anchors the orientation error at the current pose.
+    /// orientation is normalised and re-anchors the orientation error at the current pose (a
+    /// quaternion of norm < 0.5 counts as non-finite input).
     pub goal: [f64; 7],
     /// Goal velocity ġ [m/s] (feed-forward of a moving goal; zero for a fixed goal).
     pub goal_velocity: [f64; 3],

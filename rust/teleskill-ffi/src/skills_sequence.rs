@@ -32,7 +32,8 @@ fn start_output(start: &Pose) -> CartesianOutput {
     CartesianOutput { position: start.position, orientation: start.orientation, ..CartesianOutput::default() }
 }
 
-/// Builds a sequence over `n_items` items (≥ 1) referring to `n_skills` skills, starting at rest
+/// Builds a sequence over `n_items` items referring to `n_skills` skills (none of either gives
+/// TSK_ERR_SIZE_MISMATCH), starting at rest
 /// at `start` (7 doubles, unit quaternion) with the rollout settings `config` (the duration field
 /// is ignored: each item runs for its own skill's demonstrated duration). Every goal is checked
 /// here: a bad skill index gives TSK_ERR_INVALID_PARAMETER, NaN TSK_ERR_NON_FINITE, a non-unit
