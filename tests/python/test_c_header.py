@@ -32,3 +32,29 @@ def test_version_macros_match_cargo():
     assert macros == {"MAJOR": major, "MINOR": minor, "PATCH": patch, "STRING": f'"{version}"'}
     cmake = (REPO / "CMakeLists.txt").read_text()
     assert f"project(teleskill VERSION {version}" in cmake
+
+
+def exported_functions() -> list[str]:
+    """Every function the header declares (tsk_…(…) at the start of a declaration)."""
+    text = re.sub(r"/\*.*?\*/", "", HEADER.read_text(), flags=re.S)
+    return sorted(set(re.findall(r"^\S[^\n(]*?\b(tsk_\w+)\(", text, flags=re.M)))
+
+
+def test_every_export_is_called_by_the_c_contract_tests():
+    """Issue 6: a C test calls every exported function (with bad inputs); a new export without
+    a C test fails here."""
+    sources = "\n".join(p.read_text() for p in sorted((REPO / "tests" / "c").glob("test_abi*.c")))
+    names = exported_functions()
+    assert len(names) > 60
+    missing = [n for n in names if not re.search(rf"\b{n}\(", sources)]
+    assert not missing, f"exports no C test calls: {missing}"
+
+
+def test_every_export_is_reachable_from_python():
+    """The Python package calls every export except the few C-only conveniences listed here."""
+    c_only = {
+        "tsk_last_error_message",  # read by the package's error path (_core._check)
+    }
+    sources = "\n".join(p.read_text() for p in sorted((REPO / "python" / "teleskill").glob("*.py")))
+    missing = [n for n in exported_functions() if n not in c_only and not re.search(rf"\blib\.{n}\b", sources)]
+    assert not missing, f"exports the Python bindings do not reach: {missing}"
