@@ -349,6 +349,44 @@ int main(void) {
   tsk_dmp_free(NULL);
   CHECK(tsk_dmp_new(NULL, 1e-3, 0.0, READY, READY, NULL) == TSK_ERR_NULL_POINTER);
 
+  /* freed twice, or freed through another type's _free: detected, ignored, reported (the
+   * library keeps a registry of live handles; valgrind would flag any heap corruption) */
+  {
+    tsk_model* m2 = NULL;
+    tsk_dynamics* d2 = NULL;
+    tsk_controller* c2 = NULL;
+    tsk_simulator* s2 = NULL;
+    tsk_library* lib2 = NULL;
+    tsk_moving_average* ma2 = NULL;
+    tsk_bridge* br2 = NULL;
+    tsk_bridge_config bc;
+    const double p3[3] = {0.3, 0.0, 0.5}, q4[4] = {1, 0, 0, 0};
+    CHECK(tsk_model_new_panda(&m2) == TSK_OK && tsk_dynamics_new(m2, &d2) == TSK_OK);
+    CHECK(tsk_controller_new_panda(m2, &c2) == TSK_OK && tsk_simulator_new(m2, READY, 7, NAN, &s2) == TSK_OK);
+    CHECK(tsk_library_new(&lib2) == TSK_OK && tsk_moving_average_new(4, 3, &ma2) == TSK_OK);
+    CHECK(tsk_bridge_config_default(&bc) == TSK_OK && tsk_bridge_new(&bc, p3, q4, &br2) == TSK_OK);
+    tsk_dynamics_free((tsk_dynamics*)m2); /* a model passed to the dynamics' free: ignored */
+    CHECK(tsk_last_error_message(msg, sizeof msg, NULL) == TSK_OK && strstr(msg, "not a live handle") != NULL);
+    size_t nq2 = 0;
+    CHECK(tsk_model_nq(m2, &nq2) == TSK_OK && nq2 == 7); /* the model survived */
+    tsk_controller_free(c2);
+    tsk_controller_free(c2);
+    tsk_simulator_free(s2);
+    tsk_simulator_free(s2);
+    tsk_library_free(lib2);
+    tsk_library_free(lib2);
+    tsk_moving_average_free(ma2);
+    tsk_moving_average_free(ma2);
+    tsk_bridge_free(br2);
+    tsk_bridge_free(br2);
+    tsk_dynamics_free(d2);
+    tsk_dynamics_free(d2);
+    CHECK(tsk_last_error_message(msg, sizeof msg, NULL) == TSK_OK && strstr(msg, "tsk_dynamics_free: not a live handle") != NULL);
+    tsk_model_free(m2);
+    tsk_model_free(m2);
+    tsk_model_free((tsk_model*)&nq2); /* not a handle at all */
+  }
+
   tsk_dynamics_free(dmini);
   tsk_dynamics_free(dyn);
   tsk_model_free(mini);

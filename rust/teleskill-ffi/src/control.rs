@@ -99,7 +99,7 @@ pub(crate) unsafe fn new_controller(m: &teleskill_core::RobotModel, cfg: Control
     match TaskController::new(m, cfg) {
         Ok(ctrl) => {
             let input = ControlInput::at_rest(&[0.0; 7], Vector3::zeros(), UnitQuaternion::identity());
-            unsafe { *out = Box::into_raw(Box::new(tsk_controller { ctrl, input, output: ControlOutput::default() })) };
+            unsafe { *out = crate::into_handle(tsk_controller { ctrl, input, output: ControlOutput::default() }) };
             tsk_status::TSK_OK
         }
         Err(e) => {
@@ -324,7 +324,7 @@ unsafe fn new_simulator(model: *const tsk_model, cfg: Result<SimConfig, tsk_stat
     };
     match Simulator::new(m, cfg, q0) {
         Ok(sim) => {
-            unsafe { *out = Box::into_raw(Box::new(tsk_simulator { sim })) };
+            unsafe { *out = crate::into_handle(tsk_simulator { sim }) };
             tsk_status::TSK_OK
         }
         Err(e) => tsk_status::from(&e),

@@ -122,7 +122,7 @@ pub unsafe extern "C" fn tsk_dynamics_new(model: *const tsk_model, out: *mut *mu
             }
         };
         let handle = tsk_dynamics { ws, nq: m.nq(), n_bodies: m.n_bodies() };
-        unsafe { *out = Box::into_raw(Box::new(handle)) };
+        unsafe { *out = crate::into_handle(handle) };
         tsk_status::TSK_OK
     })
 }

@@ -72,7 +72,7 @@ pub unsafe extern "C" fn tsk_ft_filter_new(dt: f64, q: *const f64, r: *const f64
         let gate = if gate > 0.0 { Gate::Mahalanobis(gate) } else { Gate::Off };
         match KalmanFilter::new(model, initial, gate) {
             Ok(f) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_ft_filter { inner: FtKalman::Constant(f) })) };
+                unsafe { *out = crate::into_handle(tsk_ft_filter { inner: FtKalman::Constant(f) }) };
                 tsk_status::TSK_OK
             }
             Err(e) => filter_error(e),
@@ -140,7 +140,7 @@ pub unsafe extern "C" fn tsk_lowpass6_new(sample_time: f64, cutoff_hz: f64, out:
         }
         match FrankaLowPass::<6>::new(sample_time, cutoff_hz) {
             Ok(f) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_lowpass6 { inner: f })) };
+                unsafe { *out = crate::into_handle(tsk_lowpass6 { inner: f }) };
                 tsk_status::TSK_OK
             }
             Err(e) => filter_error(e),
@@ -334,7 +334,7 @@ pub unsafe extern "C" fn tsk_emg_new(config: *const tsk_emg_config, out: *mut *m
         };
         match teleskill_filters::emg::EmgProcessor::new(cfg) {
             Ok(p) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_emg { inner: p })) };
+                unsafe { *out = crate::into_handle(tsk_emg { inner: p }) };
                 tsk_status::TSK_OK
             }
             Err(e) => filter_error(e),

@@ -102,7 +102,7 @@ fn new_biquad(coeffs: Result<Biquad, teleskill_filters::Error>, init: i32, chann
     }
     match coeffs.and_then(|c| BiquadFilter::new(c, init)) {
         Ok(f) => {
-            unsafe { *out = Box::into_raw(Box::new(tsk_biquad { inner: f, channels })) };
+            unsafe { *out = crate::into_handle(tsk_biquad { inner: f, channels }) };
             tsk_status::TSK_OK
         }
         Err(e) => filter_error(e),
@@ -233,7 +233,7 @@ pub unsafe extern "C" fn tsk_moving_average_new(window: usize, channels: usize, 
         }
         match MovingAverage::<LANES>::new(window) {
             Ok(f) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_moving_average { inner: f, channels })) };
+                unsafe { *out = crate::into_handle(tsk_moving_average { inner: f, channels }) };
                 tsk_status::TSK_OK
             }
             Err(e) => filter_error(e),
@@ -347,7 +347,7 @@ pub unsafe extern "C" fn tsk_critically_damped_new(
         let cfg = unsafe { *config }.to_core();
         match CriticallyDampedFilter::new(cfg, SVector::from(x0)) {
             Ok(f) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_critically_damped { inner: f, config: cfg, channels })) };
+                unsafe { *out = crate::into_handle(tsk_critically_damped { inner: f, config: cfg, channels }) };
                 tsk_status::TSK_OK
             }
             Err(e) => filter_error(e),
@@ -489,7 +489,7 @@ pub unsafe extern "C" fn tsk_jerk_limited_new(
         let cfg = unsafe { *config }.to_core();
         match JerkLimitedFilter::new(cfg, SVector::from(x0)) {
             Ok(f) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_jerk_limited { inner: f, config: cfg, channels })) };
+                unsafe { *out = crate::into_handle(tsk_jerk_limited { inner: f, config: cfg, channels }) };
                 tsk_status::TSK_OK
             }
             Err(e) => filter_error(e),

@@ -154,7 +154,7 @@ pub unsafe extern "C" fn tsk_ft_filter_new_with_config(config: *const tsk_ft_kal
         }
         match build_kalman(unsafe { &*config }) {
             Ok(k) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_ft_filter { inner: k })) };
+                unsafe { *out = crate::into_handle(tsk_ft_filter { inner: k }) };
                 tsk_status::TSK_OK
             }
             Err(e) => e,
@@ -454,7 +454,7 @@ pub unsafe extern "C" fn tsk_wrench_pipeline_new(config: *const tsk_wrench_confi
         };
         match pipe {
             Ok(p) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_wrench_pipeline { inner: p })) };
+                unsafe { *out = crate::into_handle(tsk_wrench_pipeline { inner: p }) };
                 tsk_status::TSK_OK
             }
             Err(e) => filter_error(e),
@@ -613,7 +613,7 @@ pub unsafe extern "C" fn tsk_franka_wrench_filter_new(config: *const tsk_ft_kalm
         };
         match f {
             Ok(f) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_franka_wrench_filter { inner: f })) };
+                unsafe { *out = crate::into_handle(tsk_franka_wrench_filter { inner: f }) };
                 tsk_status::TSK_OK
             }
             Err(e) => filter_error(e),

@@ -103,14 +103,47 @@ pub unsafe extern "C" fn tsk_last_error_message(buf: *mut c_char, len: usize, wr
     })
 }
 
-/// Drops a handle made by `Box::into_raw` in this crate; NULL is a no-op; a panic in a
-/// destructor is contained. Every `tsk_*_free` goes through here.
-pub(crate) unsafe fn free_handle<T>(handle: *mut T) {
+/// Addresses and types of the handles this library has handed out and not yet released.
+/// Consulted only by constructors and `_free` calls (never on the 1 kHz path), so that freeing
+/// a handle twice, or through the `_free` of another type, is caught instead of corrupting the
+/// heap. It cannot catch every misuse: once an address is reused by a new handle of the same
+/// type, a stale pointer to it is indistinguishable from the new one.
+static LIVE_HANDLES: std::sync::Mutex<Option<std::collections::HashSet<(usize, std::any::TypeId)>>> = std::sync::Mutex::new(None);
+
+fn live_handles() -> std::sync::MutexGuard<'static, Option<std::collections::HashSet<(usize, std::any::TypeId)>>> {
+    // a panic while the lock was held cannot leave the set half-updated: recover it
+    LIVE_HANDLES.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Boxes `value` as a C handle and records it as live. Every `tsk_*_new…` goes through here.
+pub(crate) fn into_handle<T: 'static>(value: T) -> *mut T {
+    let handle = Box::into_raw(Box::new(value));
+    live_handles().get_or_insert_with(Default::default).insert((handle as usize, std::any::TypeId::of::<T>()));
+    handle
+}
+
+/// Drops a handle made by [`into_handle`]; NULL is a no-op. A pointer that is not a live handle
+/// of this type (already freed, or another type's) is left alone and reported through
+/// tsk_last_error_message. A panic in a destructor is contained. Every `tsk_*_free` goes
+/// through here.
+pub(crate) unsafe fn free_handle<T: 'static>(handle: *mut T) {
     if handle.is_null() {
         return;
     }
+    let known = {
+        let mut live = live_handles();
+        let known = live.as_mut().is_some_and(|set| set.remove(&(handle as usize, std::any::TypeId::of::<T>())));
+        if live.as_ref().is_some_and(|set| set.is_empty()) {
+            *live = None; // all released: give the storage back (a clean exit leaks nothing)
+        }
+        known
+    };
+    if !known {
+        set_last_error(format!("{}_free: not a live handle (freed twice, or a handle of another type); ignored", std::any::type_name::<T>().rsplit("::").next().unwrap_or("tsk")));
+        return;
+    }
     let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        // SAFETY: the caller passes a pointer from Box::into_raw and does not use it afterwards.
+        // SAFETY: the pointer came from into_handle (it was live) and is now unregistered.
         drop(unsafe { Box::from_raw(handle) });
     }));
 }

@@ -17,7 +17,7 @@ pub struct tsk_model {
 
 fn store(model: RobotModel, out: *mut *mut tsk_model) -> tsk_status {
     // SAFETY: `out` was checked non-NULL by the caller.
-    unsafe { *out = Box::into_raw(Box::new(tsk_model { inner: model })) };
+    unsafe { *out = crate::into_handle(tsk_model { inner: model }) };
     tsk_status::TSK_OK
 }
 

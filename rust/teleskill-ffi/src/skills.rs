@@ -214,7 +214,7 @@ pub struct tsk_skill {
 }
 
 pub(crate) fn new_skill(skill: Skill) -> *mut tsk_skill {
-    Box::into_raw(Box::new(tsk_skill { inner: skill }))
+    crate::into_handle(tsk_skill { inner: skill })
 }
 
 /// Loads a skill file. Corrupt, truncated or future-version files give TSK_ERR_SKILL_FILE with
@@ -478,7 +478,7 @@ unsafe fn new_dmp(skill: *const tsk_skill, cfg: &DmpConfig, start: *const f64, g
         return skill_error(e);
     }
     let output = dmp.output();
-    unsafe { *out = Box::into_raw(Box::new(tsk_dmp { dmp, output })) };
+    unsafe { *out = crate::into_handle(tsk_dmp { dmp, output }) };
     tsk_status::TSK_OK
 }
 

@@ -200,7 +200,7 @@ pub unsafe extern "C" fn tsk_bt_new(nodes: *const tsk_bt_node, n_nodes: usize, c
         };
         match d.validate().and_then(|()| d.build(root)) {
             Ok(tree) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_bt { inner: tree, n_nodes })) };
+                unsafe { *out = crate::into_handle(tsk_bt { inner: tree, n_nodes }) };
                 tsk_status::TSK_OK
             }
             Err((status, message)) => fail(status, message),

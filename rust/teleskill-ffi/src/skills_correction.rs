@@ -92,7 +92,7 @@ pub unsafe extern "C" fn tsk_correction_new(skill: *const tsk_skill, config: *co
             Ok(d) => d,
             Err(e) => return skill_error(e),
         };
-        unsafe { *out = Box::into_raw(Box::new(tsk_correction { skill, term, dynamics })) };
+        unsafe { *out = crate::into_handle(tsk_correction { skill, term, dynamics }) };
         tsk_status::TSK_OK
     })
 }

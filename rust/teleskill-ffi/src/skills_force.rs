@@ -84,7 +84,7 @@ pub unsafe extern "C" fn tsk_force_skill_fit(
         let n_basis = if n_basis == 0 { teleskill_skills::learn::DEFAULT_BASIS } else { n_basis };
         match fit_force(&rows, dt, n_basis, mode) {
             Ok(m) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_force_skill { model: Arc::new(m), dims })) };
+                unsafe { *out = crate::into_handle(tsk_force_skill { model: Arc::new(m), dims }) };
                 tsk_status::TSK_OK
             }
             Err(e) => skill_error(e),
@@ -143,7 +143,7 @@ pub unsafe extern "C" fn tsk_force_dmp_new(skill: *const tsk_force_skill, dt: f6
         let s = unsafe { &*skill };
         match ForceDmp::new(&s.model, dt, (duration > 0.0).then_some(duration)) {
             Ok(d) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_force_dmp { model: Arc::clone(&s.model), dims: s.dims, inner: d })) };
+                unsafe { *out = crate::into_handle(tsk_force_dmp { model: Arc::clone(&s.model), dims: s.dims, inner: d }) };
                 tsk_status::TSK_OK
             }
             Err(e) => skill_error(e),

@@ -14,7 +14,7 @@ pub struct tsk_library {
 }
 
 fn boxed(inner: SkillLibrary) -> *mut tsk_library {
-    Box::into_raw(Box::new(tsk_library { inner }))
+    crate::into_handle(tsk_library { inner })
 }
 
 /// An empty library.

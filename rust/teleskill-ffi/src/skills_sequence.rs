@@ -84,7 +84,7 @@ pub unsafe extern "C" fn tsk_sequence_new(
         match Sequence::new(&models, &seq_items, &start, &config) {
             Ok(inner) => {
                 let h = tsk_sequence { models, items: seq_items, config, inner, output: start_output(&start) };
-                unsafe { *out = Box::into_raw(Box::new(h)) };
+                unsafe { *out = crate::into_handle(h) };
                 tsk_status::TSK_OK
             }
             Err(e) => skill_error(e),

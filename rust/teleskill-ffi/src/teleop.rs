@@ -143,7 +143,7 @@ pub unsafe extern "C" fn tsk_bridge_new(config: *const tsk_bridge_config, positi
         };
         match TargetBridge::new(cfg, p, q) {
             Ok(b) => {
-                unsafe { *out = Box::into_raw(Box::new(tsk_bridge { inner: b })) };
+                unsafe { *out = crate::into_handle(tsk_bridge { inner: b }) };
                 tsk_status::TSK_OK
             }
             Err(e) => {
@@ -293,7 +293,7 @@ pub unsafe extern "C" fn tsk_teleop_mapping_new(
             return tsk_status::TSK_ERR_INVALID_PARAMETER;
         }
         let m = TeleopMapping::new(r, position_scale, orientation_scale, p, q);
-        unsafe { *out = Box::into_raw(Box::new(tsk_teleop_mapping { inner: m })) };
+        unsafe { *out = crate::into_handle(tsk_teleop_mapping { inner: m }) };
         tsk_status::TSK_OK
     })
 }
@@ -392,7 +392,7 @@ pub unsafe extern "C" fn tsk_spacemouse_new(config: *const tsk_spacemouse_config
         s.linear_scale = c.linear_scale;
         s.angular_scale = c.angular_scale;
         s.device_rotation = r;
-        unsafe { *out = Box::into_raw(Box::new(tsk_spacemouse { inner: s })) };
+        unsafe { *out = crate::into_handle(tsk_spacemouse { inner: s }) };
         tsk_status::TSK_OK
     })
 }
