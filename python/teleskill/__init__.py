@@ -8,6 +8,14 @@
 
 Errors raise teleskill.TeleskillError (with .status and the library's message); bad sizes and
 NaN inputs are refused before anything is computed.
+
+Threads: the stateful objects (Controller, Simulator, Bridge, TeleopMapping, SpaceMouse,
+Dynamics, every filter, Dmp, Sequence, BehaviorTree, Correction, ForceDmp, and the config views)
+are not thread-safe: use one object per thread or your own lock. cffi releases the GIL during
+every C call, so two Python threads stepping the same object would race inside the library
+(memory corruption, not just wrong numbers); no lock is taken for you on the 1 kHz path.
+Immutable objects (Skill, ForceSkill) and a Model that is not being modified may be shared;
+SkillLibrary may be read concurrently but `insert`/`remove` need exclusive access.
 """
 from ._core import TeleskillError, constants, ffi, lib, version
 from .control import *  # noqa: F401,F403

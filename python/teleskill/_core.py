@@ -68,12 +68,32 @@ def _vector(x, n: int, name: str) -> np.ndarray:
     return a
 
 
+def _buffer_check(a, name: str) -> None:
+    # A real check, not an assert: it must hold under `python -O` too (C reads len(a) doubles).
+    if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous):
+        what = f"{type(a).__name__} {getattr(a, 'dtype', '')}".strip()
+        raise TypeError(f"{name}: internal error, expected a C-contiguous float64 ndarray, got {what}")
+
+
 def _ptr(a: np.ndarray):
-    return ffi.cast("const double *", ffi.from_buffer(a))
+    """A `double[]` over the contiguous float64 array `a`, for a `const double *` parameter.
 
-
+    The cdata keeps `a` alive for as long as it exists itself (here: until the C call it is an
+    argument of returns), so `_ptr(_vector(x, …))` written inline is safe even when `_vector`
+    made a fresh array from a list or a float32/int array. (A `ffi.cast` of `ffi.from_buffer(a)`
+    is not: the cast pointer drops that reference and the temporary could be freed before C
+    reads it.)"""
+    _buffer_check(a, "_ptr")
+    return ffi.from_buffer("double[]", a)
 
 
 def _out_ptr(a: np.ndarray):
-    """A writable double* into a contiguous float64 array."""
-    return ffi.cast("double *", ffi.from_buffer(a))
+    """A writable `double[]` over the contiguous float64 array `a` (kept alive like `_ptr`)."""
+    _buffer_check(a, "_out_ptr")
+    return ffi.from_buffer("double[]", a, require_writable=True)
+
+
+def _out_type(fn, index: int):
+    """A new C object of the type the output parameter `index` of `fn` points to (so an output
+    declared `bool *` or `tsk_bool *` is allocated with the header's own type)."""
+    return ffi.new(ffi.typeof(fn).args[index])

@@ -1,19 +1,81 @@
 """Task controller (full configuration), simulator, target bridge and teleoperation."""
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-from ._core import TeleskillError, _check, _out_ptr, _ptr, _vector, constants, ffi, lib
+from ._core import TeleskillError, _check, _out_ptr, _out_type, _ptr, _vector, constants, ffi, lib
 from .dynamics import Model
 
 __all__ = ["Controller", "ControllerConfig", "Simulator", "SimulatorConfig", "Bridge", "BridgeConfig", "TeleopMapping",
            "SpaceMouse", "SpaceMouseConfig", "follower_force", "leader_feedback"]
 
 
+#: C element types read as NumPy/Python bools. cffi reports a typedef by what it resolves to, so
+#: the header's `tsk_bool` (a `uint8_t`: 0 false, any other value true) shows as "uint8_t"; the
+#: structs have no other uint8_t fields (tests/python/test_python_robustness.py checks that).
+_BOOL_CNAMES = ("_Bool", "bool", "tsk_bool", "uint8_t")
+_FLOAT_CNAMES = ("double", "float")
+
+
+def _is_bool(ctype) -> bool:
+    return ctype.kind == "primitive" and ctype.cname in _BOOL_CNAMES
+
+
+def _bad_value(name: str, what: str, value) -> TeleskillError:
+    return TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER), f"{name}: expected {what}, got {value!r}")
+
+
+def _c_scalar(ctype, value, name: str):
+    """`value` (a Python or NumPy scalar, or a 0-d array) as the Python value for a C scalar of
+    type `ctype`: bool for bool/tsk_bool, float for double, int for integers and enums."""
+    a = np.asarray(value)
+    if a.ndim != 0:
+        raise TeleskillError(int(lib.TSK_ERR_SIZE_MISMATCH), f"{name}: expected a single value, got shape {a.shape}")
+    kind = a.dtype.kind
+    if _is_bool(ctype):
+        if kind not in "biu":
+            raise _bad_value(name, "a truth value (bool or integer)", value)
+        return bool(a)
+    if ctype.kind == "primitive" and ctype.cname in _FLOAT_CNAMES:
+        if kind not in "biuf":
+            raise _bad_value(name, "a number", value)
+        return float(a)
+    if kind not in "biu":
+        raise _bad_value(name, f"an integer ({ctype.cname})", value)
+    return int(a)
+
+
+def _c_array(ctype, value, name: str) -> list:
+    """`value` (any sequence or array, raveled) as the list for a C array field of type `ctype`."""
+    if _is_bool(ctype.item):
+        a = np.asarray(value).ravel()
+        if a.size and a.dtype.kind not in "biu":
+            raise _bad_value(name, "truth values (bools or integers)", value)
+        vals = [bool(v) for v in a.tolist()]
+    else:
+        try:
+            vals = np.asarray(value, dtype=np.float64).ravel().tolist()
+        except (TypeError, ValueError):
+            raise _bad_value(name, "numbers", value) from None
+    if len(vals) != ctype.length:
+        raise TeleskillError(int(lib.TSK_ERR_SIZE_MISMATCH), f"{name}: expected {ctype.length} values, got {len(vals)}")
+    return vals
+
+
+@functools.lru_cache(maxsize=None)
+def _field_types(struct_type) -> dict:
+    """{field name: C type} of a struct type, in declaration order."""
+    return {name: f.type for name, f in struct_type.fields}
+
+
 class _View:
-    """Attribute view of a C struct: arrays read as NumPy copies and are assigned from any
-    sequence of the right length; nested structs read as views (so `cfg.impedance.stiffness = …`
-    writes into the C struct)."""
+    """Attribute view of a C struct: arrays read as NumPy copies (bool arrays for `bool` /
+    `tsk_bool` fields, float64 otherwise) and are assigned from any sequence of the right length;
+    truth-value fields read as Python bools whatever their C type; nested structs read as views
+    (so `cfg.impedance.stiffness = …` writes into the C struct). Not thread-safe: a view is plain
+    memory; use one per thread or your own lock."""
 
     __slots__ = ("_c", "_owner")
 
@@ -21,31 +83,35 @@ class _View:
         object.__setattr__(self, "_c", c)
         object.__setattr__(self, "_owner", owner)  # keeps the owning allocation alive
 
+    def _types(self) -> dict:
+        return _field_types(ffi.typeof(self._c))
+
     def _fields(self):
-        return [name for name, _ in ffi.typeof(self._c).fields]
+        return list(self._types())
 
     def __getattr__(self, name):
         v = getattr(self._c, name)
-        if isinstance(v, ffi.CData):
-            kind = ffi.typeof(v).kind
-            if kind == "array":
-                items = list(v)
-                return np.array(items, dtype=bool if items and isinstance(items[0], bool) else np.float64)
-            if kind == "struct":
-                return _View(v, self._owner if self._owner is not None else self)
+        t = self._types()[name]
+        if t.kind == "array":
+            return np.array(list(v), dtype=bool if _is_bool(t.item) else np.float64)
+        if t.kind == "struct":
+            return _View(v, self._owner if self._owner is not None else self)
+        if _is_bool(t):
+            return bool(v)
         return v
 
     def __setattr__(self, name, value):
-        if name not in self._fields():
+        t = self._types().get(name)
+        if t is None:
             raise AttributeError(f"{ffi.typeof(self._c).cname} has no field {name!r}")
-        cur = getattr(self._c, name)
-        if isinstance(cur, ffi.CData) and ffi.typeof(cur).kind == "array":
-            vals = np.asarray(value).ravel().tolist()
-            if len(vals) != len(cur):
-                raise TeleskillError(int(lib.TSK_ERR_SIZE_MISMATCH), f"{name}: expected {len(cur)} values, got {len(vals)}")
-            setattr(self._c, name, vals)
+        if t.kind == "array":
+            setattr(self._c, name, _c_array(t, value, name))
+        elif t.kind == "struct":
+            if not isinstance(value, _View) or ffi.typeof(value._c) is not t:
+                raise AttributeError(f"{name} is a {t.cname} section: assign its fields (cfg.{name}.<field> = …) or another {t.cname} view")
+            setattr(self._c, name, value._c)
         else:
-            setattr(self._c, name, value)
+            setattr(self._c, name, _c_scalar(t, value, name))
 
     def to_dict(self) -> dict:
         """Plain Python values (lists for arrays): comparable and JSON-serialisable."""
@@ -115,11 +181,17 @@ class SpaceMouseConfig(_View):
 
 
 
+_CONTROL_INPUT = _field_types(ffi.typeof("tsk_control_input"))
+
+
 class Controller:
     """7-DoF Cartesian impedance / hybrid controller with null-space posture and the safety
     layer: Panda defaults, or any `ControllerConfig`. `step(**fields)` takes the
     tsk_control_input fields as keyword arguments (arrays or scalars) and returns the
-    tsk_control_output as a dict of arrays."""
+    tsk_control_output as a dict of arrays.
+
+    Not thread-safe: use one object per thread or your own lock (the C call runs without the
+    GIL, so two threads stepping one controller would race inside the library)."""
 
     def __init__(self, model: Model, config: ControllerConfig | None = None):
         out = ffi.new("tsk_controller **")
@@ -131,6 +203,12 @@ class Controller:
         self._in = ffi.new("tsk_control_input *")
         self._out = ffi.new("tsk_control_output *")
         self._in.target_orientation[0] = 1.0
+
+    @property
+    def input(self) -> _View:
+        """The persistent tsk_control_input `step` sends (a live view: reads show what the next
+        `step` will send unless overridden; writes persist like `step` keywords)."""
+        return _View(self._in[0], self._in)
 
     def set_stiffness(self, stiffness) -> None:
         k = _vector(stiffness, 6, "stiffness")
@@ -144,7 +222,8 @@ class Controller:
         return ControllerConfig(c[0], c)
 
     def reset(self) -> None:
-        """Clears latched stops, integrators and filters."""
+        """Clears latched stops, integrators and filters (the persistent input of `step` is kept:
+        pass `stop=False` to clear a stop request)."""
         _check(lib.tsk_controller_reset(self._h))
 
     def set_damping_ratio(self, ratio) -> None:
@@ -163,16 +242,30 @@ class Controller:
         return {name: int(getattr(c, name)) for name, _ in ffi.typeof("tsk_controller_counters").fields}
 
     def step(self, **fields) -> dict:
+        """One control cycle with the tsk_control_input fields given as keywords: `time`, `q`,
+        `dq`, `wrench_ext`, `target_position`, `target_orientation`, `target_velocity`,
+        `target_acceleration`, `target_time`, `desired_wrench`, `posture`, `use_posture`, `mode`,
+        `stop`. Arrays take any sequence of the right length; scalars Python or NumPy scalars
+        (`np.float64`, `np.int64`, `np.bool_`, …).
+
+        The input is persistent: it lives in this object, and every field keeps the value it was
+        last given until a later call passes it again. So `stop=True` stays requested, `mode=1`
+        stays hybrid and `use_posture=True` stays on in every following step (pass `stop=False`,
+        `mode=0`, `use_posture=False` to change them back), and a target not passed stays where
+        it was. Before the first call everything is 0 except `target_orientation` = (1, 0, 0, 0).
+        `Controller.input` shows the current values.
+
+        An unknown field name, a wrong size or a wrong kind of value raises TeleskillError before
+        anything is written or stepped."""
+        staged = []
         for name, value in fields.items():
-            if isinstance(value, (bool, int, float, np.floating)):
-                setattr(self._in, name, value)
-            else:
-                arr = np.asarray(value, dtype=np.float64).ravel()
-                dst = getattr(self._in, name)
-                if len(arr) != len(dst):
-                    raise TeleskillError(int(lib.TSK_ERR_SIZE_MISMATCH), f"{name}: expected {len(dst)} values, got {len(arr)}")
-                for i, v in enumerate(arr):
-                    dst[i] = float(v)
+            t = _CONTROL_INPUT.get(name)
+            if t is None:
+                raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER),
+                                     f"Controller.step: unknown input field {name!r}; tsk_control_input has {', '.join(_CONTROL_INPUT)}")
+            staged.append((name, _c_array(t, value, name) if t.kind == "array" else _c_scalar(t, value, name)))
+        for name, value in staged:
+            setattr(self._in, name, value)
         _check(lib.tsk_controller_step(self._h, self._in, self._out))
         o = self._out
 
@@ -190,7 +283,9 @@ class Controller:
 
 class Simulator:
     """The built-in 1 kHz simulator of a 7-DoF model (robot adds gravity; optional horizontal
-    plane at `plane_z`, or every setting through a `SimulatorConfig`)."""
+    plane at `plane_z`, or every setting through a `SimulatorConfig`).
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, model: Model, q0, plane_z: float | None = None, config: SimulatorConfig | None = None):
         q0 = _vector(q0, 7, "q0")
@@ -222,8 +317,7 @@ class Simulator:
         """(q, dq, time, measured tip wrench)."""
         q, dq, w = np.empty(7), np.empty(7), np.empty(6)
         t = ffi.new("double *")
-        _check(lib.tsk_simulator_state(self._h, ffi.cast("double *", ffi.from_buffer(q)), ffi.cast("double *", ffi.from_buffer(dq)), t,
-                                       ffi.cast("double *", ffi.from_buffer(w))))
+        _check(lib.tsk_simulator_state(self._h, _out_ptr(q), _out_ptr(dq), t, _out_ptr(w)))
         return q, dq, float(t[0]), w
 
 
@@ -233,7 +327,10 @@ def _pose_args(position, orientation):
 
 class Bridge:
     """Jerk-limited bridge from low-rate targets to a 1 kHz reference. `step(dt)` returns
-    (position, orientation wxyz, twist, acceleration)."""
+    (position, orientation wxyz, twist, acceleration).
+
+    Not thread-safe: use one object per thread or your own lock (a target producer thread and
+    the 1 kHz thread must share one lock around `set_target` and `step`)."""
 
     def __init__(self, position, orientation, config: BridgeConfig | None = None):
         config = config or BridgeConfig.default()
@@ -280,7 +377,9 @@ def leader_feedback(k_m, d_m, f_e, xdot_m) -> np.ndarray:
 
 
 class TeleopMapping:
-    """Leader-base → robot-base mapping with scaling and a clutch (re-indexes on engagement)."""
+    """Leader-base → robot-base mapping with scaling and a clutch (re-indexes on engagement).
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, base_rotation, position_scale: float, orientation_scale: float, robot_position, robot_orientation):
         r = np.ascontiguousarray(np.asarray(base_rotation, dtype=np.float64).reshape(3, 3).ravel(order="F"))
@@ -298,13 +397,15 @@ class TeleopMapping:
 
     @property
     def engaged(self) -> bool:
-        e = ffi.new("bool *")
+        e = _out_type(lib.tsk_teleop_mapping_engaged, 1)  # bool * or tsk_bool *, as the header says
         _check(lib.tsk_teleop_mapping_engaged(self._h, e))
         return bool(e[0])
 
 
 class SpaceMouse:
-    """SpaceMouse twist → target pose integration (eq 7.32) with a dead-band."""
+    """SpaceMouse twist → target pose integration (eq 7.32) with a dead-band.
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, position, orientation, config: SpaceMouseConfig | None = None):
         config = config or SpaceMouseConfig.default()

@@ -12,7 +12,9 @@ __all__ = ["Model", "Dynamics"]
 
 
 class Model:
-    """A robot model (built-in Panda or URDF chain)."""
+    """A robot model (built-in Panda or URDF chain). Reading it from several threads at once is
+    fine (Dynamics workspaces and controllers may share one); `set_end_effector` / `set_load`
+    need exclusive access: not while another thread computes with the model (your own lock)."""
 
     def __init__(self, handle):
         self._h = ffi.gc(handle, lib.tsk_model_free)
@@ -98,7 +100,9 @@ _QUANTITIES = {
 
 
 class Dynamics:
-    """Dynamics workspace for one model; results are read as NumPy arrays (copies)."""
+    """Dynamics workspace for one model; results are read as NumPy arrays (copies).
+
+    Not thread-safe: use one object per thread or your own lock (workspaces may share a model)."""
 
     def __init__(self, model: Model):
         out = ffi.new("tsk_dynamics **")
@@ -144,7 +148,7 @@ class Dynamics:
         rows, cols = ffi.new("size_t *"), ffi.new("size_t *")
         _check(lib.tsk_dynamics_quantity_shape(self._h, code, rows, cols))
         out = np.empty((rows[0], cols[0]), dtype=np.float64)
-        _check(lib.tsk_dynamics_get(self._h, code, lib.TSK_ROW_MAJOR, ffi.cast("double *", ffi.from_buffer(out)), out.size))
+        _check(lib.tsk_dynamics_get(self._h, code, lib.TSK_ROW_MAJOR, _out_ptr(out), out.size))
         return out[:, 0].copy() if cols[0] == 1 else out
 
     @property

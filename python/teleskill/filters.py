@@ -78,7 +78,7 @@ def homography(src, dst) -> np.ndarray:
     s = np.ascontiguousarray(np.asarray(src, dtype=np.float64).reshape(4, 2)).ravel()
     d = np.ascontiguousarray(np.asarray(dst, dtype=np.float64).reshape(4, 2)).ravel()
     h = np.empty(9)
-    _check(lib.tsk_homography_from_points(_ptr(s), _ptr(d), ffi.cast("double *", ffi.from_buffer(h))))
+    _check(lib.tsk_homography_from_points(_ptr(s), _ptr(d), _out_ptr(h)))
     return h.reshape(3, 3)
 
 
@@ -108,7 +108,9 @@ def _diagnostics(d) -> dict:
 class FtFilter:
     """Kalman filter for a 6-axis F/T signal (Joseph form, optional χ² gate). The constructor
     builds the constant-wrench model; `FtFilter.with_config(...)` also offers the constant-rate
-    model (state: wrench and wrench rate) and every setting of tsk_ft_kalman_config."""
+    model (state: wrench and wrench rate) and every setting of tsk_ft_kalman_config.
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, dt: float, q, r, p0: float = 1.0, gate: float = 0.0):
         qv, rv = _vector(q, 6, "q"), _vector(r, 6, "r")
@@ -132,11 +134,13 @@ class FtFilter:
         return self
 
     def step(self, z):
-        """Returns (estimate, sample_status): 0 fused, 1 non-finite (kept), 2 gated outlier."""
-        zv = _vector(z, 6, "z") if np.all(np.isfinite(np.asarray(z, dtype=float))) else np.ascontiguousarray(z, dtype=np.float64)
+        """Returns (estimate, sample_status): 0 fused, 1 non-finite (kept), 2 gated outlier.
+        `z` must hold 6 values whatever they are (a NaN reading is passed on and reported as
+        status 1; a wrong size raises TeleskillError TSK_ERR_SIZE_MISMATCH)."""
+        zv = _vector(z, 6, "z")
         est = np.empty(6)
         st = ffi.new("int32_t *")
-        _check(lib.tsk_ft_filter_step(self._h, _ptr(zv), ffi.cast("double *", ffi.from_buffer(est)), st))
+        _check(lib.tsk_ft_filter_step(self._h, _ptr(zv), _out_ptr(est), st))
         return est, int(st[0])
 
     def rate(self) -> np.ndarray:
@@ -160,7 +164,9 @@ class FtFilter:
 
 class FrankaLowPass:
     """libfranka's first-order low-pass (`franka::lowpassFilter`, gain T/(T + 1/(2π f_c))) on a
-    6-axis signal; the first sample initialises the output. 0 < cutoff_hz ≤ 1000."""
+    6-axis signal; the first sample initialises the output. 0 < cutoff_hz ≤ 1000.
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, sample_time: float, cutoff_hz: float):
         out = ffi.new("tsk_lowpass6 **")
@@ -198,7 +204,9 @@ class Emg:
     """8-channel EMG chain (Myo, 200 Hz): rectification → 2nd-order Butterworth envelope →
     normalisation between `rest` and `mvc` → co-contraction of the `agonist` / `antagonist`
     channel groups (8 booleans each) → stiffness scale, linear between `cocontraction_low` and
-    `cocontraction_high` onto [`min_scale`, `max_scale`]."""
+    `cocontraction_high` onto [`min_scale`, `max_scale`].
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, rest, mvc, agonist, antagonist, sample_time: float = 1 / 200.0, envelope_cutoff_hz: float = 4.0,
                  cocontraction_low: float = 0.1, cocontraction_high: float = 0.6, min_scale: float = 0.2, max_scale: float = 1.0):
@@ -254,7 +262,9 @@ class _Channels:
 class Biquad(_Channels):
     """A biquad in direct form II transposed (scipy `lfilter` structure) on 1…8 channels.
     `Biquad.butterworth(dt, fc)` gives scipy `butter(2, fc/(fs/2))`; `init` "zero" (lfilter
-    without zi) or "first_sample" (lfilter_zi·x[0]: no start-up transient)."""
+    without zi) or "first_sample" (lfilter_zi·x[0]: no start-up transient).
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     _step_fn = lib.tsk_biquad_step
 
@@ -295,7 +305,9 @@ class Biquad(_Channels):
 
 
 class MovingAverage(_Channels):
-    """Mean of the last `window` samples on 1…8 channels (of the samples so far until full)."""
+    """Mean of the last `window` samples on 1…8 channels (of the samples so far until full).
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     _step_fn = lib.tsk_moving_average_step
 
@@ -311,7 +323,9 @@ class MovingAverage(_Channels):
 
 class CriticallyDamped:
     """Reference filter ẍ = ω²(r − x) − 2ω ẋ with per-axis velocity/acceleration limits (thesis
-    Ch. 8 trajectory smoothing), exact under a zero-order hold. Starts at rest at `initial`."""
+    Ch. 8 trajectory smoothing), exact under a zero-order hold. Starts at rest at `initial`.
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, sample_time: float, natural_frequency: float, initial, max_velocity: float = np.inf, max_acceleration: float = np.inf):
         x0 = _array(np.atleast_1d(initial), "initial")
@@ -335,7 +349,9 @@ class CriticallyDamped:
 
 class JerkLimited:
     """Third-order reference filter (triple pole at −ω) with jerk, acceleration and velocity
-    limits per axis. Starts at rest at `initial`."""
+    limits per axis. Starts at rest at `initial`.
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, sample_time: float, natural_frequency: float, initial, max_jerk: float, max_velocity: float = np.inf,
                  max_acceleration: float = np.inf):
@@ -421,7 +437,9 @@ class WrenchPipeline:
     """F/T pipeline: tare/bias → tool-gravity compensation → Kalman filter → sensor, EE and base
     frames with covariances. `flange_t_sensor` (F_T_S) and `flange_t_ee` (F_T_EE) are 4×4 poses,
     the tool's mass [kg] and centre of mass in the flange frame [m]; `kalman` holds the keywords
-    of `FtFilter.with_config` (model, process_noise, measurement_noise, …)."""
+    of `FtFilter.with_config` (model, process_noise, measurement_noise, …).
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, flange_t_sensor=None, flange_t_ee=None, tool_mass: float = 0.0, tool_com_in_flange=None, gravity_in_base=None,
                  kalman: dict | None = None):
@@ -465,7 +483,9 @@ class WrenchPipeline:
 
 class FrankaWrenchFilter:
     """Filter for libfranka's O_F_ext_hat_K (base frame, about the stiffness frame): tare removes
-    the contact-free offset; outputs in base and EE axes. Keywords as `FtFilter.with_config`."""
+    the contact-free offset; outputs in base and EE axes. Keywords as `FtFilter.with_config`.
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, **kalman):
         c = ffi.new("tsk_ft_kalman_config *")
@@ -570,7 +590,7 @@ def mask_properties(mask) -> RegionProperties:
         raise _size_error(f"mask: expected a 2-D array, got shape {m.shape}")
     b = np.ascontiguousarray(m != 0, dtype=np.uint8)
     out = ffi.new("tsk_region_properties *")
-    _check(lib.tsk_mask_properties(ffi.cast("const uint8_t *", ffi.from_buffer(b)), b.shape[1], b.shape[0], out))
+    _check(lib.tsk_mask_properties(ffi.from_buffer("uint8_t[]", b), b.shape[1], b.shape[0], out))
     return RegionProperties._from(out[0])
 
 

@@ -78,7 +78,8 @@ class _Output:
 
 class Skill:
     """A learned skill: loaded from its JSON file (as written by `teleskill dmp fit`) or
-    learned from a demonstration array with `Skill.fit`."""
+    learned from a demonstration array with `Skill.fit`. Immutable: it may be read (rolled out,
+    saved, shared by Dmp objects) from several threads at once."""
 
     def __init__(self, path: str | Path | None = None, _handle=None):
         if _handle is None:
@@ -147,13 +148,21 @@ class Skill:
                 "demo_goal_velocity": _pose_array(i.demo_goal_velocity)}
 
     def rollout(self, start, goal, dt: float = 1e-3, duration: float = 0.0, steps: int | None = None) -> np.ndarray:
-        """Steps the composite Cartesian DMP from `start` to `goal` (7-vectors x,y,z,qw,qx,qy,qz);
-        returns an array of poses (steps × 7)."""
+        """Steps the composite Cartesian DMP from `start` to `goal` (7-vectors x,y,z,qw,qx,qy,qz)
+        at period `dt` [s] over `duration` [s] (0: the demonstration's, `info["duration"]`).
+        Returns the poses after each step (steps × 7; the start pose itself is not included).
+        By default the whole movement: round(duration / dt) steps, the rows after the first of
+        `teleskill dmp rollout`. `steps` sets the count instead (beyond the duration the DMP
+        keeps converging on the goal)."""
         s, g = _vector(start, 7, "start"), _vector(goal, 7, "goal")
         out = ffi.new("tsk_dmp **")
         _check(lib.tsk_dmp_new(self._h, float(dt), float(duration), _ptr(s), _ptr(g), out))
         dmp = ffi.gc(out[0], lib.tsk_dmp_free)
-        n = steps if steps is not None else 1
+        if steps is None:
+            total = float(duration) if float(duration) > 0.0 else self.info["duration"]
+            n = int(round(total / float(dt)))  # dt > 0 and a finite duration: checked by tsk_dmp_new
+        else:
+            n = _count(steps, "steps")
         poses = np.empty((n, 7))
         pose, twist, st = ffi.new("double[7]"), ffi.new("double[6]"), ffi.new("int32_t *")
         for k in range(n):
@@ -168,7 +177,9 @@ class Dmp(_Output):
     """A rollout of a skill's composite Cartesian DMP with every control: phase stopping
     (`phase_stop_gain` α_e, fed by `tracking_error`), temporal coupling (`temporal_coupling_gain` γ),
     a moving goal with its velocity, the 6-D coupling term of eq. 5.10, reset to a new start/goal
-    with a start velocity and online duration change. `start`/`goal` default to the demo's."""
+    with a start velocity and online duration change. `start`/`goal` default to the demo's.
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, skill: Skill, start=None, goal=None, dt: float = 1e-3, duration: float = 0.0, phase_stop_gain: float = 0.0,
                  temporal_coupling_gain: float = 0.0):
@@ -230,7 +241,9 @@ class Sequence(_Output):
     """Skills run one after the other, each starting at the previous one's pose and velocity
     (thesis eqs. 5.12–5.13). `goals[k]` is item k's goal (default: its skill's demo goal);
     `items` (a list of (skill index, goal)) may reuse skills; `start` defaults to the first item's
-    demo start. The sequence keeps copies of the skills."""
+    demo start. The sequence keeps copies of the skills.
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, skills, goals=None, start=None, dt: float = 1e-3, items=None, phase_stop_gain: float = 0.0,
                  temporal_coupling_gain: float = 0.0):
@@ -315,7 +328,11 @@ class BehaviorTree:
     `tick(leaf)` calls `leaf(leaf_id, kind)` (kind "condition" or "action") for every leaf reached:
     conditions answer True/False (or SUCCESS/FAILURE), actions SUCCESS, FAILURE or RUNNING (or
     "success", "failure", "running"). An exception or another answer raises TeleskillError
-    (status TSK_ERR_BT_LEAF, the exception as its cause) and resets the tree."""
+    (status TSK_ERR_BT_LEAF, the exception as its cause) and resets the tree.
+
+    A leaf must not tick or reset the tree that is calling it: that raises TeleskillError
+    (TSK_ERR_INVALID_PARAMETER) inside the leaf, without reaching the library, and so fails the
+    outer tick. Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, nodes, root: int = 0):
         nodes = list(nodes)
@@ -336,7 +353,11 @@ class BehaviorTree:
         _check(lib.tsk_bt_new(c_nodes, len(nodes), c_children, len(children), int(root), out))
         self._h = ffi.gc(out[0], lib.tsk_bt_free)
         self._leaf, self._error = None, None
+        self._ticking = False  # set while tsk_bt_tick runs: a leaf must not tick or reset this tree
         self._result = ffi.new("tsk_bt_status *")
+        n = ffi.new("size_t *")
+        _check(lib.tsk_bt_node_count(self._h, n))
+        self._len = int(n[0])  # fixed at creation; read here so len() never enters C during a tick
 
         def on_error(exc_type, exc, tb):
             self._error = exc
@@ -354,13 +375,23 @@ class BehaviorTree:
 
         self._trampoline = trampoline  # kept alive with the tree
 
+    def _not_ticking(self, what: str) -> None:
+        # tsk_bt_tick holds the tree mutably while it calls the leaves: a nested tick or reset
+        # would be a second mutable use of it inside the library (undefined behaviour).
+        if self._ticking:
+            raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER),
+                                 f"BehaviorTree.{what} called while the tree is ticking (from one of its leaves, or another thread)")
+
     def tick(self, leaf) -> int:
         """One tick from the root; returns SUCCESS, FAILURE or RUNNING."""
+        self._not_ticking("tick")
+        self._ticking = True
         self._leaf, self._error = leaf, None
         try:
             status = lib.tsk_bt_tick(self._h, self._trampoline, ffi.NULL, self._result)
         finally:
             self._leaf = None
+            self._ticking = False
         if status == lib.TSK_ERR_BT_LEAF and self._error is not None:
             error, self._error = self._error, None
             raise TeleskillError(int(status), f"behaviour-tree leaf raised {error!r}; the tree was reset") from error
@@ -369,19 +400,20 @@ class BehaviorTree:
 
     def reset(self) -> None:
         """Clears the composites' memory: the next tick starts from the first children."""
+        self._not_ticking("reset")
         _check(lib.tsk_bt_reset(self._h))
 
     def __len__(self) -> int:
-        n = ffi.new("size_t *")
-        _check(lib.tsk_bt_node_count(self._h, n))
-        return int(n[0])
+        return self._len
 
 
 class Correction:
     """Human correction of a skill (thesis eqs. 5.10–5.11, 5.21–5.22): the operator's input u
     drives δÿ + b_c δẏ + k_c δy = u (`input`), the interaction term H is learned online from the
     corrections (`update`), evaluated for the rollout's coupling term (`eval`) and folded into a new
-    skill (`fold`). `mask`: the corrected DoFs, 6 booleans (x, y, z, rx, ry, rz) or a bit mask."""
+    skill (`fold`). `mask`: the corrected DoFs, 6 booleans (x, y, z, rx, ry, rz) or a bit mask.
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, skill: Skill, mask=0x3F, forgetting: float = 0.999, p0: float = 1e3, stiffness: float = 100.0, damping: float = 20.0):
         c = ffi.new("tsk_correction_config *")
@@ -445,7 +477,7 @@ class Correction:
 
 class ForceSkill:
     """A learned force/wrench profile of 1–6 components (kept in memory: the skill file format is
-    for motion). Fit with `ForceSkill.fit`."""
+    for motion). Fit with `ForceSkill.fit`. Immutable: safe to read from several threads."""
 
     def __init__(self, _handle, dims: int):
         self._h = ffi.gc(_handle, lib.tsk_force_skill_free)
@@ -475,7 +507,9 @@ class ForceSkill:
 
 
 class ForceDmp:
-    """Rollout of a ForceSkill at period `dt` [s] over `duration` [s] (0: the demonstration's)."""
+    """Rollout of a ForceSkill at period `dt` [s] over `duration` [s] (0: the demonstration's).
+
+    Not thread-safe: use one object per thread or your own lock."""
 
     def __init__(self, skill: ForceSkill, dt: float = 1e-3, duration: float = 0.0):
         out = ffi.new("tsk_force_dmp **")
@@ -505,7 +539,10 @@ class ForceDmp:
 
 class SkillLibrary:
     """Named skills in one versioned JSON file (`teleskill-skill-library` v1). Corrupt,
-    truncated or future-version files raise TeleskillError (TSK_ERR_SKILL_FILE)."""
+    truncated or future-version files raise TeleskillError (TSK_ERR_SKILL_FILE).
+
+    Reading (len, names, get, save) from several threads at once is fine; `insert` and `remove`
+    need exclusive access (your own lock)."""
 
     def __init__(self, path: str | Path | None = None):
         out = ffi.new("tsk_library **")

@@ -152,8 +152,11 @@ def test_skill_rollout_through_the_abi_matches_the_cli(tmp_path):
     run_teleskill("dmp", "rollout", "--skill", skill_path, "--start", ",".join(map(str, start)),
                   "--goal", ",".join(map(str, goal)), "--dt", "0.001", "--duration", "2.0", "--out", traj)
     cli = np.loadtxt(traj, delimiter=",", skiprows=1)
-    ours = teleskill.Skill(skill_path).rollout(start, goal, dt=1e-3, duration=2.0, steps=len(cli) - 1)
-    # the CLI's first row is the start pose; the ABI returns the poses after each step
+    ours = teleskill.Skill(skill_path).rollout(start, goal, dt=1e-3, duration=2.0)
+    # the CLI's first row is the start pose; the ABI returns the poses after each step, by
+    # default over the whole duration like the CLI
+    assert ours.shape == (len(cli) - 1, 7)
+    assert np.array_equal(teleskill.Skill(skill_path).rollout(start, goal), ours)  # the demo's duration is 2 s too
     assert np.max(np.abs(ours[:, :3] - cli[1:, 1:4])) < 1e-9
     assert np.max(np.abs(np.abs(np.sum(ours[:, 3:] * cli[1:, 4:8], axis=1)) - 1.0)) < 1e-9
     assert np.linalg.norm(ours[-1, :3] - goal[:3]) < 1e-3
