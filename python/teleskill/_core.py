@@ -24,10 +24,11 @@ def _cdef_from_header(text: str) -> str:
 
 def _constants_from_header(text: str) -> dict:
     """The header's integer #define constants (TSK_SAFETY_*, TSK_FRAME_*, …), evaluated: cffi's
-    cdef accepts only plain literals, and these are written as shifts."""
+    cdef accepts only plain literals, and these are written as shifts (or negative, like
+    TSK_DMP_NON_FINITE)."""
     out = {}
-    for name, expr in re.findall(r"^#define (TSK_\w+) (\(?[0-9 <|()]+\)?)\s*$", text, flags=re.M):
-        out[name] = int(eval(expr, {"__builtins__": {}}))  # digits, spaces, <<, | and parentheses only
+    for name, expr in re.findall(r"^#define (TSK_\w+) (-?\(?[0-9 <|()]+\)?)\s*$", text, flags=re.M):
+        out[name] = int(eval(expr, {"__builtins__": {}}))  # digits, spaces, <<, |, a leading minus and parentheses only
     return out
 
 
