@@ -230,6 +230,13 @@ class Controller:
         z = _vector(ratio, 6, "ratio")
         _check(lib.tsk_controller_set_damping_ratio(self._h, _ptr(z), 6))
 
+    def set_load(self, mass: float, com, inertia) -> None:
+        """libfranka-style load (m_load, F_x_Cload, I_load about the centre of mass) on the
+        controller's own model copy (the controller copies its model when it is made)."""
+        c = _vector(com, 3, "com")
+        i = np.ascontiguousarray(np.asarray(inertia, dtype=np.float64).reshape(3, 3).ravel(order="F"))
+        _check(lib.tsk_controller_set_load(self._h, float(mass), _ptr(c), _ptr(i)))
+
     def set_last_sent(self, tau) -> None:
         """The torque the robot applies now, so the first command is rate-limited from it."""
         t = _vector(tau, 7, "tau")
@@ -301,6 +308,12 @@ class Simulator:
     def step(self, tau) -> None:
         t = _vector(tau, 7, "tau")
         _check(lib.tsk_simulator_step(self._h, _ptr(t), 7))
+
+    def set_load(self, mass: float, com, inertia) -> None:
+        """The simulated arm's load (same convention as Controller.set_load)."""
+        c = _vector(com, 3, "com")
+        i = np.ascontiguousarray(np.asarray(inertia, dtype=np.float64).reshape(3, 3).ravel(order="F"))
+        _check(lib.tsk_simulator_set_load(self._h, float(mass), _ptr(c), _ptr(i)))
 
     def set_external_wrench(self, wrench) -> None:
         """Wrench the outside world applies at the tip origin, base axes [N, N·m]; held."""

@@ -38,7 +38,8 @@ int main(void) {
   char msg[256];
   size_t written = 0;
   CHECK(tsk_last_error_message(NULL, 10, &written) == TSK_ERR_NULL_POINTER);
-  CHECK(tsk_last_error_message(msg, 0, &written) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_last_error_message(msg, 0, &written) == TSK_ERR_SIZE_MISMATCH);
+  CHECK(tsk_last_error_message(NULL, 0, NULL) == TSK_ERR_NULL_POINTER);
 
   /* models: NULL and malformed inputs */
   tsk_model_free(NULL);
@@ -51,6 +52,26 @@ int main(void) {
   CHECK(strstr(msg, "document") != NULL && written == strlen(msg));
   CHECK(tsk_last_error_message(msg, 5, &written) == TSK_OK); /* truncation */
   CHECK(strlen(msg) == 4 && written > 4);
+  size_t needed = 0;
+  CHECK(tsk_last_error_message(NULL, 0, &needed) == TSK_OK && needed == written); /* length query */
+  /* a call that succeeds clears the detail of the earlier failure */
+  tsk_model* probe_model = NULL;
+  CHECK(tsk_model_new_panda(&probe_model) == TSK_OK);
+  CHECK(tsk_last_error_message(NULL, 0, &needed) == TSK_OK && needed == 0);
+  /* a workspace refuses another model handle even of the same shape */
+  {
+    tsk_model* other = NULL;
+    tsk_dynamics* dw = NULL;
+    const double z7[7] = {0};
+    CHECK(tsk_model_new_panda(&other) == TSK_OK && tsk_dynamics_new(probe_model, &dw) == TSK_OK);
+    CHECK(tsk_dynamics_pipeline(dw, other, READY, 7, z7, 7) == TSK_ERR_WRONG_MODEL);
+    CHECK(tsk_dynamics_pipeline(dw, probe_model, READY, 7, z7, 7) == TSK_OK);
+    double t16[16];
+    CHECK(tsk_dynamics_frame_pose(dw, other, 0, TSK_ROW_MAJOR, t16, 16) == TSK_ERR_WRONG_MODEL);
+    tsk_dynamics_free(dw);
+    tsk_model_free(other);
+  }
+  tsk_model_free(probe_model);
   CHECK(tsk_model_new_from_urdf_string(MINI_URDF, "nope", NULL, NULL, 0, &bad) == TSK_ERR_URDF);
   CHECK(tsk_model_new_from_urdf_string(NULL, "c", NULL, NULL, 0, &bad) == TSK_ERR_NULL_POINTER);
   CHECK(tsk_model_new_from_urdf_string(MINI_URDF, NULL, NULL, NULL, 0, &bad) == TSK_ERR_NULL_POINTER);
@@ -60,7 +81,8 @@ int main(void) {
   CHECK(tsk_model_new_from_urdf_file("/nonexistent/teleskill.urdf", "c", NULL, NULL, 0, &bad) == TSK_ERR_IO);
   const char* lock_names[] = {"j2"};
   const double lock_nan[] = {NAN};
-  CHECK(tsk_model_new_from_urdf_string(MINI_URDF, "c", lock_names, lock_nan, 1, &bad) == TSK_ERR_URDF);
+  CHECK(tsk_model_new_from_urdf_string(MINI_URDF, "c", lock_names, lock_nan, 1, &bad) == TSK_ERR_NON_FINITE);
+  CHECK(tsk_last_error_message(msg, sizeof msg, NULL) == TSK_OK && strstr(msg, "j2") != NULL);
   CHECK(bad == (tsk_model*)0x1);
 
   tsk_model* mini = NULL;

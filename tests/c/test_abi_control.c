@@ -107,6 +107,55 @@ static void config_checks(const tsk_model* panda, const tsk_model* two_dof) {
   CHECK(worst <= 0.9 + 1e-12 && worst > 0.5); /* moved towards the law's torque, by at most one tick */
   CHECK((out.safety_flags & TSK_SAFETY_RATE_LIMITED) != 0);
   CHECK(out.stiffness[1] > 1234.4 && out.stiffness[1] < 1234.6); /* gains unchanged by a step */
+  /* an unknown mode is refused without touching the output; any non-zero tsk_bool is true */
+  tsk_control_output kept = out;
+  in.mode = 7;
+  CHECK(tsk_controller_step(c, &in, &out) == TSK_ERR_INVALID_PARAMETER && memcmp(&kept, &out, sizeof out) == 0);
+  in.mode = TSK_MODE_IMPEDANCE;
+  in.stop = 2;
+  CHECK(tsk_controller_step(c, &in, &out) == TSK_OK && out.status == TSK_CTRL_RAMPING_DOWN);
+  CHECK(tsk_controller_reset(c) == TSK_OK);
+  in.stop = 0;
+  tsk_controller_free(c);
+
+  /* a load set on the controller's model copy: with gravity compensation on, the torque at rest
+   * on target changes by exactly the change of g(q) that a model with that load predicts */
+  tsk_controller_config gcfg = cfg;
+  gcfg.gravity_compensation = 1;
+  gcfg.safety.tau_rate_max = 100.0; /* no rate limiting in this comparison */
+  CHECK(tsk_controller_new(panda, &gcfg, &c) == TSK_OK);
+  memset(&in, 0, sizeof in);
+  memcpy(in.q, READY, sizeof in.q);
+  in.target_orientation[0] = 1.0;
+  CHECK(tsk_controller_step(c, &in, &out) == TSK_OK);
+  memcpy(in.target_position, out.position, sizeof in.target_position);
+  memcpy(in.target_orientation, out.orientation, sizeof in.target_orientation);
+  CHECK(tsk_controller_step(c, &in, &out) == TSK_OK);
+  double tau_free[7];
+  memcpy(tau_free, out.tau, sizeof tau_free);
+  const double com[3] = {0.0, 0.0, 0.05}, inertia[9] = {1e-3, 0, 0, 0, 1e-3, 0, 0, 0, 1e-3}, nan3[3] = {0, NAN, 0};
+  CHECK(tsk_controller_set_load(NULL, 1.0, com, inertia) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_controller_set_load(c, 1.0, nan3, inertia) == TSK_ERR_NON_FINITE);
+  CHECK(tsk_controller_set_load(c, -1.0, com, inertia) == TSK_ERR_MODEL);
+  CHECK(tsk_controller_set_load(c, 1.0, com, inertia) == TSK_OK);
+  CHECK(tsk_controller_step(c, &in, &out) == TSK_OK);
+  tsk_model* loaded = NULL;
+  tsk_dynamics* dl = NULL;
+  double g0[7], g1[7];
+  const double zero7[7] = {0};
+  CHECK(tsk_model_new_panda(&loaded) == TSK_OK && tsk_dynamics_new(loaded, &dl) == TSK_OK);
+  CHECK(tsk_dynamics_pipeline(dl, loaded, READY, 7, zero7, 7) == TSK_OK && tsk_dynamics_get(dl, TSK_GRAVITY_TORQUE, TSK_ROW_MAJOR, g0, 7) == TSK_OK);
+  CHECK(tsk_model_set_load(loaded, 1.0, com, inertia) == TSK_OK);
+  CHECK(tsk_dynamics_pipeline(dl, loaded, READY, 7, zero7, 7) == TSK_OK && tsk_dynamics_get(dl, TSK_GRAVITY_TORQUE, TSK_ROW_MAJOR, g1, 7) == TSK_OK);
+  double worst_g = 0.0, biggest = 0.0;
+  for (int j = 0; j < 7; ++j) {
+    worst_g = fmax(worst_g, fabs((out.tau[j] - tau_free[j]) - (g1[j] - g0[j])));
+    biggest = fmax(biggest, fabs(g1[j] - g0[j]));
+  }
+  printf("load on the controller: |Δτ − Δg| %.2e N·m (Δg up to %.3f N·m)\n", worst_g, biggest);
+  CHECK(biggest > 1.0 && worst_g < 1e-9);
+  tsk_dynamics_free(dl);
+  tsk_model_free(loaded);
   tsk_controller_free(c);
 }
 
@@ -161,6 +210,11 @@ static void simulator_checks(const tsk_model* panda) {
   double w[6], t2[16];
   CHECK(tsk_simulator_state(s, NULL, NULL, NULL, w) == TSK_OK && w[1] == 20.0 && w[0] == 0.0);
   CHECK(tsk_simulator_tip_pose(s, t2, 16) == TSK_OK && t2[13] - t[13] > 1e-4); /* moved along +y */
+  /* a load on the simulated arm (the firmware compensates it too, so the arm stays put) */
+  const double com[3] = {0.0, 0.0, 0.05}, inertia[9] = {1e-3, 0, 0, 0, 1e-3, 0, 0, 0, 1e-3};
+  CHECK(tsk_simulator_set_load(NULL, 1.0, com, inertia) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_simulator_set_load(s, -2.0, com, inertia) == TSK_ERR_MODEL);
+  CHECK(tsk_simulator_set_load(s, 1.0, com, inertia) == TSK_OK);
   tsk_simulator_free(s);
 }
 

@@ -123,7 +123,46 @@ static void laws_and_mapping() {
   CHECK(TeleopMapping::create(not_rotation, 2.0, 1.0, tp, id, m2) == TSK_ERR_INVALID_PARAMETER);
 }
 
+// A failed create leaves the wrapper object as it was (outputs only on success, also in C++);
+// the dynamics' frame, FK-only and singularity calls agree with the pipeline's tip pose.
+static void failed_create_keeps_the_object_and_dynamics_extras() {
+  Model model = Model::panda_or_throw();
+  TargetBridge b = TargetBridge::create_or_throw(TargetBridge::default_config(), Eigen::Vector3d(0.3, 0, 0.5),
+                                                 Eigen::Matrix<double, 4, 1>(1, 0, 0, 0));
+  tsk_reference r{};
+  CHECK(b.step(1e-3, r) == TSK_OK && r.position[0] == 0.3);
+  tsk_bridge_config bad = TargetBridge::default_config();
+  bad.max_jerk[0] = -1.0;
+  CHECK(TargetBridge::create(bad, Eigen::Vector3d::Zero(), Eigen::Matrix<double, 4, 1>(1, 0, 0, 0), b) == TSK_ERR_CONFIG);
+  CHECK(b.step(1e-3, r) == TSK_OK && r.position[0] == 0.3);  // still the first bridge
+  Controller c = Controller::create_or_throw(model);
+  tsk_controller_config cfg = teleskill::default_controller_config_or_throw(model);
+  cfg.period = 0.0;
+  CHECK(Controller::create(model, cfg, c) == TSK_ERR_CONFIG);
+  tsk_controller_counters cc{};
+  CHECK(c.counters(cc) == TSK_OK);  // the Panda-default controller survived
+  CHECK(c.set_load(0.5, Eigen::Vector3d(0, 0, 0.03), Eigen::Matrix3d::Identity() * 1e-3) == TSK_OK);
+
+  teleskill::Dynamics<7> dyn = teleskill::Dynamics<7>::create_or_throw(model);
+  CHECK(dyn.forward_kinematics(model, kReady) == TSK_OK);
+  Eigen::Matrix4d tip, link8;
+  size_t frame = 0;
+  CHECK(model.frame_index("panda_link8", frame) == TSK_OK);
+  CHECK(dyn.tip_pose(tip) == TSK_OK && dyn.frame_pose(model, frame, link8) == TSK_OK);
+  CHECK((tip - link8).cwiseAbs().maxCoeff() == 0.0);
+  CHECK(model.frame_index("no_such_link", frame) != TSK_OK);
+  CHECK(dyn.pipeline(model, kReady, Vector7::Zero()) == TSK_OK);
+  tsk_singularity_metrics sm{};
+  Eigen::Matrix<double, 6, 7> j;
+  CHECK(dyn.singularity_metrics(sm) == TSK_OK && dyn.jacobian_base(j) == TSK_OK);
+  const double manip = std::sqrt((j * j.transpose()).determinant());
+  CHECK(std::abs(sm.manipulability - manip) < 1e-12 * manip);
+  Eigen::VectorXd lo, hi;
+  CHECK(model.position_limits(lo, hi) == TSK_OK && lo.size() == 7 && std::abs(hi[3] - (-0.0698)) < 1e-12);
+}
+
 int main() {
+  failed_create_keeps_the_object_and_dynamics_extras();
   configured_loop_follows_spacemouse();
   laws_and_mapping();
   return tsk_check_summary();

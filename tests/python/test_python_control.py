@@ -227,3 +227,37 @@ def test_teleoperated_mujoco_panda_follows_the_mapped_leader(panda):
     assert np.linalg.norm(engaged_motion) > 0.02  # the operator did move
     assert np.linalg.norm(target - expected) < 1e-12
     assert np.linalg.norm(final - expected) < 1e-3
+
+
+def test_load_on_the_controller_and_simulator_copies(panda):
+    """Controller and simulator copy the model: a load reaches them through their own
+    set_load. With gravity compensation the controller's torque at rest changes by the g(q)
+    change a loaded model predicts; a loaded simulated arm (its firmware compensating the load)
+    stays put."""
+    cfg = teleskill.ControllerConfig.default(panda)
+    cfg.gravity_compensation = True
+    cfg.safety.tau_rate_max = 100.0
+    ctrl = teleskill.Controller(panda, cfg)
+    out = ctrl.step(q=Q_READY, target_orientation=[1, 0, 0, 0])
+    rest = dict(q=Q_READY, target_position=out["position"], target_orientation=out["orientation"])
+    tau0 = ctrl.step(**rest)["tau"]
+    com, inertia = [0.01, 0.0, 0.04], np.diag([1e-3, 2e-3, 1e-3])
+    ctrl.set_load(1.5, com, inertia)
+    tau1 = ctrl.step(**rest)["tau"]
+    loaded = teleskill.Model.panda()
+    dyn = teleskill.Dynamics(loaded)
+    dyn.pipeline(Q_READY, np.zeros(7))
+    g0 = dyn.gravity
+    loaded.set_load(1.5, com, inertia)
+    dyn.pipeline(Q_READY, np.zeros(7))
+    np.testing.assert_allclose(tau1 - tau0, dyn.gravity - g0, rtol=0, atol=1e-9)
+    assert np.max(np.abs(dyn.gravity - g0)) > 1.0
+    with pytest.raises(TeleskillError):
+        ctrl.set_load(-1.0, com, inertia)
+
+    sim = teleskill.Simulator(panda, Q_READY)
+    sim.set_load(1.5, com, inertia)
+    for _ in range(200):
+        sim.step(np.zeros(7))
+    q, dq, t, w = sim.state()
+    assert np.max(np.abs(q - Q_READY)) < 1e-6

@@ -456,6 +456,18 @@ impl TaskController {
         self.mode
     }
 
+    /// The controller's own copy of the model (taken at construction).
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// Sets the load payload of the controller's model copy (libfranka's `m_load`,
+    /// `F_x_Cload`, `I_load`: a grasped object), effective from the next step. Call between
+    /// cycles; allocation-free. The model is unchanged on error.
+    pub fn set_load(&mut self, load: teleskill::model::Payload) -> Result<(), teleskill::Error> {
+        self.model.set_load(load)
+    }
+
     /// Changes the stiffness online (validated here, not in the loop). The change is applied
     /// through a first-order filter with `gain_filter_time`, so the torque never steps.
     pub fn set_stiffness(&mut self, stiffness: [f64; 6]) -> Result<(), ConfigError> {

@@ -115,6 +115,12 @@ where
         Ok(s)
     }
 
+    /// Sets the load payload of the simulated arm (a grasped object, libfranka's `m_load`
+    /// convention), effective from the next step. The model is unchanged on error.
+    pub fn set_load(&mut self, load: teleskill::model::Payload) -> Result<(), teleskill::Error> {
+        self.model.set_load(load)
+    }
+
     /// Tip pose of the current state.
     pub fn tip(&self) -> (&Matrix3<f64>, &Vector3<f64>) {
         (&self.data.o_t_tip.r, &self.data.o_t_tip.p)

@@ -6,37 +6,65 @@ use crate::{f64_slice, guard, set_last_error, tsk_status};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, PlaneContact, SimConfig, Simulator, TaskController, Vector6, Vector7};
 
-/// One control cycle's input (all arrays fixed size; base frame; SI units).
+/// `tsk_control_input.mode`: Cartesian impedance on all six axes.
+pub const TSK_MODE_IMPEDANCE: i32 = 0;
+/// `tsk_control_input.mode`: hybrid force/position (impedance on the selected axes, PI force
+/// law on the others; thesis §5.3.2).
+pub const TSK_MODE_HYBRID: i32 = 1;
+
+/// `tsk_control_output.status`: normal operation (possibly saturated, rate-limited or
+/// repelled from a joint limit: see `safety_flags`).
+pub const TSK_CTRL_WORKING: i32 = 0;
+/// `tsk_control_output.status`: the ramp-down after a stop has finished; damping-only torque.
+pub const TSK_CTRL_STOPPED: i32 = 1;
+/// `tsk_control_output.status`: the target is stale (watchdog); holding the pose latched then.
+pub const TSK_CTRL_HOLDING: i32 = 2;
+/// `tsk_control_output.status`: contact limit exceeded; ramping down to damping only
+/// (latched until tsk_controller_reset).
+pub const TSK_CTRL_COMPLIANT_STOP: i32 = 3;
+/// `tsk_control_output.status`: non-finite state or target; the damping-only hold torque was sent.
+pub const TSK_CTRL_NON_FINITE: i32 = 4;
+/// `tsk_control_output.status`: a stop was requested; ramping the law down to damping only.
+pub const TSK_CTRL_RAMPING_DOWN: i32 = 5;
+
+/// One control cycle's input (all arrays fixed size; base frame; SI units). Zero-initialise it
+/// (`memset`, `= {0}`) and fill what you use; a unit quaternion needs `target_orientation[0] = 1`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct tsk_control_input {
     /// Robot clock [s].
     pub time: f64,
-    /// Joint positions [rad] and velocities [rad/s].
+    /// Joint positions [rad].
     pub q: [f64; 7],
+    /// Joint velocities [rad/s].
     pub dq: [f64; 7],
-    /// Wrench the environment applies to the tip, base axes, at the tip origin [N, N·m].
+    /// Wrench the environment applies to the tip, base axes, at the tip origin [N, N·m]
+    /// (libfranka's `O_F_ext_hat_K`).
     pub wrench_ext: [f64; 6],
-    /// Target tip position [m] and orientation quaternion (w, x, y, z; either sign, normalised here).
+    /// Target tip position [m].
     pub target_position: [f64; 3],
+    /// Target tip orientation quaternion w, x, y, z (either sign; normalised here).
     pub target_orientation: [f64; 4],
-    /// Target twist [m/s, rad/s] and acceleration (feed-forward).
+    /// Target twist, linear then angular [m/s, rad/s] (feed-forward).
     pub target_velocity: [f64; 6],
+    /// Target acceleration, linear then angular [m/s², rad/s²] (feed-forward).
     pub target_acceleration: [f64; 6],
     /// Robot-clock time of the last target update [s] (stale-input watchdog).
     pub target_time: f64,
-    /// Wrench the robot should apply in hybrid mode [N, N·m].
+    /// Wrench the robot should apply to the environment in hybrid mode [N, N·m].
     pub desired_wrench: [f64; 6],
-    /// Null-space posture target [rad], used when `use_posture` is true (else joint centring).
+    /// Null-space posture target [rad], used when `use_posture` is non-zero.
     pub posture: [f64; 7],
-    pub use_posture: bool,
-    /// 0 = impedance, 1 = hybrid force/position (a change starts the blend of eq 5.20).
+    /// Non-zero: pull the null space towards `posture`; zero: joint centring only.
+    pub use_posture: crate::tsk_bool,
+    /// TSK_MODE_IMPEDANCE or TSK_MODE_HYBRID (a change starts the blend of eq 5.20); any other
+    /// value makes tsk_controller_step fail with TSK_ERR_INVALID_PARAMETER.
     pub mode: i32,
-    /// Request a soft ramp-down (latched until tsk_controller_reset).
-    pub stop: bool,
+    /// Non-zero: request a soft ramp-down (latched until tsk_controller_reset).
+    pub stop: crate::tsk_bool,
 }
 
-/// One control cycle's output.
+/// One control cycle's output (written only by a successful tsk_controller_step).
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct tsk_control_output {
@@ -44,36 +72,41 @@ pub struct tsk_control_output {
     pub tau: [f64; 7],
     /// What the law asked for before the safety layer [N·m].
     pub tau_requested: [f64; 7],
-    /// Tip position [m] and orientation (w, x, y, z).
+    /// Tip position [m].
     pub position: [f64; 3],
+    /// Tip orientation quaternion w, x, y, z.
     pub orientation: [f64; 4],
-    /// Pose error (p − p_d, orientation error) [m, -].
+    /// Pose error: p − p_d [m] then the orientation error (vector part of the error quaternion).
     pub pose_error: [f64; 6],
-    /// Wrench the robot applies to the environment [N, N·m].
+    /// Wrench the robot applies to the environment (−wrench_ext) [N, N·m].
     pub applied_wrench: [f64; 6],
-    /// Blend progress β ∈ [0, 1] and ramp-down level s ∈ [0, 1].
+    /// Blend progress β ∈ [0, 1] of eq 5.20 (1 = no blend in progress).
     pub blend: f64,
+    /// Ramp-down level s ∈ [0, 1] (1 = full law).
     pub ramp: f64,
     /// Null-space part Nᵀ·τ₀ of the law [N·m].
     pub tau_nullspace: [f64; 7],
     /// Tip twist J·q̇ [m/s, rad/s, base].
     pub velocity: [f64; 6],
-    /// Current (filtered) stiffness per axis of the gain frame.
+    /// Current (filtered) stiffness per axis of the gain frame [N/m ×3, N·m/rad ×3].
     pub stiffness: [f64; 6],
     /// Safety stages that acted this step (TSK_SAFETY_* bits).
     pub safety_flags: u32,
-    /// Controller status: 0 working, 1 stopped, 2 holding (stale target), 3 compliant stop,
-    /// 4 non-finite input (damping-only hold), 5 ramping down.
+    /// One of TSK_CTRL_WORKING … TSK_CTRL_RAMPING_DOWN.
     pub status: i32,
 }
 
-/// A 7-DoF task controller with its own dynamics workspace and safety layer. Not thread-safe;
+/// A 7-DoF task controller with its own dynamics workspace, its own copy of the model (payload
+/// changes: tsk_controller_set_load) and safety layer. Not thread-safe;
 /// `tsk_controller_step` allocates nothing. Ownership: `tsk_controller_new` or
 /// `tsk_controller_new_panda`, then `tsk_controller_free`.
 pub struct tsk_controller {
     pub(crate) ctrl: TaskController,
     input: ControlInput,
     output: ControlOutput,
+    /// Set while a step runs: still set afterwards only if the step panicked, and then every
+    /// further step is refused (TSK_ERR_PANIC) until tsk_controller_reset.
+    faulted: bool,
 }
 
 /// A controller for a 7-DoF `model` with the control crate's Panda defaults
@@ -99,7 +132,7 @@ pub(crate) unsafe fn new_controller(m: &teleskill_core::RobotModel, cfg: Control
     match TaskController::new(m, cfg) {
         Ok(ctrl) => {
             let input = ControlInput::at_rest(&[0.0; 7], Vector3::zeros(), UnitQuaternion::identity());
-            unsafe { *out = crate::into_handle(tsk_controller { ctrl, input, output: ControlOutput::default() }) };
+            unsafe { *out = crate::into_handle(tsk_controller { ctrl, input, output: ControlOutput::default(), faulted: false }) };
             tsk_status::TSK_OK
         }
         Err(e) => {
@@ -142,21 +175,52 @@ pub unsafe extern "C" fn tsk_controller_set_stiffness(controller: *mut tsk_contr
     })
 }
 
-/// Clears latched stops, integrators and filters.
+/// Sets the load payload (a grasped object: mass [kg], centre of mass in the tip frame, 3
+/// doubles [m], inertia about the centre of mass, 9 doubles column-major [kg·m²]; libfranka's
+/// `m_load`, `F_x_Cload`, `I_load`) of the controller's own model copy — the controller copies
+/// its model at creation, so later payload changes on the `tsk_model` do not reach it. Mass 0
+/// with zero inertia clears it. Call between cycles; unchanged on error.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_controller_set_load(controller: *mut tsk_controller, mass: f64, com: *const f64, inertia: *const f64) -> tsk_status {
+    guard(|| {
+        if controller.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let load = match unsafe { crate::model::payload_from(mass, com, inertia) } {
+            Ok(p) => p,
+            Err(s) => return s,
+        };
+        match unsafe { (*controller).ctrl.set_load(load) } {
+            Ok(()) => tsk_status::TSK_OK,
+            Err(e) => {
+                set_last_error(e.to_string());
+                tsk_status::from(&e)
+            }
+        }
+    })
+}
+
+/// Clears latched stops, integrators, filters and a fault left by a step that returned
+/// TSK_ERR_PANIC.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_reset(controller: *mut tsk_controller) -> tsk_status {
     guard(|| {
         if controller.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        unsafe { (*controller).ctrl.reset() };
+        unsafe {
+            (*controller).ctrl.reset();
+            (*controller).faulted = false;
+        }
         tsk_status::TSK_OK
     })
 }
 
 /// One control step. Returns TSK_OK whenever `out` was written (the controller's own state —
 /// e.g. a NaN input answered with a damping-only hold — is in `out->status`); `out` always
-/// holds finite torques within the torque and rate limits. Allocation-free.
+/// holds finite torques within the torque and rate limits. Fails without writing `out` for an
+/// unknown `mode` (TSK_ERR_INVALID_PARAMETER) and after a step that panicked (TSK_ERR_PANIC,
+/// until tsk_controller_reset). Allocation-free. `input` and `out` must not overlap.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_step(controller: *mut tsk_controller, input: *const tsk_control_input, out: *mut tsk_control_output) -> tsk_status {
     guard(|| {
@@ -164,7 +228,15 @@ pub unsafe extern "C" fn tsk_controller_step(controller: *mut tsk_controller, in
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
         let c = unsafe { &mut *controller };
+        if c.faulted {
+            return tsk_status::TSK_ERR_PANIC;
+        }
         let i = unsafe { &*input };
+        let mode = match i.mode {
+            TSK_MODE_IMPEDANCE => Mode::Impedance,
+            TSK_MODE_HYBRID => Mode::Hybrid,
+            _ => return tsk_status::TSK_ERR_INVALID_PARAMETER,
+        };
         let o = &i.target_orientation;
         let inp = &mut c.input;
         inp.time = i.time;
@@ -177,10 +249,12 @@ pub unsafe extern "C" fn tsk_controller_step(controller: *mut tsk_controller, in
         inp.target_acceleration = Vector6::from_column_slice(&i.target_acceleration);
         inp.target_time = i.target_time;
         inp.desired_wrench = Vector6::from_column_slice(&i.desired_wrench);
-        inp.posture = if i.use_posture { Some(Vector7::from_column_slice(&i.posture)) } else { None };
-        inp.mode = if i.mode == 1 { Mode::Hybrid } else { Mode::Impedance };
-        inp.stop = i.stop;
+        inp.posture = if i.use_posture != 0 { Some(Vector7::from_column_slice(&i.posture)) } else { None };
+        inp.mode = mode;
+        inp.stop = i.stop != 0;
+        c.faulted = true;
         let status = c.ctrl.step(&c.input, &mut c.output);
+        c.faulted = false;
         let r = &c.output;
         let q = r.orientation.quaternion();
         let mut res = tsk_control_output {
@@ -216,20 +290,25 @@ pub unsafe extern "C" fn tsk_controller_step(controller: *mut tsk_controller, in
 pub struct tsk_simulator_config {
     /// Integration step [s] (semi-implicit Euler).
     pub dt: f64,
-    /// Add g(q) to the commanded torque, as the Franka firmware does.
-    pub robot_adds_gravity: bool,
+    /// Non-zero: add g(q) to the commanded torque, as the Franka firmware does.
+    pub robot_adds_gravity: crate::tsk_bool,
     /// Viscous friction on every joint [N·m·s/rad].
     pub joint_damping: f64,
-    /// A contact plane: on when `has_plane`; a point on it and its outward normal [m, base];
-    /// spring–damper normal force [N/m, N·s/m]; regularised Coulomb friction μ reached at
-    /// `plane_slip_speed` [m/s]; the contact point in the tip frame [m].
-    pub has_plane: bool,
+    /// Non-zero: the tool point touches the plane described by the next fields.
+    pub has_plane: crate::tsk_bool,
+    /// A point on the plane [m, base].
     pub plane_point: [f64; 3],
+    /// Outward normal of the plane (towards the free side; normalised here).
     pub plane_normal: [f64; 3],
+    /// Normal contact stiffness [N/m].
     pub plane_stiffness: f64,
+    /// Normal contact damping [N·s/m].
     pub plane_damping: f64,
+    /// Coulomb friction coefficient μ [-].
     pub plane_friction: f64,
+    /// Slip speed at which the regularised friction reaches μ·f_n [m/s].
     pub plane_slip_speed: f64,
+    /// Contact point in the tip frame [m].
     pub tool_offset: [f64; 3],
 }
 
@@ -246,9 +325,9 @@ pub unsafe extern "C" fn tsk_simulator_config_default(out: *mut tsk_simulator_co
         unsafe {
             *out = tsk_simulator_config {
                 dt: d.dt,
-                robot_adds_gravity: d.robot_adds_gravity,
+                robot_adds_gravity: d.robot_adds_gravity as crate::tsk_bool,
                 joint_damping: d.joint_damping,
-                has_plane: false,
+                has_plane: 0,
                 plane_point: p.point.into(),
                 plane_normal: p.normal.into(),
                 plane_stiffness: p.stiffness,
@@ -273,7 +352,7 @@ fn sim_config_from_c(c: &tsk_simulator_config) -> Result<SimConfig, tsk_status> 
     if !(c.joint_damping.is_finite() && c.joint_damping >= 0.0) {
         return bad("joint_damping must be finite and ≥ 0");
     }
-    let plane = if c.has_plane {
+    let plane = if c.has_plane != 0 {
         let n = Vector3::from(c.plane_normal);
         let scalars = [c.plane_stiffness, c.plane_damping, c.plane_friction];
         if !c.plane_point.iter().chain(&c.plane_normal).chain(&c.tool_offset).all(|v| v.is_finite()) {
@@ -300,7 +379,7 @@ fn sim_config_from_c(c: &tsk_simulator_config) -> Result<SimConfig, tsk_status> 
     } else {
         None
     };
-    Ok(SimConfig { dt: c.dt, robot_adds_gravity: c.robot_adds_gravity, joint_damping: c.joint_damping, plane })
+    Ok(SimConfig { dt: c.dt, robot_adds_gravity: c.robot_adds_gravity != 0, joint_damping: c.joint_damping, plane })
 }
 
 unsafe fn new_simulator(model: *const tsk_model, cfg: Result<SimConfig, tsk_status>, q0: *const f64, n: usize, out: *mut *mut tsk_simulator) -> tsk_status {
@@ -363,6 +442,28 @@ pub unsafe extern "C" fn tsk_simulator_new_with_config(
     })
 }
 
+/// Sets the load payload of the simulated arm (same layout as tsk_controller_set_load): the
+/// simulator copies its model at creation. Unchanged on error.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_simulator_set_load(sim: *mut tsk_simulator, mass: f64, com: *const f64, inertia: *const f64) -> tsk_status {
+    guard(|| {
+        if sim.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let load = match unsafe { crate::model::payload_from(mass, com, inertia) } {
+            Ok(p) => p,
+            Err(s) => return s,
+        };
+        match unsafe { (*sim).sim.set_load(load) } {
+            Ok(()) => tsk_status::TSK_OK,
+            Err(e) => {
+                set_last_error(e.to_string());
+                tsk_status::from(&e)
+            }
+        }
+    })
+}
+
 /// Sets the wrench the outside world applies at the tip origin, base axes (6 doubles [N, N·m]);
 /// held until changed. Non-finite values are refused (TSK_ERR_NON_FINITE, wrench unchanged).
 #[no_mangle]
@@ -414,7 +515,7 @@ pub unsafe extern "C" fn tsk_simulator_tip_pose(sim: *const tsk_simulator, o_t_t
     })
 }
 
-/// A simulated 7-DoF arm. Not thread-safe. Ownership: `tsk_simulator_new`, `tsk_simulator_free`.
+/// A simulated 7-DoF arm with its own copy of the model (tsk_simulator_set_load). Not thread-safe. Ownership: `tsk_simulator_new`, `tsk_simulator_free`.
 pub struct tsk_simulator {
     sim: Simulator,
 }
@@ -479,28 +580,39 @@ pub unsafe extern "C" fn tsk_simulator_state(sim: *const tsk_simulator, q: *mut 
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default)]
 pub struct tsk_controller_counters {
-    /// Safety-stage triggers, each counted once per step it acted in.
+    /// Steps with a non-finite state, target or torque (each safety counter counts steps).
     pub non_finite: u64,
+    /// Steps with joint-limit repulsion or limit damping.
     pub joint_limit: u64,
+    /// Steps with a joint torque clipped to its limit.
     pub saturated: u64,
+    /// Steps with a torque change clipped to the rate limit.
     pub rate_limited: u64,
+    /// Steps holding because the target was stale.
     pub stale_target: u64,
+    /// Steps over the contact-force or -torque limit.
     pub contact_force: u64,
+    /// Steps whose target was clamped into the workspace box.
     pub workspace: u64,
+    /// Steps ramping down after a stop request.
     pub ramp_down: u64,
+    /// Steps whose task-space inversion was regularised (near-singular pose).
     pub singular: u64,
-    /// Steps run; late cycles (interval above the late factor × period); missed periods;
-    /// steps whose clock did not advance.
+    /// Steps run.
     pub steps: u64,
+    /// Steps whose interval exceeded the late factor × period.
     pub late_cycles: u64,
+    /// Control periods missed between steps.
     pub missed_cycles: u64,
+    /// Steps whose clock did not advance.
     pub non_monotonic: u64,
-    /// Compute time of the last step and the largest seen [ns].
+    /// Compute time of the last step [ns].
     pub last_compute_ns: u64,
+    /// Largest compute time of a step so far [ns].
     pub max_compute_ns: u64,
 }
 
-/// Reads the counters of the last step.
+/// Reads the cumulative counters (since the controller was made) as of the last step.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_counters_get(controller: *const tsk_controller, out: *mut tsk_controller_counters) -> tsk_status {
     guard(|| {

@@ -59,13 +59,14 @@ pub struct tsk_impedance_config {
     pub integral_gain: [f64; 6],
     /// Anti-windup bound of each integral force/torque [N ×3, N·m ×3].
     pub integral_limit: [f64; 6],
-    /// Clamp of |p − p_d| [m] and of the orientation error |e_o| (sine of half the angle).
+    /// Clamp of |p − p_d| [m] (a far target never asks for more than K·this).
     pub max_position_error: f64,
+    /// Clamp of the orientation error |e_o| (sine of half the angle) [-].
     pub max_orientation_error: f64,
     /// Time constant of the first-order filter on online gain changes [s].
     pub gain_filter_time: f64,
-    /// Add Λ·ẍ_d (target acceleration feed-forward).
-    pub inertia_feedforward: bool,
+    /// Non-zero: add Λ·ẍ_d (target acceleration feed-forward).
+    pub inertia_feedforward: crate::tsk_bool,
     /// Bound on the norms of the model-based task forces Λ·ẍ_d and −Λ·J̇q̇: linear [N], angular [N·m].
     pub max_model_force: [f64; 2],
 }
@@ -74,10 +75,11 @@ pub struct tsk_impedance_config {
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct tsk_hybrid_config {
-    /// Selection of eq 5.19: true = position-controlled axis, false = force-controlled axis.
-    pub position_axes: [bool; 6],
-    /// Proportional force gain K_fp [-] and integral gain K_fi [1/s] of eq 5.16.
+    /// Selection of eq 5.19: non-zero = position-controlled axis, zero = force-controlled axis.
+    pub position_axes: [crate::tsk_bool; 6],
+    /// Proportional force gain K_fp per axis of eq 5.16 [-].
     pub force_p: [f64; 6],
+    /// Integral force gain K_fi per axis [1/s].
     pub force_i: [f64; 6],
     /// Anti-windup bound of |K_fi·∫Δf| [N ×3, N·m ×3].
     pub force_integral_limit: [f64; 6],
@@ -91,12 +93,15 @@ pub struct tsk_hybrid_config {
 pub struct tsk_nullspace_config {
     /// Joint-centring gain K_o of eq 7.12 [N·m], or [1/s²] when `centring_mass_weighted`.
     pub centring_gain: f64,
-    pub centring_mass_weighted: bool,
-    /// Posture stiffness towards `tsk_control_input.posture` [N·m/rad] and joint damping [N·m·s/rad].
+    /// Non-zero: eq 7.12's M-weighted form τ_n = M·K_o·∂Q/∂q.
+    pub centring_mass_weighted: crate::tsk_bool,
+    /// Posture stiffness towards `tsk_control_input.posture` [N·m/rad].
     pub posture_stiffness: f64,
+    /// Joint damping of the null-space motion [N·m·s/rad].
     pub damping: f64,
-    /// Joint ranges used by the centring cost Q(q) of eq 7.13 [rad].
+    /// Lower joint limits used by the centring cost Q(q) of eq 7.13 [rad].
     pub joint_lower: [f64; 7],
+    /// Upper joint limits used by Q(q) [rad].
     pub joint_upper: [f64; 7],
 }
 
@@ -104,27 +109,35 @@ pub struct tsk_nullspace_config {
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct tsk_safety_config {
-    /// Joint-torque limits [N·m] and the largest change between two sent commands [N·m].
+    /// Joint-torque limits [N·m].
     pub tau_max: [f64; 7],
+    /// Largest change of any joint torque between two sent commands [N·m].
     pub tau_rate_max: f64,
-    /// Joint position limits [rad], the margin where repulsion starts [rad], repulsion
-    /// stiffness inside the margin and past the limit [N·m/rad], damping towards a limit [N·m·s/rad].
+    /// Lower joint position limits [rad].
     pub joint_lower: [f64; 7],
+    /// Upper joint position limits [rad].
     pub joint_upper: [f64; 7],
+    /// Distance from a limit at which repulsion starts [rad].
     pub joint_margin: f64,
+    /// Repulsion stiffness inside the margin [N·m/rad].
     pub joint_repulsion_stiffness: f64,
+    /// Extra stiffness past the limit itself [N·m/rad].
     pub joint_beyond_limit_stiffness: f64,
+    /// Damping of velocity towards a limit, at the limit [N·m·s/rad] (0 at the margin).
     pub joint_limit_damping: f64,
     /// Watchdog: a target older than this is stale [s].
     pub stale_after: f64,
-    /// Contact limits on |f_ext| [N] and |m_ext| [N·m] (compliant stop beyond them).
+    /// Contact-force limit on |f_ext| [N] (compliant stop beyond it).
     pub max_contact_force: f64,
+    /// Contact-torque limit on |m_ext| [N·m].
     pub max_contact_torque: f64,
-    /// Workspace box for the target position, base frame [m].
+    /// Lower corner of the workspace box for the target position, base frame [m].
     pub workspace_min: [f64; 3],
+    /// Upper corner of the workspace box [m].
     pub workspace_max: [f64; 3],
-    /// Duration of the soft ramp-down after a stop [s] and the hold torque's joint damping [N·m·s/rad].
+    /// Duration of the soft ramp-down after a stop [s].
     pub ramp_down_time: f64,
+    /// Joint damping of the damping-only hold torque [N·m·s/rad].
     pub hold_damping: [f64; 7],
 }
 
@@ -134,17 +147,24 @@ pub struct tsk_safety_config {
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct tsk_controller_config {
+    /// Cartesian impedance gains.
     pub impedance: tsk_impedance_config,
+    /// Hybrid force/position gains and selection.
     pub hybrid: tsk_hybrid_config,
+    /// Null-space posture task.
     pub nullspace: tsk_nullspace_config,
+    /// Safety layer limits.
     pub safety: tsk_safety_config,
-    /// Nominal control period [s] and the mode-switch blend window T of eq 5.20 [s].
+    /// Nominal control period [s].
     pub period: f64,
+    /// Mode-switch blend window T of eq 5.20 [s].
     pub blend_time: f64,
-    /// Add C(q,q̇)q̇; add g(q) (off for a Panda, whose firmware adds it); add Jᵀ(−Λ·J̇q̇).
-    pub coriolis_compensation: bool,
-    pub gravity_compensation: bool,
-    pub jdot_compensation: bool,
+    /// Non-zero: add C(q,q̇)q̇.
+    pub coriolis_compensation: crate::tsk_bool,
+    /// Non-zero: add g(q) (off for a Panda, whose firmware adds it).
+    pub gravity_compensation: crate::tsk_bool,
+    /// Non-zero: add Jᵀ·(−Λ·J̇q̇) (eq 7.21's f_c).
+    pub jdot_compensation: crate::tsk_bool,
 }
 
 fn matrix3_col_major(m: &[f64; 9]) -> Matrix3<f64> {
@@ -179,11 +199,11 @@ pub(crate) fn config_to_c(c: &ControllerConfig) -> tsk_controller_config {
             max_position_error: i.max_position_error,
             max_orientation_error: i.max_orientation_error,
             gain_filter_time: i.gain_filter_time,
-            inertia_feedforward: i.inertia_feedforward,
+            inertia_feedforward: i.inertia_feedforward as crate::tsk_bool,
             max_model_force: i.max_model_force,
         },
         hybrid: tsk_hybrid_config {
-            position_axes: c.hybrid.position_axes,
+            position_axes: c.hybrid.position_axes.map(|b| b as crate::tsk_bool),
             force_p: c.hybrid.force_p,
             force_i: c.hybrid.force_i,
             force_integral_limit: c.hybrid.force_integral_limit,
@@ -191,7 +211,7 @@ pub(crate) fn config_to_c(c: &ControllerConfig) -> tsk_controller_config {
         },
         nullspace: tsk_nullspace_config {
             centring_gain: n.centring_gain,
-            centring_mass_weighted: n.centring_mass_weighted,
+            centring_mass_weighted: n.centring_mass_weighted as crate::tsk_bool,
             posture_stiffness: n.posture_stiffness,
             damping: n.damping,
             joint_lower: n.joint_lower,
@@ -216,9 +236,9 @@ pub(crate) fn config_to_c(c: &ControllerConfig) -> tsk_controller_config {
         },
         period: c.period,
         blend_time: c.blend_time,
-        coriolis_compensation: c.coriolis_compensation,
-        gravity_compensation: c.gravity_compensation,
-        jdot_compensation: c.jdot_compensation,
+        coriolis_compensation: c.coriolis_compensation as crate::tsk_bool,
+        gravity_compensation: c.gravity_compensation as crate::tsk_bool,
+        jdot_compensation: c.jdot_compensation as crate::tsk_bool,
     }
 }
 
@@ -258,11 +278,11 @@ pub(crate) fn config_from_c(c: &tsk_controller_config) -> Result<ControllerConfi
             max_position_error: i.max_position_error,
             max_orientation_error: i.max_orientation_error,
             gain_filter_time: i.gain_filter_time,
-            inertia_feedforward: i.inertia_feedforward,
+            inertia_feedforward: i.inertia_feedforward != 0,
             max_model_force: i.max_model_force,
         },
         hybrid: HybridConfig {
-            position_axes: c.hybrid.position_axes,
+            position_axes: c.hybrid.position_axes.map(|b| b != 0),
             force_p: c.hybrid.force_p,
             force_i: c.hybrid.force_i,
             force_integral_limit: c.hybrid.force_integral_limit,
@@ -270,7 +290,7 @@ pub(crate) fn config_from_c(c: &tsk_controller_config) -> Result<ControllerConfi
         },
         nullspace: NullspaceConfig {
             centring_gain: n.centring_gain,
-            centring_mass_weighted: n.centring_mass_weighted,
+            centring_mass_weighted: n.centring_mass_weighted != 0,
             posture_stiffness: n.posture_stiffness,
             damping: n.damping,
             joint_lower: n.joint_lower,
@@ -295,9 +315,9 @@ pub(crate) fn config_from_c(c: &tsk_controller_config) -> Result<ControllerConfi
         },
         period: c.period,
         blend_time: c.blend_time,
-        coriolis_compensation: c.coriolis_compensation,
-        gravity_compensation: c.gravity_compensation,
-        jdot_compensation: c.jdot_compensation,
+        coriolis_compensation: c.coriolis_compensation != 0,
+        gravity_compensation: c.gravity_compensation != 0,
+        jdot_compensation: c.jdot_compensation != 0,
     })
 }
 

@@ -64,8 +64,11 @@ pub struct tsk_task_conditioning {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct tsk_singularity_metrics {
+    /// Smallest singular value of the base-frame Jacobian J [m or -].
     pub sigma_min_jacobian: f64,
+    /// Yoshikawa manipulability √det(J·Jᵀ).
     pub manipulability: f64,
+    /// Condition number of J·M⁻¹·Jᵀ (infinity when singular).
     pub condition_task_inverse: f64,
 }
 
@@ -76,12 +79,13 @@ enum Workspace {
 
 /// A dynamics workspace sized for one model (the fixed-size 7-DoF path when nq = 7).
 /// Thread safety: not thread-safe; use one workspace per thread (they may share a model).
-/// Every call takes the model it was made for; another model gives TSK_ERR_WRONG_MODEL.
+/// Every call takes the model handle it was made for (payload changes made on that handle
+/// apply at the next call); any other model handle gives TSK_ERR_WRONG_MODEL.
 /// Ownership: `tsk_dynamics_new`, released by `tsk_dynamics_free`. No call allocates after creation.
 pub struct tsk_dynamics {
     ws: Workspace,
     nq: usize,
-    n_bodies: usize,
+    model_id: u64,
 }
 
 macro_rules! with_data {
@@ -121,7 +125,7 @@ pub unsafe extern "C" fn tsk_dynamics_new(model: *const tsk_model, out: *mut *mu
                 Err(e) => return tsk_status::from(&e),
             }
         };
-        let handle = tsk_dynamics { ws, nq: m.nq(), n_bodies: m.n_bodies() };
+        let handle = tsk_dynamics { ws, nq: m.nq(), model_id: unsafe { (*model).id } };
         unsafe { *out = crate::into_handle(handle) };
         tsk_status::TSK_OK
     })
@@ -137,11 +141,23 @@ unsafe fn handles<'a>(dynamics: *mut tsk_dynamics, model: *const tsk_model) -> R
     if dynamics.is_null() || model.is_null() {
         return Err(tsk_status::TSK_ERR_NULL_POINTER);
     }
-    let (h, m) = unsafe { (&mut *dynamics, &(*model).inner) };
-    if h.nq != m.nq() || h.n_bodies != m.n_bodies() {
+    let (h, m) = unsafe { (&mut *dynamics, &*model) };
+    if h.model_id != m.id {
         return Err(tsk_status::TSK_ERR_WRONG_MODEL);
     }
-    Ok((h, m))
+    Ok((h, &m.inner))
+}
+
+/// Shared-access variant of [`handles`] for the read-only calls.
+unsafe fn handles_ref<'a>(dynamics: *const tsk_dynamics, model: *const tsk_model) -> Result<(&'a tsk_dynamics, &'a teleskill_core::RobotModel), tsk_status> {
+    if dynamics.is_null() || model.is_null() {
+        return Err(tsk_status::TSK_ERR_NULL_POINTER);
+    }
+    let (h, m) = unsafe { (&*dynamics, &*model) };
+    if h.model_id != m.id {
+        return Err(tsk_status::TSK_ERR_WRONG_MODEL);
+    }
+    Ok((h, &m.inner))
 }
 
 fn status_of(r: teleskill_core::Result<()>) -> tsk_status {
@@ -349,7 +365,7 @@ pub unsafe extern "C" fn tsk_dynamics_frame_pose(
     len: usize,
 ) -> tsk_status {
     guard(|| {
-        let (h, m) = match unsafe { handles(dynamics as *mut tsk_dynamics, model) } {
+        let (h, m) = match unsafe { handles_ref(dynamics, model) } {
             Ok(x) => x,
             Err(s) => return s,
         };

@@ -126,7 +126,9 @@ pub unsafe extern "C" fn tsk_ft_filter_step(filter: *mut tsk_ft_filter, z: *cons
     })
 }
 
-/// libfranka's first-order low-pass (`lowpassFilter` convention) on 6 channels.
+/// libfranka's first-order low-pass (`lowpassFilter` convention) on 6 channels. Not
+/// thread-safe; `tsk_lowpass6_step` allocates nothing. Ownership: `tsk_lowpass6_new`, released
+/// by `tsk_lowpass6_free`.
 pub struct tsk_lowpass6 {
     inner: FrankaLowPass<6>,
 }
@@ -191,12 +193,16 @@ pub unsafe extern "C" fn tsk_lowpass6_step(filter: *mut tsk_lowpass6, x: *const 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_homography_from_points(src: *const f64, dst: *const f64, h: *mut f64) -> tsk_status {
     guard(|| {
-        let (s, d, h) = match unsafe { (f64_slice(src, 8), f64_slice(dst, 8), f64_slice_mut(h, 9)) } {
-            (Ok(a), Ok(b), Ok(c)) => (a, b, c),
-            (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => return e,
-        };
         let pts = |v: &[f64]| [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
-        match Homography::from_points(&pts(s), &pts(d)) {
+        let (s, d) = match unsafe { (f64_slice(src, 8), f64_slice(dst, 8)) } {
+            (Ok(a), Ok(b)) => (pts(a), pts(b)),
+            (Err(e), _) | (_, Err(e)) => return e,
+        };
+        let h = match unsafe { f64_slice_mut(h, 9) } {
+            Ok(h) => h,
+            Err(e) => return e,
+        };
+        match Homography::from_points(&s, &d) {
             Ok(hm) => {
                 for r in 0..3 {
                     for c in 0..3 {
@@ -215,8 +221,9 @@ pub unsafe extern "C" fn tsk_homography_from_points(src: *const f64, dst: *const
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct tsk_shape_metrics {
-    /// Extent along x / y minus the desired diameter.
+    /// Extent along x minus the desired diameter.
     pub x_error: f64,
+    /// Extent along y minus the desired diameter.
     pub y_error: f64,
     /// x extent / y extent.
     pub x_over_y: f64,
@@ -224,8 +231,11 @@ pub struct tsk_shape_metrics {
     pub area_ratio: f64,
     /// Distance of the centroid from the desired centre.
     pub centre_offset: f64,
+    /// Extent of the contour along x.
     pub x_extent: f64,
+    /// Extent of the contour along y.
     pub y_extent: f64,
+    /// Enclosed area.
     pub area: f64,
     /// Centroid (x, y) of the enclosed region.
     pub centroid: [f64; 2],
@@ -279,15 +289,25 @@ pub unsafe extern "C" fn tsk_shape_metrics_of_contour(xy: *const f64, n_points: 
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct tsk_emg_config {
+    /// Sample time [s] (Myo: 0.005).
     pub sample_time: f64,
+    /// Cut-off of the envelope low-pass [Hz] (2–6 Hz usual).
     pub envelope_cutoff_hz: f64,
+    /// Envelope at rest per channel (units of the raw signal).
     pub rest: [f64; 8],
+    /// Envelope at maximum voluntary contraction per channel (> rest).
     pub mvc: [f64; 8],
-    pub agonist: [bool; 8],
-    pub antagonist: [bool; 8],
+    /// Non-zero: channel belongs to the agonist group (e.g. wrist flexors).
+    pub agonist: [crate::tsk_bool; 8],
+    /// Non-zero: channel belongs to the antagonist group (e.g. wrist extensors).
+    pub antagonist: [crate::tsk_bool; 8],
+    /// Co-contraction at or below which the stiffness scale is `min_scale`, in [0, 1).
     pub cocontraction_low: f64,
+    /// Co-contraction at or above which the stiffness scale is `max_scale`, in (low, 1].
     pub cocontraction_high: f64,
+    /// Smallest stiffness scale (> 0).
     pub min_scale: f64,
+    /// Largest stiffness scale (≥ min_scale).
     pub max_scale: f64,
 }
 
@@ -295,10 +315,13 @@ pub struct tsk_emg_config {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default)]
 pub struct tsk_emg_output {
+    /// Low-passed rectified signal per channel.
     pub envelope: [f64; 8],
     /// (envelope − rest)/(mvc − rest), clamped to [0, 1].
     pub normalised: [f64; 8],
+    /// Mean normalised activation of the agonist channels.
     pub agonist: f64,
+    /// Mean normalised activation of the antagonist channels.
     pub antagonist: f64,
     /// min(agonist, antagonist) ∈ [0, 1].
     pub cocontraction: f64,
@@ -306,7 +329,8 @@ pub struct tsk_emg_output {
     pub stiffness_scale: f64,
 }
 
-/// The EMG processor. Not thread-safe; `tsk_emg_step` allocates nothing.
+/// The EMG processor. Not thread-safe; `tsk_emg_step` allocates nothing. Ownership:
+/// `tsk_emg_new`, released by `tsk_emg_free`.
 pub struct tsk_emg {
     inner: teleskill_filters::emg::EmgProcessor,
 }
@@ -325,8 +349,8 @@ pub unsafe extern "C" fn tsk_emg_new(config: *const tsk_emg_config, out: *mut *m
             envelope_cutoff_hz: c.envelope_cutoff_hz,
             rest: c.rest,
             mvc: c.mvc,
-            agonist: c.agonist,
-            antagonist: c.antagonist,
+            agonist: c.agonist.map(|b| b != 0),
+            antagonist: c.antagonist.map(|b| b != 0),
             cocontraction_low: c.cocontraction_low,
             cocontraction_high: c.cocontraction_high,
             min_scale: c.min_scale,

@@ -1,7 +1,8 @@
 //! Study and perception metrics over the C ABI: NASA-TLX (thesis §3.4), contact-force and
 //! thickness statistics (Table 6.2), region moments of a contour or binary mask, pixel → table
 //! mapping through four markers (§6.3.1) and the ultrasound centre deviation (eq 8.1). All are
-//! plain functions over caller buffers; none allocates.
+//! plain functions over caller buffers; none allocates on success (an error formats its
+//! message for tsk_last_error_message).
 //!
 //! Not exposed: the study-CSV reader and per-interface summary (`metrics::parse_study_csv`,
 //! `summarise`). They return string-keyed, variable-length tables, which would need an owning
@@ -152,14 +153,23 @@ pub unsafe extern "C" fn tsk_force_statistics_of(samples: *const f64, n: usize, 
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct tsk_moments {
+    /// Raw moment m00 (the area).
     pub m00: f64,
+    /// Raw moment m10 = Σx.
     pub m10: f64,
+    /// Raw moment m01 = Σy.
     pub m01: f64,
+    /// Raw moment m20 = Σx².
     pub m20: f64,
+    /// Raw moment m11 = Σxy.
     pub m11: f64,
+    /// Raw moment m02 = Σy².
     pub m02: f64,
+    /// Central moment μ20 (about the centroid).
     pub mu20: f64,
+    /// Central moment μ11.
     pub mu11: f64,
+    /// Central moment μ02.
     pub mu02: f64,
 }
 
@@ -167,6 +177,7 @@ pub struct tsk_moments {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct tsk_region_properties {
+    /// Raw and central moments.
     pub moments: tsk_moments,
     /// Area (m00).
     pub area: f64,
@@ -174,8 +185,9 @@ pub struct tsk_region_properties {
     pub centroid: [f64; 2],
     /// Angle of the major axis from +x [rad], in (−π/2, π/2].
     pub orientation: f64,
-    /// Full lengths 4√λ of the equal-moment ellipse along the major and minor axes.
+    /// Full length 4√λ_max of the equal-moment ellipse along the major axis.
     pub major_axis: f64,
+    /// Full length 4√λ_min of the equal-moment ellipse along the minor axis.
     pub minor_axis: f64,
 }
 
@@ -350,11 +362,15 @@ pub unsafe extern "C" fn tsk_table_mapping_apply(
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct tsk_thickness_statistics {
+    /// Mean height.
     pub mean: f64,
     /// Unbiased sample variance (n − 1).
     pub variance: f64,
+    /// Sample standard deviation √variance.
     pub std_dev: f64,
+    /// Smallest height.
     pub min: f64,
+    /// Largest height.
     pub max: f64,
 }
 

@@ -195,13 +195,15 @@ pub unsafe extern "C" fn tsk_biquad_coefficients(filter: *const tsk_biquad, b: *
         if filter.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let (b, a) = match unsafe { (f64_slice_mut(b, 3), f64_slice_mut(a, 3)) } {
-            (Ok(b), Ok(a)) => (b, a),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
+        if b.is_null() || a.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
         let c = unsafe { (*filter).inner.coeffs() };
-        b.copy_from_slice(&c.b);
-        a.copy_from_slice(&c.a);
+        // one output after the other: `b` and `a` may even overlap without two live &mut
+        unsafe {
+            std::ptr::copy_nonoverlapping(c.b.as_ptr(), b, 3);
+            std::ptr::copy_nonoverlapping(c.a.as_ptr(), a, 3);
+        }
         tsk_status::TSK_OK
     })
 }
@@ -361,8 +363,8 @@ pub unsafe extern "C" fn tsk_critically_damped_free(filter: *mut tsk_critically_
     unsafe { crate::free_handle(filter) }
 }
 
-/// Advances one sample towards `target`; `position` and `velocity` (NULL = not wanted; either
-/// may be `target`) receive the reference. All buffers hold `channels` doubles (the construction count, else
+/// Advances one sample towards `target`; `position` (required) and `velocity` (NULL = not
+/// wanted; either may be `target`) receive the reference. All buffers hold `channels` doubles (the construction count, else
 /// TSK_ERR_SIZE_MISMATCH). A non-finite target gives TSK_ERR_NON_FINITE with the state kept and
 /// nothing written.
 #[no_mangle]

@@ -379,9 +379,11 @@ pub struct tsk_wrench_output {
     pub in_ee: [f64; 6],
     /// In base axes, about the EE origin (the convention of libfranka's `O_F_ext_hat_K`).
     pub in_base: [f64; 6],
-    /// 6×6 covariances of the three wrenches, column-major [N², N²·m, N²·m²].
+    /// 6×6 covariance of `in_sensor`, column-major [N², N²·m, N²·m²].
     pub cov_sensor: [f64; 36],
+    /// 6×6 covariance of `in_ee`, column-major.
     pub cov_ee: [f64; 36],
+    /// 6×6 covariance of `in_base`, column-major.
     pub cov_base: [f64; 36],
     /// TSK_SAMPLE_FUSED, TSK_SAMPLE_REJECTED_NON_FINITE or TSK_SAMPLE_REJECTED_OUTLIER.
     pub sample_status: i32,
@@ -708,8 +710,9 @@ pub struct tsk_identified_tool {
     pub com_in_flange: [f64; 3],
     /// Sensor bias [f; τ] in the sensor frame (`tsk_wrench_pipeline_set_bias`) [N, N·m].
     pub bias: [f64; 6],
-    /// RMS force and torque residuals of the fit [N], [N·m].
+    /// RMS force residual of the fit [N].
     pub rms_force_residual: f64,
+    /// RMS torque residual of the fit [N·m].
     pub rms_torque_residual: f64,
 }
 

@@ -1,11 +1,23 @@
 //! The C ABI of teleskill, following the rustls-ffi conventions:
 //! - one prefix (`tsk_`), opaque handles with `tsk_<type>_new…` / `tsk_<type>_free` pairs
-//!   (`free(NULL)` is a no-op);
-//! - self pointer first, inputs next, outputs last; a buffer is followed by its element count;
-//! - every fallible call returns [`tsk_status`]; outputs are written only on success;
-//! - every exported body runs inside a panic boundary (an escaping panic would abort the host);
-//! - the 1 kHz calls never format strings or allocate; error details for the slow calls
-//!   (model loading) are kept per thread and read with [`tsk_last_error_message`].
+//!   (`free(NULL)` is a no-op; a second free of the same handle, or a free through another
+//!   type's `_free`, is detected, ignored and reported);
+//! - self pointer first, inputs next, outputs last; a variable-length buffer is followed by its
+//!   element count; fixed-size arrays (a position: 3 doubles, a quaternion w x y z: 4, a
+//!   6-vector linear then angular: 6, joint vectors of the 7-DoF handles: 7, a 3×3 rotation: 9,
+//!   a 4×4 pose: 16, column-major like libfranka's `O_T_EE`) are named in each function's doc
+//!   and take no count;
+//! - every fallible call returns [`tsk_status`]; outputs are written only on success, and an
+//!   output may share memory with an input of the same call (inputs are read first);
+//! - truth values that C passes in (struct fields and parameters) are [`tsk_bool`] (`uint8_t`,
+//!   any non-zero value is true), so no bit pattern a C caller can store is undefined
+//!   behaviour on the Rust side; values the library writes may be C `bool`;
+//! - every exported body runs inside a panic boundary (an escaping panic would abort the
+//!   host). A call that returns TSK_ERR_PANIC may have left its handle half-updated: free it
+//!   (the controller refuses further steps until `tsk_controller_reset`);
+//! - the 1 kHz calls never format strings or allocate on success; error details are kept per
+//!   thread, cleared at the start of every call, and read with [`tsk_last_error_message`];
+//! - handles are not thread-safe unless their doc says so: use one per thread, or lock.
 //!
 //! The header `include/teleskill/teleskill.h` is generated from this crate by cbindgen.
 #![allow(non_camel_case_types)]
@@ -54,13 +66,37 @@ thread_local! {
     static LAST_ERROR: RefCell<String> = const { RefCell::new(String::new()) };
 }
 
-/// Records the detail of the last error on this thread (slow paths only).
+/// A truth value passed in from C: `uint8_t`, 0 is false and any other value true.
+pub type tsk_bool = u8;
+
+/// Records the detail of the last error on this thread (slow paths only). During thread
+/// teardown, when the thread-local is gone, the detail is dropped.
 pub(crate) fn set_last_error(message: String) {
-    LAST_ERROR.with(|e| *e.borrow_mut() = message);
+    let _ = LAST_ERROR.try_with(|e| {
+        if let Ok(mut e) = e.try_borrow_mut() {
+            *e = message;
+        }
+    });
 }
 
-/// Runs `body` behind a panic boundary; a panic becomes `TSK_ERR_PANIC`.
+/// Forgets the last error detail; allocation-free (the buffer is kept).
+fn clear_last_error() {
+    let _ = LAST_ERROR.try_with(|e| {
+        if let Ok(mut e) = e.try_borrow_mut() {
+            e.clear();
+        }
+    });
+}
+
+/// Runs `body` behind a panic boundary after clearing the last error detail (so a message
+/// always belongs to the call that failed); a panic becomes `TSK_ERR_PANIC`.
 pub(crate) fn guard<F: FnOnce() -> tsk_status>(body: F) -> tsk_status {
+    clear_last_error();
+    guard_keep_error(body)
+}
+
+/// [`guard`] without clearing the last error (for the calls that read it).
+fn guard_keep_error<F: FnOnce() -> tsk_status>(body: F) -> tsk_status {
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(body)) {
         Ok(status) => status,
         Err(_) => {
@@ -79,21 +115,29 @@ pub extern "C" fn tsk_version() -> *const c_char {
 
 /// Copies the message of the last failed call on this thread into `buf` (NUL-terminated,
 /// truncated to `len` bytes) and stores the full length (without NUL) in `*written` when
-/// `written` is not NULL. Thread-safe: each thread has its own last error.
+/// `written` is not NULL. With `buf` NULL and `len` 0 it only stores the length (then `written`
+/// is required). The message is empty when the failed call had nothing to add to its status.
+/// Thread-safe: each thread has its own last error. Reading does not clear it.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_last_error_message(buf: *mut c_char, len: usize, written: *mut usize) -> tsk_status {
-    guard(|| {
-        if buf.is_null() || len == 0 {
+    guard_keep_error(|| {
+        let query = buf.is_null() && len == 0;
+        if (buf.is_null() && !query) || (query && written.is_null()) {
             return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if !query && len == 0 {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
         }
         LAST_ERROR.with(|e| {
             let e = e.borrow();
             let bytes = e.as_bytes();
-            let n = bytes.len().min(len - 1);
-            // SAFETY: the caller guarantees `buf` holds `len` bytes.
+            // SAFETY: the caller guarantees `buf` holds `len` bytes and `written` one usize.
             unsafe {
-                std::ptr::copy_nonoverlapping(bytes.as_ptr(), buf as *mut u8, n);
-                *buf.add(n) = 0;
+                if !query {
+                    let n = bytes.len().min(len - 1);
+                    std::ptr::copy_nonoverlapping(bytes.as_ptr(), buf as *mut u8, n);
+                    *buf.add(n) = 0;
+                }
                 if !written.is_null() {
                     *written = bytes.len();
                 }
@@ -139,7 +183,10 @@ pub(crate) unsafe fn free_handle<T: 'static>(handle: *mut T) {
         known
     };
     if !known {
-        set_last_error(format!("{}_free: not a live handle (freed twice, or a handle of another type); ignored", std::any::type_name::<T>().rsplit("::").next().unwrap_or("tsk")));
+        let _ = std::panic::catch_unwind(|| {
+            let name = std::any::type_name::<T>().rsplit("::").next().unwrap_or("tsk");
+            set_last_error(format!("{name}_free: not a live handle (freed twice, or a handle of another type); ignored"));
+        });
         return;
     }
     let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -157,10 +204,17 @@ pub(crate) unsafe fn c_str<'a>(p: *const c_char) -> Result<&'a str, tsk_status> 
     unsafe { CStr::from_ptr(p) }.to_str().map_err(|_| tsk_status::TSK_ERR_INVALID_UTF8)
 }
 
+/// Largest element count a caller buffer of doubles can have (a Rust slice spans at most
+/// isize::MAX bytes); longer counts are refused as TSK_ERR_SIZE_MISMATCH.
+const MAX_F64_LEN: usize = isize::MAX as usize / std::mem::size_of::<f64>();
+
 /// Borrows `len` doubles at `p` (NULL is allowed only when `len == 0`).
 pub(crate) unsafe fn f64_slice<'a>(p: *const f64, len: usize) -> Result<&'a [f64], tsk_status> {
     if p.is_null() {
         return if len == 0 { Ok(&[]) } else { Err(tsk_status::TSK_ERR_NULL_POINTER) };
+    }
+    if len > MAX_F64_LEN {
+        return Err(tsk_status::TSK_ERR_SIZE_MISMATCH);
     }
     // SAFETY: the caller guarantees `len` readable doubles.
     Ok(unsafe { std::slice::from_raw_parts(p, len) })
@@ -170,6 +224,9 @@ pub(crate) unsafe fn f64_slice<'a>(p: *const f64, len: usize) -> Result<&'a [f64
 pub(crate) unsafe fn f64_slice_mut<'a>(p: *mut f64, len: usize) -> Result<&'a mut [f64], tsk_status> {
     if p.is_null() {
         return Err(tsk_status::TSK_ERR_NULL_POINTER);
+    }
+    if len > MAX_F64_LEN {
+        return Err(tsk_status::TSK_ERR_SIZE_MISMATCH);
     }
     // SAFETY: the caller guarantees `len` writable doubles.
     Ok(unsafe { std::slice::from_raw_parts_mut(p, len) })

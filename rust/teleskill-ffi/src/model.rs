@@ -13,11 +13,16 @@ use teleskill_core::RobotModel;
 /// `tsk_model_new_*`, released by `tsk_model_free`.
 pub struct tsk_model {
     pub(crate) inner: RobotModel,
+    /// Unique per handle: workspaces remember it to refuse another model (TSK_ERR_WRONG_MODEL).
+    pub(crate) id: u64,
 }
 
+static NEXT_MODEL_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+
 fn store(model: RobotModel, out: *mut *mut tsk_model) -> tsk_status {
+    let id = NEXT_MODEL_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     // SAFETY: `out` was checked non-NULL by the caller.
-    unsafe { *out = crate::into_handle(tsk_model { inner: model }) };
+    unsafe { *out = crate::into_handle(tsk_model { inner: model, id }) };
     tsk_status::TSK_OK
 }
 
@@ -51,6 +56,10 @@ unsafe fn locks_from(names: *const *const c_char, values: *const f64, n: usize) 
         // SAFETY: the caller guarantees `n` entries in both arrays.
         let name = unsafe { c_str(*names.add(i)) }?;
         let value = unsafe { *values.add(i) };
+        if !value.is_finite() {
+            set_last_error(format!("lock value of joint '{name}' is not finite"));
+            return Err(tsk_status::TSK_ERR_NON_FINITE);
+        }
         locks.push((name.to_string(), value));
     }
     Ok(locks)
@@ -185,7 +194,7 @@ pub unsafe extern "C" fn tsk_model_frame_index(model: *const tsk_model, name: *c
     })
 }
 
-unsafe fn payload_from(mass: f64, com: *const f64, inertia: *const f64) -> Result<Inertia, tsk_status> {
+pub(crate) unsafe fn payload_from(mass: f64, com: *const f64, inertia: *const f64) -> Result<Inertia, tsk_status> {
     let com = unsafe { f64_slice(com, 3) }?;
     let i = unsafe { f64_slice(inertia, 9) }?;
     if !mass.is_finite() || !com.iter().chain(i.iter()).all(|v| v.is_finite()) {

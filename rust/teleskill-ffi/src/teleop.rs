@@ -54,10 +54,18 @@ unsafe fn rotation_in(r: *const f64) -> Result<Matrix3<f64>, tsk_status> {
     Ok(m)
 }
 
+/// Writes a pose to two caller buffers one after the other (they may overlap the inputs,
+/// which were read before; no two mutable slices are alive at once).
 unsafe fn pose_out(p: &Vector3<f64>, q: &UnitQuaternion<f64>, position: *mut f64, orientation: *mut f64) -> Result<(), tsk_status> {
-    let (po, qo) = unsafe { (f64_slice_mut(position, 3)?, f64_slice_mut(orientation, 4)?) };
-    po.copy_from_slice(p.as_slice());
-    qo.copy_from_slice(&[q.w, q.i, q.j, q.k]);
+    if position.is_null() || orientation.is_null() {
+        return Err(tsk_status::TSK_ERR_NULL_POINTER);
+    }
+    let wxyz = [q.w, q.i, q.j, q.k];
+    // SAFETY: the caller guarantees 3 and 4 writable doubles; the sources are locals.
+    unsafe {
+        std::ptr::copy_nonoverlapping(p.as_ptr(), position, 3);
+        std::ptr::copy_nonoverlapping(wxyz.as_ptr(), orientation, 4);
+    }
     Ok(())
 }
 
@@ -74,12 +82,15 @@ macro_rules! tri {
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct tsk_bridge_config {
-    /// Position-loop gain k [1/s] and velocity-loop gain k_v [1/s].
+    /// Position-loop gain k [1/s].
     pub gain: [f64; 2],
+    /// Velocity-loop gain k_v [1/s].
     pub velocity_gain: [f64; 2],
-    /// Limits on speed [m/s, rad/s], acceleration [m/s², rad/s²] and jerk [m/s³, rad/s³].
+    /// Speed limits [m/s, rad/s].
     pub max_velocity: [f64; 2],
+    /// Acceleration limits [m/s², rad/s²].
     pub max_acceleration: [f64; 2],
+    /// Jerk limits [m/s³, rad/s³].
     pub max_jerk: [f64; 2],
 }
 
@@ -87,11 +98,13 @@ pub struct tsk_bridge_config {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default)]
 pub struct tsk_reference {
+    /// Reference position [m, base].
     pub position: [f64; 3],
     /// w, x, y, z.
     pub orientation: [f64; 4],
     /// [m/s, rad/s] and [m/s², rad/s²], base frame.
     pub velocity: [f64; 6],
+    /// Reference acceleration, linear then angular [m/s², rad/s²].
     pub acceleration: [f64; 6],
 }
 
@@ -119,6 +132,7 @@ pub unsafe extern "C" fn tsk_bridge_config_default(out: *mut tsk_bridge_config) 
 /// Jerk-limited bridge from targets arriving at any rate (5–30 Hz teleoperation, a policy,
 /// 10 cm steps) to a continuous 1 kHz reference with bounded velocity, acceleration and jerk.
 /// Not thread-safe; `tsk_bridge_set_target` and `tsk_bridge_step` allocate nothing.
+/// Ownership: `tsk_bridge_new`, released by `tsk_bridge_free`.
 pub struct tsk_bridge {
     inner: TargetBridge,
 }
@@ -262,7 +276,8 @@ pub unsafe extern "C" fn tsk_teleop_leader_feedback(k_m: *const f64, d_m: *const
 /// Leader-base → robot-base mapping with position and orientation scaling and a clutch
 /// (thesis §3.3.3): while engaged the target is T₀ + s_p·R·(p_L − p_L0) and
 /// (R·q_L·q_L0⁻¹·Rᵀ)^(s_o)·q_T0; disengaging freezes it; engaging again re-indexes, so
-/// re-gripping never moves the robot. Not thread-safe; updates allocate nothing.
+/// re-gripping never moves the robot. Not thread-safe; updates allocate nothing. Ownership:
+/// `tsk_teleop_mapping_new`, released by `tsk_teleop_mapping_free`.
 pub struct tsk_teleop_mapping {
     inner: TeleopMapping,
 }
@@ -304,14 +319,15 @@ pub unsafe extern "C" fn tsk_teleop_mapping_free(mapping: *mut tsk_teleop_mappin
     unsafe { crate::free_handle(mapping) }
 }
 
-/// One leader sample (pose in the leader base) with the clutch state; writes the robot target.
+/// One leader sample (pose in the leader base) with the clutch state (non-zero = engaged);
+/// writes the robot target.
 /// A non-finite sample is refused (TSK_ERR_NON_FINITE): the mapping state and outputs are unchanged.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_mapping_update(
     mapping: *mut tsk_teleop_mapping,
     leader_position: *const f64,
     leader_orientation: *const f64,
-    clutch_engaged: bool,
+    clutch_engaged: crate::tsk_bool,
     target_position: *mut f64,
     target_orientation: *mut f64,
 ) -> tsk_status {
@@ -321,7 +337,7 @@ pub unsafe extern "C" fn tsk_teleop_mapping_update(
         }
         let p = tri!(unsafe { position_in(leader_position) });
         let q = tri!(unsafe { quaternion_in(leader_orientation) });
-        let (tp, tq) = unsafe { &mut (*mapping).inner }.update(&p, &q, clutch_engaged);
+        let (tp, tq) = unsafe { &mut (*mapping).inner }.update(&p, &q, clutch_engaged != 0);
         tri!(unsafe { pose_out(&tp, &tq, target_position, target_orientation) });
         tsk_status::TSK_OK
     })
@@ -344,9 +360,13 @@ pub unsafe extern "C" fn tsk_teleop_mapping_engaged(mapping: *const tsk_teleop_m
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct tsk_spacemouse_config {
+    /// Dead-band on each normalised axis reading [-].
     pub dead_band: f64,
+    /// Speed at full deflection [m/s].
     pub linear_scale: f64,
+    /// Angular speed at full deflection [rad/s].
     pub angular_scale: f64,
+    /// Rotation of the device frame in the robot base, 3×3 column-major.
     pub device_rotation: [f64; 9],
 }
 
@@ -366,7 +386,8 @@ pub unsafe extern "C" fn tsk_spacemouse_config_default(out: *mut tsk_spacemouse_
 }
 
 /// SpaceMouse twist → target pose integration (thesis eq 7.32) with a continuous dead-band
-/// x ↦ sign(x)·max(|x| − b, 0). Not thread-safe; updates allocate nothing.
+/// x ↦ sign(x)·max(|x| − b, 0). Not thread-safe; updates allocate nothing. Ownership:
+/// `tsk_spacemouse_new`, released by `tsk_spacemouse_free`.
 pub struct tsk_spacemouse {
     inner: SpaceMouseIntegrator,
 }

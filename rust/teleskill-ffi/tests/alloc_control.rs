@@ -26,7 +26,7 @@ fn control_loop_exports_do_not_allocate() {
         assert_eq!(tsk_controller_new(model, &cfg, &mut ctrl), tsk_status::TSK_OK);
         let mut sc = std::mem::zeroed::<tsk_simulator_config>();
         assert_eq!(tsk_simulator_config_default(&mut sc), tsk_status::TSK_OK);
-        sc.has_plane = true;
+        sc.has_plane = 1;
         sc.plane_point = [0.0, 0.0, 0.45];
         let mut sim: *mut tsk_simulator = ptr::null_mut();
         assert_eq!(tsk_simulator_new_with_config(model, &sc, READY.as_ptr(), 7, &mut sim), tsk_status::TSK_OK);
@@ -56,7 +56,7 @@ fn control_loop_exports_do_not_allocate() {
             let lp = [0.01 * (k as f64 * 1e-3).sin(), 0.0, 0.0];
             let lp_bad = [f64::NAN, 0.0, 0.0];
             let leader = if k % 211 == 0 { &lp_bad } else { &lp };
-            let _ = tsk_teleop_mapping_update(mapping, leader.as_ptr(), QUAT_ID.as_ptr(), k % 1000 < 800, tp.as_mut_ptr(), tq.as_mut_ptr());
+            let _ = tsk_teleop_mapping_update(mapping, leader.as_ptr(), QUAT_ID.as_ptr(), (k % 1000 < 800) as tsk_bool, tp.as_mut_ptr(), tq.as_mut_ptr());
             let twist = [0.3, 0.0, if k % 7 == 0 { f64::NAN } else { 0.0 }, 0.0, 0.0, 0.2];
             let (mut sp, mut sq) = ([0.0; 3], [0.0; 4]);
             assert_eq!(tsk_spacemouse_update(mouse, twist.as_ptr(), 1e-3, sp.as_mut_ptr(), sq.as_mut_ptr()), tsk_status::TSK_OK);
