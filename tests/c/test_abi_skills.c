@@ -87,7 +87,7 @@ static int rollout(const tsk_skill* skill, int n, double* poses) {
   double twist[6];
   int32_t st = 0;
   int ok = 1;
-  for (int k = 0; k < n; ++k) ok &= tsk_dmp_step(dmp, skill, info.demo_goal, NULL, poses + 7 * k, twist, &st) == TSK_OK && st >= 0;
+  for (int k = 0; k < n; ++k) ok &= tsk_dmp_step(dmp, skill, info.demo_goal, NULL, poses + 7 * k, twist, &st) == TSK_OK && st != TSK_DMP_NON_FINITE;
   tsk_dmp_free(dmp);
   return ok;
 }
@@ -197,8 +197,13 @@ static void test_learning(tsk_skill** reach) {
   CHECK(tsk_skill_name(*reach, name, sizeof name, &written) == TSK_OK && strcmp(name, "reach") == 0 && written == 5);
   CHECK(tsk_skill_name(*reach, name, 3, &written) == TSK_OK && strcmp(name, "re") == 0 && written == 5);
   CHECK(tsk_skill_name(*reach, NULL, 3, &written) == TSK_ERR_NULL_POINTER);
-  CHECK(tsk_skill_name(*reach, name, 0, &written) == TSK_ERR_NULL_POINTER);
+  memset(name, 'z', sizeof name);
+  CHECK(tsk_skill_name(*reach, name, 0, &written) == TSK_ERR_SIZE_MISMATCH && name[0] == 'z');
   CHECK(tsk_skill_name(NULL, name, 3, &written) == TSK_ERR_NULL_POINTER);
+  /* length query: buf NULL, len 0 stores only the length (and needs somewhere to store it) */
+  written = 0;
+  CHECK(tsk_skill_name(*reach, NULL, 0, &written) == TSK_OK && written == 5);
+  CHECK(tsk_skill_name(*reach, NULL, 0, NULL) == TSK_ERR_NULL_POINTER);
 }
 
 static void test_dmp(const tsk_skill* skill) {
@@ -246,7 +251,7 @@ static void test_dmp(const tsk_skill* skill) {
     CHECK(tsk_dmp_step_input(a, skill, &in, &o, &st) == TSK_OK);
     tsk_dmp_step(b, skill, info.demo_goal, NULL, pose, twist, &st_b);
     same &= memcmp(pose, o.pose, sizeof pose) == 0 && memcmp(twist, o.twist, sizeof twist) == 0 && st == st_b;
-    if (st == 1 && first_finished < 0) first_finished = k;
+    if (st == TSK_DMP_FINISHED && first_finished < 0) first_finished = k;
   }
   CHECK(same);
   /* s advances by dt/τ per step: 1000 steps of 1 ms at τ = 1 s end the demonstrated duration,
@@ -260,10 +265,10 @@ static void test_dmp(const tsk_skill* skill) {
   tsk_dmp_input nan_in = in;
   nan_in.tracking_error = NAN;
   st = 5;
-  CHECK(tsk_dmp_step_input(a, skill, &nan_in, &o, &st) == TSK_OK && st == -1 && memcmp(&o, &kept, sizeof o) == 0);
+  CHECK(tsk_dmp_step_input(a, skill, &nan_in, &o, &st) == TSK_OK && st == TSK_DMP_NON_FINITE && memcmp(&o, &kept, sizeof o) == 0);
   nan_in = in;
   nan_in.coupling[4] = INFINITY;
-  CHECK(tsk_dmp_step_input(a, skill, &nan_in, &o, &st) == TSK_OK && st == -1 && memcmp(&o, &kept, sizeof o) == 0);
+  CHECK(tsk_dmp_step_input(a, skill, &nan_in, &o, &st) == TSK_OK && st == TSK_DMP_NON_FINITE && memcmp(&o, &kept, sizeof o) == 0);
   CHECK(tsk_dmp_step_input(a, skill, NULL, &o, &st) == TSK_ERR_NULL_POINTER && memcmp(&o, &kept, sizeof o) == 0);
   CHECK(tsk_dmp_step_input(a, NULL, &in, &o, &st) == TSK_ERR_NULL_POINTER);
   CHECK(tsk_dmp_step_input(a, skill, &in, NULL, &st) == TSK_ERR_NULL_POINTER);
@@ -274,7 +279,7 @@ static void test_dmp(const tsk_skill* skill) {
   /* a constant coupling c on z shifts the rest point by −c/(α_z β_z) = −c/900 (eq. 5.10 at rest) */
   in.coupling[2] = 9.0;
   for (int k = 0; k < 4000; ++k) tsk_dmp_step_input(a, skill, &in, &o, &st);
-  CHECK(st == 1 && fabs(o.pose[2] - (info.demo_goal[2] - 0.01)) < 1e-6 && fabs(o.pose[0] - info.demo_goal[0]) < 1e-6);
+  CHECK(st == TSK_DMP_FINISHED && fabs(o.pose[2] - (info.demo_goal[2] - 0.01)) < 1e-6 && fabs(o.pose[0] - info.demo_goal[0]) < 1e-6);
   in.coupling[2] = 0.0;
 
   /* reset: bad inputs leave the state alone; a start velocity carries into the first step */
@@ -286,12 +291,12 @@ static void test_dmp(const tsk_skill* skill) {
   CHECK(tsk_dmp_reset(a, skill, info.demo_start, nan3, NULL, info.demo_goal) == TSK_ERR_NON_FINITE);
   CHECK(tsk_dmp_get_output(a, &o) == TSK_OK && o.canonical_time > 1.0); /* unchanged */
   CHECK(tsk_dmp_reset(a, skill, info.demo_start, NULL, NULL, info.demo_goal) == TSK_OK);
-  CHECK(tsk_dmp_step_input(a, skill, &in, &o, &st) == TSK_OK && st == 0);
+  CHECK(tsk_dmp_step_input(a, skill, &in, &o, &st) == TSK_OK && st == TSK_DMP_RUNNING);
   double v_from_rest = o.twist[0];
   CHECK(tsk_dmp_reset(a, skill, info.demo_start, v0, NULL, info.demo_goal) == TSK_OK);
   CHECK(tsk_dmp_get_output(a, &o) == TSK_OK && o.canonical_time == 0.0 && o.phase == 1.0 && o.twist[0] == 0.1);
   /* over one period the carried velocity decays only by the damping, ≈ 1 − α_z·dt/τ = 0.94 */
-  CHECK(tsk_dmp_step_input(a, skill, &in, &o, &st) == TSK_OK && st == 0);
+  CHECK(tsk_dmp_step_input(a, skill, &in, &o, &st) == TSK_OK && st == TSK_DMP_RUNNING);
   CHECK(o.twist[0] - v_from_rest > 0.09 && o.twist[0] - v_from_rest < 0.1);
 
   /* online duration: τ doubles, each step then advances s by dt/τ = 5e-4 */
@@ -317,6 +322,84 @@ static void test_dmp(const tsk_skill* skill) {
   CHECK(fabs(o.canonical_time - 0.05) < 1e-12 && fabs(o.phase - exp(-log(100.0) * 0.05)) < 1e-12);
 
   tsk_dmp_free(ps);
+  tsk_dmp_free(a);
+  tsk_dmp_free(b);
+}
+
+/* Outputs may share memory with inputs (every input is read first); a rollout works only with
+ * the skill handle it was made from. */
+static void test_dmp_aliasing_and_identity(const tsk_skill* skill) {
+  CHECK(TSK_DMP_RUNNING == 0 && TSK_DMP_FINISHED == 1 && TSK_DMP_NON_FINITE == -1);
+  CHECK(TSK_SEQUENCE_RUNNING == 0 && TSK_SEQUENCE_FINISHED == 1 && TSK_SEQUENCE_NON_FINITE == -1);
+  tsk_skill_info info;
+  tsk_skill_get_info(skill, &info);
+  tsk_dmp *a = NULL, *b = NULL;
+  CHECK(tsk_dmp_new(skill, 1e-3, 0.0, info.demo_start, info.demo_goal, &a) == TSK_OK);
+  CHECK(tsk_dmp_new(skill, 1e-3, 0.0, info.demo_start, info.demo_goal, &b) == TSK_OK);
+
+  /* feedback through shared buffers: `a` gets its last reference pose back as the goal (goal ==
+   * pose) and its last reference velocity as the goal velocity (goal_velocity == twist); `b` gets
+   * copies of the same values in separate buffers. Both must agree bit for bit. */
+  double fb_pose[7], fb_twist[6] = {0, 0, 0, 0, 0, 0};
+  double goal_b[7], gv_b[3], pose_b[7], twist_b[6] = {0, 0, 0, 0, 0, 0};
+  memcpy(fb_pose, info.demo_goal, sizeof fb_pose);
+  memcpy(pose_b, info.demo_goal, sizeof pose_b);
+  int32_t st_a = 9, st_b = 9;
+  int same = 1, finite = 1;
+  for (int k = 0; k < 400; ++k) {
+    memcpy(goal_b, pose_b, sizeof goal_b);
+    memcpy(gv_b, twist_b, sizeof gv_b);
+    CHECK(tsk_dmp_step(a, skill, fb_pose, fb_twist, fb_pose, fb_twist, &st_a) == TSK_OK);
+    CHECK(tsk_dmp_step(b, skill, goal_b, gv_b, pose_b, twist_b, &st_b) == TSK_OK);
+    same &= memcmp(fb_pose, pose_b, sizeof pose_b) == 0 && memcmp(fb_twist, twist_b, sizeof twist_b) == 0 && st_a == st_b;
+    finite &= st_a != TSK_DMP_NON_FINITE;
+  }
+  CHECK(same && finite && dist3(fb_pose, info.demo_start) > 1e-3); /* it moved */
+
+  /* identity: a copy of the same skill (here out of a library) is another handle */
+  tsk_library* lib = NULL;
+  tsk_skill* copy = NULL;
+  CHECK(tsk_library_new(&lib) == TSK_OK && tsk_library_insert(lib, skill, "same") == TSK_OK && tsk_library_get(lib, "same", &copy) == TSK_OK);
+  tsk_library_free(lib);
+  tsk_dmp_output before, o, kept;
+  CHECK(tsk_dmp_get_output(a, &before) == TSK_OK);
+  double pose[7], twist[6];
+  for (int i = 0; i < 7; ++i) pose[i] = 5.0;
+  for (int i = 0; i < 6; ++i) twist[i] = 6.0;
+  int32_t st = 42;
+  CHECK(tsk_dmp_step(a, copy, info.demo_goal, NULL, pose, twist, &st) == TSK_ERR_WRONG_MODEL && st == 42 && pose[0] == 5.0 && twist[5] == 6.0);
+  tsk_dmp_input in;
+  memset(&in, 0, sizeof in);
+  memcpy(in.goal, info.demo_goal, sizeof in.goal);
+  memset(&kept, 0x66, sizeof kept);
+  o = kept;
+  CHECK(tsk_dmp_step_input(a, copy, &in, &o, &st) == TSK_ERR_WRONG_MODEL && st == 42 && memcmp(&o, &kept, sizeof o) == 0);
+  CHECK(tsk_dmp_reset(a, copy, info.demo_start, NULL, NULL, info.demo_goal) == TSK_ERR_WRONG_MODEL);
+  CHECK(tsk_dmp_get_output(a, &o) == TSK_OK && memcmp(&o, &before, sizeof o) == 0); /* not stepped, not reset */
+  CHECK(tsk_dmp_step_input(a, skill, &in, &o, &st) == TSK_OK && st != TSK_DMP_NON_FINITE); /* its own skill still works */
+  /* a rollout of the copy works with the copy only; it equals a rollout of the original */
+  tsk_dmp *c = NULL, *r = NULL;
+  CHECK(tsk_dmp_new(copy, 1e-3, 0.0, info.demo_start, info.demo_goal, &c) == TSK_OK);
+  CHECK(tsk_dmp_new(skill, 1e-3, 0.0, info.demo_start, info.demo_goal, &r) == TSK_OK);
+  CHECK(tsk_dmp_step(c, skill, info.demo_goal, NULL, pose, twist, &st) == TSK_ERR_WRONG_MODEL);
+  CHECK(tsk_dmp_step(c, copy, info.demo_goal, NULL, pose, twist, &st) == TSK_OK && st == TSK_DMP_RUNNING);
+  CHECK(tsk_dmp_step_input(r, skill, &in, &o, &st) == TSK_OK && memcmp(o.pose, pose, sizeof pose) == 0);
+
+  /* a fold is a new handle; the rollout it is folded on must be of the correction's skill */
+  tsk_correction_config cc;
+  tsk_correction_config_default(&cc);
+  tsk_correction* corr = NULL;
+  CHECK(tsk_correction_new(skill, &cc, &corr) == TSK_OK);
+  tsk_skill* const sentinel = (tsk_skill*)0x1;
+  tsk_skill* folded = sentinel;
+  CHECK(tsk_correction_fold(corr, c, "x", &folded) == TSK_ERR_WRONG_MODEL && folded == sentinel);
+  CHECK(tsk_correction_fold(corr, r, "x", &folded) == TSK_OK && folded != sentinel);
+  CHECK(tsk_dmp_step(r, folded, info.demo_goal, NULL, pose, twist, &st) == TSK_ERR_WRONG_MODEL);
+  tsk_skill_free(folded);
+  tsk_correction_free(corr);
+  tsk_dmp_free(r);
+  tsk_dmp_free(c);
+  tsk_skill_free(copy);
   tsk_dmp_free(a);
   tsk_dmp_free(b);
 }
@@ -388,11 +471,11 @@ static void test_sequence(void) {
       memcpy(v_before, o.twist, sizeof v_before); /* the first item's last reference */
     }
     if (switched_at && k == switched_at + 1) memcpy(v_after, o.twist, sizeof v_after);
-    if (st == 1) break;
+    if (st == TSK_SEQUENCE_FINISHED) break;
   }
   CHECK(same);
   CHECK(switched_at >= 500 && switched_at <= 502);
-  CHECK(st == 1 && k >= 1000 && k <= 1003 && dist3(o.pose, ib.demo_goal) < 2e-3);
+  CHECK(st == TSK_SEQUENCE_FINISHED && k >= 1000 && k <= 1003 && dist3(o.pose, ib.demo_goal) < 2e-3);
   /* continuity at the junction (eqs. 5.12–5.13): the first item arrives at its learned junction
    * velocity (> 0.5 m/s) and the second continues from it (a restart at rest would jump by the
    * whole speed); only the acceleration may change there */
@@ -416,7 +499,7 @@ static void test_sequence(void) {
   ref = NULL;
   tsk_dmp_new(a, 1e-3, 0.0, ia.demo_start, ia.demo_goal, &ref);
   tsk_dmp_step(ref, a, ia.demo_goal, NULL, pose, twist, &st_ref);
-  CHECK(tsk_sequence_step(seq, &o, &st, NULL) == TSK_OK && st == 0 && memcmp(pose, o.pose, sizeof pose) == 0);
+  CHECK(tsk_sequence_step(seq, &o, &st, NULL) == TSK_OK && st == TSK_SEQUENCE_RUNNING && memcmp(pose, o.pose, sizeof pose) == 0);
 
   tsk_dmp_free(ref);
   tsk_sequence_free(seq);
@@ -720,6 +803,11 @@ static void test_library(const tsk_skill* reach) {
   strcpy(name, "kept");
   CHECK(tsk_library_name(lib, 2, name, sizeof name, &written) == TSK_ERR_INVALID_PARAMETER && strcmp(name, "kept") == 0);
   CHECK(tsk_library_name(lib, 0, NULL, 4, &written) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_library_name(lib, 0, name, 0, &written) == TSK_ERR_SIZE_MISMATCH);
+  written = 0;
+  CHECK(tsk_library_name(lib, 0, NULL, 0, &written) == TSK_OK && written == 8); /* length query */
+  CHECK(tsk_library_name(lib, 0, NULL, 0, NULL) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_library_name(lib, 2, NULL, 0, &written) == TSK_ERR_INVALID_PARAMETER);
 
   tsk_skill* const s_sentinel = (tsk_skill*)0x1;
   tsk_skill* got = s_sentinel;
@@ -817,6 +905,21 @@ static void test_coverage(void) {
   CHECK(tsk_coverage_plan(NULL, 0.02, 0.03, 0.01, NULL, 0, NULL, 0, NULL, &n2) == TSK_ERR_NULL_POINTER);
   CHECK(tsk_coverage_plan(v, 0.02, 0.03, 0.01, NULL, 0, NULL, 0, NULL, NULL) == TSK_ERR_NULL_POINTER);
   CHECK(tsk_coverage_plan(v, 0.02, 0.03, 0.01, NULL, 14, NULL, 0, NULL, &n2) == TSK_ERR_NULL_POINTER && n2 == 99);
+
+  /* the strip count is capped: a roller width far below the part's width is refused (the count
+   * alone is computed without building the plan) instead of asking for an unbounded allocation */
+  const double square[12] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
+  n2 = 99;
+  CHECK(tsk_coverage_plan(square, 1.0 / (TSK_COVERAGE_MAX_STRIPS - 0.5), 0.0, 0.01, NULL, 0, NULL, 0, NULL, &n2) == TSK_OK && n2 == TSK_COVERAGE_MAX_STRIPS);
+  const double tiny[4] = {1.0 / (TSK_COVERAGE_MAX_STRIPS + 10.0), 1e-12, 1e-300, 5e-324};
+  for (int i = 0; i < 4; ++i) {
+    n2 = 99;
+    normal[0] = 9;
+    CHECK(tsk_coverage_plan(square, tiny[i], 0.0, 0.01, NULL, 0, NULL, 0, normal, &n2) == TSK_ERR_SKILL_CONFIG && n2 == 99 && normal[0] == 9);
+    CHECK(strstr(err(), "strips") != NULL);
+    strips[0] = 0;
+    CHECK(tsk_coverage_plan(square, tiny[i], 0.0, 0.01, strips, 14 * 8, NULL, 0, NULL, &n2) == TSK_ERR_SKILL_CONFIG && n2 == 99 && strips[0] == 0);
+  }
 }
 
 int main(void) {
@@ -829,6 +932,7 @@ int main(void) {
   test_learning(&reach);
   if (reach) {
     test_dmp(reach);
+    test_dmp_aliasing_and_identity(reach);
     test_correction(reach);
     test_library(reach);
   }

@@ -69,6 +69,8 @@ int main() {
   const tsk_skill_info info = teleskill::skill_info_or_throw(reach);
   CHECK(info.n_basis == 30 && std::abs(info.duration - 1.0) < 1e-12 && info.has_orientation);
   CHECK(teleskill::skill_name(reach) == "reach");
+  const std::string long_name(300, 'n');  // longer than any fixed buffer: read through the length query
+  CHECK(teleskill::skill_name(teleskill::fit_skill_or_throw(demo(101), lc, long_name)) == long_name);
   tsk_learn_config bad = lc;
   bad.n_basis = 1;
   CHECK(status_of([&] { teleskill::fit_skill_or_throw(demo(1001), bad); }) == TSK_ERR_SKILL_CONFIG);
@@ -87,11 +89,11 @@ int main() {
   CHECK((pose_of(o.pose).head<3>() - goal.head<3>()).norm() < 1e-3);
   CHECK(d.reset(reach, start, goal) == TSK_OK && d.set_duration(4.0) == TSK_OK);
   for (int k = 0; k < 200; ++k) d.step(reach, in, o, st);
-  CHECK(o.tau == 4.0 && std::abs(o.canonical_time - 0.05) < 1e-12 && st == 0);
+  CHECK(o.tau == 4.0 && std::abs(o.canonical_time - 0.05) < 1e-12 && st == TSK_DMP_RUNNING);
   CHECK(d.set_duration(-1.0) == TSK_ERR_SKILL_CONFIG);
   in.tracking_error = NAN;
   const tsk_dmp_output kept = o;
-  CHECK(d.step(reach, in, o, st) == TSK_OK && st == -1 && o.canonical_time == kept.canonical_time);
+  CHECK(d.step(reach, in, o, st) == TSK_OK && st == TSK_DMP_NON_FINITE && o.canonical_time == kept.canonical_time);
   Pose bad_goal = goal;
   bad_goal(3) = 3.0;
   CHECK(status_of([&] { DmpRollout::create_or_throw(reach, dc, start, bad_goal); }) == TSK_ERR_SKILL_CONFIG);
@@ -102,6 +104,29 @@ int main() {
   in.tracking_error = 0.05;
   for (int k = 0; k < 100; ++k) slow.step(reach, in, o, st);
   CHECK(std::abs(o.canonical_time - 0.05) < 1e-12);
+
+  // ---- a rollout belongs to the Skill it was made from; goal and pose may be one object
+  {
+    const teleskill::Skill other = teleskill::fit_skill_or_throw(demo(1001), lc, "reach");  // same data, another handle
+    in = DmpRollout::fixed_input(goal);
+    const tsk_dmp_output before = o;
+    CHECK(d.step(other, in, o, st) == TSK_ERR_WRONG_MODEL && o.canonical_time == before.canonical_time);
+    CHECK(d.reset(other, start, goal) == TSK_ERR_WRONG_MODEL);
+    teleskill::Dmp fed, plain;
+    CHECK(teleskill::Dmp::create(reach, 1e-3, 0.0, start, goal, fed) == TSK_OK && teleskill::Dmp::create(reach, 1e-3, 0.0, start, goal, plain) == TSK_OK);
+    Pose p_fed = goal, p_plain = goal, g_plain = goal;
+    Eigen::Matrix<double, 6, 1> tw_fed, tw_plain;
+    int32_t st_fed = 0, st_plain = 0;
+    bool same = true;
+    for (int j = 0; j < 300; ++j) {
+      g_plain = p_plain;
+      CHECK(fed.step(reach, p_fed, p_fed, tw_fed, st_fed) == TSK_OK);  // the reference fed back as the goal
+      CHECK(plain.step(reach, g_plain, p_plain, tw_plain, st_plain) == TSK_OK);
+      same &= p_fed == p_plain && tw_fed == tw_plain && st_fed == st_plain;
+    }
+    CHECK(same && st_fed == TSK_DMP_RUNNING);
+    CHECK(fed.step(other, p_fed, p_fed, tw_fed, st_fed) == TSK_ERR_WRONG_MODEL);
+  }
 
   // ---- sequence of the two halves, the first keeping its end velocity
   lc.end_velocity = TSK_END_VELOCITY_FROM_DEMO;
@@ -122,9 +147,9 @@ int main() {
     } else if (switched && static_cast<size_t>(k) == switched + 1) {
       v_next = Eigen::Map<const Eigen::Vector3d>(o.twist);
     }
-    if (st == 1) break;
+    if (st == TSK_SEQUENCE_FINISHED) break;
   }
-  CHECK(switched >= 500 && switched <= 502 && seq.current() == 1 && st == 1);
+  CHECK(switched >= 500 && switched <= 502 && seq.current() == 1 && st == TSK_SEQUENCE_FINISHED);
   CHECK((v_junction - Eigen::Map<const Eigen::Vector3d>(i1.demo_goal_velocity)).norm() < 0.01 && (v_next - v_junction).norm() < 0.02 &&
         v_junction.norm() > 0.5);
   CHECK((pose_of(o.pose).head<3>() - pose_of(i2.demo_goal).head<3>()).norm() < 2e-3);
@@ -156,6 +181,20 @@ int main() {
   r = TSK_BT_RUNNING;
   CHECK(tree.tick(thrower, r) == TSK_ERR_BT_LEAF && r == TSK_BT_RUNNING);
   CHECK(status_of([] { BT::create_or_throw({BT::composite(TSK_BT_SEQUENCE, 0, 1)}, {0}); }) == TSK_ERR_SKILL_CONFIG);  // its own child
+  CHECK(tree.reset() == TSK_OK);
+  // bool leaves: true is SUCCESS, false FAILURE (as in the Python binding)
+  int bool_calls = 0;
+  auto holds = [&](uint16_t, tsk_bt_node_kind) {
+    ++bool_calls;
+    return true;
+  };
+  CHECK(tree.tick(holds, r) == TSK_OK && r == TSK_BT_SUCCESS && bool_calls == 1);  // the condition holds
+  bool_calls = 0;
+  auto fails = [&](uint16_t, tsk_bt_node_kind) {
+    ++bool_calls;
+    return false;
+  };
+  CHECK(tree.tick(fails, r) == TSK_OK && r == TSK_BT_FAILURE && bool_calls == 2);  // condition, then action 0 fails the sequence
   CHECK(tree.reset() == TSK_OK);
 
   // ---- correction: hold z 1 cm off the path, learn H, fold
@@ -214,6 +253,11 @@ int main() {
   teleskill::SkillLibrary lib = teleskill::SkillLibrary::create_or_throw();
   CHECK(lib.insert(reach) == TSK_OK && lib.insert(corrected) == TSK_OK && lib.insert(first, "approach") == TSK_OK);
   CHECK(lib.size() == 3 && lib.names() == (std::vector<std::string>{"approach", "reach", "reach_corrected"}));
+  {
+    CHECK(lib.insert(reach, long_name) == TSK_OK);
+    const std::vector<std::string> names = lib.names();
+    CHECK(names.size() == 4 && names[1] == long_name && lib.remove(long_name) == TSK_OK);  // byte order: "approach" < "nnn…" < "reach"
+  }
   CHECK(lib.save(path) == TSK_OK);
   const teleskill::SkillLibrary back = teleskill::SkillLibrary::load_or_throw(path);
   const teleskill::Skill again = back.get_or_throw("reach_corrected");

@@ -7,10 +7,11 @@
 //! `skills_force` (force DMPs), `skills_library` (named skills in one file) and
 //! `skills_coverage` (layup strips, §7.5.4).
 
-use crate::{c_str, f64_slice, f64_slice_mut, guard, set_last_error, tsk_status};
+use crate::{c_str, f64_slice, guard, set_last_error, tsk_status};
 use nalgebra::{Quaternion, Vector3, Vector6};
 use std::ffi::c_char;
-use teleskill_skills::cartesian::{CartesianDmp, CartesianInput, CartesianOutput, DmpConfig, DmpGains, Pose};
+use std::sync::atomic::{AtomicU64, Ordering};
+use teleskill_skills::cartesian::{CartesianDmp, CartesianInput, CartesianModel, CartesianOutput, DmpConfig, DmpGains, Pose, Status};
 use teleskill_skills::demo::Demo;
 use teleskill_skills::learn::{fit_cartesian, EndVelocity, LearnConfig};
 use teleskill_skills::library::{Metadata, Skill};
@@ -70,16 +71,24 @@ pub(crate) unsafe fn raw_i32<T>(field: *const T) -> i32 {
 }
 
 /// Copies `s` into `buf` (NUL-terminated, truncated to `len` bytes); `*written` (may be NULL)
-/// receives the full length without the NUL.
+/// receives the full length without the NUL. `buf` NULL with `len` 0 is a length query: only
+/// `*written` is stored (then `written` must not be NULL). A non-NULL `buf` with `len` 0 (no room
+/// for the NUL) gives TSK_ERR_SIZE_MISMATCH, as tsk_last_error_message does.
 pub(crate) unsafe fn copy_str(s: &str, buf: *mut c_char, len: usize, written: *mut usize) -> tsk_status {
-    if buf.is_null() || len == 0 {
+    let query = buf.is_null() && len == 0;
+    if (buf.is_null() && !query) || (query && written.is_null()) {
         return tsk_status::TSK_ERR_NULL_POINTER;
     }
-    let n = s.len().min(len - 1);
-    // SAFETY: the caller guarantees `buf` holds `len` bytes.
+    if !query && len == 0 {
+        return tsk_status::TSK_ERR_SIZE_MISMATCH;
+    }
+    // SAFETY: the caller guarantees `buf` holds `len` bytes and `written` one usize.
     unsafe {
-        std::ptr::copy_nonoverlapping(s.as_ptr(), buf as *mut u8, n);
-        *buf.add(n) = 0;
+        if !query {
+            let n = s.len().min(len - 1);
+            std::ptr::copy_nonoverlapping(s.as_ptr(), buf as *mut u8, n);
+            *buf.add(n) = 0;
+        }
         if !written.is_null() {
             *written = s.len();
         }
@@ -207,14 +216,26 @@ unsafe fn learn_config_from(c: *const tsk_learn_config) -> Result<LearnConfig, t
     Ok(cfg)
 }
 
-/// A learned skill (immutable). Thread-safe to read from several threads at once; every handle
-/// made from it (rollouts, sequences, corrections) copies what it needs or borrows it per call.
+/// A learned skill (immutable). Thread safety: every call takes it as `const tsk_skill*` and it
+/// may be used from several threads at once (e.g. two rollouts of it stepped on two threads).
+/// Ownership: made by tsk_skill_load, tsk_skill_fit, tsk_skill_fit_with_config, tsk_library_get
+/// or tsk_correction_fold, released by tsk_skill_free (not while another thread uses it).
+/// Sequences and corrections copy what they need and may outlive it; a rollout (tsk_dmp) borrows
+/// it per call instead. Every handle has its own identity: a rollout works only with the handle
+/// it was made from, and a copy (tsk_library_get, a second tsk_skill_load of the same file) is
+/// another handle (TSK_ERR_WRONG_MODEL).
 pub struct tsk_skill {
     pub(crate) inner: Skill,
+    /// Unique per handle (never reused within the process): binds rollouts to their skill.
+    pub(crate) id: u64,
 }
 
+static NEXT_SKILL_ID: AtomicU64 = AtomicU64::new(1);
+
+/// Every tsk_skill is made here, with a new identity.
 pub(crate) fn new_skill(skill: Skill) -> *mut tsk_skill {
-    crate::into_handle(tsk_skill { inner: skill })
+    let id = NEXT_SKILL_ID.fetch_add(1, Ordering::Relaxed);
+    crate::into_handle(tsk_skill { inner: skill, id })
 }
 
 /// Loads a skill file. Corrupt, truncated or future-version files give TSK_ERR_SKILL_FILE with
@@ -392,7 +413,10 @@ pub unsafe extern "C" fn tsk_skill_get_info(skill: *const tsk_skill, out: *mut t
 }
 
 /// Copies the skill's name into `buf` (NUL-terminated, truncated to `len` bytes); `*written`
-/// (may be NULL) receives its full length in bytes without the NUL.
+/// (may be NULL) receives its full length in bytes without the NUL, so `*written >= len` means
+/// the name was truncated. With `buf` NULL and `len` 0 only the length is stored (`written` is
+/// then required): allocate `*written + 1` bytes and call again. A non-NULL `buf` with `len` 0
+/// gives TSK_ERR_SIZE_MISMATCH.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_skill_name(skill: *const tsk_skill, buf: *mut c_char, len: usize, written: *mut usize) -> tsk_status {
     guard(|| {
@@ -404,11 +428,47 @@ pub unsafe extern "C" fn tsk_skill_name(skill: *const tsk_skill, buf: *mut c_cha
 }
 
 /// Rollout state of a skill's composite Cartesian DMP (one canonical system for position and
-/// orientation). Not thread-safe (one thread steps it); every tsk_dmp_step* call allocates nothing.
-/// It does not own the skill: pass the skill it was made for to every call that takes one.
+/// orientation). Thread safety: not thread-safe (one thread steps it; several rollouts of one
+/// skill may run on several threads); every tsk_dmp_step* call allocates nothing. Ownership: made
+/// by tsk_dmp_new or tsk_dmp_new_with_config, released by tsk_dmp_free. It does not own the
+/// skill: pass the skill handle it was made from to every call that takes one (another handle,
+/// even a copy of the same skill, gives TSK_ERR_WRONG_MODEL); that skill must outlive its use.
 pub struct tsk_dmp {
     pub(crate) dmp: CartesianDmp,
     output: CartesianOutput,
+    /// The tsk_skill::id of the skill it was made from.
+    pub(crate) skill_id: u64,
+}
+
+/// `*status` of tsk_dmp_step and tsk_dmp_step_input: running (canonical time s < 1).
+pub const TSK_DMP_RUNNING: i32 = 0;
+/// `*status` of tsk_dmp_step and tsk_dmp_step_input: past the demonstrated duration (s ≥ 1);
+/// stepping further keeps converging to the goal.
+pub const TSK_DMP_FINISHED: i32 = 1;
+/// `*status` of tsk_dmp_step and tsk_dmp_step_input: a non-finite input or state; nothing
+/// advanced and the outputs were not written.
+pub const TSK_DMP_NON_FINITE: i32 = -1;
+
+pub(crate) fn dmp_status(s: Status) -> i32 {
+    match s {
+        Status::Working => TSK_DMP_RUNNING,
+        Status::Finished => TSK_DMP_FINISHED,
+        Status::NonFinite => TSK_DMP_NON_FINITE,
+    }
+}
+
+/// A rollout and the skill passed with it, checked to belong together (allocation-free: a
+/// mismatch is reported by its status alone).
+unsafe fn dmp_with_skill<'a>(dmp: *mut tsk_dmp, skill: *const tsk_skill) -> Result<(&'a mut tsk_dmp, &'a CartesianModel), tsk_status> {
+    if dmp.is_null() || skill.is_null() {
+        return Err(tsk_status::TSK_ERR_NULL_POINTER);
+    }
+    // SAFETY: both are live handles by the caller's contract.
+    let (h, s) = unsafe { (&mut *dmp, &*skill) };
+    if h.skill_id != s.id {
+        return Err(tsk_status::TSK_ERR_WRONG_MODEL);
+    }
+    Ok((h, &s.inner.model))
 }
 
 /// Rollout settings (validated by tsk_dmp_new_with_config); start from tsk_dmp_config_default.
@@ -469,6 +529,7 @@ unsafe fn new_dmp(skill: *const tsk_skill, cfg: &DmpConfig, start: *const f64, g
         (Ok(a), Ok(b)) => (a, b),
         (Err(e), _) | (_, Err(e)) => return e,
     };
+    let skill_id = unsafe { (*skill).id };
     let model = unsafe { &(*skill).inner.model };
     let mut dmp = match CartesianDmp::new(model, cfg) {
         Ok(d) => d,
@@ -478,12 +539,13 @@ unsafe fn new_dmp(skill: *const tsk_skill, cfg: &DmpConfig, start: *const f64, g
         return skill_error(e);
     }
     let output = dmp.output();
-    unsafe { *out = crate::into_handle(tsk_dmp { dmp, output }) };
+    unsafe { *out = crate::into_handle(tsk_dmp { dmp, output, skill_id }) };
     tsk_status::TSK_OK
 }
 
 /// A rollout at control period `dt` [s] and duration `duration` [s] (≤ 0: the demonstration's),
 /// starting at `start` and aimed at `goal` (7 doubles each: x, y, z, qw, qx, qy, qz; unit quaternions).
+/// The rollout is bound to this `skill` handle (see tsk_dmp).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_new(skill: *const tsk_skill, dt: f64, duration: f64, start: *const f64, goal: *const f64, out: *mut *mut tsk_dmp) -> tsk_status {
     guard(|| {
@@ -519,7 +581,9 @@ pub unsafe extern "C" fn tsk_dmp_free(dmp: *mut tsk_dmp) {
 /// unit quaternions) with initial `velocity` [m/s] and `angular_velocity` [rad/s] (3 doubles each,
 /// base frame; NULL = at rest) — a non-zero start velocity continues a previous primitive
 /// (eqs. 5.12–5.13). The spatial scaling is recomputed for the new start/goal. On failure the
-/// state is unchanged. Allocation-free.
+/// state is unchanged. `skill` must be the handle the rollout was made from (otherwise
+/// TSK_ERR_WRONG_MODEL). Allocation-free on success (a rejected start or goal records its reason
+/// for tsk_last_error_message, which allocates).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_reset(
     dmp: *mut tsk_dmp,
@@ -534,16 +598,18 @@ pub unsafe extern "C" fn tsk_dmp_reset(
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
         let (s, g) = match unsafe { (f64_slice(start, 7), f64_slice(goal, 7)) } {
-            (Ok(a), Ok(b)) => (a, b),
+            (Ok(a), Ok(b)) => (pose_from(a), pose_from(b)),
             (Err(e), _) | (_, Err(e)) => return e,
         };
         let (v, w) = match unsafe { (vec3_or_zero(velocity), vec3_or_zero(angular_velocity)) } {
             (Ok(a), Ok(b)) => (a, b),
             (Err(e), _) | (_, Err(e)) => return e,
         };
-        let h = unsafe { &mut *dmp };
-        let model = unsafe { &(*skill).inner.model };
-        match h.dmp.reset(model, &pose_from(s), &v, &w, &pose_from(g)) {
+        let (h, model) = match unsafe { dmp_with_skill(dmp, skill) } {
+            Ok(p) => p,
+            Err(e) => return e,
+        };
+        match h.dmp.reset(model, &s, &v, &w, &g) {
             Ok(()) => {
                 h.output = h.dmp.output();
                 tsk_status::TSK_OK
@@ -555,8 +621,12 @@ pub unsafe extern "C" fn tsk_dmp_reset(
 
 /// One step towards `goal` (7 doubles; may move every step, `goal_velocity` 3 doubles [m/s] or
 /// NULL). `pose` (7 doubles) and `twist` (6 doubles: linear then angular, base frame) receive the
-/// reference; `*status` 0 = running, 1 = past the demonstrated duration, -1 = non-finite input
-/// (state unchanged, outputs not written).
+/// reference; they may share memory with `goal` / `goal_velocity` (e.g. `pose` == `goal` to feed
+/// the reference back as the next goal): every input is read before an output is written.
+/// `*status` TSK_DMP_RUNNING, TSK_DMP_FINISHED (past the demonstrated duration) or
+/// TSK_DMP_NON_FINITE (non-finite input: state unchanged, `pose` and `twist` not written).
+/// `skill` must be the handle the rollout was made from (otherwise TSK_ERR_WRONG_MODEL, nothing
+/// written). Allocation-free.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_step(
     dmp: *mut tsk_dmp,
@@ -568,24 +638,23 @@ pub unsafe extern "C" fn tsk_dmp_step(
     status: *mut i32,
 ) -> tsk_status {
     guard(|| {
-        if dmp.is_null() || skill.is_null() || status.is_null() {
+        if dmp.is_null() || skill.is_null() || goal.is_null() || pose.is_null() || twist.is_null() || status.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let g = match unsafe { f64_slice(goal, 7) } {
-            Ok(g) => g,
+        // Inputs are copied into locals first; the outputs are written at the end through raw
+        // pointers (no Rust reference to caller memory is alive then), so they may alias inputs.
+        let goal_pose = match unsafe { f64_slice(goal, 7) } {
+            Ok(g) => pose_from(g),
             Err(e) => return e,
         };
         let gv = match unsafe { vec3_or_zero(goal_velocity) } {
             Ok(v) => v,
             Err(e) => return e,
         };
-        let (p, t) = match unsafe { (f64_slice_mut(pose, 7), f64_slice_mut(twist, 6)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
+        let (h, model) = match unsafe { dmp_with_skill(dmp, skill) } {
+            Ok(p) => p,
+            Err(e) => return e,
         };
-        let h = unsafe { &mut *dmp };
-        let model = unsafe { &(*skill).inner.model };
-        let goal_pose = pose_from(g);
         let input = CartesianInput {
             goal_position: goal_pose.position,
             goal_velocity: gv,
@@ -594,11 +663,14 @@ pub unsafe extern "C" fn tsk_dmp_step(
             coupling: Vector6::zeros(),
         };
         let s = h.dmp.step(model, &input, &mut h.output);
-        unsafe { *status = s as i32 };
-        if s as i32 >= 0 {
-            let o = output_from(&h.output);
-            p.copy_from_slice(&o.pose);
-            t.copy_from_slice(&o.twist);
+        let o = output_from(&h.output);
+        // SAFETY: the caller guarantees 7 and 6 writable doubles and one int32_t.
+        unsafe {
+            *status = dmp_status(s);
+            if s != Status::NonFinite {
+                std::ptr::copy_nonoverlapping(o.pose.as_ptr(), pose, 7);
+                std::ptr::copy_nonoverlapping(o.twist.as_ptr(), twist, 6);
+            }
         }
         tsk_status::TSK_OK
     })
@@ -655,16 +727,18 @@ pub(crate) fn output_from(o: &CartesianOutput) -> tsk_dmp_output {
 /// One step with the full input (moving goal and its velocity, tracking error for phase stopping,
 /// 6-D coupling term): position `τ²ë = −α_z(β_z e + τė) + S_p f(x) + H_p` on `e = g − p`
 /// (eqs. 4.11–4.12, 5.10), orientation on `e_o = 2 log(q_g * q̄)` (eqs. 4.13–4.16), then temporal
-/// coupling (eq. 4.20). `*output` receives the reference; `*status` 0 = running, 1 = past the
-/// demonstrated duration, -1 = non-finite input or state (nothing advanced, `*output` not written).
-/// Allocation-free.
+/// coupling (eq. 4.20). `*output` receives the reference; `*status` TSK_DMP_RUNNING,
+/// TSK_DMP_FINISHED (past the demonstrated duration) or TSK_DMP_NON_FINITE (non-finite input or
+/// state: nothing advanced, `*output` not written). `skill` must be the handle the rollout was
+/// made from (otherwise TSK_ERR_WRONG_MODEL, nothing written). `*input` is read before anything
+/// is written. Allocation-free.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_step_input(dmp: *mut tsk_dmp, skill: *const tsk_skill, input: *const tsk_dmp_input, output: *mut tsk_dmp_output, status: *mut i32) -> tsk_status {
     guard(|| {
         if dmp.is_null() || skill.is_null() || input.is_null() || output.is_null() || status.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let i = unsafe { *input };
+        let i = unsafe { input.read() }; // copied before any output is written
         let g = &i.goal;
         let input = CartesianInput {
             goal_position: Vector3::new(g[0], g[1], g[2]),
@@ -673,12 +747,17 @@ pub unsafe extern "C" fn tsk_dmp_step_input(dmp: *mut tsk_dmp, skill: *const tsk
             tracking_error: i.tracking_error,
             coupling: Vector6::from(i.coupling),
         };
-        let h = unsafe { &mut *dmp };
-        let model = unsafe { &(*skill).inner.model };
+        let (h, model) = match unsafe { dmp_with_skill(dmp, skill) } {
+            Ok(p) => p,
+            Err(e) => return e,
+        };
         let s = h.dmp.step(model, &input, &mut h.output);
-        unsafe { *status = s as i32 };
-        if s as i32 >= 0 {
-            unsafe { *output = output_from(&h.output) };
+        let o = output_from(&h.output);
+        unsafe {
+            *status = dmp_status(s);
+            if s != Status::NonFinite {
+                output.write(o);
+            }
         }
         tsk_status::TSK_OK
     })

@@ -54,11 +54,14 @@ pub struct tsk_bt_node {
 
 /// Answers one leaf: `kind` is TSK_BT_CONDITION or TSK_BT_ACTION, the return value a
 /// tsk_bt_status (conditions: SUCCESS or FAILURE only). Any other value makes the tick fail with
-/// TSK_ERR_BT_LEAF. The callback must not call back into the tree being ticked.
+/// TSK_ERR_BT_LEAF. The callback must not call back into the tree being ticked, and must return
+/// normally: a C++ exception or a longjmp out of it is undefined behaviour (only a Rust panic
+/// unwinding through this "C-unwind" pointer is contained; see tsk_bt_tick).
 pub type tsk_bt_leaf_fn = Option<unsafe extern "C-unwind" fn(user: *mut c_void, leaf_id: u16, kind: tsk_bt_node_kind) -> i32>;
 
-/// A behaviour tree (flat arena, root first). Not thread-safe; tsk_bt_tick allocates nothing
-/// (when every leaf answers correctly).
+/// A behaviour tree (flat arena, root first). Thread safety: not thread-safe (one thread ticks
+/// it; the leaf callback runs on that thread, inside tsk_bt_tick). tsk_bt_tick allocates nothing
+/// (when every leaf answers correctly). Ownership: made by tsk_bt_new, released by tsk_bt_free.
 pub struct tsk_bt {
     inner: BehaviorTree,
     n_nodes: usize,
@@ -271,6 +274,12 @@ impl Leaves for CallbackLeaves {
 /// (a Rust panic through the "C-unwind" callback), the tick stops asking leaves, the tree is reset
 /// (tsk_bt_reset), `*result` is not written and TSK_ERR_BT_LEAF names the leaf in
 /// tsk_last_error_message. Allocation-free when every leaf answers correctly.
+///
+/// The callback must return to the tick normally. Only a Rust panic is contained; a C++
+/// exception thrown out of the callback, or a longjmp past this call, is undefined behaviour
+/// (the tree's state and the panic boundary would be skipped): catch exceptions inside the
+/// callback and answer a value that is not a tsk_bt_status instead, as the C++ wrapper's
+/// BehaviorTree does.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bt_tick(tree: *mut tsk_bt, leaf: tsk_bt_leaf_fn, user: *mut c_void, result: *mut tsk_bt_status) -> tsk_status {
     guard(|| {

@@ -59,10 +59,13 @@ pub struct tsk_correction_state {
 /// A correction of one skill: the correction dynamics (eq. 5.22) and the interaction term H(·)
 /// over the skill's basis, learned per basis function by recursive least squares (a
 /// receptive-field scheme like LWPR's; thesis §5.3.1). It keeps its own copy of the skill (which
-/// may be freed afterwards). Starts in autonomous mode. Not thread-safe; input, update and eval
-/// allocate nothing.
+/// may be freed afterwards). Starts in autonomous mode. Thread safety: not thread-safe (one
+/// thread feeds it); input, update and eval allocate nothing. Ownership: made by
+/// tsk_correction_new, released by tsk_correction_free.
 pub struct tsk_correction {
     skill: Skill,
+    /// The tsk_skill::id of the handle it was made from (for tsk_correction_fold's rollout).
+    skill_id: u64,
     term: CorrectionTerm,
     dynamics: CorrectionDynamics,
 }
@@ -82,6 +85,7 @@ pub unsafe extern "C" fn tsk_correction_new(skill: *const tsk_skill, config: *co
         if ![c.forgetting, c.p0, c.stiffness, c.damping].iter().all(|v| v.is_finite()) {
             return fail(tsk_status::TSK_ERR_NON_FINITE, "correction config: non-finite value");
         }
+        let skill_id = unsafe { (*skill).id };
         let skill = unsafe { (*skill).inner.clone() };
         let mask = std::array::from_fn(|k| c.dof_mask & (1 << k) != 0);
         let term = match CorrectionTerm::new(&skill.model.basis, mask, c.forgetting, c.p0) {
@@ -92,7 +96,7 @@ pub unsafe extern "C" fn tsk_correction_new(skill: *const tsk_skill, config: *co
             Ok(d) => d,
             Err(e) => return skill_error(e),
         };
-        unsafe { *out = crate::into_handle(tsk_correction { skill, term, dynamics }) };
+        unsafe { *out = crate::into_handle(tsk_correction { skill, skill_id, term, dynamics }) };
         tsk_status::TSK_OK
     })
 }
@@ -153,7 +157,7 @@ pub unsafe extern "C" fn tsk_correction_input(correction: *mut tsk_correction, u
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
         let u = match unsafe { f64_slice(u, 6) } {
-            Ok(u) => u,
+            Ok(u) => vec6(u), // copied before `*state` is written
             Err(e) => return e,
         };
         if !dt.is_finite() || !u.iter().all(|v| v.is_finite()) {
@@ -163,7 +167,7 @@ pub unsafe extern "C" fn tsk_correction_input(correction: *mut tsk_correction, u
             return tsk_status::TSK_ERR_SKILL_CONFIG;
         }
         let d = unsafe { &mut (*correction).dynamics };
-        d.step(&vec6(u), dt);
+        d.step(&u, dt);
         if !state.is_null() {
             unsafe {
                 *state = tsk_correction_state { offset: d.offset.into(), rate: d.rate.into(), accel: d.accel.into() };
@@ -240,8 +244,10 @@ pub unsafe extern "C" fn tsk_correction_eval(correction: *const tsk_correction, 
 /// The corrected skill as a new tsk_skill named `name`: the learned term is added to the weights,
 /// `w ← w + S⁻¹ h`, with S_p, S_o the spatial scalings of the rollout `dmp` the corrections were
 /// recorded on (NULL: recorded at the demonstrated start and goal, S = I). The mode does not
-/// matter. A rollout whose goal equals its start (singular S) gives TSK_ERR_SKILL_CONFIG.
-/// Free the result with tsk_skill_free.
+/// matter. A rollout whose goal equals its start (singular S) gives TSK_ERR_SKILL_CONFIG; a
+/// rollout made from another skill handle than the one the correction was made from gives
+/// TSK_ERR_WRONG_MODEL. The result is a new skill handle (its own identity): free it with
+/// tsk_skill_free.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_correction_fold(correction: *const tsk_correction, dmp: *const tsk_dmp, name: *const c_char, out: *mut *mut tsk_skill) -> tsk_status {
     guard(|| {
@@ -256,8 +262,11 @@ pub unsafe extern "C" fn tsk_correction_fold(correction: *const tsk_correction, 
         let (sp, so) = if dmp.is_null() {
             (Matrix3::identity(), Matrix3::identity())
         } else {
-            let d = unsafe { &(*dmp).dmp };
-            (*d.position_scaling(), *d.orientation_scaling())
+            let d = unsafe { &*dmp };
+            if d.skill_id != c.skill_id {
+                return fail(tsk_status::TSK_ERR_WRONG_MODEL, "tsk_correction_fold: the rollout was made from another skill handle than the correction");
+            }
+            (*d.dmp.position_scaling(), *d.dmp.orientation_scaling())
         };
         match c.term.fold_into(&c.skill.model, &sp, &so) {
             Ok(model) => {

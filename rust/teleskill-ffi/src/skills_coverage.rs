@@ -5,11 +5,16 @@ use crate::skills::skill_error;
 use crate::{f64_slice, guard, tsk_status};
 use nalgebra::Vector3;
 use teleskill_skills::cartesian::Pose;
+use teleskill_skills::coverage;
 
 fn write_pose(p: &Pose, out: &mut [f64]) {
     let q = p.orientation;
     out.copy_from_slice(&[p.position.x, p.position.y, p.position.z, q.w, q.i, q.j, q.k]);
 }
+
+/// Most strips a plan may have (TSK_ERR_SKILL_CONFIG beyond it, see tsk_coverage_plan).
+pub const TSK_COVERAGE_MAX_STRIPS: usize = 100_000;
+const _: () = assert!(TSK_COVERAGE_MAX_STRIPS == teleskill_skills::coverage::MAX_STRIPS);
 
 /// Plans the strips over the part with corners `vertices` (12 doubles: P1, P2, P3, P4 as x, y, z
 /// [m], in order around the part; they may deviate from their plane by `planarity_tolerance` [m]).
@@ -22,9 +27,11 @@ fn write_pose(p: &Pose, out: &mut [f64]) {
 /// (may be NULL; else `transitions_len` ≥ 21·(n − 1)) three waypoint poses per junction: lifted
 /// by `clearance` [m] above the previous goal, above the next start, the next start; `normal` (3
 /// doubles, may be NULL) the unit plane normal (z ≥ 0). Pass `strips` = NULL with `strips_len` = 0
-/// to ask only for n. A buffer too short gives TSK_ERR_SIZE_MISMATCH and nothing is written;
-/// collinear or non-planar corners give TSK_ERR_SKILL_GEOMETRY, a non-positive roller width
-/// TSK_ERR_SKILL_CONFIG. Slow path (allocates).
+/// to ask only for n (and the normal; the plan is not built). A buffer too short gives
+/// TSK_ERR_SIZE_MISMATCH and nothing is written; collinear or non-planar corners give
+/// TSK_ERR_SKILL_GEOMETRY, a non-positive roller width, or one so small that the part would need
+/// more than TSK_COVERAGE_MAX_STRIPS strips, TSK_ERR_SKILL_CONFIG (the reason in
+/// tsk_last_error_message). Slow path (allocates).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_coverage_plan(
     vertices: *const f64,
@@ -42,27 +49,29 @@ pub unsafe extern "C" fn tsk_coverage_plan(
         if n_strips.is_null() || (strips.is_null() && strips_len > 0) {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let v = match unsafe { f64_slice(vertices, 12) } {
-            Ok(v) => v,
+        // The corners are copied before any output is written.
+        let v: [f64; 12] = match unsafe { f64_slice(vertices, 12) } {
+            Ok(v) => v.try_into().expect("12 doubles"),
             Err(e) => return e,
         };
         if !v.iter().chain(&[roller_width, clearance, planarity_tolerance]).all(|x| x.is_finite()) {
             return tsk_status::TSK_ERR_NON_FINITE;
         }
         let corners = std::array::from_fn(|k| Vector3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]));
-        let plan = match teleskill_skills::coverage::plan(&corners, roller_width, clearance, planarity_tolerance) {
-            Ok(p) => p,
+        let (n, plane_normal) = match coverage::strip_count(&corners, roller_width, clearance, planarity_tolerance) {
+            Ok(c) => c,
             Err(e) => return skill_error(e),
         };
-        let n = plan.strips.len();
         let query = strips.is_null();
-        if !query && strips_len < 14 * n {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        if !query && !transitions.is_null() && transitions_len < 21 * (n - 1) {
+        if !query && (strips_len < 14 * n || (!transitions.is_null() && transitions_len < 21 * (n - 1))) {
             return tsk_status::TSK_ERR_SIZE_MISMATCH;
         }
         if !query {
+            let plan = match coverage::plan(&corners, roller_width, clearance, planarity_tolerance) {
+                Ok(p) => p,
+                Err(e) => return skill_error(e),
+            };
+            debug_assert_eq!(plan.strips.len(), n);
             // SAFETY: the caller guarantees the buffer lengths.
             let out = unsafe { std::slice::from_raw_parts_mut(strips, 14 * n) };
             for (s, chunk) in plan.strips.iter().zip(out.chunks_exact_mut(14)) {
@@ -79,7 +88,7 @@ pub unsafe extern "C" fn tsk_coverage_plan(
             }
         }
         if !normal.is_null() {
-            unsafe { std::ptr::copy_nonoverlapping(plan.normal.as_ptr(), normal, 3) };
+            unsafe { std::ptr::copy_nonoverlapping(plane_normal.as_ptr(), normal, 3) };
         }
         unsafe { *n_strips = n };
         tsk_status::TSK_OK

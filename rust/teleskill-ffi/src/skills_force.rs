@@ -15,8 +15,11 @@ use nalgebra::Vector6;
 use std::sync::Arc;
 use teleskill_skills::force::{fit_force, ForceDmp, ForceModel};
 
-/// A learned force profile (immutable; thread-safe to read). Rollouts share it (reference
-/// counted): the skill may be freed while rollouts made from it are still in use.
+/// A learned force profile (immutable). Thread safety: it may be read (tsk_force_dmp_new,
+/// tsk_force_skill_get_info) from several threads at once. Ownership: made by
+/// tsk_force_skill_fit, released by tsk_force_skill_free. Rollouts share the profile (reference
+/// counted, thread-safe): the skill may be freed while rollouts made from it are still in use,
+/// and those calls take no skill argument.
 pub struct tsk_force_skill {
     model: Arc<ForceModel<6>>,
     dims: usize,
@@ -121,8 +124,9 @@ pub unsafe extern "C" fn tsk_force_skill_get_info(skill: *const tsk_force_skill,
     })
 }
 
-/// Rollout state of a force skill (holds a reference to it). Not thread-safe;
-/// tsk_force_dmp_step allocates nothing.
+/// Rollout state of a force skill (holds a reference to its profile). Thread safety: not
+/// thread-safe (one thread steps it); tsk_force_dmp_step allocates nothing. Ownership: made by
+/// tsk_force_dmp_new, released by tsk_force_dmp_free.
 pub struct tsk_force_dmp {
     model: Arc<ForceModel<6>>,
     dims: usize,
@@ -159,7 +163,8 @@ pub unsafe extern "C" fn tsk_force_dmp_free(dmp: *mut tsk_force_dmp) {
 
 /// Restarts from `start` (at rest) towards the level `goal` (`dims` doubles each, the skill's
 /// component count; otherwise TSK_ERR_SIZE_MISMATCH). NaN gives TSK_ERR_NON_FINITE with the
-/// state unchanged. Allocation-free.
+/// state unchanged. Allocation-free on success (a level the profile cannot be scaled to records
+/// its reason for tsk_last_error_message, which allocates).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_force_dmp_reset(dmp: *mut tsk_force_dmp, start: *const f64, goal: *const f64, dims: usize) -> tsk_status {
     guard(|| {

@@ -7,8 +7,12 @@ use std::ffi::c_char;
 use std::path::Path;
 use teleskill_skills::library::SkillLibrary;
 
-/// Named skills, sorted by name (byte order). Reading (count, name, get, save) is thread-safe;
-/// insert and remove need exclusive access. Skills taken out with tsk_library_get are copies.
+/// Named skills, sorted by name (byte order). Thread safety: reading (count, name, get, save)
+/// may happen from several threads at once; insert and remove need exclusive access (no other
+/// call on the library meanwhile). Ownership: made by tsk_library_new or tsk_library_load,
+/// released by tsk_library_free. Skills go in and come out as copies: tsk_library_insert copies
+/// the skill (free yours whenever), tsk_library_get returns a new tsk_skill handle (its own
+/// identity; free it with tsk_skill_free).
 pub struct tsk_library {
     inner: SkillLibrary,
 }
@@ -97,8 +101,9 @@ pub unsafe extern "C" fn tsk_library_count(library: *const tsk_library, count: *
 
 /// The name of skill `index` (0 … count − 1, names in byte order) into `buf` (NUL-terminated,
 /// truncated to `len` bytes); `*written` (may be NULL) receives the full length without the NUL,
-/// so `*written >= len` means the name was truncated. An index out of range gives
-/// TSK_ERR_INVALID_PARAMETER.
+/// so `*written >= len` means the name was truncated. With `buf` NULL and `len` 0 only the
+/// length is stored (`written` is then required); a non-NULL `buf` with `len` 0 gives
+/// TSK_ERR_SIZE_MISMATCH. An index out of range gives TSK_ERR_INVALID_PARAMETER.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_library_name(library: *const tsk_library, index: usize, buf: *mut c_char, len: usize, written: *mut usize) -> tsk_status {
     guard(|| {

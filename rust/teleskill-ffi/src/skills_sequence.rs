@@ -19,13 +19,30 @@ pub struct tsk_sequence_item {
 
 /// A sequence of primitives with continuity at the junctions. It owns copies of the skills it
 /// was built from (they may be freed afterwards) and one rollout state per item, so stepping,
-/// including the switch to the next item, allocates nothing. Not thread-safe.
+/// including the switch to the next item, allocates nothing. Thread safety: not thread-safe (one
+/// thread steps it). Ownership: made by tsk_sequence_new, released by tsk_sequence_free.
 pub struct tsk_sequence {
     models: Vec<CartesianModel>,
     items: Vec<SequenceItem>,
     config: DmpConfig,
     inner: Sequence,
     output: CartesianOutput,
+}
+
+/// `*status` of tsk_sequence_step: an item is running.
+pub const TSK_SEQUENCE_RUNNING: i32 = 0;
+/// `*status` of tsk_sequence_step: the last item has reached its demonstrated end (stepping
+/// further keeps converging to its goal).
+pub const TSK_SEQUENCE_FINISHED: i32 = 1;
+/// `*status` of tsk_sequence_step: a non-finite state; nothing advanced, `*output` not written.
+pub const TSK_SEQUENCE_NON_FINITE: i32 = -1;
+
+fn sequence_status(s: SequenceStatus) -> i32 {
+    match s {
+        SequenceStatus::Working => TSK_SEQUENCE_RUNNING,
+        SequenceStatus::Finished => TSK_SEQUENCE_FINISHED,
+        SequenceStatus::NonFinite => TSK_SEQUENCE_NON_FINITE,
+    }
 }
 
 fn start_output(start: &Pose) -> CartesianOutput {
@@ -100,9 +117,10 @@ pub unsafe extern "C" fn tsk_sequence_free(sequence: *mut tsk_sequence) {
 
 /// Advances the running item one control period; when it reaches its demonstrated end the next
 /// item starts from its pose, velocity and angular velocity (eqs. 5.12–5.13). `*output`
-/// receives the reference, `*status` 0 = running, 1 = the last item has reached its end (stepping
-/// further keeps converging to its goal), -1 = non-finite state (nothing advanced, `*output` not
-/// written); `*current` (may be NULL) the index of the item now running. Allocation-free.
+/// receives the reference, `*status` TSK_SEQUENCE_RUNNING, TSK_SEQUENCE_FINISHED (the last item
+/// has reached its end; stepping further keeps converging to its goal) or TSK_SEQUENCE_NON_FINITE
+/// (non-finite state: nothing advanced, `*output` not written); `*current` (may be NULL) the
+/// index of the item now running. Allocation-free.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_sequence_step(sequence: *mut tsk_sequence, output: *mut tsk_dmp_output, status: *mut i32, current: *mut usize) -> tsk_status {
     guard(|| {
@@ -112,7 +130,7 @@ pub unsafe extern "C" fn tsk_sequence_step(sequence: *mut tsk_sequence, output: 
         let h = unsafe { &mut *sequence };
         let mut o = h.output;
         let s = h.inner.step(&h.models, &mut o);
-        unsafe { *status = s as i32 };
+        unsafe { *status = sequence_status(s) };
         if s != SequenceStatus::NonFinite {
             h.output = o;
             unsafe { *output = output_from(&o) };

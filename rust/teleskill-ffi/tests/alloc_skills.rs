@@ -1,6 +1,7 @@
 //! The skills steps over the C ABI allocate nothing: DMP rollout with the full input (moving goal,
 //! phase stopping, temporal coupling, coupling term, online duration change, reset), sequence
-//! stepping across a junction, behaviour-tree ticks through a C callback, correction dynamics,
+//! stepping across a junction, the plain step with one buffer as goal and pose, the refusal of
+//! another skill handle, behaviour-tree ticks through a C callback, correction dynamics,
 //! RLS update and evaluation, force rollout. Counted per thread by the testkit's allocator; the
 //! handles are made (and may allocate) before counting starts. Also: a leaf callback that panics
 //! or answers garbage is contained (TSK_ERR_BT_LEAF, tree reset), never crossing the ABI.
@@ -121,6 +122,9 @@ fn skill_steps_do_not_allocate() {
         let mut out = tsk_dmp_output::default();
         let mut status = 0;
         let mut bad = 0usize;
+        let other = fit(&rows, "other", tsk_end_velocity::TSK_END_VELOCITY_AUTO); // same data, another handle
+        let mut fed_back = si.demo_goal;
+        let mut twist = [0.0; 6];
         let n = allocations_during(|| {
             for k in 0..STEPS {
                 input.goal[1] = si.demo_goal[1] + 1e-5 * k as f64;
@@ -137,10 +141,27 @@ fn skill_steps_do_not_allocate() {
             let mut s2 = 0;
             bad += (tsk_dmp_step_input(dmp, skill, &input, &mut out, &mut s2) != tsk_status::TSK_OK || s2 != -1) as usize;
             bad += (tsk_dmp_get_output(dmp, &mut out) != tsk_status::TSK_OK) as usize;
+            // Another skill handle is refused by its status alone.
+            bad += (tsk_dmp_step_input(dmp, other, &input, &mut out, &mut s2) != tsk_status::TSK_ERR_WRONG_MODEL) as usize;
+            bad += (tsk_dmp_reset(dmp, other, si.demo_start.as_ptr(), ptr::null(), ptr::null(), si.demo_goal.as_ptr()) != tsk_status::TSK_ERR_WRONG_MODEL) as usize;
         });
         assert_eq!(bad, 0);
         assert_eq!(n, 0, "tsk_dmp_step_input / set_duration / reset allocated {n} times");
         assert_eq!(out.canonical_time, 0.0, "reset restarts the canonical time");
+        // The plain step with its reference fed back as the goal (one buffer for goal and pose).
+        let mut plain = ptr::null_mut();
+        assert_eq!(tsk_dmp_new(skill, 1e-3, 0.0, si.demo_start.as_ptr(), si.demo_goal.as_ptr(), &mut plain), tsk_status::TSK_OK);
+        let n = allocations_during(|| {
+            let p = fed_back.as_mut_ptr();
+            for _ in 0..STEPS {
+                bad += (tsk_dmp_step(plain, skill, p, ptr::null(), p, twist.as_mut_ptr(), &mut status) != tsk_status::TSK_OK || status == TSK_DMP_NON_FINITE) as usize;
+            }
+            bad += (tsk_dmp_step(plain, other, p, ptr::null(), p, twist.as_mut_ptr(), &mut status) != tsk_status::TSK_ERR_WRONG_MODEL) as usize;
+        });
+        assert_eq!(n, 0, "tsk_dmp_step allocated {n} times");
+        assert_eq!(bad, 0);
+        tsk_dmp_free(plain);
+        tsk_skill_free(other);
         // After the reset τ is the temporal-coupling attractor for the demonstrated geometry:
         // exactly the new nominal duration.
         assert!((out.tau - 1.5).abs() < 1e-9, "τ after the duration change: {}", out.tau);

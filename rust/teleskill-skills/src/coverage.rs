@@ -3,7 +3,8 @@
 //! start and goal pose, tool normal to the plane — and the transitions between strips.
 //!
 //! Strips run along edge P1→P2 (and P4→P3); they are stacked from edge P1P2 towards P4P3, their
-//! number is ⌈width of the part / roller width⌉ so the roller covers the whole part (§7.5.4).
+//! number is ⌈width of the part / roller width⌉ so the roller covers the whole part (§7.5.4), at
+//! most [`MAX_STRIPS`].
 //! Consecutive strips alternate direction (boustrophedon) so each transition is short; a
 //! transition lifts by `clearance` along the normal, moves, and lowers.
 
@@ -39,10 +40,18 @@ pub struct CoveragePlan {
     pub normal: Vector3<f64>,
 }
 
-/// Plans strips over the quadrilateral `vertices` = \[P1, P2, P3, P4\] (in order around the part)
-/// for a roller of width `roller_width` \[m\]. Vertices may deviate from the least-squares plane by
-/// at most `planarity_tolerance` \[m\]. `clearance` \[m\] is the lift height of transitions.
-pub fn plan(vertices: &[Vector3<f64>; 4], roller_width: f64, clearance: f64, planarity_tolerance: f64) -> Result<CoveragePlan, Error> {
+/// Most strips a plan may have: a roller width far below the part's width would otherwise ask
+/// for an unbounded number of strips (and an allocation that cannot succeed).
+pub const MAX_STRIPS: usize = 100_000;
+
+/// The part's plane, projected corners and strip count, validated as [`plan`] documents.
+struct Layout {
+    normal: Vector3<f64>,
+    corners: [Vector3<f64>; 4],
+    n: usize,
+}
+
+fn layout(vertices: &[Vector3<f64>; 4], roller_width: f64, clearance: f64, planarity_tolerance: f64) -> Result<Layout, Error> {
     for v in vertices {
         check_finite("vertex", v.as_slice())?;
     }
@@ -76,7 +85,32 @@ pub fn plan(vertices: &[Vector3<f64>; 4], roller_width: f64, clearance: f64, pla
     if width < 1e-9 || (q2 - q1).norm() < 1e-9 {
         return Err(Error::Geometry { reason: "degenerate quadrilateral".into() });
     }
-    let n = ((width / roller_width) - 1e-9).ceil().max(1.0) as usize;
+    let strips = ((width / roller_width) - 1e-9).ceil().max(1.0);
+    // (an infinite quotient, from a subnormal roller width, is caught too; NaN cannot occur:
+    // the width is finite and the roller width positive and finite)
+    if strips > MAX_STRIPS as f64 {
+        let count = if strips < 1e12 { format!("{strips:.0}") } else { format!("{strips:.3e}") };
+        return Err(Error::InvalidConfig {
+            field: "roller_width",
+            reason: format!("{roller_width:e} m over a part {width:.4} m wide needs {count} strips, more than the {MAX_STRIPS} allowed"),
+        });
+    }
+    Ok(Layout { normal, corners: [q1, q2, q3, q4], n: strips as usize })
+}
+
+/// The number of strips [`plan`] returns for these arguments and the plane normal, without
+/// building the plan; the same validation and errors.
+pub fn strip_count(vertices: &[Vector3<f64>; 4], roller_width: f64, clearance: f64, planarity_tolerance: f64) -> Result<(usize, Vector3<f64>), Error> {
+    layout(vertices, roller_width, clearance, planarity_tolerance).map(|l| (l.n, l.normal))
+}
+
+/// Plans strips over the quadrilateral `vertices` = \[P1, P2, P3, P4\] (in order around the part)
+/// for a roller of width `roller_width` \[m\]. Vertices may deviate from the least-squares plane by
+/// at most `planarity_tolerance` \[m\]. `clearance` \[m\] is the lift height of transitions.
+/// A roller width that would need more than [`MAX_STRIPS`] strips is an
+/// [`Error::InvalidConfig`] of `roller_width`.
+pub fn plan(vertices: &[Vector3<f64>; 4], roller_width: f64, clearance: f64, planarity_tolerance: f64) -> Result<CoveragePlan, Error> {
+    let Layout { normal, corners: [q1, q2, q3, q4], n } = layout(vertices, roller_width, clearance, planarity_tolerance)?;
     let mut strips = Vec::with_capacity(n);
     for k in 0..n {
         let t = (k as f64 + 0.5) / n as f64;
@@ -155,5 +189,21 @@ mod tests {
         let warped = [Vector3::zeros(), Vector3::x(), Vector3::new(1.0, 1.0, 0.2), Vector3::y()];
         let e = plan(&warped, 0.1, 0.0, 0.01).unwrap_err();
         assert!(e.to_string().contains("off the part's plane"), "{e}");
+    }
+
+    #[test]
+    fn strip_count_is_capped() {
+        let square = [Vector3::zeros(), Vector3::x(), Vector3::new(1.0, 1.0, 0.0), Vector3::y()];
+        // at the cap: counted (without building the plan)
+        let (n, normal) = strip_count(&square, 1.0 / (MAX_STRIPS as f64 - 0.5), 0.0, 0.01).unwrap();
+        assert_eq!((n, normal), (MAX_STRIPS, Vector3::z()));
+        // beyond it, and for widths so small the quotient overflows: a config error, no allocation
+        for w in [1.0 / (MAX_STRIPS as f64 + 10.0), 1e-12, 1e-300, f64::MIN_POSITIVE / 4.0] {
+            let e = plan(&square, w, 0.0, 0.01).unwrap_err();
+            assert!(matches!(e, Error::InvalidConfig { field: "roller_width", .. }), "{e}");
+            assert!(e.to_string().contains("strips"), "{e}");
+            assert_eq!(strip_count(&square, w, 0.0, 0.01).unwrap_err(), e);
+        }
+        assert_eq!(plan(&square, 0.1, 0.0, 0.01).unwrap().strips.len(), strip_count(&square, 0.1, 0.0, 0.01).unwrap().0);
     }
 }
