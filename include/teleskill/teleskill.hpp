@@ -14,6 +14,7 @@
 #include <iterator>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -107,6 +108,15 @@ class Model {
   }
   tsk_status set_end_effector(double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& inertia) noexcept {
     return tsk_model_set_end_effector(h_, mass, com.data(), inertia.data());
+  }
+
+  /// Index of the frame (URDF link) `name`, for Dynamics::frame_pose.
+  tsk_status frame_index(const std::string& name, size_t& out) const noexcept { return tsk_model_frame_index(h_, name.c_str(), &out); }
+  /// Position limits per coordinate [rad or m] (±infinity for continuous joints).
+  tsk_status position_limits(Eigen::VectorXd& lower, Eigen::VectorXd& upper) const {
+    lower.resize(static_cast<Eigen::Index>(nq()));
+    upper.resize(static_cast<Eigen::Index>(nq()));
+    return tsk_model_position_limits(h_, lower.data(), upper.data(), nq());
   }
 
   const tsk_model* get() const noexcept { return h_; }
@@ -205,6 +215,16 @@ class Dynamics {
   tsk_status task_gravity(Vector6& out) const noexcept { return fetch(TSK_TASK_GRAVITY, out); }
   tsk_status tip_pose(Eigen::Matrix4d& out) const noexcept { return fetch(TSK_O_T_TIP, out); }
   tsk_status conditioning(tsk_task_conditioning& out) const noexcept { return tsk_dynamics_conditioning(h_, &out); }
+  /// σ_min(J), manipulability and cond(J·M⁻¹·Jᵀ) of the last pipeline call.
+  tsk_status singularity_metrics(tsk_singularity_metrics& out) const noexcept { return tsk_dynamics_singularity_metrics(h_, &out); }
+  /// Forward kinematics only (every frame pose; read them with frame_pose / tip_pose).
+  tsk_status forward_kinematics(const Model& model, const Eigen::Ref<const Vector>& q) noexcept {
+    return tsk_dynamics_forward_kinematics(h_, model.get(), q.data(), static_cast<size_t>(q.size()));
+  }
+  /// Pose of frame `frame` (Model::frame_index) after the last FK or pipeline.
+  tsk_status frame_pose(const Model& model, size_t frame, Eigen::Matrix4d& out) const noexcept {
+    return tsk_dynamics_frame_pose(h_, model.get(), frame, static_cast<int32_t>(TSK_COLUMN_MAJOR), out.data(), 16);
+  }
 
   size_t nq() const noexcept { return nq_; }
   tsk_dynamics* get() noexcept { return h_; }
@@ -250,11 +270,24 @@ class Handle {
   Handle& operator=(const Handle&) = delete;
   ~Handle() { Free(h_); }
   T* get() const noexcept { return h_; }
-  T** out() noexcept {
-    Free(h_);
-    h_ = nullptr;
-    return &h_;
-  }
+  /// A slot for a C constructor's `T** out`: the new handle replaces (and frees) the current
+  /// one only if the constructor wrote one, i.e. succeeded — a failed create leaves the
+  /// object as it was. The slot is a temporary that commits at the end of the full expression.
+  class Slot {
+   public:
+    explicit Slot(Handle& owner) noexcept : owner_(owner) {}
+    Slot(const Slot&) = delete;
+    Slot& operator=(const Slot&) = delete;
+    ~Slot() {
+      if (fresh_ != nullptr) owner_ = Handle(fresh_);
+    }
+    operator T**() noexcept { return &fresh_; }
+
+   private:
+    Handle& owner_;
+    T* fresh_ = nullptr;
+  };
+  Slot out() noexcept { return Slot(*this); }
   explicit operator bool() const noexcept { return h_ != nullptr; }
 
  private:
@@ -263,8 +296,10 @@ class Handle {
 }  // namespace detail
 
 /// 7-DoF Cartesian impedance / hybrid force-position controller with null-space posture and the
-/// safety layer (Panda defaults). `step` is allocation-free and never throws; the output always
-/// holds finite torques within the torque and rate limits, with the controller state in `status`.
+/// safety layer (Panda defaults or a full tsk_controller_config). `step` is allocation-free and
+/// never throws; the output always holds finite torques within the torque and rate limits, with
+/// the controller state in `status`. Not thread-safe: one thread steps it. It keeps its own copy
+/// of the model: payload changes go through set_load.
 class Controller {
  public:
   static tsk_status create(const Model& model, Controller& out) noexcept {
@@ -290,6 +325,10 @@ class Controller {
   /// The torque the robot applies now (e.g. libfranka's tau_J_d at start): the first command is rate-limited from it.
   tsk_status set_last_sent(const Eigen::Matrix<double, 7, 1>& tau) noexcept { return tsk_controller_set_last_sent(h_.get(), tau.data(), 7); }
   tsk_status counters(tsk_controller_counters& out) const noexcept { return tsk_controller_counters_get(h_.get(), &out); }
+  /// libfranka-style load (m_load, F_x_Cload, I_load about the centre of mass).
+  tsk_status set_load(double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& inertia) noexcept {
+    return tsk_controller_set_load(h_.get(), mass, com.data(), inertia.data());
+  }
   tsk_status reset() noexcept { return tsk_controller_reset(h_.get()); }
   tsk_status step(const tsk_control_input& in, tsk_control_output& out) noexcept { return tsk_controller_step(h_.get(), &in, &out); }
   tsk_controller* get() const noexcept { return h_.get(); }
@@ -315,6 +354,10 @@ class Simulator {
     return s;
   }
   tsk_status set_external_wrench(const Eigen::Matrix<double, 6, 1>& w) noexcept { return tsk_simulator_set_external_wrench(h_.get(), w.data(), 6); }
+  /// The simulated arm's load (same convention as Controller::set_load).
+  tsk_status set_load(double mass, const Eigen::Vector3d& com, const Eigen::Matrix3d& inertia) noexcept {
+    return tsk_simulator_set_load(h_.get(), mass, com.data(), inertia.data());
+  }
   /// Tip pose as a 4×4 homogeneous transform (Eigen is column-major, like the C layout).
   tsk_status tip_pose(Eigen::Matrix4d& o_t_tip) const noexcept { return tsk_simulator_tip_pose(h_.get(), o_t_tip.data(), 16); }
   static Simulator create_or_throw(const Model& model, const Vector7& q0, double plane_z = std::nan("")) {
@@ -334,6 +377,8 @@ class Simulator {
 };
 
 /// A learned skill (JSON file or fitted from samples) and its composite Cartesian DMP rollout.
+/// Movable, not copyable; every handle has its own identity (a rollout works only with the
+/// Skill it was made from: another one, even a copy, gives TSK_ERR_WRONG_MODEL).
 class Skill {
  public:
   Skill() = default;
@@ -359,7 +404,8 @@ class Dmp {
   static tsk_status create(const Skill& skill, double dt, double duration, const Pose& start, const Pose& goal, Dmp& out) noexcept {
     return tsk_dmp_new(skill.get(), dt, duration, start.data(), goal.data(), out.h_.out());
   }
-  /// One step; `status` 0 running, 1 past the demonstrated duration, -1 non-finite input.
+  /// One step; `status` TSK_DMP_RUNNING, TSK_DMP_FINISHED (past the demonstrated duration) or
+  /// TSK_DMP_NON_FINITE (non-finite input). `goal` and `pose` may be the same object.
   tsk_status step(const Skill& skill, const Pose& goal, Pose& pose, Eigen::Matrix<double, 6, 1>& twist, int32_t& status) noexcept {
     return tsk_dmp_step(h_.get(), skill.get(), goal.data(), nullptr, pose.data(), twist.data(), &status);
   }
@@ -429,12 +475,10 @@ inline tsk_skill_info skill_info_or_throw(const Skill& skill) {
 }
 /// The skill's name (set-up code: allocates).
 inline std::string skill_name(const Skill& skill) {
-  char buf[256];
   size_t n = 0;
-  if (tsk_skill_name(skill.get(), buf, sizeof buf, &n) != TSK_OK) return {};
-  if (n < sizeof buf) return std::string(buf, n);
+  if (tsk_skill_name(skill.get(), nullptr, 0, &n) != TSK_OK) return {};  // length query
   std::string s(n + 1, '\0');
-  tsk_skill_name(skill.get(), &s[0], s.size(), &n);
+  if (tsk_skill_name(skill.get(), &s[0], s.size(), &n) != TSK_OK) return {};
   s.resize(n);
   return s;
 }
@@ -442,7 +486,7 @@ inline std::string skill_name(const Skill& skill) {
 /// A composite Cartesian DMP rollout with every control: phase stopping, temporal coupling,
 /// moving goal, coupling term (tsk_dmp_input), reset to a new start/goal with a start velocity,
 /// online duration change. Poses are (x, y, z, qw, qx, qy, qz). The step calls never allocate or
-/// throw; pass the skill the rollout was made for.
+/// throw; pass the Skill the rollout was made from (another one gives TSK_ERR_WRONG_MODEL).
 class DmpRollout {
  public:
   using Pose = Eigen::Matrix<double, 7, 1>;
@@ -460,7 +504,8 @@ class DmpRollout {
                    const Vector3& angular_velocity = Vector3::Zero()) noexcept {
     return tsk_dmp_reset(h_.get(), skill.get(), start.data(), velocity.data(), angular_velocity.data(), goal.data());
   }
-  /// One step; `status` 0 running, 1 past the demonstrated duration, -1 non-finite input.
+  /// One step; `status` TSK_DMP_RUNNING, TSK_DMP_FINISHED (past the demonstrated duration) or
+  /// TSK_DMP_NON_FINITE (non-finite input; `output` not written).
   tsk_status step(const Skill& skill, const tsk_dmp_input& input, tsk_dmp_output& output, int32_t& status) noexcept {
     return tsk_dmp_step_input(h_.get(), skill.get(), &input, &output, &status);
   }
@@ -504,7 +549,8 @@ class Sequence {
     Eigen::Map<Pose>(it.goal) = goal;
     return it;
   }
-  /// `status` 0 running, 1 the last item reached its end, -1 non-finite; `current` the running item.
+  /// `status` TSK_SEQUENCE_RUNNING, TSK_SEQUENCE_FINISHED (the last item reached its end) or
+  /// TSK_SEQUENCE_NON_FINITE; `current` the running item.
   tsk_status step(tsk_dmp_output& output, int32_t& status, size_t& current) noexcept {
     return tsk_sequence_step(h_.get(), &output, &status, &current);
   }
@@ -521,9 +567,10 @@ class Sequence {
 };
 
 /// A behaviour tree over a flat node description (see tsk_bt_new); ticked with any callable
-/// `leaf(uint16_t id, tsk_bt_node_kind kind)` returning a tsk_bt_status (or its int32_t value).
-/// An exception thrown by the callable never crosses the C ABI: it makes the tick return
-/// TSK_ERR_BT_LEAF (and resets the tree) instead.
+/// `leaf(uint16_t id, tsk_bt_node_kind kind)` returning a tsk_bt_status (or its int32_t value),
+/// or a `bool` (true → TSK_BT_SUCCESS, false → TSK_BT_FAILURE, as in the Python binding).
+/// An exception thrown by the callable never crosses the C ABI (that would be undefined
+/// behaviour): it makes the tick return TSK_ERR_BT_LEAF (and resets the tree) instead.
 class BehaviorTree {
  public:
   static tsk_bt_node leaf(tsk_bt_node_kind kind, uint16_t id) noexcept {
@@ -557,8 +604,14 @@ class BehaviorTree {
  private:
   template <class Leaf>
   static int32_t trampoline(void* user, uint16_t id, tsk_bt_node_kind kind) noexcept {
+    using R = std::decay_t<decltype((*static_cast<Leaf*>(user))(id, kind))>;
+    static_assert(std::is_same_v<R, tsk_bt_status> || std::is_integral_v<R>, "a behaviour-tree leaf returns tsk_bt_status, int32_t or bool");
     try {
-      return static_cast<int32_t>((*static_cast<Leaf*>(user))(id, kind));
+      if constexpr (std::is_same_v<R, bool>) {
+        return (*static_cast<Leaf*>(user))(id, kind) ? TSK_BT_SUCCESS : TSK_BT_FAILURE;
+      } else {
+        return static_cast<int32_t>((*static_cast<Leaf*>(user))(id, kind));
+      }
     } catch (...) {
       return -1;  // not a tsk_bt_status: the tick reports TSK_ERR_BT_LEAF
     }
@@ -683,10 +736,9 @@ class SkillLibrary {
     std::vector<std::string> out;
     for (size_t i = 0, n = size(); i < n; ++i) {
       size_t len = 0;
-      char probe[1];
-      if (tsk_library_name(h_.get(), i, probe, 1, &len) != TSK_OK) break;
+      if (tsk_library_name(h_.get(), i, nullptr, 0, &len) != TSK_OK) break;  // length query
       std::string s(len + 1, '\0');
-      tsk_library_name(h_.get(), i, &s[0], s.size(), &len);
+      if (tsk_library_name(h_.get(), i, &s[0], s.size(), &len) != TSK_OK) break;
       s.resize(len);
       out.push_back(std::move(s));
     }
