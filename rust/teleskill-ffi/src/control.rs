@@ -156,16 +156,11 @@ pub unsafe extern "C" fn tsk_controller_set_stiffness(controller: *mut tsk_contr
         if controller.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        if len != 6 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let k = match unsafe { f64_slice(stiffness, 6) } {
+        let k = match unsafe { crate::finite_array::<6>(stiffness, len) } {
             Ok(k) => k,
             Err(e) => return e,
         };
-        let mut arr = [0.0; 6];
-        arr.copy_from_slice(k);
-        match unsafe { &mut (*controller).ctrl }.set_stiffness(arr) {
+        match unsafe { &mut (*controller).ctrl }.set_stiffness(k) {
             Ok(()) => tsk_status::TSK_OK,
             Err(e) => {
                 set_last_error(e.to_string());
@@ -472,17 +467,11 @@ pub unsafe extern "C" fn tsk_simulator_set_external_wrench(sim: *mut tsk_simulat
         if sim.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        if len != 6 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let w = match unsafe { f64_slice(wrench, 6) } {
+        let w = match unsafe { crate::finite_array::<6>(wrench, len) } {
             Ok(w) => w,
             Err(e) => return e,
         };
-        if w.iter().any(|v| !v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        unsafe { (*sim).sim.external_wrench = Vector6::from_column_slice(w) };
+        unsafe { (*sim).sim.external_wrench = Vector6::from(w) };
         tsk_status::TSK_OK
     })
 }

@@ -6,7 +6,7 @@
 
 use crate::control::{new_controller, tsk_controller};
 use crate::model::tsk_model;
-use crate::{f64_slice, guard, set_last_error, tsk_status};
+use crate::{guard, set_last_error, tsk_status};
 use nalgebra::Matrix3;
 use teleskill_control::controller::{DampingMode, GainFrame, HybridConfig, ImpedanceConfig};
 use teleskill_control::nullspace::NullspaceConfig;
@@ -383,19 +383,11 @@ pub unsafe extern "C" fn tsk_controller_set_damping_ratio(controller: *mut tsk_c
         if controller.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        if len != 6 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let z = match unsafe { f64_slice(ratio, 6) } {
+        let z = match unsafe { crate::finite_array::<6>(ratio, len) } {
             Ok(z) => z,
             Err(e) => return e,
         };
-        if z.iter().any(|v| !v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        let mut arr = [0.0; 6];
-        arr.copy_from_slice(z);
-        match unsafe { &mut (*controller).ctrl }.set_damping_ratio(arr) {
+        match unsafe { &mut (*controller).ctrl }.set_damping_ratio(z) {
             Ok(()) => tsk_status::TSK_OK,
             Err(e) => {
                 set_last_error(e.to_string());
@@ -413,17 +405,11 @@ pub unsafe extern "C" fn tsk_controller_set_last_sent(controller: *mut tsk_contr
         if controller.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        if len != 7 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let t = match unsafe { f64_slice(tau, 7) } {
+        let t = match unsafe { crate::finite_array::<7>(tau, len) } {
             Ok(t) => t,
             Err(e) => return e,
         };
-        if t.iter().any(|v| !v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        unsafe { (*controller).ctrl.safety_mut().set_last_sent(&Vector7::from_column_slice(t)) };
+        unsafe { (*controller).ctrl.safety_mut().set_last_sent(&Vector7::from(t)) };
         tsk_status::TSK_OK
     })
 }

@@ -220,6 +220,21 @@ pub(crate) unsafe fn f64_slice<'a>(p: *const f64, len: usize) -> Result<&'a [f64
     Ok(unsafe { std::slice::from_raw_parts(p, len) })
 }
 
+/// Copies exactly `N` finite doubles from a caller buffer of `len` elements: TSK_ERR_SIZE_MISMATCH
+/// unless `len == N`, TSK_ERR_NULL_POINTER, TSK_ERR_NON_FINITE for NaN or infinity.
+pub(crate) unsafe fn finite_array<const N: usize>(p: *const f64, len: usize) -> Result<[f64; N], tsk_status> {
+    if len != N {
+        return Err(tsk_status::TSK_ERR_SIZE_MISMATCH);
+    }
+    let s = unsafe { f64_slice(p, N) }?;
+    if s.iter().any(|v| !v.is_finite()) {
+        return Err(tsk_status::TSK_ERR_NON_FINITE);
+    }
+    let mut out = [0.0; N];
+    out.copy_from_slice(s);
+    Ok(out)
+}
+
 /// Mutable variant of [`f64_slice`].
 pub(crate) unsafe fn f64_slice_mut<'a>(p: *mut f64, len: usize) -> Result<&'a mut [f64], tsk_status> {
     if p.is_null() {
