@@ -38,7 +38,10 @@ fn load_model(args: &Args) -> Result<RobotModel, String> {
     }
 }
 
-fn read_cases(path: &str, nq: usize) -> Result<Vec<(Vec<f64>, Vec<f64>)>, String> {
+/// One case: (q, q̇).
+type Case = (Vec<f64>, Vec<f64>);
+
+fn read_cases(path: &str, nq: usize) -> Result<Vec<Case>, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?;
     let value: Value = serde_json::from_str(&text).map_err(|e| format!("{path}: not valid JSON: {e}"))?;
     let list = value.as_array().ok_or_else(|| format!("{path}: expected a JSON array of cases"))?;

@@ -19,6 +19,9 @@
 //! to the robot's tip; wrenches named `desired_wrench` / `applied_wrench` are what the robot
 //! applies to the environment.
 
+// `!(x > 0.0)` is written on purpose: unlike `x <= 0.0` it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod bridge;
 pub mod controller;
 pub mod health;

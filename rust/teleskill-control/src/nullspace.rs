@@ -66,9 +66,8 @@ pub fn centring_gradient_to(cfg: &NullspaceConfig, q: &Vector7, out: &mut Vector
     }
 }
 
-/// The unprojected null-space torque τ₀ = K_o·∂Q/∂q (or M·K_o·∂Q/∂q, eq 7.12)
-/// + k_ns·(q_ns − q) − d_ns·q̇,
-/// written into `out`; `posture` None drops the posture PD.
+/// The unprojected null-space torque τ₀ = K_o·∂Q/∂q (or M·K_o·∂Q/∂q, eq 7.12) plus
+/// k_ns·(q_ns − q) − d_ns·q̇, written into `out`; `posture` None drops the posture PD.
 pub fn task_torque_to(cfg: &NullspaceConfig, mass: &Matrix7, q: &Vector7, dq: &Vector7, posture: Option<&Vector7>, out: &mut Vector7) {
     let mut grad = Vector7::zeros();
     if cfg.centring_gain != 0.0 {

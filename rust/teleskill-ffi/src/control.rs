@@ -405,9 +405,9 @@ unsafe fn new_simulator(model: *const tsk_model, cfg: Result<SimConfig, tsk_stat
     }
 }
 
-/// The built-in simulator of a 7-DoF `model`: 1 kHz semi-implicit Euler on M(q)q̈ = τ − Cq̇ − g
-/// + Jᵀw, gravity added by the "robot" like the Franka firmware, optional horizontal plane at
-/// height `plane_z` [m] (pass NaN for none). Starts at rest at `q0` (7 doubles).
+/// The built-in simulator of a 7-DoF `model`: 1 kHz semi-implicit Euler on
+/// M(q)q̈ = τ − Cq̇ − g + Jᵀw, gravity added by the "robot" like the Franka firmware, optional
+/// horizontal plane at height `plane_z` [m] (pass NaN for none). Starts at rest at `q0` (7 doubles).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_simulator_new(model: *const tsk_model, q0: *const f64, n: usize, plane_z: f64, out: *mut *mut tsk_simulator) -> tsk_status {
     guard(|| {

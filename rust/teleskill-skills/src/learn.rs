@@ -400,13 +400,12 @@ pub fn ridge_fit<const D: usize>(basis: &Basis, alpha_x: f64, targets: &[SVector
     Ok((0..nb).map(|a| SVector::<f64, D>::from_fn(|c, _| w[(a, c)])).collect())
 }
 
+/// Smoothed samples with their first and second derivatives.
+pub type Smoothed<const D: usize> = (Vec<SVector<f64, D>>, Vec<SVector<f64, D>>, Vec<SVector<f64, D>>);
+
 /// Smooths each channel of uniformly sampled vectors with [`zero_phase_lowpass`] and returns the
 /// smoothed values with their first and second derivatives (the smoothing differentiator).
-pub fn smooth_differentiate<const D: usize>(
-    y: &[SVector<f64, D>],
-    dt: f64,
-    cutoff_hz: f64,
-) -> (Vec<SVector<f64, D>>, Vec<SVector<f64, D>>, Vec<SVector<f64, D>>) {
+pub fn smooth_differentiate<const D: usize>(y: &[SVector<f64, D>], dt: f64, cutoff_hz: f64) -> Smoothed<D> {
     let n = y.len();
     let (mut s, mut d1, mut d2) = (vec![SVector::<f64, D>::zeros(); n], vec![SVector::<f64, D>::zeros(); n], vec![SVector::<f64, D>::zeros(); n]);
     let (mut col, mut yd, mut ydd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);

@@ -10,6 +10,11 @@
 //! Conventions: SI units (m, rad, s, N), quaternions Hamilton (w, x, y, z), angular velocity in the
 //! base frame.
 
+// `!(x > 0.0)` is written on purpose: unlike `x <= 0.0` it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Index loops over basis functions mirror the sums of the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 pub mod basis;
 pub mod bt;
 pub mod cartesian;

@@ -134,7 +134,7 @@ mod tests {
             assert!((2.0 * v.norm() - angle).abs() < 1e-9, "angle {angle}");
             assert!(angle_between(&exp_half(&v), &q) < 1e-9);
             // Sign invariance.
-            assert!((log_half(&(-q)) - v).norm() < 1e-9 || angle > 3.14);
+            assert!((log_half(&(-q)) - v).norm() < 1e-9 || angle > std::f64::consts::PI - 2e-3);
         }
     }
 

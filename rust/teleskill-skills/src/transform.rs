@@ -31,7 +31,7 @@ pub fn critically_damped_step<const D: usize>(
 }
 
 /// How the learned forcing term is mapped to a new start/goal (spatial generalisation).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ScalingMode {
     /// Ijspeert et al. 2013 / thesis eqs. 4.6, 4.11, 4.27: per-axis factor (g−y₀)ᵢ/(g_d−y₀_d)ᵢ.
@@ -44,17 +44,13 @@ pub enum ScalingMode {
     /// new goal (g = y₀ gives S = 0: the skill stays put), falls back to S = I when the demo's own
     /// displacement is zero. The default: a new goal reproduces the demo shape exactly, rotated and
     /// uniformly scaled, so accelerations scale by ‖b‖/‖a‖.
+    #[default]
     RotationScale,
     /// Pastor et al. 2009 / Hoffmann et al. 2009 style: the forcing term is used as learned (S = I),
     /// never dividing by g − y₀.
     Identity,
 }
 
-impl Default for ScalingMode {
-    fn default() -> Self {
-        ScalingMode::RotationScale
-    }
-}
 
 /// Rotation taking unit vector `a` onto unit vector `b` (Rodrigues); for antiparallel vectors a
 /// half turn about an axis perpendicular to `a`.

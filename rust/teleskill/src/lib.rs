@@ -8,6 +8,9 @@
 //!
 //! Conventions: SI units; Jacobian rows linear then angular; quaternions (w, x, y, z).
 
+// `!(x > 0.0)` is written on purpose: unlike `x <= 0.0` it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod dynamics;
 pub mod error;
 pub mod linalg;
