@@ -2065,9 +2065,9 @@ tsk_status tsk_controller_step(tsk_controller *controller,
 tsk_status tsk_simulator_config_default(tsk_simulator_config *out);
 
 /**
- * The built-in simulator of a 7-DoF `model`: 1 kHz semi-implicit Euler on M(q)q̈ = τ − Cq̇ − g
- * + Jᵀw, gravity added by the "robot" like the Franka firmware, optional horizontal plane at
- * height `plane_z` [m] (pass NaN for none). Starts at rest at `q0` (7 doubles).
+ * The built-in simulator of a 7-DoF `model`: 1 kHz semi-implicit Euler on
+ * M(q)q̈ = τ − Cq̇ − g + Jᵀw, gravity added by the "robot" like the Franka firmware, optional
+ * horizontal plane at height `plane_z` [m] (pass NaN for none). Starts at rest at `q0` (7 doubles).
  */
 tsk_status tsk_simulator_new(const tsk_model *model,
                              const double *q0,
