@@ -44,6 +44,11 @@ def _c_scalar(ctype, value, name: str):
         return float(a)
     if kind not in "biu":
         raise _bad_value(name, f"an integer ({ctype.cname})", value)
+    bits = 8 * ffi.sizeof(ctype)
+    signed = ctype.cname.startswith("int") or ctype.kind == "enum" or ctype.cname in ("int", "long", "short", "char")
+    lo, hi = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if signed else (0, (1 << bits) - 1)
+    if not lo <= int(a) <= hi:
+        raise _bad_value(name, f"an integer within {ctype.cname}'s range", value)
     return int(a)
 
 
@@ -56,7 +61,9 @@ def _c_array(ctype, value, name: str) -> list:
         vals = [bool(v) for v in a.tolist()]
     else:
         try:
-            vals = np.asarray(value, dtype=np.float64).ravel().tolist()
+            # matrices in the C structs are column-major (task_rotation, device_rotation, …):
+            # a 2-D array is laid out accordingly, so R is stored as R, not Rᵀ
+            vals = np.asarray(value, dtype=np.float64).ravel(order="F").tolist()
         except (TypeError, ValueError):
             raise _bad_value(name, "numbers", value) from None
     if len(vals) != ctype.length:

@@ -211,16 +211,16 @@ class Dmp(_Output):
     def step(self, goal=None, goal_velocity=None, tracking_error: float = 0.0, coupling=None) -> int:
         """One control period; returns 0 while running, 1 past the demonstrated duration. A
         non-finite input raises TeleskillError (the state is left unchanged)."""
-        if goal is not None:
-            self.goal = _vector(goal, 7, "goal").copy()
+        new_goal = self.goal if goal is None else _vector(goal, 7, "goal").copy()
         i = self._in
-        i.goal = self.goal.tolist()
+        i.goal = new_goal.tolist()
         i.goal_velocity = [0.0, 0.0, 0.0] if goal_velocity is None else _vector(goal_velocity, 3, "goal_velocity").tolist()
         i.tracking_error = float(tracking_error)
         i.coupling = [0.0] * 6 if coupling is None else _vector(coupling, 6, "coupling").tolist()
         _check(lib.tsk_dmp_step_input(self._h, self.skill._h, i, self._o, self._st))
         if self._st[0] < 0:
             raise TeleskillError(int(lib.TSK_ERR_NON_FINITE), "non-finite DMP input or state (nothing advanced)")
+        self.goal = new_goal  # kept only once the library accepted it
         return int(self._st[0])
 
     def set_duration(self, duration: float) -> None:

@@ -261,3 +261,22 @@ def test_load_on_the_controller_and_simulator_copies(panda):
         sim.step(np.zeros(7))
     q, dq, t, w = sim.state()
     assert np.max(np.abs(q - Q_READY)) < 1e-6
+
+
+def test_matrix_fields_take_a_3x3_array_as_is_and_integers_are_range_checked(panda):
+    """A 3×3 NumPy rotation assigned to a column-major struct field is stored as itself (not
+    transposed), and an integer out of the C field's range raises before anything is written."""
+    r = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    cfg = teleskill.ControllerConfig.default(panda)
+    cfg.impedance.task_rotation = r
+    np.testing.assert_array_equal(cfg.impedance.task_rotation.reshape(3, 3, order="F"), r)
+    mc = teleskill.SpaceMouseConfig.default()
+    mc.device_rotation = r  # device x → robot y
+    sm = teleskill.SpaceMouse([0, 0, 0], [1, 0, 0, 0], mc)
+    p, _ = sm.update([1.05, 0, 0, 0, 0, 0], 1.0)
+    np.testing.assert_allclose(p, [0.0, 0.1, 0.0], atol=1e-15)
+    ctrl = teleskill.Controller(panda)
+    with pytest.raises(TeleskillError):
+        ctrl.step(q=Q_READY, target_orientation=[1, 0, 0, 0], mode=2**40)
+    out = ctrl.step(q=Q_READY, target_orientation=[1, 0, 0, 0])
+    assert out["status"] == 0
