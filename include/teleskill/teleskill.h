@@ -435,6 +435,11 @@ typedef enum {
    */
   TSK_ERR_NOT_POSITIVE_DEFINITE = 300,
   /**
+   * The quantity was not computed by the last successful call on the workspace (run
+   * tsk_dynamics_pipeline; a failed call leaves nothing readable).
+   */
+  TSK_ERR_NOT_COMPUTED = 301,
+  /**
    * A controller configuration or gain was invalid (details: tsk_last_error_message).
    */
   TSK_ERR_CONFIG = 400,
@@ -2221,7 +2226,10 @@ tsk_status tsk_dynamics_quantity_shape(const tsk_dynamics *dynamics,
 
 /**
  * Copies `quantity` (a `tsk_quantity`) into `out`, which holds `len` = rows·cols doubles, in
- * `layout` (a `tsk_layout`). Values are those of the last successful computation.
+ * `layout` (a `tsk_layout`). Values are those of the last call, which must have computed them:
+ * the pipeline gives everything but TSK_TAU, inverse dynamics gives TSK_TAU and the tip pose,
+ * forward kinematics the tip pose; anything else (or anything after a failed call) gives
+ * TSK_ERR_NOT_COMPUTED, never a mix of old and new values.
  */
 tsk_status tsk_dynamics_get(const tsk_dynamics *dynamics,
                             int32_t quantity,
@@ -2230,7 +2238,8 @@ tsk_status tsk_dynamics_get(const tsk_dynamics *dynamics,
                             size_t len);
 
 /**
- * Pose of frame `frame` (from `tsk_model_frame_index`) after the last FK, as a 4×4 matrix in `layout`.
+ * Pose of frame `frame` (from `tsk_model_frame_index`) after the last successful FK, pipeline
+ * or inverse dynamics (else TSK_ERR_NOT_COMPUTED), as a 4×4 matrix in `layout`.
  */
 tsk_status tsk_dynamics_frame_pose(const tsk_dynamics *dynamics,
                                    const tsk_model *model,

@@ -6,6 +6,7 @@
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "tsk_check.h"
 
@@ -68,6 +69,31 @@ int main(void) {
     CHECK(tsk_dynamics_pipeline(dw, probe_model, READY, 7, z7, 7) == TSK_OK);
     double t16[16];
     CHECK(tsk_dynamics_frame_pose(dw, other, 0, TSK_ROW_MAJOR, t16, 16) == TSK_ERR_WRONG_MODEL);
+    /* only what the last successful call computed is readable, never a mix */
+    double m49[49], tau7[7];
+    const double qnan7[7] = {0, NAN, 0, -2, 0, 1.5, 0};
+    tsk_dynamics* fresh = NULL;
+    CHECK(tsk_dynamics_new(probe_model, &fresh) == TSK_OK);
+    CHECK(tsk_dynamics_get(fresh, TSK_O_T_TIP, TSK_ROW_MAJOR, t16, 16) == TSK_ERR_NOT_COMPUTED);
+    CHECK(tsk_dynamics_frame_pose(fresh, probe_model, 0, TSK_ROW_MAJOR, t16, 16) == TSK_ERR_NOT_COMPUTED);
+    CHECK(tsk_dynamics_forward_kinematics(fresh, probe_model, READY, 7) == TSK_OK);
+    CHECK(tsk_dynamics_get(fresh, TSK_O_T_TIP, TSK_ROW_MAJOR, t16, 16) == TSK_OK);
+    CHECK(tsk_dynamics_get(fresh, TSK_MASS_MATRIX, TSK_ROW_MAJOR, m49, 49) == TSK_ERR_NOT_COMPUTED);
+    CHECK(tsk_dynamics_get(fresh, TSK_TAU, TSK_ROW_MAJOR, tau7, 7) == TSK_ERR_NOT_COMPUTED);
+    CHECK(tsk_dynamics_pipeline(fresh, probe_model, READY, 7, z7, 7) == TSK_OK);
+    CHECK(tsk_dynamics_get(fresh, TSK_MASS_MATRIX, TSK_ROW_MAJOR, m49, 49) == TSK_OK);
+    CHECK(tsk_dynamics_inverse_dynamics(fresh, probe_model, READY, z7, z7, 7) == TSK_OK);
+    CHECK(tsk_dynamics_get(fresh, TSK_TAU, TSK_ROW_MAJOR, tau7, 7) == TSK_OK && fabs(tau7[3]) > 1.0);
+    CHECK(tsk_dynamics_get(fresh, TSK_MASS_MATRIX, TSK_ROW_MAJOR, m49, 49) == TSK_ERR_NOT_COMPUTED);
+    CHECK(tsk_dynamics_pipeline(fresh, probe_model, qnan7, 7, z7, 7) == TSK_ERR_NON_FINITE);
+    CHECK(tsk_dynamics_get(fresh, TSK_O_T_TIP, TSK_ROW_MAJOR, t16, 16) == TSK_ERR_NOT_COMPUTED);
+    tsk_task_conditioning tc;
+    CHECK(tsk_dynamics_conditioning(fresh, &tc) == TSK_ERR_NOT_COMPUTED);
+    CHECK(strcmp(tsk_status_str(TSK_ERR_NOT_COMPUTED), "unknown status") != 0);
+    tsk_dynamics_free(fresh);
+    /* a "file" that never ends is refused, not read until memory runs out */
+    tsk_model* zero_model = (tsk_model*)0x1;
+    CHECK(tsk_model_new_from_urdf_file("/dev/zero", "c", NULL, NULL, 0, &zero_model) == TSK_ERR_IO && zero_model == (tsk_model*)0x1);
     tsk_dynamics_free(dw);
     tsk_model_free(other);
   }
@@ -359,7 +385,8 @@ int main(void) {
   tsk_skill* skill = (tsk_skill*)0x1;
   CHECK(tsk_skill_load("/nonexistent/skill.json", &skill) == TSK_ERR_IO && skill == (tsk_skill*)0x1);
   CHECK(tsk_skill_load(NULL, &skill) == TSK_ERR_NULL_POINTER);
-  const char* corrupt_path = "teleskill_test_corrupt_skill.json";
+  char corrupt_path[64]; /* per process: the shared, static and valgrind runs may overlap */
+  snprintf(corrupt_path, sizeof corrupt_path, "teleskill_test_corrupt_skill_%ld.json", (long)getpid());
   FILE* fp = fopen(corrupt_path, "w");
   if (fp) {
     fputs("{\"format\": \"teleskill-skill\", \"version\": 1, \"name\": \"trunc", fp);

@@ -10,6 +10,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "tsk_check.h"
 
@@ -780,8 +781,10 @@ static void test_force(void) {
 }
 
 static void test_library(const tsk_skill* reach) {
-  const char* path = "teleskill_test_skills_library.json";
-  const char* bad_path = "teleskill_test_skills_library_bad.json";
+  /* per-process names: the shared, static and valgrind runs may execute at the same time */
+  char path[64], bad_path[64];
+  snprintf(path, sizeof path, "teleskill_test_skills_library_%ld.json", (long)getpid());
+  snprintf(bad_path, sizeof bad_path, "teleskill_test_skills_library_bad_%ld.json", (long)getpid());
   tsk_library* const sentinel = (tsk_library*)0x1;
   tsk_library* lib = sentinel;
   CHECK(tsk_library_new(NULL) == TSK_ERR_NULL_POINTER);

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include "tsk_check.h"
 
 namespace {
@@ -249,7 +251,7 @@ int main() {
   CHECK(status_of([&] { teleskill::ForceSkill<2>::fit_or_throw(f2.topRows(3), 1e-3); }) == TSK_ERR_SKILL_CONFIG);
 
   // ---- library
-  const std::string path = "teleskill_test_wrapper_skills_library.json";
+  const std::string path = "teleskill_test_wrapper_skills_library_" + std::to_string(static_cast<long>(getpid())) + ".json";
   teleskill::SkillLibrary lib = teleskill::SkillLibrary::create_or_throw();
   CHECK(lib.insert(reach) == TSK_OK && lib.insert(corrected) == TSK_OK && lib.insert(first, "approach") == TSK_OK);
   CHECK(lib.size() == 3 && lib.names() == (std::vector<std::string>{"approach", "reach", "reach_corrected"}));

@@ -221,3 +221,23 @@ def test_frames_limits_metrics_and_urdf_string_match_pinocchio(panda_urdf, pin_p
     model.set_end_effector(0.0, [0, 0, 0], np.zeros((3, 3)))
     dyn.pipeline(q, np.zeros(7))
     assert np.max(np.abs(dyn.gravity - pin.computeGeneralizedGravity(pm, pd, q))) <= 1e-12
+
+
+def test_only_what_the_last_call_computed_is_readable():
+    """A workspace never hands out a mix of old and new values: after inverse dynamics only τ
+    and the poses are readable, after a failed call nothing."""
+    dyn = teleskill.Dynamics(teleskill.Model.panda())
+    q = np.array([0.1, -0.3, 0.2, -2.0, 0.1, 1.8, 0.5])
+    with pytest.raises(teleskill.TeleskillError, match="not computed"):
+        dyn.mass_matrix
+    dyn.pipeline(q, np.zeros(7))
+    assert dyn.mass_matrix.shape == (7, 7)
+    dyn.inverse_dynamics(q, np.zeros(7), np.zeros(7))
+    with pytest.raises(teleskill.TeleskillError, match="not computed"):
+        dyn.mass_matrix
+    bad = q.copy()
+    bad[0] = np.nan
+    with pytest.raises(teleskill.TeleskillError):
+        dyn.pipeline(bad, np.zeros(7))
+    with pytest.raises(teleskill.TeleskillError, match="not computed"):
+        dyn.tip_pose

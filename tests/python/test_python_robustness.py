@@ -76,8 +76,9 @@ def _control(c, panda):
 def _dynamics(c, panda):
     dyn = ts.Dynamics(panda)
     dyn.pipeline(c(Q), c([1, 0, 0, 1, 0, 0, 1]))
+    mass, coriolis = dyn.mass_matrix, dyn.coriolis  # read before the next call replaces them
     tau = dyn.inverse_dynamics(c(Q), c([0, 1, 0, 0, 0, 1, 0]), c([1, 1, 1, 1, 1, 1, 1]))
-    return dyn.mass_matrix, dyn.coriolis, tau, dyn.forward_kinematics(c([1, 0, 0, -1, 0, 1, 0]))
+    return mass, coriolis, tau, dyn.forward_kinematics(c([1, 0, 0, -1, 0, 1, 0]))
 
 
 def _skills(c, skill):

@@ -86,6 +86,38 @@ pub struct tsk_dynamics {
     ws: Workspace,
     nq: usize,
     model_id: u64,
+    /// What the last successful call left consistent (a failed call leaves nothing readable:
+    /// the core may have updated part of the workspace before failing).
+    computed: Computed,
+}
+
+/// Which quantities of the workspace belong to the last successful computation.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Computed {
+    Nothing,
+    /// Frame poses and the tip pose (forward kinematics).
+    Kinematics,
+    /// Frame poses and τ (inverse dynamics runs FK at its own q).
+    KinematicsAndTau,
+    /// Everything but τ (the pipeline).
+    Pipeline,
+}
+
+impl Computed {
+    fn has(self, q: tsk_quantity) -> bool {
+        match q {
+            tsk_quantity::TSK_O_T_TIP => self != Computed::Nothing,
+            tsk_quantity::TSK_TAU => self == Computed::KinematicsAndTau,
+            _ => self == Computed::Pipeline,
+        }
+    }
+}
+
+/// Runs a computation on the workspace, recording what it leaves readable on success and
+/// nothing on failure.
+fn record(h: &mut tsk_dynamics, on_success: Computed, status: tsk_status) -> tsk_status {
+    h.computed = if status == tsk_status::TSK_OK { on_success } else { Computed::Nothing };
+    status
 }
 
 macro_rules! with_data {
@@ -125,7 +157,7 @@ pub unsafe extern "C" fn tsk_dynamics_new(model: *const tsk_model, out: *mut *mu
                 Err(e) => return tsk_status::from(&e),
             }
         };
-        let handle = tsk_dynamics { ws, nq: m.nq(), model_id: unsafe { (*model).id } };
+        let handle = tsk_dynamics { ws, nq: m.nq(), model_id: unsafe { (*model).id }, computed: Computed::Nothing };
         unsafe { *out = crate::into_handle(handle) };
         tsk_status::TSK_OK
     })
@@ -187,7 +219,8 @@ pub unsafe extern "C" fn tsk_dynamics_pipeline(
             (Ok(a), Ok(b)) => (a, b),
             (Err(e), _) | (_, Err(e)) => return e,
         };
-        with_data!(h, d => status_of(dynamics::pipeline(m, d, q, dq)))
+        let s = with_data!(h, d => status_of(dynamics::pipeline(m, d, q, dq)));
+        record(h, Computed::Pipeline, s)
     })
 }
 
@@ -203,7 +236,8 @@ pub unsafe extern "C" fn tsk_dynamics_forward_kinematics(dynamics: *mut tsk_dyna
             Ok(q) => q,
             Err(e) => return e,
         };
-        with_data!(h, d => status_of(dynamics::forward_kinematics(m, d, q).map(|_| ())))
+        let s = with_data!(h, d => status_of(dynamics::forward_kinematics(m, d, q).map(|_| ())));
+        record(h, Computed::Kinematics, s)
     })
 }
 
@@ -226,7 +260,8 @@ pub unsafe extern "C" fn tsk_dynamics_inverse_dynamics(
             (Ok(a), Ok(b), Ok(c)) => (a, b, c),
             (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => return e,
         };
-        with_data!(h, d => status_of(dynamics::inverse_dynamics(m, d, q, dq, ddq)))
+        let s = with_data!(h, d => status_of(dynamics::inverse_dynamics(m, d, q, dq, ddq)));
+        record(h, Computed::KinematicsAndTau, s)
     })
 }
 
@@ -312,7 +347,10 @@ fn copy_out_rotated<C: Dim, S: RawStorage<f64, nalgebra::U6, C>>(j: &Matrix<f64,
 }
 
 /// Copies `quantity` (a `tsk_quantity`) into `out`, which holds `len` = rows·cols doubles, in
-/// `layout` (a `tsk_layout`). Values are those of the last successful computation.
+/// `layout` (a `tsk_layout`). Values are those of the last call, which must have computed them:
+/// the pipeline gives everything but TSK_TAU, inverse dynamics gives TSK_TAU and the tip pose,
+/// forward kinematics the tip pose; anything else (or anything after a failed call) gives
+/// TSK_ERR_NOT_COMPUTED, never a mix of old and new values.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dynamics_get(dynamics: *const tsk_dynamics, quantity: i32, layout: i32, out: *mut f64, len: usize) -> tsk_status {
     guard(|| {
@@ -329,6 +367,9 @@ pub unsafe extern "C" fn tsk_dynamics_get(dynamics: *const tsk_dynamics, quantit
         let (r, c) = shape(q, h.nq);
         if len != r * c {
             return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        if !h.computed.has(q) {
+            return tsk_status::TSK_ERR_NOT_COMPUTED;
         }
         let out = match unsafe { f64_slice_mut(out, len) } {
             Ok(o) => o,
@@ -354,7 +395,8 @@ pub unsafe extern "C" fn tsk_dynamics_get(dynamics: *const tsk_dynamics, quantit
     })
 }
 
-/// Pose of frame `frame` (from `tsk_model_frame_index`) after the last FK, as a 4×4 matrix in `layout`.
+/// Pose of frame `frame` (from `tsk_model_frame_index`) after the last successful FK, pipeline
+/// or inverse dynamics (else TSK_ERR_NOT_COMPUTED), as a 4×4 matrix in `layout`.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dynamics_frame_pose(
     dynamics: *const tsk_dynamics,
@@ -381,6 +423,9 @@ pub unsafe extern "C" fn tsk_dynamics_frame_pose(
             Ok(o) => o,
             Err(e) => return e,
         };
+        if h.computed == Computed::Nothing {
+            return tsk_status::TSK_ERR_NOT_COMPUTED;
+        }
         let pose = with_data_ref!(h, d => dynamics::frame_pose(m, d, frame));
         match pose {
             Ok(p) => {
@@ -399,6 +444,9 @@ pub unsafe extern "C" fn tsk_dynamics_conditioning(dynamics: *const tsk_dynamics
         if dynamics.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        if unsafe { (*dynamics).computed } != Computed::Pipeline {
+            return tsk_status::TSK_ERR_NOT_COMPUTED;
+        }
         let c = with_data_ref!(unsafe { &*dynamics }, d => d.conditioning);
         unsafe { *out = tsk_task_conditioning { min_eigenvalue_estimate: c.min_eigenvalue_estimate, damping: c.damping, damped: c.damped } };
         tsk_status::TSK_OK
@@ -411,6 +459,9 @@ pub unsafe extern "C" fn tsk_dynamics_singularity_metrics(dynamics: *const tsk_d
     guard(|| {
         if dynamics.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if unsafe { (*dynamics).computed } != Computed::Pipeline {
+            return tsk_status::TSK_ERR_NOT_COMPUTED;
         }
         let s = with_data_ref!(unsafe { &*dynamics }, d => dynamics::singularity_metrics(&**d));
         unsafe {

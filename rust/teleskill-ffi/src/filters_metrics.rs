@@ -240,14 +240,10 @@ pub unsafe extern "C" fn tsk_mask_properties(mask: *const u8, width: usize, heig
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
         let Some(len) = width.checked_mul(height) else { return tsk_status::TSK_ERR_SIZE_MISMATCH };
-        let m: &[u8] = if mask.is_null() {
-            if len != 0 {
-                return tsk_status::TSK_ERR_NULL_POINTER;
-            }
-            &[]
-        } else {
-            // SAFETY: the caller guarantees width·height readable bytes.
-            unsafe { std::slice::from_raw_parts(mask, len) }
+        // SAFETY: the caller guarantees width·height readable bytes.
+        let m: &[u8] = match unsafe { crate::caller_slice(mask, len) } {
+            Ok(m) => m,
+            Err(e) => return e,
         };
         match mask_properties(m, width, height) {
             Ok(p) => {

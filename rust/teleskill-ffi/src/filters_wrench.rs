@@ -752,7 +752,7 @@ pub unsafe extern "C" fn tsk_identify_tool(
             Err(e) => return e,
         };
         let ee_to_sensor = cfg.flange_t_ee.rotation.transpose() * cfg.flange_t_sensor.rotation;
-        let mut readings = Vec::with_capacity(n_samples);
+        let mut readings = Vec::new(); // grows with what is read: no reservation from a caller count
         for (w, pose) in raw.chunks_exact(6).zip(poses.chunks_exact(16)) {
             let o_t_ee = match transform_from(pose, SETUP_ROTATION_TOLERANCE) {
                 Ok(t) => t,

@@ -220,6 +220,22 @@ pub(crate) unsafe fn f64_slice<'a>(p: *const f64, len: usize) -> Result<&'a [f64
     Ok(unsafe { std::slice::from_raw_parts(p, len) })
 }
 
+/// Borrows `len` elements of any type at `p` from a caller (NULL only when `len == 0`), refusing
+/// counts a Rust slice cannot span (TSK_ERR_SIZE_MISMATCH).
+pub(crate) unsafe fn caller_slice<'a, T>(p: *const T, len: usize) -> Result<&'a [T], tsk_status> {
+    if len == 0 {
+        return Ok(&[]);
+    }
+    if p.is_null() {
+        return Err(tsk_status::TSK_ERR_NULL_POINTER);
+    }
+    if len > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        return Err(tsk_status::TSK_ERR_SIZE_MISMATCH);
+    }
+    // SAFETY: the caller guarantees `len` readable elements at `p`.
+    Ok(unsafe { std::slice::from_raw_parts(p, len) })
+}
+
 /// Copies exactly `N` finite doubles from a caller buffer of `len` elements: TSK_ERR_SIZE_MISMATCH
 /// unless `len == N`, TSK_ERR_NULL_POINTER, TSK_ERR_NON_FINITE for NaN or infinity.
 pub(crate) unsafe fn finite_array<const N: usize>(p: *const f64, len: usize) -> Result<[f64; N], tsk_status> {

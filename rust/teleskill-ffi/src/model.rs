@@ -51,7 +51,7 @@ unsafe fn locks_from(names: *const *const c_char, values: *const f64, n: usize) 
     if names.is_null() || values.is_null() {
         return Err(tsk_status::TSK_ERR_NULL_POINTER);
     }
-    let mut locks = Vec::with_capacity(n);
+    let mut locks = Vec::new(); // grows with what is read: no reservation from a caller count
     for i in 0..n {
         // SAFETY: the caller guarantees `n` entries in both arrays.
         let name = unsafe { c_str(*names.add(i)) }?;
@@ -115,7 +115,7 @@ pub unsafe extern "C" fn tsk_model_new_from_urdf_file(
             Ok(p) => p,
             Err(e) => return e,
         };
-        let text = match std::fs::read_to_string(path) {
+        let text = match teleskill_core::urdf::read_text_limited(std::path::Path::new(path), teleskill_core::urdf::MAX_URDF_BYTES) {
             Ok(t) => t,
             Err(e) => {
                 set_last_error(format!("cannot read {path}: {e}"));

@@ -196,11 +196,11 @@ pub unsafe extern "C" fn tsk_bt_new(nodes: *const tsk_bt_node, n_nodes: usize, c
             return fail(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("root {root} but {n_nodes} nodes"));
         }
         // SAFETY: the caller guarantees the element counts.
-        let d = Description {
-            nodes,
-            n_nodes,
-            children: if n_children == 0 { &[] } else { unsafe { std::slice::from_raw_parts(children, n_children) } },
+        let children = match unsafe { crate::caller_slice(children, n_children) } {
+            Ok(c) => c,
+            Err(e) => return e,
         };
+        let d = Description { nodes, n_nodes, children };
         match d.validate().and_then(|()| d.build(root)) {
             Ok(tree) => {
                 unsafe { *out = crate::into_handle(tsk_bt { inner: tree, n_nodes }) };

@@ -82,12 +82,14 @@ pub unsafe extern "C" fn tsk_sequence_new(
             Err(e) => return e,
         };
         // SAFETY: the caller guarantees `n_skills` pointers and `n_items` items.
-        let skill_ptrs = unsafe { std::slice::from_raw_parts(skills, n_skills) };
-        let c_items = unsafe { std::slice::from_raw_parts(items, n_items) };
+        let (skill_ptrs, c_items) = match unsafe { (crate::caller_slice(skills, n_skills), crate::caller_slice(items, n_items)) } {
+            (Ok(a), Ok(b)) => (a, b),
+            (Err(e), _) | (_, Err(e)) => return e,
+        };
         if skill_ptrs.iter().any(|p| p.is_null()) {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let mut seq_items = Vec::with_capacity(n_items);
+        let mut seq_items = Vec::new(); // grows with what is read: no reservation from a caller count
         for (k, it) in c_items.iter().enumerate() {
             if it.skill >= n_skills {
                 return fail(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("item {k}: skill index {} but {n_skills} skills", it.skill));

@@ -31,6 +31,9 @@ pub enum tsk_status {
     TSK_ERR_IO = 202,
     /// A matrix that must be positive definite was not (M(q), J·M⁻¹·Jᵀ).
     TSK_ERR_NOT_POSITIVE_DEFINITE = 300,
+    /// The quantity was not computed by the last successful call on the workspace (run
+    /// tsk_dynamics_pipeline; a failed call leaves nothing readable).
+    TSK_ERR_NOT_COMPUTED = 301,
     /// A controller configuration or gain was invalid (details: tsk_last_error_message).
     TSK_ERR_CONFIG = 400,
     /// A skill file was corrupt, truncated, of another format or of a newer version.
@@ -83,6 +86,7 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         201 => "inconsistent model request\0",
         202 => "file could not be read\0",
         300 => "matrix is not positive definite\0",
+        301 => "quantity not computed by the last successful call\0",
         400 => "invalid controller configuration\0",
         500 => "corrupt, truncated or unsupported skill file\0",
         501 => "invalid skill parameter or demonstration\0",

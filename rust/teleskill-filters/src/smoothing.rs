@@ -209,9 +209,21 @@ pub fn savgol_weights(window: usize, polyorder: usize, deriv: usize, delta: f64,
     Ok(weights)
 }
 
+/// Largest Savitzky–Golay window and polynomial order accepted: the weights need a
+/// window × (order + 1) least-squares solve, so caller-chosen sizes are bounded (far beyond
+/// any smoothing use) instead of growing without limit.
+pub const SAVGOL_MAX_WINDOW: usize = 10_001;
+pub const SAVGOL_MAX_POLYORDER: usize = 32;
+
 fn validate_savgol(window: usize, polyorder: usize, delta: f64) -> Result<()> {
     if window % 2 == 0 || window == 0 {
         return Err(Error::OutOfRange { field: "window", reason: "must be odd" });
+    }
+    if window > SAVGOL_MAX_WINDOW {
+        return Err(Error::OutOfRange { field: "window", reason: "must be at most SAVGOL_MAX_WINDOW (10001)" });
+    }
+    if polyorder > SAVGOL_MAX_POLYORDER {
+        return Err(Error::OutOfRange { field: "polyorder", reason: "must be at most SAVGOL_MAX_POLYORDER (32)" });
     }
     if polyorder >= window {
         return Err(Error::OutOfRange { field: "polyorder", reason: "must be less than the window length" });

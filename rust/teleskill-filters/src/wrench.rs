@@ -216,10 +216,11 @@ impl<const NX: usize> WrenchPipeline<NX> {
             return Err(Error::NonFinite { field: "tare reading" });
         }
         validate_rotation(&input.o_r_ee, "o_r_ee")?;
-        self.bias = input.raw_in_sensor - self.config.tool_gravity_in_sensor(&input.o_r_ee);
         let mut state = self.kalman.state().clone();
         state.x.fill(0.0);
-        self.kalman.set_state(state)
+        self.kalman.set_state(state)?; // first, so a refused state leaves the bias as it was
+        self.bias = input.raw_in_sensor - self.config.tool_gravity_in_sensor(&input.o_r_ee);
+        Ok(())
     }
 
     /// Contact wrench in the sensor frame before filtering: `raw − bias − tool_gravity`.
@@ -284,10 +285,11 @@ impl<const NX: usize> FrankaWrenchFilter<NX> {
         if o_f_ext_hat_k.iter().any(|v| !v.is_finite()) {
             return Err(Error::NonFinite { field: "O_F_ext_hat_K" });
         }
-        self.offset_in_base = *o_f_ext_hat_k;
         let mut state = self.kalman.state().clone();
         state.x.fill(0.0);
-        self.kalman.set_state(state)
+        self.kalman.set_state(state)?; // first, so a refused state leaves the offset as it was
+        self.offset_in_base = *o_f_ext_hat_k;
+        Ok(())
     }
 
     pub fn offset_in_base(&self) -> &Vector6<f64> {

@@ -220,7 +220,7 @@ impl Skill {
 
     /// Reads a skill file.
     pub fn load(path: &Path) -> Result<Skill, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.display().to_string(), reason: e.to_string() })?;
+        let text = read_text_limited(path)?;
         Skill::from_json(&text).map_err(|e| match e {
             Error::SkillFile { reason } => Error::SkillFile { reason: format!("{}: {reason}", path.display()) },
             other => other,
@@ -251,6 +251,23 @@ fn parse_checked(text: &str, format: &str) -> Result<serde_json::Value, Error> {
         return Err(Error::SkillFile { reason: "version 0 is not a released format".into() });
     }
     Ok(value)
+}
+
+/// Largest skill or library file read (skill files are kilobytes to a few megabytes; a device or
+/// a wrong path must give an error, not exhaust memory).
+pub const MAX_SKILL_FILE_BYTES: u64 = 256 << 20;
+
+fn read_text_limited(path: &Path) -> Result<String, Error> {
+    use std::io::Read;
+    let io = |reason: String| Error::Io { path: path.display().to_string(), reason };
+    let mut text = String::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_SKILL_FILE_BYTES + 1).read_to_string(&mut text))
+        .map_err(|e| io(e.to_string()))?;
+    if text.len() as u64 > MAX_SKILL_FILE_BYTES {
+        return Err(io(format!("larger than {MAX_SKILL_FILE_BYTES} bytes")));
+    }
+    Ok(text)
 }
 
 /// Writes `bytes` to `path` through a temporary sibling file and a rename (atomic on POSIX).
@@ -326,7 +343,7 @@ impl SkillLibrary {
 
     /// Reads a library file.
     pub fn load(path: &Path) -> Result<SkillLibrary, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.display().to_string(), reason: e.to_string() })?;
+        let text = read_text_limited(path)?;
         SkillLibrary::from_json(&text)
     }
 }

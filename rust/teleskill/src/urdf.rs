@@ -433,9 +433,24 @@ pub fn load_chain(urdf: &str, options: &ChainOptions) -> Result<RobotModel> {
         })
 }
 
+/// Largest URDF file read (robot descriptions are kilobytes; a device or a wrong path such as
+/// /dev/zero must give an error, not exhaust memory).
+pub const MAX_URDF_BYTES: u64 = 64 << 20;
+
+/// Reads a UTF-8 text file of at most `limit` bytes; a longer one is an error (InvalidData).
+pub fn read_text_limited(path: &std::path::Path, limit: u64) -> std::io::Result<String> {
+    use std::io::Read;
+    let mut text = String::new();
+    std::fs::File::open(path)?.take(limit + 1).read_to_string(&mut text)?;
+    if text.len() as u64 > limit {
+        return Err(std::io::Error::new(std::io::ErrorKind::InvalidData, format!("larger than {limit} bytes")));
+    }
+    Ok(text)
+}
+
 /// Reads a URDF file and reduces it to a chain; I/O errors are reported as URDF errors on the document.
 pub fn load_chain_file(path: &std::path::Path, options: &ChainOptions) -> Result<RobotModel> {
-    let text = std::fs::read_to_string(path)
+    let text = read_text_limited(path, MAX_URDF_BYTES)
         .map_err(|e| urdf_err("document", format!("cannot read {}: {e}", path.display())))?;
     load_chain(&text, options)
 }
