@@ -2,7 +2,8 @@
 //! thickness statistics (Table 6.2), region moments of a contour or binary mask, pixel → table
 //! mapping through four markers (§6.3.1) and the ultrasound centre deviation (eq 8.1). All are
 //! plain functions over caller buffers; none allocates on success (an error formats its
-//! message for tsk_last_error_message).
+//! message for tsk_last_error_message) except `tsk_table_mapping_new`, whose homography solve
+//! runs once at set-up — `tsk_table_mapping_apply`, the per-frame call, allocates nothing.
 //!
 //! Not exposed: the study-CSV reader and per-interface summary (`metrics::parse_study_csv`,
 //! `summarise`). They return string-keyed, variable-length tables, which would need an owning

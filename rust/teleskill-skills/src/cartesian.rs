@@ -381,6 +381,9 @@ impl CartesianDmp {
         }
         let dt = self.config.dt;
         let gains = &model.gains;
+        // What the goal re-anchoring below may change, kept so that a step ending non-finite
+        // leaves the state exactly as it was (all small Copy values: allocation-free).
+        let kept = (self.e_o, self.z_o, self.goal_orientation, self.scale_o, self.goal_position, self.scale_p);
 
         // Goal changes: re-anchor the orientation error at the current pose, rescale.
         if input.goal_orientation != self.goal_orientation {
@@ -428,6 +431,7 @@ impl CartesianDmp {
         if !(position.iter().chain(velocity.iter()).chain(angular_velocity.iter()).all(|v| v.is_finite())
             && orientation.w.is_finite())
         {
+            (self.e_o, self.z_o, self.goal_orientation, self.scale_o, self.goal_position, self.scale_p) = kept;
             self.write(out);
             return Status::NonFinite;
         }

@@ -223,3 +223,27 @@ fn skill_files_reject_bad_content() {
     assert_eq!(std::fs::read_to_string(&path).unwrap(), before);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_step_that_ends_non_finite_leaves_the_state_untouched() {
+    // Finite but overflowing inputs (a 1e308 coupling with a new goal) pass the entry check and
+    // blow up inside the step: the goal re-anchoring done before must be undone.
+    let m = fit_cartesian(&pick_place_demo(), &LearnConfig::default()).unwrap();
+    let mut dmp = CartesianDmp::new(&m, &DmpConfig::default()).unwrap();
+    let mut input = CartesianInput::fixed(&m.demo_goal);
+    run(&m, &mut dmp, &input, 300);
+    let mut twin = dmp.clone();
+    let mut bad = input;
+    bad.goal_position += Vector3::new(0.05, 0.0, 0.0);
+    bad.goal_orientation = quat::exp_half(&(Vector3::x() * 0.3)) * m.demo_goal.orientation;
+    bad.coupling = Vector6::repeat(1e308);
+    let mut out = dmp.output();
+    assert_eq!(dmp.step(&m, &bad, &mut out), Status::NonFinite);
+    input.goal_position += Vector3::new(0.02, 0.0, 0.0);
+    let a = run(&m, &mut dmp, &input, 200);
+    let b = run(&m, &mut twin, &input, 200);
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.position, y.position);
+        assert_eq!(x.orientation, y.orientation);
+    }
+}
