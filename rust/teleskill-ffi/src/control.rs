@@ -385,18 +385,15 @@ unsafe fn new_simulator(model: *const tsk_model, cfg: Result<SimConfig, tsk_stat
     if m.nq() != 7 || n != 7 {
         return tsk_status::TSK_ERR_SIZE_MISMATCH;
     }
-    let q0 = match unsafe { f64_slice(q0, n) } {
+    let q0 = match unsafe { crate::finite_array::<7>(q0, n) } {
         Ok(q) => q,
         Err(e) => return e,
     };
-    if q0.iter().any(|v| !v.is_finite()) {
-        return tsk_status::TSK_ERR_NON_FINITE;
-    }
     let cfg = match cfg {
         Ok(c) => c,
         Err(e) => return e,
     };
-    match Simulator::new(m, cfg, q0) {
+    match Simulator::new(m, cfg, &q0) {
         Ok(sim) => {
             unsafe { *out = crate::into_handle(tsk_simulator { sim }) };
             tsk_status::TSK_OK

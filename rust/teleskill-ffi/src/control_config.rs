@@ -167,10 +167,6 @@ pub struct tsk_controller_config {
     pub jdot_compensation: crate::tsk_bool,
 }
 
-fn matrix3_col_major(m: &[f64; 9]) -> Matrix3<f64> {
-    Matrix3::from_column_slice(m)
-}
-
 pub(crate) fn config_to_c(c: &ControllerConfig) -> tsk_controller_config {
     let i = &c.impedance;
     let (gain_frame, rot) = match i.frame {
@@ -257,7 +253,7 @@ pub(crate) fn config_from_c(c: &tsk_controller_config) -> Result<ControllerConfi
     let frame = match i.gain_frame {
         TSK_FRAME_BASE => GainFrame::Base,
         TSK_FRAME_END_EFFECTOR => GainFrame::EndEffector,
-        TSK_FRAME_TASK => GainFrame::Task(matrix3_col_major(&i.task_rotation)),
+        TSK_FRAME_TASK => GainFrame::Task(Matrix3::from_column_slice(&i.task_rotation)),
         _ => {
             set_last_error(format!("impedance.gain_frame: unknown value {}", i.gain_frame));
             return Err(tsk_status::TSK_ERR_INVALID_PARAMETER);

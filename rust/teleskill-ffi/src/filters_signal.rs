@@ -53,6 +53,22 @@ unsafe fn read_lanes(x: *const f64, len: usize) -> Result<[f64; LANES], tsk_stat
     Ok(v)
 }
 
+/// Reads the `initial` state of a reset: NULL → TSK_ERR_NULL_POINTER, `channels` other than the
+/// construction count `expected` → TSK_ERR_SIZE_MISMATCH, a non-finite value → TSK_ERR_NON_FINITE.
+unsafe fn reset_initial(initial: *const f64, channels: usize, expected: usize) -> Result<[f64; LANES], tsk_status> {
+    if initial.is_null() {
+        return Err(tsk_status::TSK_ERR_NULL_POINTER);
+    }
+    if channels != expected {
+        return Err(tsk_status::TSK_ERR_SIZE_MISMATCH);
+    }
+    let x0 = unsafe { read_lanes(initial, channels) }?;
+    if x0.iter().any(|v| !v.is_finite()) {
+        return Err(tsk_status::TSK_ERR_NON_FINITE);
+    }
+    Ok(x0)
+}
+
 /// Copies `src` to `dst` (`src.len()` writable doubles; NULL = not wanted).
 unsafe fn copy_to(dst: *mut f64, src: &[f64]) {
     if !dst.is_null() {
@@ -405,20 +421,14 @@ pub unsafe extern "C" fn tsk_critically_damped_step(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_critically_damped_reset(filter: *mut tsk_critically_damped, initial: *const f64, channels: usize) -> tsk_status {
     guard(|| {
-        if filter.is_null() || initial.is_null() {
+        if filter.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
         let f = unsafe { &mut *filter };
-        if channels != f.channels {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let x0 = match unsafe { read_lanes(initial, channels) } {
+        let x0 = match unsafe { reset_initial(initial, channels, f.channels) } {
             Ok(v) => v,
             Err(e) => return e,
         };
-        if x0.iter().any(|v| !v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
         match CriticallyDampedFilter::new(f.config, SVector::from(x0)) {
             Ok(n) => {
                 f.inner = n;
@@ -548,20 +558,14 @@ pub unsafe extern "C" fn tsk_jerk_limited_step(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_jerk_limited_reset(filter: *mut tsk_jerk_limited, initial: *const f64, channels: usize) -> tsk_status {
     guard(|| {
-        if filter.is_null() || initial.is_null() {
+        if filter.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
         let f = unsafe { &mut *filter };
-        if channels != f.channels {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let x0 = match unsafe { read_lanes(initial, channels) } {
+        let x0 = match unsafe { reset_initial(initial, channels, f.channels) } {
             Ok(v) => v,
             Err(e) => return e,
         };
-        if x0.iter().any(|v| !v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
         match JerkLimitedFilter::new(f.config, SVector::from(x0)) {
             Ok(n) => {
                 f.inner = n;

@@ -4,7 +4,7 @@
 //! Poses cross as position (3 doubles, x y z [m]) and unit quaternion (4 doubles, w x y z);
 //! rotations as 3×3 column-major; 6-vectors linear then angular.
 
-use crate::{f64_slice, f64_slice_mut, guard, set_last_error, tsk_status};
+use crate::{f64_slice, f64_slice_mut, finite_array, guard, set_last_error, tsk_status};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use teleskill_control::bridge::{BridgeConfig, TargetBridge};
 use teleskill_control::teleop::{follower_force, leader_feedback, SpaceMouseIntegrator, TeleopMapping};
@@ -12,19 +12,12 @@ use teleskill_control::Vector6;
 
 /// Reads a position (3 doubles, finite).
 unsafe fn position_in(p: *const f64) -> Result<Vector3<f64>, tsk_status> {
-    let s = unsafe { f64_slice(p, 3) }?;
-    if s.iter().any(|v| !v.is_finite()) {
-        return Err(tsk_status::TSK_ERR_NON_FINITE);
-    }
-    Ok(Vector3::new(s[0], s[1], s[2]))
+    Ok(Vector3::from(unsafe { finite_array::<3>(p, 3) }?))
 }
 
 /// Reads a quaternion (4 doubles w, x, y, z, finite, non-zero; normalised here).
 unsafe fn quaternion_in(q: *const f64) -> Result<UnitQuaternion<f64>, tsk_status> {
-    let s = unsafe { f64_slice(q, 4) }?;
-    if s.iter().any(|v| !v.is_finite()) {
-        return Err(tsk_status::TSK_ERR_NON_FINITE);
-    }
+    let s = unsafe { finite_array::<4>(q, 4) }?;
     let quat = Quaternion::new(s[0], s[1], s[2], s[3]);
     if quat.norm() < 1e-9 {
         return Err(tsk_status::TSK_ERR_INVALID_PARAMETER);
@@ -33,20 +26,12 @@ unsafe fn quaternion_in(q: *const f64) -> Result<UnitQuaternion<f64>, tsk_status
 }
 
 unsafe fn vector6_in(v: *const f64) -> Result<Vector6, tsk_status> {
-    let s = unsafe { f64_slice(v, 6) }?;
-    if s.iter().any(|x| !x.is_finite()) {
-        return Err(tsk_status::TSK_ERR_NON_FINITE);
-    }
-    Ok(Vector6::from_column_slice(s))
+    Ok(Vector6::from(unsafe { finite_array::<6>(v, 6) }?))
 }
 
 /// Reads a rotation (9 doubles, column-major, orthonormal with determinant +1 to 1e-6).
 unsafe fn rotation_in(r: *const f64) -> Result<Matrix3<f64>, tsk_status> {
-    let s = unsafe { f64_slice(r, 9) }?;
-    if s.iter().any(|v| !v.is_finite()) {
-        return Err(tsk_status::TSK_ERR_NON_FINITE);
-    }
-    let m = Matrix3::from_column_slice(s);
+    let m = Matrix3::from_column_slice(&unsafe { finite_array::<9>(r, 9) }?);
     if (m.transpose() * m - Matrix3::identity()).amax() > 1e-6 || (m.determinant() - 1.0).abs() > 1e-6 {
         set_last_error("rotation matrix is not orthonormal with determinant +1".into());
         return Err(tsk_status::TSK_ERR_INVALID_PARAMETER);
