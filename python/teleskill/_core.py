@@ -98,3 +98,11 @@ def _out_type(fn, index: int):
     """A new C object of the type the output parameter `index` of `fn` points to (so an output
     declared `bool *` or `tsk_bool *` is allocated with the header's own type)."""
     return ffi.new(ffi.typeof(fn).args[index])
+
+
+def _payload_arrays(com, inertia):
+    """A libfranka-style payload's centre of mass (3 values) and its 3×3 inertia, column-major
+    as the C payload calls read it; both arrays stay referenced by the caller for the call."""
+    c = _vector(com, 3, "com")
+    i = np.ascontiguousarray(np.asarray(inertia, dtype=np.float64).reshape(3, 3).ravel(order="F"))
+    return c, i

@@ -5,7 +5,7 @@ import functools
 
 import numpy as np
 
-from ._core import TeleskillError, _check, _out_ptr, _out_type, _ptr, _vector, constants, ffi, lib
+from ._core import TeleskillError, _check, _payload_arrays, _out_ptr, _out_type, _ptr, _vector, constants, ffi, lib
 from .dynamics import Model
 
 __all__ = ["Controller", "ControllerConfig", "Simulator", "SimulatorConfig", "Bridge", "BridgeConfig", "TeleopMapping",
@@ -240,8 +240,7 @@ class Controller:
     def set_load(self, mass: float, com, inertia) -> None:
         """libfranka-style load (m_load, F_x_Cload, I_load about the centre of mass) on the
         controller's own model copy (the controller copies its model when it is made)."""
-        c = _vector(com, 3, "com")
-        i = np.ascontiguousarray(np.asarray(inertia, dtype=np.float64).reshape(3, 3).ravel(order="F"))
+        c, i = _payload_arrays(com, inertia)
         _check(lib.tsk_controller_set_load(self._h, float(mass), _ptr(c), _ptr(i)))
 
     def set_last_sent(self, tau) -> None:
@@ -318,8 +317,7 @@ class Simulator:
 
     def set_load(self, mass: float, com, inertia) -> None:
         """The simulated arm's load (same convention as Controller.set_load)."""
-        c = _vector(com, 3, "com")
-        i = np.ascontiguousarray(np.asarray(inertia, dtype=np.float64).reshape(3, 3).ravel(order="F"))
+        c, i = _payload_arrays(com, inertia)
         _check(lib.tsk_simulator_set_load(self._h, float(mass), _ptr(c), _ptr(i)))
 
     def set_external_wrench(self, wrench) -> None:

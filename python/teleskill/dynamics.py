@@ -6,7 +6,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ._core import TeleskillError, _check, _out_ptr, _ptr, _vector, ffi, lib
+from ._core import TeleskillError, _check, _payload_arrays, _out_ptr, _ptr, _vector, ffi, lib
 
 __all__ = ["Model", "Dynamics"]
 
@@ -65,8 +65,7 @@ class Model:
     def set_end_effector(self, mass: float, com, inertia) -> None:
         """libfranka-style end-effector payload (m_ee, F_x_Cee, I_ee): mass [kg], centre of mass
         in the tip frame (3), inertia about the centre of mass (3×3). Mass 0 removes it."""
-        c = _vector(com, 3, "com")
-        i = np.ascontiguousarray(np.asarray(inertia, dtype=np.float64).reshape(3, 3).ravel(order="F"))
+        c, i = _payload_arrays(com, inertia)
         _check(lib.tsk_model_set_end_effector(self._h, float(mass), _ptr(c), _ptr(i)))
 
     @property
@@ -77,8 +76,7 @@ class Model:
 
     def set_load(self, mass: float, com, inertia) -> None:
         """libfranka-style load: mass [kg], centre of mass in the tip frame (3), inertia (3×3)."""
-        c = _vector(com, 3, "com")
-        i = np.asfortranarray(np.asarray(inertia, dtype=np.float64).reshape(3, 3)).ravel(order="F")
+        c, i = _payload_arrays(com, inertia)
         _check(lib.tsk_model_set_load(self._h, float(mass), _ptr(c), _ptr(np.ascontiguousarray(i))))
 
 
