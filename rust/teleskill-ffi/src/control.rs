@@ -181,17 +181,7 @@ pub unsafe extern "C" fn tsk_controller_set_load(controller: *mut tsk_controller
         if controller.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let load = match unsafe { crate::model::payload_from(mass, com, inertia) } {
-            Ok(p) => p,
-            Err(s) => return s,
-        };
-        match unsafe { (*controller).ctrl.set_load(load) } {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => {
-                set_last_error(e.to_string());
-                tsk_status::from(&e)
-            }
-        }
+        unsafe { crate::model::apply_payload(mass, com, inertia, |p| (*controller).ctrl.set_load(p)) }
     })
 }
 
@@ -442,17 +432,7 @@ pub unsafe extern "C" fn tsk_simulator_set_load(sim: *mut tsk_simulator, mass: f
         if sim.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        let load = match unsafe { crate::model::payload_from(mass, com, inertia) } {
-            Ok(p) => p,
-            Err(s) => return s,
-        };
-        match unsafe { (*sim).sim.set_load(load) } {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => {
-                set_last_error(e.to_string());
-                tsk_status::from(&e)
-            }
-        }
+        unsafe { crate::model::apply_payload(mass, com, inertia, |p| (*sim).sim.set_load(p)) }
     })
 }
 

@@ -194,7 +194,7 @@ pub unsafe extern "C" fn tsk_model_frame_index(model: *const tsk_model, name: *c
     })
 }
 
-pub(crate) unsafe fn payload_from(mass: f64, com: *const f64, inertia: *const f64) -> Result<Inertia, tsk_status> {
+unsafe fn payload_from(mass: f64, com: *const f64, inertia: *const f64) -> Result<Inertia, tsk_status> {
     let com = unsafe { f64_slice(com, 3) }?;
     let i = unsafe { f64_slice(inertia, 9) }?;
     if !mass.is_finite() || !com.iter().chain(i.iter()).all(|v| v.is_finite()) {
@@ -218,6 +218,24 @@ pub unsafe extern "C" fn tsk_model_set_load(model: *mut tsk_model, mass: f64, co
     unsafe { set_payload(model, mass, com, inertia, RobotModel::set_load) }
 }
 
+/// Reads a payload (mass, `com` 3 doubles, `inertia` 9 doubles column-major) and hands it to
+/// `apply` (a model's, controller's or simulator's setter); a refusal is reported with its
+/// reason. Shared by every payload export.
+pub(crate) unsafe fn apply_payload(
+    mass: f64,
+    com: *const f64,
+    inertia: *const f64,
+    apply: impl FnOnce(Inertia) -> teleskill_core::Result<()>,
+) -> tsk_status {
+    match unsafe { payload_from(mass, com, inertia) } {
+        Ok(p) => match apply(p) {
+            Ok(()) => tsk_status::TSK_OK,
+            Err(e) => fail(e),
+        },
+        Err(s) => s,
+    }
+}
+
 unsafe fn set_payload(
     model: *mut tsk_model,
     mass: f64,
@@ -229,12 +247,6 @@ unsafe fn set_payload(
         if model.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
-        match unsafe { payload_from(mass, com, inertia) } {
-            Ok(p) => match setter(unsafe { &mut (*model).inner }, p) {
-                Ok(()) => tsk_status::TSK_OK,
-                Err(e) => fail(e),
-            },
-            Err(s) => s,
-        }
+        unsafe { apply_payload(mass, com, inertia, |p| setter(&mut (*model).inner, p)) }
     })
 }
