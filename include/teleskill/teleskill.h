@@ -2057,7 +2057,7 @@ tsk_status tsk_controller_reset(tsk_controller *controller);
  * e.g. a NaN input answered with a damping-only hold — is in `out->status`); `out` always
  * holds finite torques within the torque and rate limits. Fails without writing `out` for an
  * unknown `mode` (TSK_ERR_INVALID_PARAMETER) and after a step that panicked (TSK_ERR_PANIC,
- * until tsk_controller_reset). Allocation-free. `input` and `out` must not overlap.
+ * until tsk_controller_reset). Allocation-free.
  */
 tsk_status tsk_controller_step(tsk_controller *controller,
                                const tsk_control_input *input,

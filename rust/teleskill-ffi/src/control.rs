@@ -205,7 +205,7 @@ pub unsafe extern "C" fn tsk_controller_reset(controller: *mut tsk_controller) -
 /// e.g. a NaN input answered with a damping-only hold — is in `out->status`); `out` always
 /// holds finite torques within the torque and rate limits. Fails without writing `out` for an
 /// unknown `mode` (TSK_ERR_INVALID_PARAMETER) and after a step that panicked (TSK_ERR_PANIC,
-/// until tsk_controller_reset). Allocation-free. `input` and `out` must not overlap.
+/// until tsk_controller_reset). Allocation-free.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_step(controller: *mut tsk_controller, input: *const tsk_control_input, out: *mut tsk_control_output) -> tsk_status {
     guard(|| {
