@@ -13,6 +13,7 @@
 
 pub mod dynamics;
 pub mod error;
+pub mod fr3;
 pub mod linalg;
 pub mod model;
 pub mod panda;
