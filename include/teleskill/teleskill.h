@@ -182,6 +182,68 @@
 #define TSK_SAMPLE_REJECTED_OUTLIER 2
 
 /**
+ * `tsk_robot_options.gravity`: the robot adds g(q) itself (Franka); the torque sent excludes it.
+ */
+#define TSK_GRAVITY_ROBOT_ADDS 0
+
+/**
+ * `tsk_robot_options.gravity`: the command must contain g(q) (a bare torque-controlled plant).
+ */
+#define TSK_GRAVITY_IN_COMMAND 1
+
+/**
+ * `tsk_robot_output.phase`: not started; the step sends zero torque.
+ */
+#define TSK_ROBOT_IDLE 0
+
+/**
+ * `tsk_robot_output.phase`: running the selected mode.
+ */
+#define TSK_ROBOT_RUNNING 1
+
+/**
+ * `tsk_robot_output.phase`: compliant stop (ramping to the damping-only hold; latched until
+ * tsk_robot_recover).
+ */
+#define TSK_ROBOT_COMPLIANT_STOP 2
+
+/**
+ * `tsk_robot_output.phase`: error (reported by the driver or a controller fault); latched
+ * until tsk_robot_recover.
+ */
+#define TSK_ROBOT_ERROR 3
+
+/**
+ * `tsk_robot_output.phase`: recovered, holding the pose taken at recovery.
+ */
+#define TSK_ROBOT_RECOVERED 4
+
+/**
+ * `tsk_robot_output.mode`: hold the pose latched at mode entry.
+ */
+#define TSK_ROBOT_MODE_HOLD 0
+
+/**
+ * `tsk_robot_output.mode`: impedance to a target through the jerk-limited bridge.
+ */
+#define TSK_ROBOT_MODE_IMPEDANCE 1
+
+/**
+ * `tsk_robot_output.mode`: hybrid force/position.
+ */
+#define TSK_ROBOT_MODE_HYBRID 2
+
+/**
+ * `tsk_robot_output.mode`: playback of the loaded skill.
+ */
+#define TSK_ROBOT_MODE_SKILL 3
+
+/**
+ * `tsk_robot_output.mode`: teleoperation follower.
+ */
+#define TSK_ROBOT_MODE_FOLLOW 4
+
+/**
  * `*status` of tsk_dmp_step and tsk_dmp_step_input: running (canonical time s < 1).
  */
 #define TSK_DMP_RUNNING 0
@@ -383,7 +445,7 @@ typedef enum {
 
 /**
  * Result of every fallible call. 0 = success; 100s: arguments; 200s: models and files;
- * 300s: dynamics; 400s: control; 500s: skills; 600s: filters. Numbers never change meaning.
+ * 300s: dynamics; 400s: control; 500s: skills; 600s: filters; 700s: robot loop. Numbers never change meaning.
  */
 typedef enum {
   /**
@@ -477,6 +539,15 @@ typedef enum {
    * not (0, 0, 0, 1) — often a row-major matrix where column-major is expected.
    */
   TSK_ERR_NOT_A_TRANSFORM = 602,
+  /**
+   * The robot loop core is not in a phase that allows the call (e.g. a mode command during a
+   * compliant stop: recover first; start when not idle).
+   */
+  TSK_ERR_ROBOT_PHASE = 700,
+  /**
+   * Skill playback was asked for, but no skill is loaded (tsk_robot_load_skill).
+   */
+  TSK_ERR_ROBOT_NO_SKILL = 701,
 } tsk_status;
 
 /**
@@ -635,6 +706,12 @@ typedef struct tsk_model tsk_model;
  * Ownership: `tsk_moving_average_new`, released by `tsk_moving_average_free`.
  */
 typedef struct tsk_moving_average tsk_moving_average;
+
+/**
+ * The loop core handle. Not thread-safe: one thread steps it and sends the commands.
+ * Ownership: made by tsk_robot_new, released by tsk_robot_free; it copies the model.
+ */
+typedef struct tsk_robot tsk_robot;
 
 /**
  * A sequence of primitives with continuity at the junctions. It owns copies of the skills it
@@ -1672,6 +1749,108 @@ typedef struct {
    */
   double rms_torque_residual;
 } tsk_identified_tool;
+
+/**
+ * Options of the loop core (fill with tsk_robot_options_default).
+ */
+typedef struct {
+  /**
+   * TSK_GRAVITY_ROBOT_ADDS or TSK_GRAVITY_IN_COMMAND.
+   */
+  int32_t gravity;
+  /**
+   * Non-zero: control the frame `F_T_EE` (libfranka's flange → end-effector transform,
+   * 4×4 column-major) instead of the model's flange.
+   */
+  tsk_bool use_F_T_EE;
+  double F_T_EE[16];
+  /**
+   * A robot-clock gap longer than this is a stale state → compliant stop [s] (default 0.1).
+   */
+  double max_state_gap;
+  /**
+   * This many consecutive states whose time did not advance → compliant stop (default 20).
+   */
+  uint32_t max_repeated_states;
+  /**
+   * Non-zero: the null-space posture target is the posture at start / recovery.
+   */
+  tsk_bool hold_posture;
+} tsk_robot_options;
+
+/**
+ * One robot state sample, libfranka's `franka::RobotState` fields and layouts (copy them, no
+ * conversion): `time` [s] (libfranka's Duration in ms / 1000), `q` [rad], `dq` [rad/s],
+ * `tau_J` measured [N·m], `tau_J_d` last commanded [N·m] (the start-up seeds the rate limiter
+ * from it), `O_T_EE` 4×4 column-major, `O_F_ext_hat_K` [N, N·m, base].
+ */
+typedef struct {
+  double time;
+  double q[7];
+  double dq[7];
+  double tau_J[7];
+  double tau_J_d[7];
+  double O_T_EE[16];
+  double O_F_ext_hat_K[6];
+} tsk_robot_state;
+
+/**
+ * What one tsk_robot_step produced.
+ */
+typedef struct {
+  /**
+   * Torque to send [N·m] (without g(q) under TSK_GRAVITY_ROBOT_ADDS).
+   */
+  double tau[7];
+  /**
+   * TSK_ROBOT_IDLE … TSK_ROBOT_RECOVERED.
+   */
+  int32_t phase;
+  /**
+   * TSK_ROBOT_MODE_*.
+   */
+  int32_t mode;
+  /**
+   * 0 none, 1 requested, 2 non-finite state, 3 stale state, 4 contact limit, 5 controller
+   * fault, 6 robot error (reported by the driver).
+   */
+  int32_t stop_reason;
+  /**
+   * The controller's TSK_CTRL_* status of this cycle, or -1 when it did not run (idle, or a
+   * repeated state that re-sent the last command).
+   */
+  int32_t controller_status;
+  /**
+   * Measured controlled-frame position [m] and orientation w, x, y, z.
+   */
+  double position[3];
+  double orientation[4];
+  /**
+   * The reference followed [m] and its orientation w, x, y, z.
+   */
+  double reference_position[3];
+  double reference_orientation[4];
+  /**
+   * |p − p_ref| [m].
+   */
+  double tracking_error;
+  /**
+   * Skill progress s (1 at the demonstrated end), 0 outside skill playback.
+   */
+  double skill_time;
+  /**
+   * Ramp-down level (1 = full law, 0 = damping-only hold).
+   */
+  double ramp;
+  /**
+   * Safety-layer flags of this cycle (TSK_SAFETY_* bits of the controller).
+   */
+  uint32_t safety_flags;
+  /**
+   * Wall time of the step [ns].
+   */
+  uint64_t compute_ns;
+} tsk_robot_output;
 
 /**
  * Learning settings for tsk_skill_fit_with_config; start from tsk_learn_config_default. The
@@ -2822,6 +3001,128 @@ tsk_status tsk_model_set_load(tsk_model *model,
                               double mass,
                               const double *com,
                               const double *inertia);
+
+/**
+ * The built-in Franka Research 3 (franka_description FR3 inertials and joint limits, flange
+ * `fr3_link8`, Franka Hand as end-effector payload, fingers closed). `*out` receives a new handle.
+ */
+tsk_status tsk_model_new_fr3(tsk_model **out);
+
+/**
+ * Fills `out` with the defaults: the robot adds gravity, the flange is controlled, a 0.1 s
+ * state gap or 20 repeated states are stale, the posture is held.
+ */
+tsk_status tsk_robot_options_default(tsk_robot_options *out);
+
+/**
+ * A loop core for the 7-DoF `model` (e.g. tsk_model_new_fr3 for an FR3, whose joint limits
+ * then feed the safety layer and the null space). `config` NULL = the controller defaults for
+ * `model` (tsk_controller_config_default); its gravity_compensation is replaced by
+ * `options.gravity`. `options` NULL = tsk_robot_options_default. Construction builds and warms
+ * everything; the step and the mode calls never allocate. Errors: TSK_ERR_CONFIG,
+ * TSK_ERR_NOT_A_TRANSFORM (F_T_EE), TSK_ERR_SIZE_MISMATCH (not 7-DoF), TSK_ERR_INVALID_PARAMETER.
+ */
+tsk_status tsk_robot_new(const tsk_model *model,
+                         const tsk_controller_config *config,
+                         const tsk_robot_options *options,
+                         tsk_robot **out);
+
+/**
+ * Releases a loop core; NULL is a no-op.
+ */
+void tsk_robot_free(tsk_robot *robot);
+
+/**
+ * Starts from `state` (idle only; else TSK_ERR_ROBOT_PHASE): seeds the torque-rate limiter
+ * from `state.tau_J_d`, holds the current pose. Non-finite time/q/dq/tau_J_d:
+ * TSK_ERR_INVALID_PARAMETER, nothing changed.
+ */
+tsk_status tsk_robot_start(tsk_robot *robot, const tsk_robot_state *state);
+
+/**
+ * After a compliant stop or an error: re-seeds from `state` as tsk_robot_start does, clears
+ * the controller's latches and holds the current pose (phase TSK_ROBOT_RECOVERED).
+ */
+tsk_status tsk_robot_recover(tsk_robot *robot, const tsk_robot_state *state);
+
+/**
+ * Back to idle (the driver's control loop ended); the loaded skill is kept.
+ */
+tsk_status tsk_robot_shutdown(tsk_robot *robot);
+
+/**
+ * One control cycle: `out->tau` is the torque to send. Allocation-free; the torque is always
+ * finite, saturated and rate-limited (a non-finite or stale state gives a compliant stop, not
+ * an error). `out` may not alias `state`.
+ */
+tsk_status tsk_robot_step(tsk_robot *robot, const tsk_robot_state *state, tsk_robot_output *out);
+
+/**
+ * Hold the current measured pose (running or recovered; else TSK_ERR_ROBOT_PHASE).
+ */
+tsk_status tsk_robot_set_hold(tsk_robot *robot);
+
+/**
+ * Impedance to `position` (3 doubles, m, base) / `orientation` (4 doubles w x y z) through the
+ * jerk-limited bridge. TSK_ERR_INVALID_PARAMETER for non-finite values or a non-unit quaternion.
+ */
+tsk_status tsk_robot_set_impedance_target(tsk_robot *robot,
+                                          const double *position,
+                                          const double *orientation);
+
+/**
+ * Hybrid force/position: the pose target (3 + 4 doubles) and the wrench the robot should
+ * apply on the force axes (6 doubles, N and N·m, base).
+ */
+tsk_status tsk_robot_set_hybrid(tsk_robot *robot,
+                                const double *position,
+                                const double *orientation,
+                                const double *desired_wrench);
+
+/**
+ * A teleoperation follower target (3 + 4 doubles) stamped `time` on the robot clock [s].
+ */
+tsk_status tsk_robot_set_follow_target(tsk_robot *robot,
+                                       const double *position,
+                                       const double *orientation,
+                                       double time);
+
+/**
+ * Loads a learned skill for playback (copies it; allocates: call before starting or between
+ * cycles outside the real-time callback).
+ */
+tsk_status tsk_robot_load_skill(tsk_robot *robot, const tsk_skill *skill);
+
+/**
+ * Plays the loaded skill from the current pose to the goal `goal_position` / `goal_orientation`
+ * (3 + 4 doubles), or to the demonstrated goal when both are NULL. TSK_ERR_ROBOT_NO_SKILL
+ * without a loaded skill. Allocation-free.
+ */
+tsk_status tsk_robot_set_skill(tsk_robot *robot,
+                               const double *goal_position,
+                               const double *goal_orientation);
+
+/**
+ * Requests a compliant stop (the law ramps down to the damping-only hold).
+ */
+tsk_status tsk_robot_request_stop(tsk_robot *robot);
+
+/**
+ * The driver saw a robot error (e.g. a libfranka ControlException): phase TSK_ROBOT_ERROR.
+ */
+tsk_status tsk_robot_report_error(tsk_robot *robot);
+
+/**
+ * Pose of the controlled frame at `q` (7 doubles) as a 4×4 column-major matrix into `o_t_ee`
+ * (16 doubles). Allocation-free.
+ */
+tsk_status tsk_robot_controlled_pose(tsk_robot *robot, const double *q, double *o_t_ee);
+
+/**
+ * |p_model − p(O_T_EE)| at the last start / recovery [m] into `*out` (≈0 when the controlled
+ * frame is the robot's end-effector frame; NaN when O_T_EE was not a transform).
+ */
+tsk_status tsk_robot_start_frame_mismatch(const tsk_robot *robot, double *out);
 
 /**
  * Writes the default learning settings into `*out` (what tsk_skill_fit uses).

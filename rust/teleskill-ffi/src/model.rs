@@ -19,7 +19,7 @@ pub struct tsk_model {
 
 static NEXT_MODEL_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
-fn store(model: RobotModel, out: *mut *mut tsk_model) -> tsk_status {
+pub(crate) fn store(model: RobotModel, out: *mut *mut tsk_model) -> tsk_status {
     let id = NEXT_MODEL_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     // SAFETY: `out` was checked non-NULL by the caller.
     unsafe { *out = crate::into_handle(tsk_model { inner: model, id }) };

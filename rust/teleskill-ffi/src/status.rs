@@ -3,7 +3,7 @@
 use std::ffi::c_char;
 
 /// Result of every fallible call. 0 = success; 100s: arguments; 200s: models and files;
-/// 300s: dynamics; 400s: control; 500s: skills; 600s: filters. Numbers never change meaning.
+/// 300s: dynamics; 400s: control; 500s: skills; 600s: filters; 700s: robot loop. Numbers never change meaning.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum tsk_status {
@@ -54,6 +54,11 @@ pub enum tsk_status {
     /// A pose was not a homogeneous transform: rotation not orthonormal with det +1, or last row
     /// not (0, 0, 0, 1) — often a row-major matrix where column-major is expected.
     TSK_ERR_NOT_A_TRANSFORM = 602,
+    /// The robot loop core is not in a phase that allows the call (e.g. a mode command during a
+    /// compliant stop: recover first; start when not idle).
+    TSK_ERR_ROBOT_PHASE = 700,
+    /// Skill playback was asked for, but no skill is loaded (tsk_robot_load_skill).
+    TSK_ERR_ROBOT_NO_SKILL = 701,
 }
 
 impl From<&teleskill_core::Error> for tsk_status {
@@ -96,6 +101,8 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         600 => "filter parameter out of range\0",
         601 => "degenerate geometry\0",
         602 => "pose is not a homogeneous transform (check the column-major layout)\0",
+        700 => "not allowed in the robot loop's current phase\0",
+        701 => "no skill loaded for playback\0",
         _ => "unknown status\0",
     };
     s.as_ptr() as *const c_char

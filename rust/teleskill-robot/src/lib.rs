@@ -513,8 +513,9 @@ impl RobotLoop {
         Ok(())
     }
 
-    /// Plays the loaded skill from the current reference pose to `goal` (position, w x y z),
-    /// or to the demonstrated goal when `None`. Allocation-free.
+    /// Plays the loaded skill from the current measured pose to `goal` (position, w x y z), or
+    /// to the demonstrated goal when `None` (a position-only skill then keeps the current
+    /// orientation). Allocation-free.
     pub fn set_skill(&mut self, goal: Option<(&[f64; 3], &[f64; 4])>) -> Result<(), LoopError> {
         self.accept_mode()?;
         let goal = match goal {
@@ -525,9 +526,14 @@ impl RobotLoop {
             None => None,
         };
         let slot = self.skill.as_mut().ok_or(LoopError::NoSkill)?;
-        let goal = goal.unwrap_or(slot.model.demo_goal);
         // start at the measured pose (where the robot is), at rest
         let start = teleskill_skills::Pose { position: self.last_position, orientation: *self.last_orientation.quaternion() };
+        let goal = goal.unwrap_or(if slot.model.has_orientation {
+            slot.model.demo_goal
+        } else {
+            // a position-only skill keeps the orientation the robot has
+            teleskill_skills::Pose { position: slot.model.demo_goal.position, orientation: start.orientation }
+        });
         slot.dmp
             .reset(&slot.model, &start, &Vector3::zeros(), &Vector3::zeros(), &goal)
             .map_err(|e| LoopError::Skill(e.to_string()))?;
