@@ -3,6 +3,7 @@
 #include <franka/exception.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 
 namespace teleskill {
@@ -39,7 +40,12 @@ SessionResult run_session(franka::Robot& robot, tsk_robot* core, double duration
     const double t = state.time - t0;
     if (hook) hook(core, state, t);
     tsk_robot_step(core, &state, &out);  // never fails on a valid handle; the torque is always safe
-    for (int i = 0; i < 7; ++i) tau[i] = out.tau[i];
+    for (int i = 0; i < 7; ++i) {
+      const double step = std::fabs(out.tau[i] - (result.cycles == 0 ? state.tau_J_d[i] : tau[i]));
+      result.max_torque_step = std::fmax(result.max_torque_step, step);
+      tau[i] = out.tau[i];
+    }
+    ++result.cycles;
     franka::Torques cmd(tau);
     const bool stopped = out.phase == TSK_ROBOT_COMPLIANT_STOP && out.ramp <= 0.0;
     if (t >= duration || stopped || out.phase == TSK_ROBOT_ERROR) return franka::MotionFinished(cmd);
@@ -66,6 +72,10 @@ SessionResult run_session(franka::Robot& robot, tsk_robot* core, double duration
     }
   }
   result.phase = out.phase;
+  for (int i = 0; i < 3; ++i) {
+    result.final_position[i] = out.position[i];
+    result.final_reference[i] = out.reference_position[i];
+  }
   return result;
 }
 

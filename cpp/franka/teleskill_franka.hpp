@@ -37,6 +37,10 @@ struct SessionResult {
   bool recovered = false;    // automaticErrorRecovery succeeded and the core was re-seeded
   std::string message;       // what libfranka said
   int phase = TSK_ROBOT_IDLE;
+  long cycles = 0;                            // callbacks run
+  double max_torque_step = 0.0;               // largest |Δτ| between two commands [N·m]
+  std::array<double, 3> final_position{};     // controlled frame at the end [m]
+  std::array<double, 3> final_reference{};    // the reference it followed [m]
 };
 
 // Runs one torque-control session of `duration` seconds on `robot` with the loop core `core`

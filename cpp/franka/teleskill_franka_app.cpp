@@ -185,8 +185,11 @@ int main(int argc, char** argv) {
       tsk_robot_set_impedance_target(r, goal_p, goal_q);
     };
     auto result = teleskill::franka_adapter::run_session(robot, core, duration, hook, recover);
-    std::printf("teleskill-franka: session %s, phase %d%s%s\n", result.completed ? "completed" : "ended by a robot error", result.phase,
-                result.message.empty() ? "" : ", ", result.message.c_str());
+    std::printf("teleskill-franka: session %s after %ld cycles, phase %d, max |dtau| %.3f N·m, position %.5f %.5f %.5f, "
+                "reference %.5f %.5f %.5f%s%s\n", result.completed ? "completed" : "ended by a robot error", result.cycles, result.phase,
+                result.max_torque_step, result.final_position[0], result.final_position[1], result.final_position[2],
+                result.final_reference[0], result.final_reference[1], result.final_reference[2], result.message.empty() ? "" : ", ",
+                result.message.c_str());
     tsk_robot_free(core);
     tsk_skill_free(skill);
     tsk_model_free(model);
