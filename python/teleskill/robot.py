@@ -12,8 +12,8 @@ sends the torques out; start-up, modes, stops and recovery are decided in the li
         ctrl.writeOnce(pylibfranka.Torques(core.step(state)))
 
 Every buffer is made at construction and the C functions are bound then (cffi's first-call
-lookups are not paid on the first control cycle). `step` returns the same preallocated cffi
-array every cycle (7 doubles; copy it to keep it). Not thread-safe.
+lookups are not paid on the first control cycle). `step` returns the 7 torques as a list.
+Not thread-safe.
 """
 from __future__ import annotations
 
@@ -106,13 +106,13 @@ class RobotLoop:
     # ---- the cycle
     def step(self, state=None):
         """One cycle on `state` (pylibfranka RobotState; None = the C state as already filled).
-        Returns the torque array (7 doubles, reused every cycle)."""
+        Returns the 7 torques to send as a list [N·m]."""
         if state is not None:
             self.load_state(state)
         status = self._step(self._h, self._state, self._out)
         if status != 0:
             _check(status)
-        return self._tau
+        return list(self._tau)
 
     @property
     def output(self):
