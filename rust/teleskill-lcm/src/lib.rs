@@ -6,9 +6,14 @@
 //! - [`codec`]: encode into a caller's buffer without allocating, decode with errors naming type and field.
 
 pub mod codec;
+pub mod sys;
+pub mod transport;
+pub mod publisher;
 
 include!(concat!(env!("OUT_DIR"), "/lcm_types.rs"));
 
+pub use transport::{Lcm, LcmError, Log, LogEvent};
+pub use publisher::{Publisher, PublisherStats};
 pub use codec::{DecodeError, DecodeErrorKind, EncodeError, FieldValue, FieldVisitor, LcmMessage, LcmStruct};
 pub use types::teleskill::*;
 
