@@ -108,7 +108,13 @@ fn main() {
     }
     let schema = teleskill_lcm_gen::schema_from_sources(sources.iter().map(|(n, t)| (n.as_str(), t.as_str())))
         .unwrap_or_else(|e| panic!("teleskill-lcm: invalid LCM types: {e}"));
-    let code = teleskill_lcm_gen::generate_rust(&schema);
+    let mut code = teleskill_lcm_gen::generate_rust(&schema);
+    // the .lcm sources themselves, so tools (lcm-gen -j for lcm-spy) can regenerate other languages' types
+    code.push_str("\n/// The `.lcm` files the types were generated from: (file name, contents).\npub const LCM_SOURCES: &[(&str, &str)] = &[\n");
+    for (name, text) in &sources {
+        code.push_str(&format!("    ({name:?}, {text:?}),\n"));
+    }
+    code.push_str("];\n");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("lcm_types.rs");
     std::fs::write(&out, code).unwrap();
 }

@@ -7,6 +7,7 @@ mod control_cmd;
 mod dynamics_cmd;
 mod dmp_cmd;
 mod filters_cmd;
+mod lcm_cmd;
 
 use std::process::ExitCode;
 
@@ -25,6 +26,7 @@ usage:
   teleskill control serve [--config CFG.json]   lock-step controller over stdin/stdout
   teleskill control sim             min-jerk reach in the built-in simulator
   teleskill bench (dynamics | control | dmp | filters)
+  teleskill lcm (doctor | log-to-csv | spy | types)   LCM tools (see `teleskill lcm help`)
 ";
 
 fn main() -> ExitCode {
@@ -34,6 +36,7 @@ fn main() -> ExitCode {
         Some("dynamics") => dynamics_cmd::run(&argv[1..]),
         Some("dmp") => dmp_cmd::run(&argv[1..]),
         Some("control") => control_cmd::run(&argv[1..]),
+        Some("lcm") => lcm_cmd::run(&argv[1..]),
         Some("metrics") => filters_cmd::run_metrics(&argv[1..]),
         Some("bench") => match argv.get(1).map(String::as_str) {
             Some("dynamics") => dynamics_cmd::bench(),

@@ -9,6 +9,7 @@ pub mod codec;
 pub mod sys;
 pub mod transport;
 pub mod publisher;
+pub mod convert;
 
 include!(concat!(env!("OUT_DIR"), "/lcm_types.rs"));
 

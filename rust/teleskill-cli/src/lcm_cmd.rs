@@ -1,0 +1,364 @@
+//! `teleskill lcm …`: doctor (multicast set-up check with the exact fix), log-to-csv (demonstrations and
+//! generic CSV from LCM logs), spy (lcm-spy with teleskill's types), types (names and fingerprints).
+
+use std::ffi::CString;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+use teleskill_lcm::convert::{demo_csv, fields_csv, Window};
+use teleskill_lcm::transport::DEFAULT_URL;
+use teleskill_lcm::{AnyMessage, Lcm, LcmMessage, Log, RobotState, ALL_TYPES, LCM_SOURCES};
+
+const USAGE: &str = "teleskill lcm — LCM messages, logs and tools
+
+usage:
+  teleskill lcm doctor [--url URL]          check multicast route, TTL, buffers and a loopback publish/receive;
+                                            prints the exact fix for each failed check (exit 1 on failure)
+  teleskill lcm log-to-csv LOG --channel C [--out FILE] [--format auto|demo|fields] [--from S] [--to S]
+                                            demo: t,x,y,z,qw,qx,qy,qz for `dmp fit --demo` (from
+                                            demonstration_sample_t or robot_state_t); fields: one column per field
+  teleskill lcm spy [--url URL] [--jar-dir DIR] [--build-jar-only]
+                                            lcm-spy with a jar of teleskill's types (lcm-gen -j + javac)
+  teleskill lcm types                       teleskill's LCM types and fingerprints
+";
+
+/// Entry point of `teleskill lcm …`.
+pub fn run(argv: &[String]) -> Result<(), String> {
+    match argv.first().map(String::as_str) {
+        Some("doctor") => doctor(&argv[1..]),
+        Some("log-to-csv") => log_to_csv(&argv[1..]),
+        Some("spy") => spy(&argv[1..]),
+        Some("types") => {
+            for (name, fp) in ALL_TYPES {
+                println!("{name} 0x{fp:016x}");
+            }
+            Ok(())
+        }
+        Some("-h") | Some("--help") | Some("help") | None => {
+            print!("{USAGE}");
+            Ok(())
+        }
+        Some(other) => Err(format!("unknown lcm command '{other}'\n\n{USAGE}")),
+    }
+}
+
+/// `--name value` options plus positional arguments; `switches` take no value.
+struct Opts {
+    values: Vec<(String, String)>,
+    switches: Vec<String>,
+    positional: Vec<String>,
+}
+
+impl Opts {
+    fn parse(argv: &[String], names: &[&str], switches: &[&str]) -> Result<Opts, String> {
+        let mut o = Opts { values: Vec::new(), switches: Vec::new(), positional: Vec::new() };
+        let mut it = argv.iter();
+        while let Some(a) = it.next() {
+            match a.strip_prefix("--") {
+                Some(n) if switches.contains(&n) => o.switches.push(n.to_string()),
+                Some(n) if names.contains(&n) => {
+                    let v = it.next().ok_or_else(|| format!("--{n} needs a value"))?;
+                    o.values.push((n.to_string(), v.clone()));
+                }
+                Some(n) => {
+                    let all: Vec<String> = names.iter().chain(switches).map(|f| format!("--{f}")).collect();
+                    return Err(format!("unknown option --{n} (accepted: {})", all.join(", ")));
+                }
+                None => o.positional.push(a.clone()),
+            }
+        }
+        Ok(o)
+    }
+    fn get(&self, n: &str) -> Option<&str> {
+        self.values.iter().rev().find(|(k, _)| k == n).map(|(_, v)| v.as_str())
+    }
+    fn has(&self, n: &str) -> bool {
+        self.switches.iter().any(|s| s == n)
+    }
+    fn seconds(&self, n: &str) -> Result<Option<f64>, String> {
+        match self.get(n) {
+            None => Ok(None),
+            Some(v) => match v.parse::<f64>() {
+                Ok(x) if x.is_finite() => Ok(Some(x)),
+                _ => Err(format!("--{n} '{v}' is not a finite number of seconds")),
+            },
+        }
+    }
+}
+
+// ---------------------------------------------------------------- log-to-csv
+
+fn log_to_csv(argv: &[String]) -> Result<(), String> {
+    let o = Opts::parse(argv, &["channel", "out", "format", "from", "to"], &[])?;
+    let [log] = o.positional.as_slice() else {
+        return Err(format!("log-to-csv needs exactly one LOG file\n\n{USAGE}"));
+    };
+    let channel = o.get("channel").ok_or("--channel is required")?;
+    let window = Window { from: o.seconds("from")?, to: o.seconds("to")? };
+    if let (Some(f), Some(t)) = (window.from, window.to) {
+        if f > t {
+            return Err(format!("--from {f} is after --to {t}"));
+        }
+    }
+    if !Path::new(log).is_file() {
+        return Err(format!("{log}: no such log file"));
+    }
+    let events: Vec<_> = Log::open_read(log).map_err(|e| e.to_string())?.collect();
+    let format = o.get("format").unwrap_or("auto");
+    let demo_type = |data: &[u8]| {
+        matches!(AnyMessage::decode(data), Ok(AnyMessage::DemonstrationSample(_)) | Ok(AnyMessage::RobotState(_)))
+    };
+    let as_demo = match format {
+        "demo" => true,
+        "fields" => false,
+        "auto" => events.iter().find(|e| e.channel == channel).is_some_and(|e| demo_type(&e.data)),
+        other => return Err(format!("--format '{other}': use auto, demo or fields")),
+    };
+    if !as_demo && (window.from.is_some() || window.to.is_some()) {
+        return Err("--from/--to apply to the demo format only".into());
+    }
+    let csv = if as_demo { demo_csv(events, channel, window) } else { fields_csv(events, channel) }.map_err(|e| format!("{log}: {e}"))?;
+    match o.get("out") {
+        Some(path) => std::fs::write(path, csv).map_err(|e| format!("{path}: {e}")),
+        None => {
+            print!("{csv}");
+            Ok(())
+        }
+    }
+}
+
+// ---------------------------------------------------------------- doctor
+
+fn url_ttl(url: &str) -> Option<u32> {
+    let query = url.split_once('?')?.1;
+    query.split('&').find_map(|kv| kv.strip_prefix("ttl=")).and_then(|v| v.parse().ok())
+}
+
+fn url_group(url: &str) -> Option<[u8; 4]> {
+    let rest = url.strip_prefix("udpm://")?;
+    let host = rest.split(['?', ':']).next().filter(|h| !h.is_empty()).unwrap_or("239.255.76.67");
+    let v: Vec<u8> = host.split('.').map(|p| p.parse().ok()).collect::<Option<_>>()?;
+    v.try_into().ok()
+}
+
+/// The interface of the most specific IPv4 route covering `addr` (/proc/net/route, little-endian hex).
+fn route_for(addr: [u8; 4]) -> Option<(String, u32)> {
+    let text = std::fs::read_to_string("/proc/net/route").ok()?;
+    let a = u32::from_le_bytes(addr);
+    text.lines()
+        .skip(1)
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            let dest = u32::from_str_radix(f.get(1)?, 16).ok()?;
+            let mask = u32::from_str_radix(f.get(7)?, 16).ok()?;
+            (a & mask == dest).then(|| (f[0].to_string(), mask.count_ones()))
+        })
+        .max_by_key(|(_, bits)| *bits)
+}
+
+fn doctor(argv: &[String]) -> Result<(), String> {
+    let o = Opts::parse(argv, &["url"], &[])?;
+    let env_url = std::env::var("LCM_DEFAULT_URL").ok();
+    let url = o.get("url").map(str::to_string).or(env_url.clone()).unwrap_or_else(|| DEFAULT_URL.to_string());
+    println!("teleskill lcm doctor — URL {url}{}", if o.get("url").is_none() && env_url.is_some() { " (from LCM_DEFAULT_URL)" } else { "" });
+    let mut failed = 0;
+    let mut fail = |what: &str, fix: &str| {
+        failed += 1;
+        println!("FAIL {what}\n     fix: {fix}");
+    };
+    let udpm = url.starts_with("udpm://");
+    let ttl = url_ttl(&url).unwrap_or(0);
+    if udpm {
+        match url_group(&url) {
+            None => fail(&format!("cannot read a multicast group from '{url}'"), "use udpm://239.255.76.67:7667?ttl=0"),
+            Some(g) => {
+                let gs = format!("{}.{}.{}.{}", g[0], g[1], g[2], g[3]);
+                match route_for(g) {
+                    None => fail(
+                        &format!("no route for the multicast group {gs}: liblcm cannot start"),
+                        "sudo ip route add 224.0.0.0/4 dev lo     # this host only (ttl=0); use your network interface instead of lo to reach other hosts",
+                    ),
+                    Some((iface, bits)) => {
+                        println!("ok   multicast group {gs} routes via {iface} (/{bits} route)");
+                        if iface == "lo" && ttl > 0 {
+                            fail(
+                                &format!("ttl={ttl} asks for other hosts, but the route is on lo"),
+                                "sudo ip route replace 224.0.0.0/4 dev <your interface>   (or use ttl=0 for this host only)",
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        if ttl == 0 {
+            println!("ok   ttl=0: messages stay on this host (use ?ttl=1 to reach the local network)");
+        } else {
+            println!("ok   ttl={ttl}: messages leave this host");
+        }
+        if let Some(rmem) = std::fs::read_to_string("/proc/sys/net/core/rmem_max").ok().and_then(|s| s.trim().parse::<u64>().ok()) {
+            if rmem < 2 * 1024 * 1024 {
+                println!(
+                    "warn receive buffer limit net.core.rmem_max = {rmem} B: large (fragmented) messages may be dropped\n     fix: sudo sysctl -w net.core.rmem_max=2097152 net.core.rmem_default=2097152"
+                );
+            } else {
+                println!("ok   net.core.rmem_max = {rmem} B");
+            }
+        }
+    }
+    match loopback(&url) {
+        Ok(d) => println!("ok   loopback publish/receive of teleskill.robot_state_t in {:.1} ms", d.as_secs_f64() * 1e3),
+        Err(e) => fail(
+            &format!("loopback publish/receive: {e}"),
+            if udpm {
+                "sudo ip route add 224.0.0.0/4 dev lo   (no route), and let UDP port 7667 through the firewall (e.g. sudo iptables -I INPUT -p udp --dport 7667 -j ACCEPT)"
+            } else {
+                "check the URL (udpm://group:port?ttl=N, file:///path?mode=w, memq://)"
+            },
+        ),
+    }
+    if failed > 0 {
+        return Err(format!("{failed} check(s) failed"));
+    }
+    println!("all checks passed");
+    Ok(())
+}
+
+fn loopback(url: &str) -> Result<Duration, String> {
+    let mut lcm = Lcm::new(Some(url)).map_err(|e| e.to_string())?;
+    let channel = format!("TELESKILL_DOCTOR_{}", std::process::id());
+    let got = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let g = got.clone();
+    lcm.subscribe_message::<RobotState, _>(&channel, move |_, m, _| *g.lock().unwrap() = Some(m)).map_err(|e| e.to_string())?;
+    let probe = RobotState { utime: 4242, status_code: std::process::id() as i32, ..Default::default() };
+    let mut buf = vec![0u8; probe.encoded_size().map_err(|e| e.to_string())?];
+    let c = CString::new(channel).unwrap();
+    let start = Instant::now();
+    lcm.publish_message(&c, &probe, &mut buf).map_err(|e| e.to_string())?;
+    while start.elapsed() < Duration::from_secs(2) {
+        lcm.handle_timeout(100).map_err(|e| e.to_string())?;
+        if let Some(m) = got.lock().unwrap().take() {
+            let m = m.map_err(|e| e.to_string())?;
+            if m.utime != probe.utime || m.status_code != probe.status_code {
+                return Err("received a different message than was sent".into());
+            }
+            return Ok(start.elapsed());
+        }
+    }
+    Err("the message sent was not received within 2 s".into())
+}
+
+// ---------------------------------------------------------------- spy
+
+fn find_in_path(tool: &str) -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path).map(|d| d.join(tool)).find(|p| p.is_file())
+}
+
+fn find_jdk_tool(tool: &str) -> Option<PathBuf> {
+    if let Some(home) = std::env::var_os("JAVA_HOME") {
+        let p = Path::new(&home).join("bin").join(tool);
+        if p.is_file() {
+            return Some(p);
+        }
+    }
+    find_in_path(tool)
+}
+
+/// lcm.jar of the pip wheel (`<site-packages>/share/java/lcm.jar`) or Debian's.
+fn find_lcm_jar() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("LCM_JAR") {
+        return Some(PathBuf::from(p));
+    }
+    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    let code = "import lcm, os; print(os.path.dirname(os.path.dirname(os.path.abspath(lcm.__file__))))";
+    if let Ok(out) = Command::new(python).args(["-c", code]).output() {
+        let p = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim()).join("share/java/lcm.jar");
+        if out.status.success() && p.is_file() {
+            return Some(p);
+        }
+    }
+    ["/usr/share/java/lcm.jar", "/usr/local/share/java/lcm.jar"].iter().map(PathBuf::from).find(|p| p.is_file())
+}
+
+fn run_tool(cmd: &mut Command) -> Result<(), String> {
+    let out = cmd.output().map_err(|e| format!("{:?}: {e}", cmd.get_program()))?;
+    if !out.status.success() {
+        return Err(format!("{:?} failed: {}", cmd.get_program(), String::from_utf8_lossy(&out.stderr)));
+    }
+    Ok(())
+}
+
+/// Builds `teleskill_lcm_types.jar` (lcm-gen -j over the embedded .lcm files, javac, jar) in `dir`.
+fn build_jar(dir: &Path) -> Result<PathBuf, String> {
+    let javac = find_jdk_tool("javac").ok_or(
+        "no JDK found: lcm-spy needs teleskill's types compiled by javac. Install a JDK (Debian: apt install default-jdk-headless) or set JAVA_HOME",
+    )?;
+    let jar_tool = javac.with_file_name("jar");
+    let jar_tool = if jar_tool.is_file() { jar_tool } else { find_jdk_tool("jar").ok_or("the JDK has javac but no `jar` tool")? };
+    let lcm_gen = find_in_path("lcm-gen").ok_or("lcm-gen not found: pip install lcm")?;
+    let lcm_jar = find_lcm_jar().ok_or("lcm.jar not found: pip install lcm (or set LCM_JAR)")?;
+    let _ = std::fs::remove_dir_all(dir.join("build"));
+    let (src, java, classes) = (dir.join("build/lcm"), dir.join("build/java"), dir.join("build/classes"));
+    for d in [&src, &java, &classes] {
+        std::fs::create_dir_all(d).map_err(|e| format!("{}: {e}", d.display()))?;
+    }
+    let mut files = Vec::new();
+    for (name, text) in LCM_SOURCES {
+        let p = src.join(name);
+        std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+        files.push(p);
+    }
+    run_tool(Command::new(&lcm_gen).arg("-j").arg("--jpath").arg(&java).args(&files))?;
+    let mut sources = Vec::new();
+    let mut stack = vec![java.clone()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).map_err(|e| e.to_string())? {
+            let p = e.map_err(|e| e.to_string())?.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "java") {
+                sources.push(p);
+            }
+        }
+    }
+    run_tool(Command::new(&javac).arg("-nowarn").arg("-cp").arg(&lcm_jar).arg("-d").arg(&classes).args(&sources))?;
+    let jar = dir.join("teleskill_lcm_types.jar");
+    run_tool(Command::new(&jar_tool).arg("cf").arg(&jar).arg("-C").arg(&classes).arg("."))?;
+    Ok(jar)
+}
+
+fn spy(argv: &[String]) -> Result<(), String> {
+    let o = Opts::parse(argv, &["url", "jar-dir"], &["build-jar-only"])?;
+    let dir = match o.get("jar-dir") {
+        Some(d) => PathBuf::from(d),
+        None => {
+            let base = std::env::var_os("XDG_CACHE_HOME")
+                .map(PathBuf::from)
+                .or_else(|| std::env::var_os("HOME").map(|h| Path::new(&h).join(".cache")))
+                .unwrap_or_else(std::env::temp_dir);
+            base.join("teleskill/lcm-spy")
+        }
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let jar = build_jar(&dir)?;
+    if o.has("build-jar-only") {
+        println!("{}", jar.display());
+        return Ok(());
+    }
+    let spy = find_in_path("lcm-spy").ok_or("lcm-spy not found: pip install lcm")?;
+    let classpath = match std::env::var_os("CLASSPATH") {
+        Some(c) if !c.is_empty() => format!("{}:{}", jar.display(), c.to_string_lossy()),
+        _ => jar.display().to_string(),
+    };
+    let mut cmd = Command::new(spy);
+    cmd.env("CLASSPATH", classpath);
+    if let Some(url) = o.get("url") {
+        cmd.arg("--lcm-url").arg(url);
+    }
+    eprintln!("teleskill: lcm-spy with {}", jar.display());
+    let status = cmd.status().map_err(|e| format!("lcm-spy: {e}"))?;
+    if !status.success() {
+        return Err(format!("lcm-spy exited with {status}"));
+    }
+    Ok(())
+}
