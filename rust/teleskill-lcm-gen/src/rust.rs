@@ -501,6 +501,12 @@ pub fn generate_rust(schema: &Schema) -> String {
         let _ = writeln!(out, "            AnyMessage::{}(_) => \"{}\",", variant(s), s.full_name());
     }
     let _ = writeln!(out, "        }}\n    }}");
+    let _ = writeln!(out, "    /// Encodes into the front of `buf` (fingerprint first), allocating nothing; returns the bytes used.");
+    let _ = writeln!(out, "    pub fn encode(&self, buf: &mut [u8]) -> ::core::result::Result<usize, crate::codec::EncodeError> {{\n        match self {{");
+    for s in &schema.structs {
+        let _ = writeln!(out, "            AnyMessage::{}(m) => crate::codec::LcmMessage::encode(m, buf),", variant(s));
+    }
+    let _ = writeln!(out, "        }}\n    }}");
     let _ = writeln!(out, "    /// Visits every field of the message in declaration order.");
     let _ = writeln!(out, "    pub fn visit_fields<V: crate::codec::FieldVisitor + ?Sized>(&self, v: &mut V) {{\n        match self {{");
     for s in &schema.structs {
