@@ -20,6 +20,9 @@ usage:
   teleskill lcm spy [--url URL] [--jar-dir DIR] [--build-jar-only]
                                             lcm-spy with a jar of teleskill's types (lcm-gen -j + javac)
   teleskill lcm types                       teleskill's LCM types and fingerprints
+  teleskill lcm bench [--url URL] [--stream-seconds S]
+                                            encode / queue push / publish timings (bench/lcm_vs_lcmgen.sh
+                                            runs it beside lcm-gen's C encoder and liblcm's C publisher)
 ";
 
 /// Entry point of `teleskill lcm …`.
@@ -28,6 +31,7 @@ pub fn run(argv: &[String]) -> Result<(), String> {
         Some("doctor") => doctor(&argv[1..]),
         Some("log-to-csv") => log_to_csv(&argv[1..]),
         Some("spy") => spy(&argv[1..]),
+        Some("bench") => bench(&argv[1..]),
         Some("types") => {
             for (name, fp) in ALL_TYPES {
                 println!("{name} 0x{fp:016x}");
@@ -359,6 +363,110 @@ fn spy(argv: &[String]) -> Result<(), String> {
     let status = cmd.status().map_err(|e| format!("lcm-spy: {e}"))?;
     if !status.success() {
         return Err(format!("lcm-spy exited with {status}"));
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------- bench
+
+fn median_ns<F: FnMut()>(mut f: F, rounds: usize, batch: usize) -> f64 {
+    for _ in 0..batch {
+        f();
+    }
+    let mut v: Vec<f64> = (0..rounds)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..batch {
+                f();
+            }
+            t.elapsed().as_nanos() as f64 / batch as f64
+        })
+        .collect();
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// The robot_state_t the benchmarks encode (lcm-gen's C side fills the same values).
+fn bench_state(i: i64) -> RobotState {
+    let mut s = RobotState { utime: i, controller_mode: 2, status_code: 0, safety_flags: 0, ..Default::default() };
+    for j in 0..7 {
+        let x = j as f64 + 1.0;
+        s.q[j] = 0.1 * x;
+        s.q_d[j] = 0.2 * x;
+        s.dq[j] = 0.3 * x;
+        s.tau_j[j] = 0.4 * x;
+        s.tau_j_d[j] = 0.5 * x;
+        s.tau_ext_hat[j] = 0.6 * x;
+    }
+    for j in 0..16 {
+        s.o_t_ee[j] = 0.01 * j as f64;
+    }
+    for j in 0..6 {
+        s.o_f_ext_hat_k[j] = 0.7 * j as f64;
+    }
+    s
+}
+
+fn bench(argv: &[String]) -> Result<(), String> {
+    let o = Opts::parse(argv, &["url", "stream-seconds"], &[])?;
+    let url = o.get("url").unwrap_or(DEFAULT_URL).to_string();
+    let stream_s = o.seconds("stream-seconds")?.unwrap_or(0.0);
+    let mut state = bench_state(1);
+    let mut buf = vec![0u8; 4096];
+    let encode = median_ns(
+        || {
+            state.utime += 1;
+            let n = std::hint::black_box(&state).encode(&mut buf).unwrap_or(0);
+            std::hint::black_box(&buf[..n]);
+        },
+        200,
+        2000,
+    );
+    println!("encode robot_state_t: {encode:.1} ns ({} bytes)", state.encoded_size().unwrap_or(0));
+    let publisher = teleskill_lcm::Publisher::spawn(Some(&url), &["TELESKILL_BENCH_QUEUE"], 1 << 16).map_err(|e| e.to_string())?;
+    let push = median_ns(
+        || {
+            state.utime += 1;
+            std::hint::black_box(publisher.push(0, AnyMessage::RobotState(state.clone())));
+        },
+        50,
+        200,
+    );
+    let _ = publisher.shutdown();
+    println!("queue push robot_state_t: {push:.1} ns");
+    let lcm = Lcm::new(Some(&url)).map_err(|e| e.to_string())?;
+    let channel = CString::new("TELESKILL_BENCH").unwrap();
+    let n = 100_000;
+    let t = Instant::now();
+    for i in 0..n {
+        state.utime = i;
+        lcm.publish_message(&channel, &state, &mut buf).map_err(|e| e.to_string())?;
+    }
+    let rate = n as f64 / t.elapsed().as_secs_f64();
+    println!("encode+publish robot_state_t: {rate:.0} msg/s");
+    if stream_s > 0.0 {
+        // a 1 kHz control loop handing robot_state_t to the publisher thread; push time per tick measured
+        let publisher = teleskill_lcm::Publisher::spawn(Some(&url), &["TELESKILL_BENCH_STREAM"], 1024).map_err(|e| e.to_string())?;
+        let ticks = (stream_s * 1000.0) as i64;
+        let start = Instant::now();
+        let mut push_ns = Vec::with_capacity(ticks as usize);
+        for i in 0..ticks {
+            let deadline = start + Duration::from_micros(i as u64 * 1000);
+            while Instant::now() < deadline {
+                std::hint::spin_loop();
+            }
+            let m = AnyMessage::RobotState(bench_state(i));
+            let t = Instant::now();
+            publisher.push(0, m);
+            push_ns.push(t.elapsed().as_nanos() as f64);
+        }
+        let stats = publisher.shutdown();
+        push_ns.sort_by(|a, b| a.total_cmp(b));
+        let pct = |p: f64| push_ns[((push_ns.len() - 1) as f64 * p) as usize];
+        println!(
+            "1 kHz stream {stream_s} s: {} ticks, published {}, dropped {}, failed {}; push median {:.0} ns, p99 {:.0} ns, max {:.0} ns",
+            ticks, stats.published, stats.dropped, stats.failed, pct(0.5), pct(0.99), pct(1.0)
+        );
     }
     Ok(())
 }
