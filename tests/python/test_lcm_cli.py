@@ -200,3 +200,37 @@ def test_spy_without_a_jdk_says_what_to_install(tmp_path):
     r = subprocess.run([teleskill_bin(), "lcm", "spy", "--jar-dir", str(tmp_path)], capture_output=True, text=True, env=env)
     assert r.returncode != 0
     assert "no JDK found" in r.stderr and "default-jdk-headless" in r.stderr
+
+
+def test_lcm_spy_under_xvfb_loads_teleskills_types(tmp_path, lcmtypes):
+    """Smoke test: `teleskill lcm spy` starts the real lcm-spy headless (Debian xvfb) with the jar on its
+    classpath; lcm-spy reports all of teleskill's types found and keeps running while messages arrive."""
+    import signal
+    import time
+
+    assert shutil.which("xvfb-run"), "xvfb-run is required (apt install xvfb xauth; scripts/install-deps.sh)"
+    assert shutil.which("javac"), "a JDK (javac) is required for lcm spy"
+    ns = Netns(route=True)
+    log = tmp_path / "spy.out"
+    try:
+        with open(log, "w") as out:
+            spy = subprocess.Popen(["ip", "netns", "exec", ns.name, "xvfb-run", "-a", teleskill_bin(), "lcm", "spy",
+                                    "--jar-dir", str(tmp_path)], stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+        _, state_t, _ = lcmtypes
+        pub = (f"import lcm, sys, time\nlc = lcm.LCM()\n"
+               f"for i in range(40):\n    lc.publish('TSK_STATE', bytes.fromhex(sys.argv[1])); time.sleep(0.1)\n")
+        deadline = time.time() + 60
+        while time.time() < deadline and "Found 8 LCM types" not in log.read_text():
+            assert spy.poll() is None, log.read_text()
+            time.sleep(0.5)
+        text = log.read_text()
+        assert "Found 8 LCM types" in text, text
+        assert ns.run(sys.executable, "-c", pub, state_t().encode().hex()).returncode == 0
+        assert spy.poll() is None, "lcm-spy exited while receiving teleskill messages:\n" + log.read_text()
+    finally:
+        try:
+            os.killpg(spy.pid, signal.SIGTERM)
+            spy.wait(timeout=10)
+        except Exception:
+            pass
+        ns.close()
