@@ -57,11 +57,25 @@ cc -O2 -I"$WORK" -I"$PREFIX/include" "$WORK/bench.c" "$WORK/teleskill_robot_stat
 ip netns add "$NS"
 ip netns exec "$NS" ip link set lo up
 ip netns exec "$NS" ip route add 224.0.0.0/4 dev lo
-echo "== lcm-gen C + liblcm"
-C_OUT="$(ip netns exec "$NS" "$WORK/bench_c")"; echo "$C_OUT"
-echo "== teleskill"
-R_OUT="$(ip netns exec "$NS" "$BIN" lcm bench --stream-seconds "$STREAM")"; echo "$R_OUT"
 num() { sed -n "s/^$1: \([0-9.]*\).*/\1/p"; }
-ce=$(echo "$C_OUT" | num "encode robot_state_t"); re=$(echo "$R_OUT" | num "encode robot_state_t")
-cp=$(echo "$C_OUT" | num "encode+publish robot_state_t"); rp=$(echo "$R_OUT" | num "encode+publish robot_state_t")
-python3 -c "print(f'ratio encode teleskill/lcm-gen C: {$re/$ce:.2f} (target <= 1.0, goal <= 0.5)'); print(f'ratio publish rate teleskill/liblcm C: {$rp/$cp:.2f} (target >= 1.0)')"
+# the machine is shared: alternate the two sides ROUNDS times and compare medians
+ROUNDS="${ROUNDS:-5}"
+CE=(); RE=(); CP=(); RP=()
+for r in $(seq "$ROUNDS"); do
+  C_OUT="$(ip netns exec "$NS" "$WORK/bench_c")"
+  R_OUT="$(ip netns exec "$NS" "$BIN" lcm bench)"
+  echo "round $r: C: $(echo "$C_OUT" | tr '\n' ' ')"
+  echo "round $r: teleskill: $(echo "$R_OUT" | tr '\n' ' ')"
+  CE+=("$(echo "$C_OUT" | num "encode robot_state_t")"); RE+=("$(echo "$R_OUT" | num "encode robot_state_t")")
+  CP+=("$(echo "$C_OUT" | num "encode+publish robot_state_t")"); RP+=("$(echo "$R_OUT" | num "encode+publish robot_state_t")")
+done
+python3 - "${CE[*]}" "${RE[*]}" "${CP[*]}" "${RP[*]}" <<'PY'
+import statistics, sys
+ce, re, cp, rp = ([float(x) for x in a.split()] for a in sys.argv[1:5])
+m = statistics.median
+print(f"median encode robot_state_t: teleskill {m(re):.1f} ns, lcm-gen C {m(ce):.1f} ns, ratio {m(re)/m(ce):.2f} (target <= 1.0, goal <= 0.5)")
+print(f"median encode+publish: teleskill {m(rp):.0f} msg/s, liblcm C {m(cp):.0f} msg/s, ratio {m(rp)/m(cp):.2f} (target >= 1.0)")
+PY
+if [ "$STREAM" != "0" ]; then
+  ip netns exec "$NS" "$BIN" lcm bench --stream-seconds "$STREAM" | grep "1 kHz stream"
+fi
