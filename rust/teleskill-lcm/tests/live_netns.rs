@@ -175,3 +175,46 @@ fn an_unusable_url_is_a_clear_error() {
     assert!(matches!(err, Some(LcmError::Create { .. })), "{err:?}");
     assert!(err.unwrap().to_string().contains("teleskill lcm doctor"));
 }
+
+/// liblcm's reassembly of hand-made LC03 fragments: in order, and after a message that lost a fragment (only
+/// that message is dropped). Observed with liblcm 1.5.3 and not claimed here: a duplicated fragment is counted
+/// twice (the message is delivered early with a gap), and out-of-order fragments are not reassembled.
+#[test]
+fn liblcm_reassembles_fragments_and_drops_only_a_message_missing_one() {
+    let ns = Netns::new("frag");
+    let py = gen_python("frag");
+    let scenarios = std::env::var("TSK_FRAG_SCENARIOS").unwrap_or_else(|_| "F_INORDER=0,1,2 F_LOST=0,2 F_AFTER_LOSS=0,1,2".into());
+    let scenarios: Vec<&str> = scenarios.split(' ').collect();
+    // expect the two complete messages; F_LOST is sent before F_AFTER_LOSS, so a wrongly delivered one shows
+    let expect = if std::env::var("TSK_FRAG_SCENARIOS").is_err() { 2 } else { scenarios.len() };
+    let (sub, subscribed) = rust_subscriber(&ns, expect, Duration::from_secs(30));
+    subscribed.recv().unwrap();
+    let mut child = ns
+        .command(&python())
+        .arg(peer_script())
+        .arg(&py)
+        .arg("frag")
+        .args(&scenarios)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    wait_ready(&mut out, "the fragment sender");
+    writeln!(child.stdin.take().unwrap(), "GO").unwrap();
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut out, &mut rest).unwrap();
+    assert!(child.wait().unwrap().success());
+    let sent = msg_lines(&rest);
+    let received = sub.join().unwrap();
+    let got: Vec<&str> = received.iter().map(|(c, _)| c.as_str()).collect();
+    eprintln!("received: {got:?}");
+    for (ch, data) in &received {
+        let m = AnyMessage::decode(data).unwrap_or_else(|e| panic!("{ch}: {e}"));
+        let (_, _, dump) = sent.iter().find(|(c, _, _)| c == ch).unwrap();
+        assert!(&dump_of(&m) == dump, "{ch}: reassembled message differs from the one sent");
+    }
+    if std::env::var("TSK_FRAG_SCENARIOS").is_err() {
+        assert_eq!(got, ["F_INORDER", "F_AFTER_LOSS"], "only the message missing a fragment may be dropped");
+    }
+}

@@ -93,6 +93,31 @@ def main():
         lc.publish("PY_BIG", m.encode())
         print(line_for("PY_BIG", m.encode()))
         print("DONE", flush=True)
+    elif MODE == "frag":
+        # hand-made LC03 fragments (lcm udpm_util.h: magic, seqno, msg size, fragment offset, fragment no,
+        # fragment count; the channel + NUL only in fragment 0) in the orders given as arguments
+        cls = BY_FP[[k for k, c in BY_FP.items() if c.__name__ == "joint_torque_command_t"][0]]
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
+        tx.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0)
+        tx.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+        print("READY", flush=True)
+        assert sys.stdin.readline().strip() == "GO"
+        for seq, spec in enumerate(sys.argv[3:]):
+            channel, order = spec.split("=")
+            m = cls()
+            m.num_joints = 18_000
+            m.tau_d = [seq + i * 0.25 for i in range(m.num_joints)]
+            data = m.encode()
+            chunk = 60_000
+            pieces = [data[i:i + chunk] for i in range(0, len(data), chunk)]
+            for k in [int(x) for x in order.split(",")]:
+                head = struct.pack(">4sIIIHH", b"LC03", 1000 + seq, len(data), k * chunk, k, len(pieces))
+                body = (channel.encode() + b"\0" if k == 0 else b"") + pieces[k]
+                tx.sendto(head + body, (GROUP, PORT))
+                time.sleep(0.002)
+            print(line_for(channel, data), flush=True)
+            time.sleep(0.05)
+        print("DONE", flush=True)
     elif MODE == "eventlog":
         log = lcm.EventLog(sys.argv[3], "r")
         for ev in log:
