@@ -176,17 +176,18 @@ fn an_unusable_url_is_a_clear_error() {
     assert!(err.unwrap().to_string().contains("teleskill lcm doctor"));
 }
 
-/// liblcm's reassembly of hand-made LC03 fragments: in order, and after a message that lost a fragment (only
-/// that message is dropped). Observed with liblcm 1.5.3 and not claimed here: a duplicated fragment is counted
-/// twice (the message is delivered early with a gap), and out-of-order fragments are not reassembled.
+/// liblcm's reassembly of hand-made LC03 fragments: in order, reordered, fragment 0 arriving late, and a
+/// message that lost a fragment is dropped alone (the next one decodes). Observed with liblcm 1.5.3 and NOT
+/// claimed: a duplicated fragment is counted twice, so the message is delivered early with a gap of stale
+/// bytes (same length, so it decodes, with wrong values); set TSK_FRAG_SCENARIOS="F_DUP=0,1,1,2" to see it.
 #[test]
 fn liblcm_reassembles_fragments_and_drops_only_a_message_missing_one() {
     let ns = Netns::new("frag");
     let py = gen_python("frag");
-    let scenarios = std::env::var("TSK_FRAG_SCENARIOS").unwrap_or_else(|_| "F_INORDER=0,1,2 F_LOST=0,2 F_AFTER_LOSS=0,1,2".into());
+    let scenarios = std::env::var("TSK_FRAG_SCENARIOS").unwrap_or_else(|_| "F_INORDER=0,1,2 F_REORDERED=0,2,1 F_FIRST_LATE=1,0,2 F_LOST=0,2 F_AFTER_LOSS=0,1,2".into());
     let scenarios: Vec<&str> = scenarios.split(' ').collect();
     // expect the two complete messages; F_LOST is sent before F_AFTER_LOSS, so a wrongly delivered one shows
-    let expect = if std::env::var("TSK_FRAG_SCENARIOS").is_err() { 2 } else { scenarios.len() };
+    let expect = if std::env::var("TSK_FRAG_SCENARIOS").is_err() { 4 } else { scenarios.len() };
     let (sub, subscribed) = rust_subscriber(&ns, expect, Duration::from_secs(30));
     subscribed.recv().unwrap();
     let mut child = ns
@@ -215,6 +216,6 @@ fn liblcm_reassembles_fragments_and_drops_only_a_message_missing_one() {
         assert!(&dump_of(&m) == dump, "{ch}: reassembled message differs from the one sent");
     }
     if std::env::var("TSK_FRAG_SCENARIOS").is_err() {
-        assert_eq!(got, ["F_INORDER", "F_AFTER_LOSS"], "only the message missing a fragment may be dropped");
+        assert_eq!(got, ["F_INORDER", "F_REORDERED", "F_FIRST_LATE", "F_AFTER_LOSS"], "only the message missing a fragment may be dropped");
     }
 }
