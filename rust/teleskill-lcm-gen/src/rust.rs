@@ -269,6 +269,7 @@ fn emit_decode(out: &mut String, schema: &Schema, s: &Struct, m: &Member) {
         TypeRef::Primitive(p) if p != Primitive::String => Some(p),
         _ => None,
     };
+    #[allow(clippy::too_many_arguments)]
     fn rec(
         out: &mut String,
         schema: &Schema,
