@@ -13,6 +13,13 @@ use crate::orientation::{exp_rotation, log_relative};
 use crate::{ConfigError, Vector6};
 use nalgebra::{UnitQuaternion, Vector3};
 
+/// Default input watchdog of the bridge: off, because a bridge that is given one goal and then
+/// stepped (a 10 cm step, a scripted move) is a supported use. A streaming source (teleoperation,
+/// a policy) should set [`RECOMMENDED_STREAMING_TIMEOUT`] or its own bound.
+pub const DEFAULT_INPUT_TIMEOUT: f64 = f64::INFINITY;
+/// Input watchdog for a streaming source [s]: five periods of a 10 Hz policy.
+pub const RECOMMENDED_STREAMING_TIMEOUT: f64 = 0.5;
+
 /// Limits of the bridge, translation then rotation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BridgeConfig {
@@ -26,6 +33,10 @@ pub struct BridgeConfig {
     pub max_acceleration: [f64; 2],
     /// Jerk limits [m/s³, rad/s³].
     pub max_jerk: [f64; 2],
+    /// Input watchdog [s]: when no (finite) target has arrived for this long, the bridge stops
+    /// heading for the last one and brakes to rest within its limits (a teleoperation link or a
+    /// policy that died must not leave the arm travelling). `f64::INFINITY` disables it.
+    pub input_timeout: f64,
 }
 
 impl Default for BridgeConfig {
@@ -36,6 +47,7 @@ impl Default for BridgeConfig {
             max_velocity: [0.5, 1.0],
             max_acceleration: [2.0, 4.0],
             max_jerk: [40.0, 80.0],
+            input_timeout: DEFAULT_INPUT_TIMEOUT,
         }
     }
 }
@@ -48,6 +60,9 @@ impl BridgeConfig {
             check_pos("bridge.max_velocity", self.max_velocity[k])?;
             check_pos("bridge.max_acceleration", self.max_acceleration[k])?;
             check_pos("bridge.max_jerk", self.max_jerk[k])?;
+        }
+        if !(self.input_timeout > 0.0) {
+            return Err(ConfigError { field: "bridge.input_timeout".into(), reason: "must be > 0 (infinity disables the watchdog)" });
         }
         Ok(())
     }
@@ -103,6 +118,11 @@ pub struct TargetBridge {
     goal_orientation: UnitQuaternion<f64>,
     /// Targets rejected because they were not finite.
     pub rejected: u64,
+    /// Time since the last accepted target [s] (advanced by `step`).
+    since_target: f64,
+    stale: bool,
+    /// How many times the input watchdog fired (each silence counts once).
+    pub stale_events: u64,
 }
 
 impl TargetBridge {
@@ -119,6 +139,9 @@ impl TargetBridge {
             goal_position: position,
             goal_orientation: orientation,
             rejected: 0,
+            since_target: 0.0,
+            stale: false,
+            stale_events: 0,
         })
     }
 
@@ -127,13 +150,30 @@ impl TargetBridge {
         if position.iter().chain(orientation.coords.iter()).all(|v| v.is_finite()) {
             self.goal_position = position;
             self.goal_orientation = orientation;
+            self.since_target = 0.0;
+            self.stale = false;
         } else {
             self.rejected += 1;
         }
     }
 
-    /// Advances by `dt` [s] and returns the reference.
+    /// True while the input watchdog holds the bridge (no target for `input_timeout`).
+    pub fn is_stale(&self) -> bool {
+        self.stale
+    }
+
+    /// Advances by `dt` [s] and returns the reference. When the input watchdog fires, the goal
+    /// becomes the point where the reference can come to rest from its current velocity at
+    /// `max_acceleration` (x + v·|v|/(2a)), so it brakes without reversing.
     pub fn step(&mut self, dt: f64) -> Reference {
+        self.since_target += dt;
+        if !self.stale && self.since_target > self.cfg.input_timeout {
+            self.stale = true;
+            self.stale_events += 1;
+            let stop = |v: Vector3<f64>, a: f64| v * (v.norm() / (2.0 * a));
+            self.goal_position = self.position + stop(self.lin.v, self.cfg.max_acceleration[0]);
+            self.goal_orientation = exp_rotation(&stop(self.ang.v, self.cfg.max_acceleration[1])) * self.orientation;
+        }
         let dp = self.lin.advance(self.goal_position - self.position, &self.cfg, 0, dt);
         self.position += dp;
         let e_o = log_relative(&self.orientation, &self.goal_orientation);
@@ -176,5 +216,46 @@ mod tests {
         assert!(max_jerk <= cfg.max_jerk[0] + 1e-6, "jerk {max_jerk}");
         assert!(max_v <= cfg.max_velocity[0] + 1e-2, "v {max_v}");
         assert!(prev.orientation.angle_to(&goal_q) < 1e-3, "{}", prev.orientation.angle_to(&goal_q));
+    }
+
+    #[test]
+    fn input_watchdog_brakes_to_rest_when_targets_stop() {
+        let cfg = BridgeConfig { input_timeout: RECOMMENDED_STREAMING_TIMEOUT, ..BridgeConfig::default() };
+        let q0 = UnitQuaternion::identity();
+        let mut b = TargetBridge::new(cfg.clone(), Vector3::zeros(), q0).unwrap();
+        let dt = 1e-3;
+        // a 10 Hz source that dies after 0.3 s while heading for a goal 2 m away
+        let mut last = b.step(dt);
+        for k in 0..3000 {
+            if k % 100 == 0 && k <= 300 {
+                b.set_target(Vector3::new(2.0, 0.0, 0.0), q0);
+            }
+            last = b.step(dt);
+            if k < 300 + (cfg.input_timeout / dt) as usize - 1 {
+                assert!(!b.is_stale(), "stale at {k}");
+            }
+        }
+        assert!(b.is_stale());
+        assert_eq!(b.stale_events, 1);
+        // at rest, well short of the dead source's goal; travel bounded by what 0.8 s at
+        // ≤ 0.5 m/s plus the braking distance allows
+        assert!(last.velocity.norm() < 1e-6, "{}", last.velocity.norm());
+        assert!(last.position.x > 0.05 && last.position.x < 0.5 * 0.8 + 0.5 * 0.5 / (2.0 * 2.0) + 1e-3, "{}", last.position.x);
+        // a new target revives it
+        b.set_target(Vector3::new(0.0, 0.0, 0.0), q0);
+        assert!(!b.is_stale());
+        for k in 0..4000 {
+            if k % 100 == 0 {
+                b.set_target(Vector3::new(0.0, 0.0, 0.0), q0); // a live 10 Hz source
+            }
+            last = b.step(dt);
+        }
+        assert!(!b.is_stale());
+        assert!(last.position.norm() < 1e-3, "{}", last.position.norm());
+        let mut c = cfg;
+        c.input_timeout = f64::NAN;
+        assert!(TargetBridge::new(c.clone(), Vector3::zeros(), q0).is_err());
+        c.input_timeout = f64::INFINITY;
+        assert!(TargetBridge::new(c, Vector3::zeros(), q0).is_ok());
     }
 }

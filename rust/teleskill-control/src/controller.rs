@@ -19,6 +19,10 @@ use nalgebra::{Matrix3, Matrix6, SymmetricEigen, UnitQuaternion, Vector3};
 use teleskill::dynamics::{pipeline, DynamicsData7};
 use teleskill::RobotModel;
 
+/// Bound on the Cartesian speed brake's task force, linear [N] and angular [N·m] (near a
+/// singularity Λ grows without bound; the joint velocity brake still acts there).
+pub const CARTESIAN_BRAKE_MAX: [f64; 2] = [150.0, 15.0];
+
 /// Which control law is (being switched) active.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(i32)]
@@ -410,7 +414,8 @@ impl TaskController {
     pub fn new(model: &RobotModel, cfg: ControllerConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let data = DynamicsData7::new(model).map_err(|_| ConfigError { field: "model".into(), reason: "must have 7 coordinates" })?;
-        let safety = SafetyLayer::new(cfg.safety.clone())?;
+        let mut safety = SafetyLayer::new(cfg.safety.clone())?;
+        safety.set_period(cfg.period);
         let k = Vector6::from_column_slice(&cfg.impedance.stiffness);
         let z = Vector6::from_column_slice(&cfg.impedance.damping_ratio);
         Ok(TaskController {
@@ -596,6 +601,32 @@ impl TaskController {
         out.gemv_tr(1.0, &self.data.jacobian.matrix, &f, 0.0);
     }
 
+    /// Clamps the feed-forward twist and acceleration to the safety layer's Cartesian limits
+    /// (norms of the linear and angular parts); returns [`flags::FEEDFORWARD`] if it had to.
+    fn clamp_feedforward(&self, v_d: &mut Vector6, a_d: &mut Vector6) -> u32 {
+        let sc = &self.cfg.safety;
+        let v = clamp_wrench(*v_d, &sc.max_cartesian_speed);
+        let a = clamp_wrench(*a_d, &sc.max_cartesian_acceleration);
+        let clamped = v != *v_d || a != *a_d;
+        *v_d = v;
+        *a_d = a;
+        if clamped { flags::FEEDFORWARD } else { 0 }
+    }
+
+    /// Cartesian speed brake: when the tip's linear or angular speed exceeds
+    /// `max_cartesian_speed`, adds Jᵀ·(−Λ·Δv/T), Δv the part of the twist above the limit and
+    /// T = `velocity_brake_time`, bounded by [`CARTESIAN_BRAKE_MAX`]. True when it acted.
+    fn cartesian_brake(&self, velocity: &Vector6, tau: &mut Vector7) -> bool {
+        let sc = &self.cfg.safety;
+        let excess = velocity - clamp_wrench(*velocity, &sc.max_cartesian_speed);
+        if excess.iter().all(|v| *v == 0.0) {
+            return false;
+        }
+        let f = clamp_wrench(self.data.task_inertia * excess * (-1.0 / sc.velocity_brake_time), &CARTESIAN_BRAKE_MAX);
+        tau.gemv_tr(1.0, &self.data.jacobian.matrix, &f, 1.0);
+        true
+    }
+
     /// One control cycle. Never panics, allocates nothing; the output torque is finite,
     /// within the torque limits and within the rate limit of the last sent command.
     pub fn step(&mut self, input: &ControlInput, out: &mut ControlOutput) -> Status {
@@ -618,7 +649,13 @@ impl TaskController {
             out.tau_requested = nan;
             return self.finish(fl, Status::NonFinite, started, out);
         }
+        let mass = Matrix7::from_column_slice(self.data.mass_matrix.as_slice());
         let g_now = Vector7::from_column_slice(self.data.gravity_torque.as_slice());
+        let mut bias = Vector7::from_column_slice(self.data.coriolis_torque.as_slice());
+        if gravity_on {
+            bias += g_now;
+        }
+        self.safety.set_joint_model(&mass, &bias);
         self.last_gravity = g_now;
         if self.data.conditioning.damped {
             fl |= flags::SINGULAR;
@@ -664,9 +701,19 @@ impl TaskController {
         if self.compliant_stop {
             fl |= flags::CONTACT_FORCE;
         }
+        let p_requested = p_d;
         if self.safety.clamp_to_workspace(&mut p_d) {
             fl |= flags::WORKSPACE;
+            // a clamped target does not move along the clamped axes: neither does its feed-forward
+            for i in 0..3 {
+                if p_d[i] != p_requested[i] && (v_d[i] != 0.0 || a_d[i] != 0.0) {
+                    v_d[i] = 0.0;
+                    a_d[i] = 0.0;
+                    fl |= flags::FEEDFORWARD;
+                }
+            }
         }
+        fl |= self.clamp_feedforward(&mut v_d, &mut a_d);
         if input.stop {
             self.stopping = true;
         }
@@ -696,8 +743,13 @@ impl TaskController {
 
         // --- errors in the gain frame
         let rf = self.gain_frame();
-        let e_p = clamp_norm(p - p_d, self.cfg.impedance.max_position_error);
-        let e_o = clamp_norm(orientation_error(&quat, &q_d), self.cfg.impedance.max_orientation_error);
+        let e_p_raw = p - p_d;
+        let e_o_raw = orientation_error(&quat, &q_d);
+        if e_p_raw.norm() > self.cfg.impedance.max_position_error || e_o_raw.norm() > self.cfg.impedance.max_orientation_error {
+            fl |= flags::POSE_ERROR;
+        }
+        let e_p = clamp_norm(e_p_raw, self.cfg.impedance.max_position_error);
+        let e_o = clamp_norm(e_o_raw, self.cfg.impedance.max_orientation_error);
         out.pose_error = Vector6::new(p.x - p_d.x, p.y - p_d.y, p.z - p_d.z, e_o.x, e_o.y, e_o.z);
         let e = Vector6::new(e_p.x, e_p.y, e_p.z, e_o.x, e_o.y, e_o.z);
         let applied = -wrench_ext;
@@ -727,8 +779,11 @@ impl TaskController {
         }
 
         // --- null space (eqs 7.8–7.13)
+        if self.cartesian_brake(&velocity, &mut tau_task) {
+            fl |= flags::CARTESIAN_SPEED;
+        }
+
         let mut tau0 = Vector7::zeros();
-        let mass = Matrix7::from_column_slice(self.data.mass_matrix.as_slice());
         task_torque_to(&self.cfg.nullspace, &mass, &input.q, &input.dq, input.posture.as_ref(), &mut tau0);
         let nt = Matrix7::from_column_slice(self.data.nullspace_t.as_slice());
         project_to(&nt, &tau0, &mut out.tau_nullspace);

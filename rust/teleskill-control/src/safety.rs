@@ -9,7 +9,16 @@
 //!    ramp-down on stop (the controller scales its law towards the damping-only hold torque);
 //! 2. **[`SafetyLayer::apply`]** on the torque the law produced: finite check (NaN/inf →
 //!    damping-only hold torque) → joint-limit repulsion and velocity damping near limits →
-//!    joint-torque saturation → torque-rate limit against the last *sent* command.
+//!    joint velocity bound → joint-torque saturation → torque-rate limit against the last
+//!    *sent* command.
+//!
+//! Limits on what a user can *ask* act before the law (in the controller): the target's
+//! feed-forward twist and acceleration are clamped to `max_cartesian_speed` /
+//! `max_cartesian_acceleration` and zeroed along workspace axes where the target position was
+//! clamped (a clamped target does not move, so neither may its feed-forward: without this a
+//! 5 m reach drives the tip at the requested speed out of the box until joint speeds diverge);
+//! a measured tip twist above `max_cartesian_speed` is braked in task space. Every limit that
+//! acted sets its bit in [`flags`] (names: [`flags::NAMES`]).
 //!
 //! The issue lists watchdog, force limit, workspace and ramp-down after the rate limit; they
 //! run first here because each of them *replaces* the command, and a replacement made after
@@ -45,7 +54,51 @@ pub mod flags {
     pub const RAMP_DOWN: u32 = 1 << 7;
     /// The task-space inversion was regularised (near-singular pose).
     pub const SINGULAR: u32 = 1 << 8;
+    /// Some joint moved faster than its braking threshold; a velocity brake was added
+    /// ([`super::SafetyConfig::joint_velocity_max`]).
+    pub const JOINT_VELOCITY: u32 = 1 << 9;
+    /// The tip moved faster than the Cartesian speed limit; a task-space brake was added
+    /// ([`super::SafetyConfig::max_cartesian_speed`]).
+    pub const CARTESIAN_SPEED: u32 = 1 << 10;
+    /// The target's feed-forward twist or acceleration was clamped (to the Cartesian speed and
+    /// acceleration limits, or zeroed along workspace axes where the target was clamped).
+    pub const FEEDFORWARD: u32 = 1 << 11;
+    /// The pose error was clamped to `max_position_error` / `max_orientation_error` (the target
+    /// is far from the tip; the law asks for no more than K·clamp).
+    pub const POSE_ERROR: u32 = 1 << 12;
+
+    /// Every flag with its stable name, in bit order (for logs, JSON and status messages).
+    pub const NAMES: [(u32, &str); 13] = [
+        (NON_FINITE, "non_finite"),
+        (JOINT_LIMIT, "joint_limit"),
+        (SATURATED, "saturated"),
+        (RATE_LIMITED, "rate_limited"),
+        (STALE_TARGET, "stale_target"),
+        (CONTACT_FORCE, "contact_force"),
+        (WORKSPACE, "workspace"),
+        (RAMP_DOWN, "ramp_down"),
+        (SINGULAR, "singular"),
+        (JOINT_VELOCITY, "joint_velocity"),
+        (CARTESIAN_SPEED, "cartesian_speed"),
+        (FEEDFORWARD, "feedforward"),
+        (POSE_ERROR, "pose_error"),
+    ];
+
+    /// Names of the flags set in `f`, in bit order (allocation-free iterator).
+    pub fn names(f: u32) -> impl Iterator<Item = &'static str> {
+        NAMES.iter().filter(move |(b, _)| f & b != 0).map(|(_, n)| *n)
+    }
 }
+
+/// Diagonal of the Panda's mass matrix at `Q_READY` (with the hand), rounded [kg·m²]: the
+/// velocity bound's (diagonal) inertia until [`SafetyLayer::set_joint_model`] is called.
+pub const PANDA_NOMINAL_JOINT_INERTIA: [f64; DOF] = [0.53, 1.55, 0.98, 0.96, 0.043, 0.054, 0.0067];
+
+/// Fraction of `joint_velocity_max` the joint velocity bound steers to (headroom for coupling).
+pub const VELOCITY_BOUND_AIM: f64 = 0.9;
+
+/// Joint velocity limits of the Franka Panda (datasheet / libfranka `kMaxJointVelocity`) [rad/s].
+pub const PANDA_JOINT_VELOCITY_MAX: [f64; DOF] = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61];
 
 /// Limits and gains of the safety layer. Build with [`SafetyConfig::panda`] and adjust.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,6 +133,23 @@ pub struct SafetyConfig {
     pub ramp_down_time: f64,
     /// Joint damping of the hold torque (damping only) [N·m·s/rad].
     pub hold_damping: [f64; DOF],
+    /// Joint velocity limits [rad/s] (Panda: [`PANDA_JOINT_VELOCITY_MAX`]).
+    pub joint_velocity_max: [f64; DOF],
+    /// Fraction of `joint_velocity_max` above which the joint velocity bound acts, in (0, 1].
+    /// It must start early: the torque-rate limit lets a torque fall by only `tau_rate_max` per
+    /// command.
+    pub joint_velocity_brake_start: f64,
+    /// Horizon T of the joint velocity bound and time constant of the Cartesian speed brake [s]:
+    /// above the start fraction, joint i's torque is bounded to Mᵢᵢ·(±v_max − q̇ᵢ)/T (plus the
+    /// bias), Mᵢᵢ its current inertia — as fast on the base as on the wrist, and discrete-time
+    /// stable for T ≥ 2 periods.
+    pub velocity_brake_time: f64,
+    /// Cartesian limits on the tip [m/s, rad/s]: the target's feed-forward twist is clamped to
+    /// them, and a measured tip twist above them is braked (Λ·excess/T). Franka's own limits
+    /// are 1.7 m/s and 2.5 rad/s.
+    pub max_cartesian_speed: [f64; 2],
+    /// Bound on the norms of the target's feed-forward acceleration [m/s², rad/s²].
+    pub max_cartesian_acceleration: [f64; 2],
 }
 
 impl SafetyConfig {
@@ -111,6 +181,11 @@ impl SafetyConfig {
             workspace_max: [0.9, 0.9, 1.2],
             ramp_down_time: 0.5,
             hold_damping: [10.0, 10.0, 10.0, 10.0, 3.0, 3.0, 1.0],
+            joint_velocity_max: PANDA_JOINT_VELOCITY_MAX,
+            joint_velocity_brake_start: 0.3,
+            velocity_brake_time: 0.01,
+            max_cartesian_speed: [1.0, 2.0],
+            max_cartesian_acceleration: [10.0, 20.0],
         }
     }
 
@@ -133,7 +208,19 @@ impl SafetyConfig {
             }
         }
         check_pos("safety.ramp_down_time", self.ramp_down_time)?;
-        check_nonneg("safety.hold_damping", &self.hold_damping)
+        check_nonneg("safety.hold_damping", &self.hold_damping)?;
+        for (i, v) in self.joint_velocity_max.iter().enumerate() {
+            check_pos(&format!("safety.joint_velocity_max[{i}]"), *v)?;
+        }
+        if !(self.joint_velocity_brake_start > 0.0 && self.joint_velocity_brake_start <= 1.0) {
+            return Err(ConfigError { field: "safety.joint_velocity_brake_start".into(), reason: "must be in (0, 1]" });
+        }
+        check_pos("safety.velocity_brake_time", self.velocity_brake_time)?;
+        for k in 0..2 {
+            check_pos(&format!("safety.max_cartesian_speed[{k}]"), self.max_cartesian_speed[k])?;
+            check_pos(&format!("safety.max_cartesian_acceleration[{k}]"), self.max_cartesian_acceleration[k])?;
+        }
+        Ok(())
     }
 }
 
@@ -149,12 +236,16 @@ pub struct SafetyCounters {
     pub workspace: u64,
     pub ramp_down: u64,
     pub singular: u64,
+    pub joint_velocity: u64,
+    pub cartesian_speed: u64,
+    pub feedforward: u64,
+    pub pose_error: u64,
 }
 
 impl SafetyCounters {
     /// Adds one to the counter of every bit set in `f` (see [`flags`]).
     pub fn count(&mut self, f: u32) {
-        let pairs: [(u32, &mut u64); 9] = [
+        let pairs: [(u32, &mut u64); 13] = [
             (flags::NON_FINITE, &mut self.non_finite),
             (flags::JOINT_LIMIT, &mut self.joint_limit),
             (flags::SATURATED, &mut self.saturated),
@@ -164,6 +255,10 @@ impl SafetyCounters {
             (flags::WORKSPACE, &mut self.workspace),
             (flags::RAMP_DOWN, &mut self.ramp_down),
             (flags::SINGULAR, &mut self.singular),
+            (flags::JOINT_VELOCITY, &mut self.joint_velocity),
+            (flags::CARTESIAN_SPEED, &mut self.cartesian_speed),
+            (flags::FEEDFORWARD, &mut self.feedforward),
+            (flags::POSE_ERROR, &mut self.pose_error),
         ];
         for (bit, c) in pairs {
             if f & bit != 0 {
@@ -178,6 +273,10 @@ impl SafetyCounters {
 pub struct SafetyLayer {
     cfg: SafetyConfig,
     last_sent: Vector7,
+    mass: crate::Matrix7,
+    bias: Vector7,
+    last_dq: Vector7,
+    period: f64,
     /// Trigger counts.
     pub counters: SafetyCounters,
 }
@@ -187,7 +286,7 @@ impl SafetyLayer {
     /// itself, as the Panda does); use [`Self::set_last_sent`] otherwise.
     pub fn new(cfg: SafetyConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
-        Ok(SafetyLayer { cfg, last_sent: Vector7::zeros(), counters: SafetyCounters::default() })
+        Ok(SafetyLayer { cfg, last_sent: Vector7::zeros(), mass: crate::Matrix7::from_diagonal(&Vector7::from(PANDA_NOMINAL_JOINT_INERTIA)), bias: Vector7::zeros(), last_dq: Vector7::zeros(), period: 1e-3, counters: SafetyCounters::default() })
     }
 
     /// The config.
@@ -198,6 +297,22 @@ impl SafetyLayer {
     /// The last command this layer let out [N·m].
     pub fn last_sent(&self) -> &Vector7 {
         &self.last_sent
+    }
+
+    /// The joint-space inertia M(q) [kg·m²] the joint velocity bound predicts accelerations with,
+    /// and the bias torque b [N·m] a command must contain before it accelerates the arm
+    /// (C(q,q̇)q̇, plus g(q) when the controller adds gravity itself rather than the robot). The
+    /// controller sets both from its dynamics every step; a non-finite `mass` is ignored, as are
+    /// non-finite bias entries.
+    pub fn set_joint_model(&mut self, mass: &crate::Matrix7, bias: &Vector7) {
+        if mass.iter().all(|v| v.is_finite()) {
+            self.mass = *mass;
+        }
+        for i in 0..DOF {
+            if bias[i].is_finite() {
+                self.bias[i] = bias[i];
+            }
+        }
     }
 
     /// Tells the layer which command the robot is actually applying (e.g. after start-up, or
@@ -211,7 +326,8 @@ impl SafetyLayer {
 
     /// The one output function. Runs, in order: finite check (→ `hold`, and → zero if `hold`
     /// is not finite either), joint-limit repulsion and limit damping (needs finite `q`,
-    /// `dq`), saturation to ±`tau_max`, and the rate limit against the last sent command.
+    /// `dq`), the joint velocity bound (above `joint_velocity_brake_start`·`joint_velocity_max`),
+    /// saturation to ±`tau_max`, and the rate limit against the last sent command.
     /// Writes the command into `out`, remembers it as sent, returns the [`flags`] that acted.
     /// Never panics; `out` is always finite, within ±`tau_max` and within `tau_rate_max` of
     /// the previous output.
@@ -219,6 +335,9 @@ impl SafetyLayer {
         let mut f = 0u32;
         // 1. finite check
         let state_finite = q.iter().chain(dq.iter()).all(|v| v.is_finite());
+        if state_finite {
+            self.last_dq = *dq;
+        }
         if candidate.iter().all(|v| v.is_finite()) {
             *out = *candidate;
         } else {
@@ -250,7 +369,21 @@ impl SafetyLayer {
                 }
             }
         }
-        // 3. saturation
+        // 3. joint velocity limit as a torque bound (discrete-time velocity bound, cf. Del Prete,
+        //    "Joint position and velocity bounds in discrete-time acceleration/torque control of
+        //    robot manipulators", IEEE RA-L 3(1), 2018, here per joint with the diagonal inertia):
+        //    above `brake_start`·v_max the torque of joint i is bounded so that the joint would
+        //    reach ±aim·v_max no sooner than in T: Mᵢᵢ(−aim·v_max − q̇ᵢ)/T ≤ τᵢ − bᵢ ≤
+        //    Mᵢᵢ(aim·v_max − q̇ᵢ)/T; beyond the aim it brakes. Above the start, the torque pushing
+        //    towards the aim is also bounded by √(2·r·Mᵢᵢ·room/period), room = aim − |q̇ᵢ|: the
+        //    rate limit r lets a torque u fall only by r per command, during which the joint
+        //    gains u²·period/(2·r·Mᵢᵢ) of speed; this keeps that gain within the room. (A full-M correction Δτ = M·Δq̈ was
+        //    tried: its torques on the other joints saturate the wrist and destabilise the arm.)
+        if state_finite && self.velocity_bound(out) {
+            f |= flags::JOINT_VELOCITY;
+        }
+        let _ = dq;
+        // 4. saturation
         for i in 0..DOF {
             let lim = self.cfg.tau_max[i];
             if out[i] > lim {
@@ -261,7 +394,7 @@ impl SafetyLayer {
                 f |= flags::SATURATED;
             }
         }
-        // 4. rate limit against the last sent command
+        // 5. rate limit against the last sent command
         let r = self.cfg.tau_rate_max;
         for i in 0..DOF {
             let delta = out[i] - self.last_sent[i];
@@ -275,6 +408,77 @@ impl SafetyLayer {
         }
         self.last_sent = *out;
         f
+    }
+
+    /// Joint velocity bound (stage 3 of [`Self::apply`]); true when it changed `tau`.
+    fn velocity_bound(&mut self, tau: &mut Vector7) -> bool {
+        let start = self.cfg.joint_velocity_brake_start;
+        let dq = self.last_dq;
+        let t = self.cfg.velocity_brake_time;
+        let r = self.cfg.tau_rate_max;
+        let mut acted = false;
+        // coupled part: the arm's inertia couples joints, so a joint can be driven past its limit
+        // by the others' torques. With the predicted acceleration q̈ = M⁻¹(τ − b), the net torque
+        // is scaled by the largest s ∈ [0, 1] that keeps every joint above the start fraction
+        // within its acceleration bound (aim − |q̇ᵢ|)/T (scaling never raises a torque, so it
+        // cannot saturate anything); the per-joint bound below then brakes.
+        if (0..DOF).any(|i| dq[i].abs() > start * self.cfg.joint_velocity_max[i]) {
+            if let Some(chol) = nalgebra::Cholesky::new(self.mass) {
+                let net = *tau - self.bias;
+                let acc = chol.solve(&net);
+                let mut scale: f64 = 1.0;
+                for i in 0..DOF {
+                    if dq[i].abs() <= start * self.cfg.joint_velocity_max[i] {
+                        continue;
+                    }
+                    let aim = VELOCITY_BOUND_AIM * self.cfg.joint_velocity_max[i];
+                    let a_toward = acc[i] * dq[i].signum();
+                    let a_max = (aim - dq[i].abs()) / t;
+                    if a_toward > a_max.max(0.0) {
+                        scale = scale.min(a_max.max(0.0) / a_toward);
+                    }
+                }
+                if scale < 1.0 {
+                    *tau = self.bias + net * scale;
+                    acted = true;
+                }
+            }
+        }
+        for i in 0..DOF {
+            let aim = VELOCITY_BOUND_AIM * self.cfg.joint_velocity_max[i];
+            let m = self.mass[(i, i)];
+            let above = dq[i].abs() > start * self.cfg.joint_velocity_max[i];
+            // torque (net of bias) that may still push joint i towards +aim / −aim
+            let push = |room: f64| -> f64 {
+                if !above {
+                    return f64::INFINITY; // slow: no bound (a joint held in contact keeps its torque)
+                }
+                if room <= 0.0 {
+                    return m * room / t; // past the aim: brake
+                }
+                // a torque u falls to zero in u/r commands, adding u²·dt/(2·r·M) of speed
+                let ramp = (2.0 * r * m * room / self.period).sqrt();
+                ramp.min(m * room / t)
+            };
+            let hi = self.bias[i] + push(aim - dq[i]);
+            let lo = self.bias[i] - push(aim + dq[i]);
+            if tau[i] > hi {
+                tau[i] = hi;
+                acted = true;
+            } else if tau[i] < lo {
+                tau[i] = lo;
+                acted = true;
+            }
+        }
+        acted
+    }
+
+    /// The control period [s] the joint velocity bound assumes between commands (the
+    /// controller sets its `period`; default 1 ms). Non-finite or ≤ 0 is ignored.
+    pub fn set_period(&mut self, period: f64) {
+        if period.is_finite() && period > 0.0 {
+            self.period = period;
+        }
     }
 
     /// Watchdog: true when the target stamped `target_time` is older than `stale_after` at

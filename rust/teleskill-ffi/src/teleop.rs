@@ -77,6 +77,9 @@ pub struct tsk_bridge_config {
     pub max_acceleration: [f64; 2],
     /// Jerk limits [m/s³, rad/s³].
     pub max_jerk: [f64; 2],
+    /// Input watchdog [s]: with no target for this long the reference brakes to rest (> 0;
+    /// INFINITY, the default, disables it; 0.5 s suits a streaming 10 Hz source).
+    pub input_timeout: f64,
 }
 
 /// One 1 kHz reference sample of the bridge: the controller's target pose, twist and acceleration.
@@ -108,6 +111,7 @@ pub unsafe extern "C" fn tsk_bridge_config_default(out: *mut tsk_bridge_config) 
                 max_velocity: d.max_velocity,
                 max_acceleration: d.max_acceleration,
                 max_jerk: d.max_jerk,
+                input_timeout: d.input_timeout,
             }
         };
         tsk_status::TSK_OK
@@ -139,6 +143,7 @@ pub unsafe extern "C" fn tsk_bridge_new(config: *const tsk_bridge_config, positi
             max_velocity: c.max_velocity,
             max_acceleration: c.max_acceleration,
             max_jerk: c.max_jerk,
+            input_timeout: c.input_timeout,
         };
         match TargetBridge::new(cfg, p, q) {
             Ok(b) => {
