@@ -86,6 +86,27 @@
 #define TSK_SAFETY_SINGULAR (1 << 8)
 
 /**
+ * A joint was above its velocity-bound start; its torque was bounded (joint velocity limit).
+ */
+#define TSK_SAFETY_JOINT_VELOCITY (1 << 9)
+
+/**
+ * The tip was faster than `max_cartesian_speed`; a task-space brake was added.
+ */
+#define TSK_SAFETY_CARTESIAN_SPEED (1 << 10)
+
+/**
+ * The target's feed-forward twist/acceleration was clamped (speed/acceleration limits, or
+ * zeroed along workspace axes where the target was clamped).
+ */
+#define TSK_SAFETY_FEEDFORWARD (1 << 11)
+
+/**
+ * The pose error was clamped to max_position_error / max_orientation_error.
+ */
+#define TSK_SAFETY_POSE_ERROR (1 << 12)
+
+/**
  * `tsk_impedance_config.damping_mode`: dᵢ = 2ζᵢ√(kᵢmᵢ) with nominal inertias.
  */
 #define TSK_DAMPING_RATIO 0
@@ -930,6 +951,22 @@ typedef struct {
    * Largest compute time of a step so far [ns].
    */
   uint64_t max_compute_ns;
+  /**
+   * Steps in which the joint velocity bound acted.
+   */
+  uint64_t joint_velocity;
+  /**
+   * Steps in which the Cartesian speed brake acted.
+   */
+  uint64_t cartesian_speed;
+  /**
+   * Steps whose feed-forward twist/acceleration was clamped.
+   */
+  uint64_t feedforward;
+  /**
+   * Steps whose pose error was clamped.
+   */
+  uint64_t pose_error;
 } tsk_controller_counters;
 
 /**
@@ -1116,6 +1153,26 @@ typedef struct {
    * Joint damping of the damping-only hold torque [N·m·s/rad].
    */
   double hold_damping[7];
+  /**
+   * Joint velocity limits [rad/s] (Panda: 2.175 ×4, 2.61 ×3).
+   */
+  double joint_velocity_max[7];
+  /**
+   * Fraction of joint_velocity_max above which the joint velocity bound acts, in (0, 1].
+   */
+  double joint_velocity_brake_start;
+  /**
+   * Horizon of the joint velocity bound and time constant of the Cartesian brake [s].
+   */
+  double velocity_brake_time;
+  /**
+   * Tip speed limits, linear [m/s] and angular [rad/s]: feed-forward clamp and brake.
+   */
+  double max_cartesian_speed[2];
+  /**
+   * Bounds of the feed-forward acceleration norms [m/s², rad/s²].
+   */
+  double max_cartesian_acceleration[2];
 } tsk_safety_config;
 
 /**
@@ -1947,6 +2004,11 @@ typedef struct {
    * Jerk limits [m/s³, rad/s³].
    */
   double max_jerk[2];
+  /**
+   * Input watchdog [s]: with no target for this long the reference brakes to rest (> 0;
+   * INFINITY, the default, disables it; 0.5 s suits a streaming 10 Hz source).
+   */
+  double input_timeout;
 } tsk_bridge_config;
 
 /**

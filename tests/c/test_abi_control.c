@@ -17,6 +17,81 @@ static const double QUAT_ID[4] = {1, 0, 0, 0};
 
 static double norm3(const double* v) { return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
 
+/* Limits on what a user can ask, through the C ABI: the new safety fields' defaults and
+   validation, then a 5 m min-jerk reach with the built-in simulator: joint speeds stay within
+   the Panda limits, the flags name the limits that acted, and the counters count them. */
+static void limit_checks(const tsk_model* panda) {
+  static const double vmax[7] = {2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61};
+  tsk_controller_config cfg;
+  CHECK(tsk_controller_config_default(panda, &cfg) == TSK_OK);
+  CHECK(memcmp(cfg.safety.joint_velocity_max, vmax, sizeof vmax) == 0);
+  CHECK(cfg.safety.max_cartesian_speed[0] == 1.0 && cfg.safety.velocity_brake_time > 0.0);
+  tsk_controller* c = (tsk_controller*)0x1;
+  tsk_controller_config bad = cfg;
+  bad.safety.joint_velocity_max[4] = -1.0;
+  char msg[256];
+  CHECK(tsk_controller_new(panda, &bad, &c) == TSK_ERR_CONFIG);
+  CHECK(tsk_last_error_message(msg, sizeof msg, NULL) == TSK_OK && strstr(msg, "safety.joint_velocity_max[4]") != NULL);
+  bad = cfg;
+  bad.safety.joint_velocity_brake_start = 1.5;
+  CHECK(tsk_controller_new(panda, &bad, &c) == TSK_ERR_CONFIG);
+  bad = cfg;
+  bad.safety.max_cartesian_acceleration[1] = NAN;
+  CHECK(tsk_controller_new(panda, &bad, &c) == TSK_ERR_CONFIG);
+  CHECK(c == (tsk_controller*)0x1);
+
+  CHECK(tsk_controller_new(panda, &cfg, &c) == TSK_OK);
+  tsk_simulator* s = NULL;
+  CHECK(tsk_simulator_new(panda, READY, 7, NAN, &s) == TSK_OK);
+  double t[16];
+  CHECK(tsk_simulator_tip_pose(s, t, 16) == TSK_OK);
+  const double p0[3] = {t[12], t[13], t[14]};
+  double qq[7], dq[7], time = 0.0, w[6];
+  tsk_control_input in;
+  memset(&in, 0, sizeof in);
+  memcpy(in.target_orientation, QUAT_ID, sizeof QUAT_ID);
+  tsk_control_output out;
+  /* the tip's orientation as the target: from the first step's output */
+  CHECK(tsk_simulator_state(s, qq, dq, &time, w) == TSK_OK);
+  memcpy(in.q, qq, sizeof qq);
+  memcpy(in.target_position, p0, sizeof p0);
+  CHECK(tsk_controller_step(c, &in, &out) == TSK_OK);
+  memcpy(in.target_orientation, out.orientation, sizeof out.orientation);
+  uint32_t acted = 0;
+  double worst = 0.0;
+  const double dist = 5.0, T = 2.0;
+  for (int k = 0; k < 3000; ++k) {
+    CHECK(tsk_simulator_state(s, qq, dq, &time, w) == TSK_OK);
+    double x = time / T > 1.0 ? 1.0 : time / T;
+    double sp = x * x * x * (10 - 15 * x + 6 * x * x), ds = time < T ? 30 * x * x * (1 - x) * (1 - x) / T : 0.0;
+    double dds = time < T ? 60 * x * (1 - x) * (1 - 2 * x) / (T * T) : 0.0;
+    in.time = time;
+    in.target_time = time;
+    memcpy(in.q, qq, sizeof qq);
+    memcpy(in.dq, dq, sizeof dq);
+    in.target_position[1] = p0[1] + dist * sp;
+    in.target_velocity[1] = dist * ds;
+    in.target_acceleration[1] = dist * dds;
+    CHECK(tsk_controller_step(c, &in, &out) == TSK_OK);
+    CHECK(out.status != TSK_CTRL_NON_FINITE);
+    acted |= out.safety_flags;
+    CHECK(tsk_simulator_step(s, out.tau, 7) == TSK_OK);
+    for (int i = 0; i < 7; ++i) {
+      CHECK(isfinite(out.tau[i]) && isfinite(dq[i]));
+      if (fabs(dq[i]) / vmax[i] > worst) worst = fabs(dq[i]) / vmax[i];
+    }
+  }
+  CHECK(worst < 1.0);
+  CHECK(acted & TSK_SAFETY_WORKSPACE);
+  CHECK(acted & TSK_SAFETY_FEEDFORWARD);
+  CHECK(acted & TSK_SAFETY_POSE_ERROR);
+  tsk_controller_counters n;
+  CHECK(tsk_controller_counters_get(c, &n) == TSK_OK);
+  CHECK(n.feedforward > 0 && n.pose_error > 0 && n.workspace > 0);
+  tsk_simulator_free(s);
+  tsk_controller_free(c);
+}
+
 static void config_checks(const tsk_model* panda, const tsk_model* two_dof) {
   tsk_controller_config cfg;
   CHECK(tsk_controller_config_default(NULL, &cfg) == TSK_ERR_NULL_POINTER);
@@ -459,6 +534,7 @@ int main(void) {
   CHECK(tsk_model_new_panda(&panda) == TSK_OK);
   CHECK(tsk_model_new_from_urdf_string(TWO, "c", NULL, NULL, 0, &two) == TSK_OK);
   config_checks(panda, two);
+  limit_checks(panda);
   simulator_checks(panda);
   bridge_checks();
   teleop_checks();

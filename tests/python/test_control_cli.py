@@ -27,6 +27,40 @@ def test_control_sim_reach_summary():
     assert s["max_position_error_m"] < 2e-3
     assert s["max_orientation_error_rad"] < 0.01
     assert s["rate_limited"] == 0
+    assert s["limits_acted"] == []
+
+
+import pytest  # noqa: E402
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--duration", "-2"], "--duration"),
+    (["--duration", "0"], "--duration"),
+    (["--duration", "inf"], "--duration"),
+    (["--duration", "1e9"], "600"),
+    (["--duration", "abc"], "--duration"),
+    (["--distance", "nan"], "--distance"),
+    (["--distance", "-1"], "--distance"),
+    (["--distance", "0"], "--distance"),
+    (["--distance", "5"], "workspace"),
+])
+def test_control_sim_rejects_bad_arguments(args, needle):
+    p = run_teleskill("control", "sim", *args, check=False)
+    assert p.returncode != 0, p.stdout
+    assert p.stdout == ""
+    assert needle in p.stderr, p.stderr
+
+
+def test_control_sim_names_the_limits_that_acted(tmp_path):
+    # a 0.5 m reach in 0.3 s asks for 3.1 m/s and 65 m/s²: the feed-forward is clamped (and the
+    # pose error with it), and the run stays finite
+    s = json.loads(run_teleskill("control", "sim", "--distance", "0.5", "--duration", "0.3").stdout)
+    assert "feedforward" in s["limits_acted"] and "pose_error" in s["limits_acted"], s
+    assert math.isfinite(s["max_position_error_m"]) and s["max_position_error_m"] < 0.5
+    cfg = tmp_path / "slow.json"
+    cfg.write_text(json.dumps({"safety": {"max_cartesian_speed": [0.1, 1.0], "joint_velocity_max": [2.175] * 4 + [2.61] * 3}}))
+    s = json.loads(run_teleskill("control", "sim", "--config", cfg, "--distance", "0.2", "--duration", "1").stdout)
+    assert "feedforward" in s["limits_acted"], s
 
 
 def test_bad_config_is_rejected_once_with_the_field_name(tmp_path):

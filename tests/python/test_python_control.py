@@ -57,6 +57,48 @@ def test_config_defaults_round_trip_and_errors(panda):
         ctrl.set_damping_ratio([1, 1, 1, 1, 1, math.nan])
 
 
+def test_limits_hold_a_5m_reach_and_a_far_target_through_python(panda):
+    """A 5 m min-jerk reach (4.7 m/s peak feed-forward) and a target far outside the workspace on
+    the built-in simulator: joint speeds stay within the Panda's 2.175/2.61 rad/s, nothing
+    becomes non-finite, and the flags and counters name the limits that acted."""
+    cfg = teleskill.ControllerConfig.default(panda)
+    vmax = np.array([2.175] * 4 + [2.61] * 3)
+    assert np.array_equal(cfg.safety.joint_velocity_max, vmax)
+    for case in ("reach", "far"):
+        ctrl = teleskill.Controller(panda, cfg)
+        sim = teleskill.Simulator(panda, Q_READY)
+        p0 = sim.tip_pose()[:3, 3].copy()
+        out = ctrl.step(q=Q_READY, target_position=p0)
+        quat = out["orientation"]
+        acted, worst = 0, 0.0
+        for _ in range(3000):
+            q, dq, t, w = sim.state()
+            if case == "reach":
+                x = min(t / 2.0, 1.0)
+                s = x ** 3 * (10 - 15 * x + 6 * x * x)
+                ds = 30 * x * x * (1 - x) ** 2 / 2.0 if t < 2.0 else 0.0
+                dds = 60 * x * (1 - x) * (1 - 2 * x) / 4.0 if t < 2.0 else 0.0
+                target, v, a = p0 + [0, 5.0 * s, 0], [0, 5.0 * ds, 0, 0, 0, 0], [0, 5.0 * dds, 0, 0, 0, 0]
+            else:
+                target, v, a = [3.0, -2.0, 2.5], [0] * 6, [0] * 6
+            out = ctrl.step(time=t, target_time=t, q=q, dq=dq, wrench_ext=w, target_position=target,
+                            target_orientation=quat, target_velocity=v, target_acceleration=a)
+            assert out["status"] != C["TSK_CTRL_NON_FINITE"]
+            assert np.all(np.isfinite(out["tau"])) and np.all(np.abs(out["tau"]) <= TAU_MAX + 1e-9)
+            acted |= out["safety_flags"]
+            sim.step(out["tau"])
+            worst = max(worst, float(np.max(np.abs(dq) / vmax)))
+        assert worst < 1.0, (case, worst)
+        assert acted & C["TSK_SAFETY_WORKSPACE"] and acted & C["TSK_SAFETY_POSE_ERROR"], case
+        if case == "reach":
+            assert acted & C["TSK_SAFETY_FEEDFORWARD"]
+            assert ctrl.counters()["feedforward"] > 0
+    bad = teleskill.ControllerConfig.default(panda)
+    bad.safety.joint_velocity_max = [2.0] * 6 + [0.0]
+    with pytest.raises(TeleskillError, match=r"safety\.joint_velocity_max\[6\]"):
+        teleskill.Controller(panda, bad)
+
+
 def test_safety_flag_constants_match_the_output(panda):
     ctrl = teleskill.Controller(panda)
     ctrl.set_last_sent([20, 0, 0, 0, 0, 0, 0])

@@ -48,8 +48,10 @@
 //! `force_p`, `force_i`, `force_integral_limit`, `force_damping`}, `nullspace` {`centring_gain`,
 //! `centring_mass_weighted`, `posture_stiffness`, `damping`}, `safety` {`tau_rate_max`,
 //! `stale_after`, `max_contact_force`, `max_contact_torque`, `workspace_min`, `workspace_max`,
-//! `ramp_down_time`, `joint_margin`}, `bridge` {`max_velocity` [2], `max_acceleration` [2],
-//! `max_jerk` [2], `gain` [2], `velocity_gain` [2]}.
+//! `ramp_down_time`, `joint_margin`, `joint_velocity_max` [7], `joint_velocity_brake_start`,
+//! `velocity_brake_time`, `max_cartesian_speed` [2], `max_cartesian_acceleration` [2]},
+//! `bridge` {`max_velocity` [2], `max_acceleration` [2], `max_jerk` [2], `gain` [2],
+//! `velocity_gain` [2], `input_timeout`}.
 
 use crate::args::{time_per_call, Args};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -182,6 +184,11 @@ pub fn parse_config(v: &Value) -> Result<(ControllerConfig, Option<BridgeConfig>
                         "workspace_max" => s.workspace_max = arr(sx, sk)?,
                         "ramp_down_time" => s.ramp_down_time = num(sx, sk)?,
                         "joint_margin" => s.joint_margin = num(sx, sk)?,
+                        "joint_velocity_max" => s.joint_velocity_max = arr(sx, sk)?,
+                        "joint_velocity_brake_start" => s.joint_velocity_brake_start = num(sx, sk)?,
+                        "velocity_brake_time" => s.velocity_brake_time = num(sx, sk)?,
+                        "max_cartesian_speed" => s.max_cartesian_speed = arr(sx, sk)?,
+                        "max_cartesian_acceleration" => s.max_cartesian_acceleration = arr(sx, sk)?,
                         _ => return Err(format!("config: unknown key safety.{sk}")),
                     }
                 }
@@ -201,6 +208,7 @@ pub fn parse_config(v: &Value) -> Result<(ControllerConfig, Option<BridgeConfig>
                     "max_jerk" => bc.max_jerk = arr(bx, bk)?,
                     "gain" => bc.gain = arr(bx, bk)?,
                     "velocity_gain" => bc.velocity_gain = arr(bx, bk)?,
+                    "input_timeout" => bc.input_timeout = num(bx, bk)?,
                     _ => return Err(format!("config: unknown key bridge.{bk}")),
                 }
             }
@@ -365,17 +373,35 @@ fn min_jerk(t: f64, t_end: f64) -> (f64, f64, f64) {
     )
 }
 
+/// Longest `control sim` run [s] (bounds the step count before anything runs).
+const MAX_SIM_DURATION: f64 = 600.0;
+
 fn sim(argv: &[String]) -> Result<(), String> {
     let args = Args::parse(argv, &["config", "distance", "duration"])?;
     let (cfg, _) = load_config(&args)?;
-    let distance: f64 = args.get("distance").unwrap_or("0.3").parse().map_err(|_| "--distance: a number")?;
-    let duration: f64 = args.get("duration").unwrap_or("2.0").parse().map_err(|_| "--duration: a number")?;
+    let distance: f64 = args.get("distance").unwrap_or("0.3").parse().map_err(|_| "--distance: expected a number")?;
+    let duration: f64 = args.get("duration").unwrap_or("2.0").parse().map_err(|_| "--duration: expected a number")?;
+    if !(duration.is_finite() && duration > 0.0 && duration <= MAX_SIM_DURATION) {
+        return Err(format!("--duration {duration}: must be finite, > 0 and ≤ {MAX_SIM_DURATION} s"));
+    }
+    if !(distance.is_finite() && distance > 0.0) {
+        return Err(format!("--distance {distance}: must be finite and > 0 (a reach along +y) [m]"));
+    }
     let model = panda();
     let mut ctrl = TaskController::new(&model, cfg).map_err(|e| e.to_string())?;
     let mut sim = Simulator::new(&model, SimConfig::default(), &Q_READY).map_err(|e| e.to_string())?;
     let (r, p) = sim.tip();
     let (p0, q0) = (*p, quaternion_from_matrix(r));
+    let goal = p0 + Vector3::new(0.0, distance, 0.0);
+    let (lo, hi) = (ctrl.config().safety.workspace_min, ctrl.config().safety.workspace_max);
+    if (0..3).any(|i| goal[i] < lo[i] || goal[i] > hi[i]) {
+        return Err(format!(
+            "--distance {distance}: the reach would end at [{:.3}, {:.3}, {:.3}] m, outside the safety workspace box [{:?}, {:?}]",
+            goal.x, goal.y, goal.z, lo, hi
+        ));
+    }
     let mut input = ControlInput::at_rest(&Q_READY, p0, q0);
+    let mut acted = 0u32;
     let mut out = ControlOutput::default();
     let dir = Vector3::new(0.0, distance, 0.0);
     let (mut max_e, mut max_o) = (0.0f64, 0.0f64);
@@ -391,6 +417,7 @@ fn sim(argv: &[String]) -> Result<(), String> {
         input.target_acceleration = Vector6::new(0.0, distance * dds, 0.0, 0.0, 0.0, 0.0);
         input.target_time = sim.time;
         ctrl.step(&input, &mut out);
+        acted |= out.safety_flags;
         sim.step(&out.tau).map_err(|e| e.to_string())?;
         let (s, _, _) = min_jerk(sim.time, duration);
         let (r, p) = sim.tip();
@@ -401,7 +428,8 @@ fn sim(argv: &[String]) -> Result<(), String> {
         "{}",
         json!({"scenario": "reach", "distance_m": distance, "duration_s": duration,
                "max_position_error_m": max_e, "max_orientation_error_rad": max_o,
-               "max_compute_ns": out.health.max_compute_ns, "rate_limited": out.safety_counters.rate_limited})
+               "max_compute_ns": out.health.max_compute_ns, "rate_limited": out.safety_counters.rate_limited,
+               "limits_acted": teleskill_control::safety::flags::names(acted).collect::<Vec<_>>()})
     );
     Ok(())
 }

@@ -203,8 +203,10 @@ where
 mod tests {
     use super::*;
 
+    type Matrix7Of = nalgebra::SMatrix<f64, 7, 7>;
+
     #[test]
-    fn fixed_and_dynamic_paths_agree_and_energy_decays() {
+    fn fixed_and_dynamic_paths_agree() {
         let model = teleskill::panda::panda();
         let q0 = [0.3, -0.5, 0.2, -2.0, 0.4, 1.8, 0.5];
         let cfg = SimConfig { robot_adds_gravity: false, ..SimConfig::default() };
@@ -221,6 +223,53 @@ mod tests {
         // falling under gravity from rest: the arm has moved
         assert!((a.q - OVector::<f64, U7>::from_column_slice(&q0)).norm() > 0.1);
         assert!(SimulatorN::new(&model, SimConfig::default(), &[0.0; 6]).is_err());
+    }
+
+    /// Potential energy difference U(q1) − U(q0) = ∫₀¹ g(q0 + s·Δq)·Δq ds (g = ∂U/∂q), by
+    /// composite Simpson on the dynamics' gravity torque — independent of the integrator.
+    fn potential_difference(model: &RobotModel, q0: &[f64], q1: &[f64]) -> f64 {
+        let mut d = teleskill::dynamics::DynamicsData7::new(model).unwrap();
+        let n = 64;
+        let dq: Vec<f64> = q1.iter().zip(q0).map(|(a, b)| a - b).collect();
+        let mut sum = 0.0;
+        for k in 0..=n {
+            let s = k as f64 / n as f64;
+            let q: Vec<f64> = q0.iter().zip(&dq).map(|(a, b)| a + s * b).collect();
+            pipeline(model, &mut d, &q, &[0.0; 7]).unwrap();
+            let p: f64 = (0..7).map(|i| d.gravity_torque[i] * dq[i]).sum();
+            let w = if k == 0 || k == n { 1.0 } else if k % 2 == 1 { 4.0 } else { 2.0 };
+            sum += w * p;
+        }
+        sum / (3.0 * n as f64)
+    }
+
+    #[test]
+    fn energy_decays_by_exactly_what_joint_friction_dissipates() {
+        // E = ½q̇ᵀMq̇ + U(q); with τ = 0, no gravity added and viscous joint friction d,
+        // dE/dt = −d·|q̇|² (thesis eq 3.1: C is such that Ṁ − 2C is skew). Truth: U from the
+        // line integral of g(q), the dissipation from the trajectory; the integrator is not used.
+        let model = teleskill::panda::panda();
+        let q0 = [0.3, -0.5, 0.2, -2.0, 0.4, 1.8, 0.5];
+        let cfg = SimConfig { robot_adds_gravity: false, joint_damping: 0.5, dt: 2e-4, ..SimConfig::default() };
+        let mut s = Simulator::new(&model, cfg.clone(), &q0).unwrap();
+        let zero = OVector::<f64, U7>::zeros();
+        let mut dissipated = 0.0;
+        let kinetic = |s: &Simulator| 0.5 * s.dq.dot(&(Matrix7Of::from_column_slice(s.dynamics().mass_matrix.as_slice()) * s.dq));
+        let mut e_prev = 0.0;
+        for k in 0..2500 {
+            let p0 = s.dq.norm_squared();
+            s.step(&zero).unwrap();
+            dissipated += cfg.joint_damping * 0.5 * (p0 + s.dq.norm_squared()) * cfg.dt;
+            if k % 500 == 499 {
+                let e = kinetic(&s) + potential_difference(&model, &q0, s.q.as_slice());
+                assert!(e < e_prev + 1e-3, "energy rose: {e} after {e_prev}");
+                e_prev = e;
+            }
+        }
+        let e_end = kinetic(&s) + potential_difference(&model, &q0, s.q.as_slice());
+        // the arm fell (E dropped by a real amount) and the drop equals the dissipated work
+        assert!(dissipated > 0.5, "dissipated only {dissipated} J");
+        assert!((-e_end - dissipated).abs() < 0.03 * dissipated, "energy drop {} J vs dissipated {} J", -e_end, dissipated);
     }
 
     #[test]

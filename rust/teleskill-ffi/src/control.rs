@@ -576,6 +576,14 @@ pub struct tsk_controller_counters {
     pub last_compute_ns: u64,
     /// Largest compute time of a step so far [ns].
     pub max_compute_ns: u64,
+    /// Steps in which the joint velocity bound acted.
+    pub joint_velocity: u64,
+    /// Steps in which the Cartesian speed brake acted.
+    pub cartesian_speed: u64,
+    /// Steps whose feed-forward twist/acceleration was clamped.
+    pub feedforward: u64,
+    /// Steps whose pose error was clamped.
+    pub pose_error: u64,
 }
 
 /// Reads the cumulative counters (since the controller was made) as of the last step.
@@ -604,6 +612,10 @@ pub unsafe extern "C" fn tsk_controller_counters_get(controller: *const tsk_cont
                 non_monotonic: h.non_monotonic,
                 last_compute_ns: h.last_compute_ns,
                 max_compute_ns: h.max_compute_ns,
+                joint_velocity: s.joint_velocity,
+                cartesian_speed: s.cartesian_speed,
+                feedforward: s.feedforward,
+                pose_error: s.pose_error,
             }
         };
         tsk_status::TSK_OK

@@ -22,6 +22,15 @@ pub const TSK_SAFETY_CONTACT_FORCE: u32 = 1 << 5;
 pub const TSK_SAFETY_WORKSPACE: u32 = 1 << 6;
 pub const TSK_SAFETY_RAMP_DOWN: u32 = 1 << 7;
 pub const TSK_SAFETY_SINGULAR: u32 = 1 << 8;
+/// A joint was above its velocity-bound start; its torque was bounded (joint velocity limit).
+pub const TSK_SAFETY_JOINT_VELOCITY: u32 = 1 << 9;
+/// The tip was faster than `max_cartesian_speed`; a task-space brake was added.
+pub const TSK_SAFETY_CARTESIAN_SPEED: u32 = 1 << 10;
+/// The target's feed-forward twist/acceleration was clamped (speed/acceleration limits, or
+/// zeroed along workspace axes where the target was clamped).
+pub const TSK_SAFETY_FEEDFORWARD: u32 = 1 << 11;
+/// The pose error was clamped to max_position_error / max_orientation_error.
+pub const TSK_SAFETY_POSE_ERROR: u32 = 1 << 12;
 
 /// `tsk_impedance_config.damping_mode`: dᵢ = 2ζᵢ√(kᵢmᵢ) with nominal inertias.
 pub const TSK_DAMPING_RATIO: i32 = 0;
@@ -139,6 +148,16 @@ pub struct tsk_safety_config {
     pub ramp_down_time: f64,
     /// Joint damping of the damping-only hold torque [N·m·s/rad].
     pub hold_damping: [f64; 7],
+    /// Joint velocity limits [rad/s] (Panda: 2.175 ×4, 2.61 ×3).
+    pub joint_velocity_max: [f64; 7],
+    /// Fraction of joint_velocity_max above which the joint velocity bound acts, in (0, 1].
+    pub joint_velocity_brake_start: f64,
+    /// Horizon of the joint velocity bound and time constant of the Cartesian brake [s].
+    pub velocity_brake_time: f64,
+    /// Tip speed limits, linear [m/s] and angular [rad/s]: feed-forward clamp and brake.
+    pub max_cartesian_speed: [f64; 2],
+    /// Bounds of the feed-forward acceleration norms [m/s², rad/s²].
+    pub max_cartesian_acceleration: [f64; 2],
 }
 
 /// Everything a controller needs. Get the defaults with `tsk_controller_config_default`,
@@ -229,6 +248,11 @@ pub(crate) fn config_to_c(c: &ControllerConfig) -> tsk_controller_config {
             workspace_max: s.workspace_max,
             ramp_down_time: s.ramp_down_time,
             hold_damping: s.hold_damping,
+            joint_velocity_max: s.joint_velocity_max,
+            joint_velocity_brake_start: s.joint_velocity_brake_start,
+            velocity_brake_time: s.velocity_brake_time,
+            max_cartesian_speed: s.max_cartesian_speed,
+            max_cartesian_acceleration: s.max_cartesian_acceleration,
         },
         period: c.period,
         blend_time: c.blend_time,
@@ -308,6 +332,11 @@ pub(crate) fn config_from_c(c: &tsk_controller_config) -> Result<ControllerConfi
             workspace_max: s.workspace_max,
             ramp_down_time: s.ramp_down_time,
             hold_damping: s.hold_damping,
+            joint_velocity_max: s.joint_velocity_max,
+            joint_velocity_brake_start: s.joint_velocity_brake_start,
+            velocity_brake_time: s.velocity_brake_time,
+            max_cartesian_speed: s.max_cartesian_speed,
+            max_cartesian_acceleration: s.max_cartesian_acceleration,
         },
         period: c.period,
         blend_time: c.blend_time,
