@@ -9,7 +9,7 @@ use teleskill_control::bridge::{BridgeConfig, TargetBridge};
 use teleskill_control::controller::DampingMode;
 use teleskill_control::orientation::quaternion_from_matrix;
 use teleskill_control::teleop::SpaceMouseIntegrator;
-use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, PlaneContact, SimConfig, Simulator, TaskController, Vector6};
+use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, PlaneContact, SimConfig, Simulator, TaskController, Vector6, Vector7};
 
 #[global_allocator]
 static GLOBAL: teleskill_testkit::CountingAllocator = teleskill_testkit::CountingAllocator;
@@ -61,6 +61,22 @@ fn no_allocation_in_the_loop() {
             ctrl.step(&input, &mut out);
             sim.step(&out.tau).unwrap();
         }
+        // the limit paths: a far target with a 5 m/s feed-forward and fast joints (the joint
+        // velocity bound's Cholesky, the Cartesian brake, the feed-forward clamp)
+        ctrl.reset(); // clears the contact stop the plane latched, so the law runs
+        input.mode = Mode::Impedance;
+        input.wrench_ext = Vector6::zeros();
+        input.q = sim.q;
+        input.dq = Vector7::from_column_slice(&[2.0, -2.0, 2.0, 2.0, 2.5, -2.5, 2.5]);
+        input.target_position = Vector3::new(5.0, 5.0, 5.0);
+        input.target_velocity = Vector6::new(5.0, 0.0, 0.0, 0.0, 0.0, 9.0);
+        input.target_acceleration = Vector6::new(50.0, 0.0, 0.0, 0.0, 0.0, 90.0);
+        for _ in 0..50 {
+            input.time += 1e-3;
+            input.target_time = input.time;
+            ctrl.step(&input, &mut out);
+        }
+        assert!(out.safety_counters.joint_velocity > 0 && out.safety_counters.cartesian_speed > 0 && out.safety_counters.feedforward > 0, "{:?}", out.safety_counters);
         input.stop = true;
         for _ in 0..100 {
             input.time += 1e-3;
