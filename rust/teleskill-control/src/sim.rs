@@ -267,6 +267,7 @@ mod tests {
             }
         }
         let e_end = kinetic(&s) + potential_difference(&model, &q0, s.q.as_slice());
+        println!("energy drop {:.4} J, dissipated {:.4} J", -e_end, dissipated);
         // the arm fell (E dropped by a real amount) and the drop equals the dissipated work
         assert!(dissipated > 0.5, "dissipated only {dissipated} J");
         assert!((-e_end - dissipated).abs() < 0.03 * dissipated, "energy drop {} J vs dissipated {} J", -e_end, dissipated);
