@@ -4,6 +4,7 @@
 
 mod args;
 mod control_cmd;
+mod demo;
 mod dynamics_cmd;
 mod dmp_cmd;
 mod filters_cmd;
@@ -13,7 +14,8 @@ use std::process::ExitCode;
 const USAGE: &str = "teleskill — manipulator dynamics, control, skills and filters
 
 usage:
-  teleskill                         run the main job on the built-in simulated Panda
+  teleskill                         run the main job (`teleskill demo layup`) on the built-in simulated Panda
+  teleskill demo layup [--out DIR]  composite layup demo: teleoperated stroke -> DMP -> coverage -> compliant execution
   teleskill dynamics (--urdf FILE --tip FRAME [--lock JOINT=VALUE]... | --builtin panda)
                      --cases CASES.json --out OUT.json
   teleskill dmp fit --demo DEMO.csv --out SKILL.json [--basis N]
@@ -30,7 +32,8 @@ usage:
 fn main() -> ExitCode {
     let argv: Vec<String> = std::env::args().skip(1).collect();
     let result = match argv.first().map(String::as_str) {
-        None => dynamics_cmd::main_job(),
+        None => demo::main_job(),
+        Some("demo") => demo::run(&argv[1..]),
         Some("dynamics") => dynamics_cmd::run(&argv[1..]),
         Some("dmp") => dmp_cmd::run(&argv[1..]),
         Some("control") => control_cmd::run(&argv[1..]),

@@ -1,0 +1,121 @@
+//! `teleskill demo …`: the thesis' teleoperation → skill → compliant execution workflow, run on
+//! the built-in simulated Panda (no hardware), with a summary table, PNG plots and a CSV log.
+//!
+//! - [`layup`]: composite layup (thesis §7.5): a scripted operator stroke → DMP → coverage plan of
+//!   a flat and an inclined part → every strip executed under Cartesian impedance + null space,
+//!   pressing with K_z.
+//!
+//! Exit codes (stable, also printed by `--help`): 0 the run met every acceptance figure;
+//! 1 an error (I/O, simulation failure); 2 bad command line; 3 the run finished but missed an
+//! acceptance figure (the artefacts are written all the same, so it can be inspected).
+
+mod font;
+mod layup;
+mod plot;
+mod progress;
+
+use std::path::PathBuf;
+
+/// Exit code: the run finished but missed an acceptance figure.
+pub const EXIT_ACCEPTANCE: i32 = 3;
+/// Exit code: bad command line.
+pub const EXIT_USAGE: i32 = 2;
+
+const HELP: &str = "teleskill demo — the teleoperation-to-skill workflow on the built-in simulated Panda
+
+usage:
+  teleskill demo layup [--out DIR] [--force N] [--seed N]
+      composite layup (thesis §7.5): a scripted operator stroke with tremor is recorded
+      (DIR/operator_stroke.csv), learned as a DMP (DIR/skill.json), generalised to every strip
+      of a coverage plan over a flat 0.26 m x 0.27 m part and an inclined part, and executed
+      by the simulated Panda under Cartesian impedance + null-space control, pressing with
+      K_z = 6000 N/m. Writes DIR/run.csv (250 Hz log), DIR/summary.json, DIR/*.png.
+      --out DIR    artefact folder (default ./teleskill-out/layup/)
+      --force N    commanded contact force [N] (default 10; 2..40)
+      --seed N     seed of the scripted operator's tremor (default 7)
+  teleskill        (no arguments) runs `teleskill demo layup`
+
+exit codes:
+  0  every acceptance figure met (tracking < 5 mm / 0.02 rad, full coverage, force within 2 N)
+  1  error (I/O, simulation failure)
+  2  bad command line
+  3  the run finished but missed an acceptance figure (artefacts written)
+";
+
+/// Entry point of `teleskill demo …` (argv without the word `demo`).
+pub fn run(argv: &[String]) -> Result<(), String> {
+    match argv.first().map(String::as_str) {
+        Some("layup") => finish(layup_from_args(&argv[1..])),
+        Some("-h") | Some("--help") | Some("help") => {
+            print!("{HELP}");
+            Ok(())
+        }
+        None => usage("demo needs a scenario: layup"),
+        Some(other) => usage(&format!("unknown demo '{other}' (available: layup)")),
+    }
+}
+
+/// What `teleskill` with no arguments runs.
+pub fn main_job() -> Result<(), String> {
+    finish(layup_from_args(&[]))
+}
+
+enum Outcome {
+    Passed,
+    Failed(String),
+    Usage(String),
+    Help,
+}
+
+fn finish(r: Result<Outcome, String>) -> Result<(), String> {
+    match r? {
+        Outcome::Passed => Ok(()),
+        Outcome::Help => {
+            print!("{HELP}");
+            Ok(())
+        }
+        Outcome::Usage(m) => usage(&m),
+        Outcome::Failed(m) => {
+            eprintln!("teleskill: demo: acceptance not met: {m}");
+            std::process::exit(EXIT_ACCEPTANCE);
+        }
+    }
+}
+
+fn usage(message: &str) -> Result<(), String> {
+    eprintln!("teleskill: demo: {message}\n\n{HELP}");
+    std::process::exit(EXIT_USAGE);
+}
+
+fn layup_from_args(argv: &[String]) -> Result<Outcome, String> {
+    let mut opts = layup::Options { out: PathBuf::from("teleskill-out").join("layup"), force: 10.0, seed: 7 };
+    let mut it = argv.iter();
+    while let Some(a) = it.next() {
+        let mut value = |name: &str| it.next().cloned().ok_or_else(|| format!("{name} needs a value"));
+        match a.as_str() {
+            "-h" | "--help" => return Ok(Outcome::Help),
+            "--out" => match value("--out") {
+                Ok(v) if !v.is_empty() => opts.out = PathBuf::from(v),
+                Ok(_) => return Ok(Outcome::Usage("--out: empty path".into())),
+                Err(m) => return Ok(Outcome::Usage(m)),
+            },
+            "--force" => match value("--force").map(|v| v.parse::<f64>().map_err(|_| format!("--force: '{v}' is not a number"))) {
+                Ok(Ok(f)) if (2.0..=40.0).contains(&f) => opts.force = f,
+                Ok(Ok(f)) => return Ok(Outcome::Usage(format!("--force: {f} N is outside 2..40 N"))),
+                Ok(Err(m)) | Err(m) => return Ok(Outcome::Usage(m)),
+            },
+            "--seed" => match value("--seed").map(|v| v.parse::<u64>().map_err(|_| format!("--seed: '{v}' is not a non-negative integer"))) {
+                Ok(Ok(s)) => opts.seed = s,
+                Ok(Err(m)) | Err(m) => return Ok(Outcome::Usage(m)),
+            },
+            other => return Ok(Outcome::Usage(format!("unexpected argument '{other}'"))),
+        }
+    }
+    let report = layup::run(&opts)?;
+    println!("wrote {}", report.out.display());
+    if report.failures.is_empty() {
+        Ok(Outcome::Passed)
+    } else {
+        Ok(Outcome::Failed(report.failures.join("; ")))
+    }
+}
