@@ -7,16 +7,6 @@ import pytest
 from conftest import PANDA_FINGER_LOCKS, run_teleskill, teleskill_dynamics
 
 
-def test_main_job_prints_ready_pose_dynamics():
-    proc = run_teleskill()
-    out = proc.stdout
-    assert "built-in Franka Panda" in out and "panda_link8" in out
-    # gravity at the ready pose: joint 4 carries ~22 N·m (Pinocchio gives 22.0205)
-    line = next(ln for ln in out.splitlines() if ln.startswith("gravity torque"))
-    g = [float(x) for x in line.split("[")[-1].rstrip("]").split()]
-    assert len(g) == 7 and abs(g[3] - 22.02) < 0.01
-
-
 def test_output_shape(workdir):
     out = teleskill_dynamics(["--builtin", "panda"], [(np.zeros(7) + 0.1, np.zeros(7))], workdir, "shape")[0]
     assert out["M"].shape == (7, 7) and out["J"].shape == (6, 7) and out["Lambda"].shape == (6, 6)

@@ -1,0 +1,253 @@
+"""`teleskill demo layup` (and the no-argument main job) checked from its artefacts.
+
+Every acceptance figure is recomputed here from the raw columns of run.csv (reference and
+measured flange pose, roller contact point, contact wrench, surface normal) with numpy — the
+demo's own summary numbers are not used. The part geometry the run reports is checked against
+the thesis' figures (§7.5.4: 0.26 m x 0.27 m flat part; §7.5.5: key points P1..P4), and coverage is
+rasterised independently on a 1 mm grid in each part's plane. PNGs are decoded with OpenCV and
+must show real content (pixel statistics), not a blank canvas.
+"""
+import csv
+import json
+import math
+import re
+import subprocess
+import time
+
+import cv2
+import numpy as np
+import pytest
+
+from conftest import teleskill_bin
+
+THESIS_INCLINED = np.array([[0.36, -0.14, 0.38], [0.37, 0.01, 0.42], [0.50, 0.0, 0.42], [0.50, -0.18, 0.38]])
+POS_LIMIT, ORI_LIMIT, FORCE_BAND = 0.005, 0.02, 2.0
+
+
+def run_demo(args, cwd):
+    t0 = time.monotonic()
+    proc = subprocess.run([teleskill_bin(), *args], cwd=cwd, capture_output=True, text=True, timeout=600)
+    return proc, time.monotonic() - t0
+
+
+@pytest.fixture(scope="module")
+def main_job(tmp_path_factory):
+    """The README's command: no arguments, artefacts in ./teleskill-out/layup/."""
+    cwd = tmp_path_factory.mktemp("mainjob")
+    proc, wall = run_demo([], cwd)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    out = cwd / "teleskill-out" / "layup"
+    assert f"wrote {out.relative_to(cwd)}" in proc.stdout or f"wrote {out}" in proc.stdout, proc.stdout[-500:]
+    print(f"demo layup wall time {wall:.1f} s")
+    return out, proc
+
+
+@pytest.fixture(scope="module")
+def forced(tmp_path_factory):
+    """A second run with another commanded force and an explicit --out."""
+    out = tmp_path_factory.mktemp("forced") / "nested" / "dir"
+    proc, _ = run_demo(["demo", "layup", "--force", "14", "--out", str(out)], tmp_path_factory.mktemp("cwd"))
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert str(out) in proc.stdout
+    return out
+
+
+def load_csv(path):
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        header = reader.fieldnames
+        rows = list(reader)
+    assert len(rows) > 1000
+    num = {}
+    for k in header:
+        if k in ("part", "phase"):
+            num[k] = np.array([r[k] for r in rows])
+        else:
+            num[k] = np.array([float(r[k]) for r in rows])
+            assert np.all(np.isfinite(num[k])), k
+    return header, num
+
+
+def quat_to_matrix(w, x, y, z):
+    n = np.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def vec(d, prefix):
+    return np.stack([d[prefix + "x"], d[prefix + "y"], d[prefix + "z"]], -1)
+
+
+def check_tracking(d):
+    err = np.linalg.norm(vec(d, "") - vec(d, "ref_"), axis=1)
+    q = np.stack([d["qw"], d["qx"], d["qy"], d["qz"]], -1)
+    qr = np.stack([d["ref_qw"], d["ref_qx"], d["ref_qy"], d["ref_qz"]], -1)
+    dot = np.abs(np.sum(q * qr, axis=1) / np.linalg.norm(q, axis=1) / np.linalg.norm(qr, axis=1))
+    ang = 2 * np.arccos(np.clip(dot, 0, 1))
+    # the thesis' bounds (Fig. 7.10, 7.13) hold everywhere: strips, approaches, lifts, transitions
+    assert err.max() < POS_LIMIT, f"max tracking error {err.max() * 1e3:.2f} mm"
+    assert ang.max() < ORI_LIMIT, f"max orientation error {ang.max():.4f} rad"
+    # and the reference really moves (the check would be vacuous on a robot at rest)
+    assert np.ptp(d["ref_x"]) > 0.2 and np.ptp(d["ref_y"]) > 0.2
+    return err.max(), ang.max()
+
+
+def check_force(d, commanded):
+    roll = d["phase"] == "roll"
+    assert roll.sum() > 1000
+    fn = np.sum(vec(d, "f_") * vec(d, "n_"), axis=1)
+    assert np.allclose(d["f_cmd"][roll], commanded)
+    dev = np.abs(fn[roll] - commanded)
+    assert dev.max() <= FORCE_BAND, f"force deviation {dev.max():.2f} N"
+    # the force is real contact: the roller sits on the part's plane while rolling
+    assert np.all(fn[d["phase"] == "move"] < 0.5)
+    return dev.max(), fn[roll].mean()
+
+
+def plane_frame(vertices):
+    v = np.asarray(vertices)
+    c = v.mean(axis=0)
+    n = np.cross(v[2] - v[0], v[3] - v[1])
+    n /= np.linalg.norm(n)
+    if n[2] < 0:
+        n = -n
+    proj = v - np.outer((v - c) @ n, n)
+    u = proj[1] - proj[0]
+    u /= np.linalg.norm(u)
+    w = np.cross(n, u)
+    return c, n, u, w, proj
+
+
+def coverage(d, part, vertices, roller_width, patch, fraction, commanded, cell=0.001):
+    c, n, u, w, corners = plane_frame(vertices)
+    o = corners[0]
+    cu, cv = (corners - o) @ u, (corners - o) @ w
+    gu = np.arange(cu.min() + cell / 2, cu.max(), cell)
+    gv = np.arange(cv.min() + cell / 2, cv.max(), cell)
+    U, V = np.meshgrid(gu, gv)
+    inside = np.ones_like(U, dtype=bool)
+    poly = np.stack([cu, cv], -1)
+    orientation = np.sign(sum(poly[k][0] * poly[(k + 1) % 4][1] - poly[(k + 1) % 4][0] * poly[k][1] for k in range(4)))
+    for k in range(4):
+        a, b = poly[k], poly[(k + 1) % 4]
+        cross = (b[0] - a[0]) * (V - a[1]) - (b[1] - a[1]) * (U - a[0])
+        inside &= cross * orientation >= -1e-12
+    covered = np.zeros_like(inside)
+    sel = (d["part"] == part) & np.isin(d["phase"], ["press", "roll", "release"])
+    fn = np.sum(vec(d, "f_") * vec(d, "n_"), axis=1)
+    sel &= fn >= fraction * commanded
+    contact = vec(d, "contact_")[sel]
+    # the contact point really is on the part's surface (within the 0.5 mm surface compliance)
+    assert np.all(np.abs((contact - c) @ n) < 2e-3)
+    R = quat_to_matrix(d["qw"][sel], d["qx"][sel], d["qy"][sel], d["qz"][sel])
+    axis, roll_dir = R[:, :, 1], R[:, :, 0]
+    pu, pv = (contact - o) @ u, (contact - o) @ w
+    au, av = axis @ u, axis @ w
+    du, dv = roll_dir @ u, roll_dir @ w
+    reach = roller_width / 2 + patch / 2
+    for i in range(len(pu)):
+        i0, i1 = np.searchsorted(gu, [pu[i] - reach, pu[i] + reach])
+        j0, j1 = np.searchsorted(gv, [pv[i] - reach, pv[i] + reach])
+        eu, ev = U[j0:j1, i0:i1] - pu[i], V[j0:j1, i0:i1] - pv[i]
+        hit = (np.abs(eu * au[i] + ev * av[i]) <= roller_width / 2) & (np.abs(eu * du[i] + ev * dv[i]) <= patch / 2)
+        covered[j0:j1, i0:i1] |= hit
+    return (covered & inside).sum() / inside.sum()
+
+
+def check_run(out, commanded):
+    summary = json.loads((out / "summary.json").read_text())
+    cfg = summary["config"]
+    assert cfg["force_cmd_n"] == commanded
+    assert cfg["stiffness_ee"][:3] == [3000.0, 3000.0, 6000.0]  # thesis §7.5.3
+    parts = {p["name"]: np.array(p["vertices_m"]) for p in summary["parts"]}
+    flat = parts["flat"]
+    assert np.ptp(flat[:, 2]) == 0
+    assert math.isclose(np.ptp(flat[:, 0]), 0.26, abs_tol=1e-9) and math.isclose(np.ptp(flat[:, 1]), 0.27, abs_tol=1e-9)
+    assert np.allclose(parts["inclined"], THESIS_INCLINED)
+
+    header, d = load_csv(out / "run.csv")
+    assert header[:4] == ["t", "part", "strip", "phase"]
+    assert np.all(np.diff(d["t"]) > 0)
+    e, a = check_tracking(d)
+    dev, mean = check_force(d, commanded)
+    for name, vertices in parts.items():
+        strips = np.unique(d["strip"][(d["part"] == name) & (d["phase"] == "roll")])
+        # ceil(width / planned width): the whole part is split into strips
+        _, n, u, w, corners = plane_frame(vertices)
+        width = max(np.linalg.norm(corners[3] - corners[0]), np.linalg.norm(corners[2] - corners[1]))
+        assert len(strips) == math.ceil(width / cfg["plan_width_m"]), (name, strips)
+        cov = coverage(d, name, vertices, cfg["roller_width_m"], cfg["contact_patch_m"], cfg["contact_fraction"], commanded)
+        assert cov == 1.0, f"{name} part covered {cov * 100:.2f} %"
+    return e, a, dev, mean
+
+
+def png_stats(path):
+    assert path.stat().st_size > 5000
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    assert img is not None and img.shape[0] >= 400 and img.shape[1] >= 600
+    nonwhite = np.any(img < 245, axis=2).mean()
+    colourful = (img.max(axis=2).astype(int) - img.min(axis=2).astype(int) > 60).mean()
+    return img, nonwhite, colourful
+
+
+def test_main_job_meets_the_thesis_figures(main_job):
+    out, proc = main_job
+    e, a, dev, mean = check_run(out, 10.0)
+    print(f"recomputed: max error {e * 1e3:.3f} mm, {a * 1e3:.3f} mrad, force deviation {dev:.3f} N, mean {mean:.2f} N")
+    # the printed table has one row per strip
+    assert sum(1 for ln in proc.stdout.splitlines() if re.match(r"(flat|inclined)\s+\d+/\d+\s", ln)) == 16 + 9
+
+
+def test_force_option_changes_the_pressing_force(forced):
+    e, a, dev, mean = check_run(forced, 14.0)
+    assert abs(mean - 14.0) < 0.5
+
+
+def test_plots_are_not_blank(main_job):
+    out, _ = main_job
+    for name in ("tracking.png", "force.png", "coverage.png"):
+        img, nonwhite, colourful = png_stats(out / name)
+        assert 0.01 < nonwhite < 0.9, (name, nonwhite)
+        assert colourful > 0.002, (name, colourful)
+        assert img.std() > 10, name
+    # the coverage view is mostly the covered (green) area and has no uncovered (red) cells
+    img = cv2.imread(str(out / "coverage.png"))
+    b, g, r = img[..., 0].astype(int), img[..., 1].astype(int), img[..., 2].astype(int)
+    green = (g > 180) & (r < 180) & (b < 180) & (g - r > 40)
+    red = (r > 180) & (g < 80) & (b < 80)
+    assert green.mean() > 0.2 and red.sum() == 0
+
+
+def test_operator_stroke_and_skill_are_written(main_job):
+    out, _ = main_job
+    with open(out / "operator_stroke.csv") as f:
+        rows = list(csv.DictReader(f))
+    x = np.array([float(r["x"]) for r in rows])
+    assert len(rows) > 100 and abs(np.ptp(x) - 0.26) < 0.005
+    # a recorded stroke has tremor: its high-frequency content is not zero
+    y = np.array([float(r["y"]) for r in rows])
+    assert np.std(np.diff(y, 2)) > 1e-6
+    skill = json.loads((out / "skill.json").read_text())
+    assert skill["name"] == "layup_stroke"
+
+
+def test_help_and_bad_arguments(tmp_path):
+    proc, _ = run_demo(["demo", "layup", "--help"], tmp_path)
+    assert proc.returncode == 0 and "exit codes" in proc.stdout and "--out DIR" in proc.stdout
+    for args in (["demo", "layup", "--force", "abc"], ["demo", "layup", "--force", "1e9"], ["demo", "layup", "--out"],
+                 ["demo", "layup", "--bogus"], ["demo", "nosuch"], ["demo"]):
+        proc, _ = run_demo(args, tmp_path)
+        assert proc.returncode == 2, (args, proc.returncode, proc.stderr)
+        assert "usage" in proc.stderr
+    assert not (tmp_path / "teleskill-out").exists()
+
+
+def test_unwritable_out_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    proc, _ = run_demo(["demo", "layup", "--out", str(blocker / "sub")], tmp_path)
+    assert proc.returncode == 1 and str(blocker) in proc.stderr
