@@ -1056,3 +1056,78 @@ fn plot_coverage(path: &Path, runner: &Runner, parts: &[(&str, [Vector3<f64>; 4]
     }
     plot::top_views(path, (1300, 650), "teleskill demo layup: covered area (green), roller contact paths (blue)", &views)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn min_jerk_pose_derivatives_match_finite_differences() {
+        let from = at_rest(Vector3::new(0.3, 0.0, 0.5), UnitQuaternion::from_euler_angles(3.0, 0.1, -0.4));
+        let to_p = Vector3::new(0.5, -0.2, 0.35);
+        let to_q = UnitQuaternion::from_euler_angles(3.1, -0.05, 0.6);
+        let (d, h) = (1.7, 1e-5);
+        for t in [0.1, 0.5, 0.85, 1.3] {
+            let r = min_jerk_pose(&from, &to_p, &to_q, d, t);
+            let (a, b) = (min_jerk_pose(&from, &to_p, &to_q, d, t - h), min_jerk_pose(&from, &to_p, &to_q, d, t + h));
+            let v = (b.position - a.position) / (2.0 * h);
+            let w = (b.orientation * a.orientation.inverse()).scaled_axis() / (2.0 * h);
+            let acc = (b.velocity - a.velocity) / (2.0 * h);
+            assert!((v - r.velocity.fixed_rows::<3>(0)).norm() < 1e-6, "v at {t}");
+            assert!((w - r.velocity.fixed_rows::<3>(3)).norm() < 1e-6, "w at {t}");
+            assert!((acc - r.acceleration).norm() < 1e-4, "a at {t}");
+        }
+        let end = min_jerk_pose(&from, &to_p, &to_q, d, d);
+        assert!((end.position - to_p).norm() < 1e-12 && end.orientation.angle_to(&to_q) < 1e-9);
+    }
+
+    #[test]
+    fn part_orientation_points_the_tool_into_the_part_along_the_strip() {
+        let [(_, flat), (_, inclined)] = parts();
+        for v in [flat, inclined] {
+            let plan = coverage::plan(&v, PLAN_WIDTH, CLEARANCE, 0.01).unwrap();
+            for current in [UnitQuaternion::identity(), UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.3)] {
+                let q = part_orientation(&plan.strips[0], &plan.normal, &current);
+                let r = q.to_rotation_matrix();
+                assert!((r * Vector3::z() + plan.normal).norm() < 1e-9);
+                let dir = (plan.strips[0].goal.position - plan.strips[0].start.position).normalize();
+                assert!((r * Vector3::x()).dot(&dir).abs() > 1.0 - 1e-9);
+                // and it is the closer of the two roller-equivalent orientations
+                let other = q * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+                assert!(q.angle_to(&current) <= other.angle_to(&current) + 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn one_straight_pass_covers_exactly_the_roller_band() {
+        let corners = [Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.1, 0.0, 0.0), Vector3::new(0.1, 0.05, 0.0), Vector3::new(0.0, 0.05, 0.0)];
+        let line = (Vector3::new(0.0, 0.02, 0.0), Vector3::new(0.1, 0.02, 0.0));
+        let mut g = Grid::new(&corners, &Vector3::z(), &[line], 0.001);
+        assert_eq!(g.inside.iter().filter(|b| **b).count(), 100 * 50);
+        for k in 0..=1000 {
+            let x = k as f64 * 1e-4;
+            g.mark(&Vector3::new(x, 0.02, 0.0), &Vector3::y(), &Vector3::x());
+        }
+        // a 20 mm roller centred at y = 20 mm covers cell rows 10..30 (centres 10.5 … 29.5 mm)
+        let expected = 100 * 20;
+        assert_eq!(g.covered.iter().filter(|b| **b).count(), expected);
+        assert!((g.coverage() - 0.4).abs() < 1e-12);
+        assert!(point_in_convex(&[(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)], (0.5, 0.5)));
+        assert!(!point_in_convex(&[(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)], (1.5, 0.5)));
+    }
+
+    #[test]
+    fn the_operator_stroke_parses_and_spans_the_part() {
+        let q = UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0);
+        let text = operator_stroke(7, Vector3::new(0.6, 0.0, 0.4), Vector3::new(0.34, 0.0, 0.4), q);
+        let demo = Demo::parse_csv(&text).unwrap();
+        assert_eq!(demo.len(), 561);
+        let x0 = demo.position[0].x;
+        let x1 = demo.position[demo.len() - 1].x;
+        assert!((x0 - 0.6).abs() < 1e-3 && (x1 - 0.34).abs() < 1e-3, "{x0} {x1}");
+        // same seed, same stroke; another seed, another tremor
+        assert_eq!(text, operator_stroke(7, Vector3::new(0.6, 0.0, 0.4), Vector3::new(0.34, 0.0, 0.4), q));
+        assert_ne!(text, operator_stroke(8, Vector3::new(0.6, 0.0, 0.4), Vector3::new(0.34, 0.0, 0.4), q));
+    }
+}
