@@ -777,11 +777,11 @@ pub fn run(opts: &Options) -> Result<Report, String> {
 
     // --- summary table
     let mut table = String::new();
-    let _ = writeln!(table, "{:<9}{:>6}{:>11}{:>11}{:>13}{:>10}{:>10}{:>13}{:>10}", "part", "strip", "rms e[mm]", "max e[mm]", "max e_o[mrad]", "F mean[N]", "F std[N]", "max|F-Fc|[N]", "coverage");
+    let _ = writeln!(table, "{:<9}{:>6}{:>11}{:>11}{:>15}{:>11}{:>10}{:>15}{:>10}", "part", "strip", "rms e[mm]", "max e[mm]", "max e_o[mrad]", "F mean[N]", "F std[N]", "max|F-Fc|[N]", "coverage");
     for st in &runner.stats {
         let _ = writeln!(
             table,
-            "{:<9}{:>6}{:>11.3}{:>11.3}{:>13.3}{:>10.2}{:>10.3}{:>13.3}{:>9.1}%",
+            "{:<9}{:>6}{:>11.3}{:>11.3}{:>15.3}{:>11.2}{:>10.3}{:>15.3}{:>9.1}%",
             parts[st.part].0,
             format!("{}/{}", st.index + 1, plans[st.part].strips.len()),
             st.rms_error() * 1e3,
@@ -812,7 +812,8 @@ pub fn run(opts: &Options) -> Result<Report, String> {
     plot_force(&opts.out.join("force.png"), &runner.rows, sim_time, opts.force)?;
     plot_coverage(&opts.out.join("coverage.png"), &runner, &parts, &coverage)?;
     println!("total wall time {:.1} s", wall.elapsed().as_secs_f64());
-    Ok(Report { out: opts.out.clone(), failures })
+    let out = std::fs::canonicalize(&opts.out).unwrap_or_else(|_| opts.out.clone());
+    Ok(Report { out, failures })
 }
 
 /// The DMP reference with its component along the normal removed (the roller stays on the
