@@ -140,11 +140,11 @@ impl Phase {
 
 /// A reference pose with its twist and acceleration (base frame).
 #[derive(Debug, Clone, Copy)]
-struct Reference {
-    position: Vector3<f64>,
-    orientation: UnitQuaternion<f64>,
-    velocity: Vector6,
-    acceleration: Vector6,
+pub(super) struct Reference {
+    pub(super) position: Vector3<f64>,
+    pub(super) orientation: UnitQuaternion<f64>,
+    pub(super) velocity: Vector6,
+    pub(super) acceleration: Vector6,
 }
 
 fn min_jerk(s: f64) -> (f64, f64, f64) {
@@ -154,7 +154,7 @@ fn min_jerk(s: f64) -> (f64, f64, f64) {
 }
 
 /// Minimum-jerk pose interpolation (position line, orientation about the fixed relative axis).
-fn min_jerk_pose(from: &Reference, to_p: &Vector3<f64>, to_q: &UnitQuaternion<f64>, duration: f64, t: f64) -> Reference {
+pub(super) fn min_jerk_pose(from: &Reference, to_p: &Vector3<f64>, to_q: &UnitQuaternion<f64>, duration: f64, t: f64) -> Reference {
     let (s, ds, dds) = min_jerk(t / duration);
     let d = to_p - from.position;
     let rel = from.orientation.inverse() * to_q;
@@ -173,14 +173,14 @@ fn min_jerk_pose(from: &Reference, to_p: &Vector3<f64>, to_q: &UnitQuaternion<f6
     }
 }
 
-fn at_rest(p: Vector3<f64>, q: UnitQuaternion<f64>) -> Reference {
+pub(super) fn at_rest(p: Vector3<f64>, q: UnitQuaternion<f64>) -> Reference {
     Reference { position: p, orientation: q, velocity: Vector6::zeros(), acceleration: Vector6::zeros() }
 }
 
 /// splitmix64: a small seeded generator for the scripted operator (reproducible runs).
-struct Rng(u64);
+pub(super) struct Rng(pub(super) u64);
 impl Rng {
-    fn next_f64(&mut self) -> f64 {
+    pub(super) fn next_f64(&mut self) -> f64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -188,7 +188,7 @@ impl Rng {
         ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
     }
     /// Standard normal (Box–Muller).
-    fn normal(&mut self) -> f64 {
+    pub(super) fn normal(&mut self) -> f64 {
         let u = self.next_f64().max(1e-300);
         let v = self.next_f64();
         (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
@@ -199,7 +199,7 @@ impl Rng {
 /// 0.2 s at rest, a 0.26 m stroke along −x in 2.4 s with a bell-shaped speed profile, 0.2 s at
 /// rest; plus a 0.6 mm lateral bow, tremor (three components at 8–12 Hz, ~0.2 mm and 2 mrad)
 /// and 0.05 mm sensor noise.
-fn operator_stroke(seed: u64, start: Vector3<f64>, goal: Vector3<f64>, orientation: UnitQuaternion<f64>) -> String {
+pub(super) fn operator_stroke(seed: u64, start: Vector3<f64>, goal: Vector3<f64>, orientation: UnitQuaternion<f64>) -> String {
     let mut rng = Rng(seed);
     let rate = 200.0;
     let (hold, stroke) = (0.2, 2.4);

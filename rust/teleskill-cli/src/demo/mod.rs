@@ -1,6 +1,7 @@
 //! `teleskill demo …`: the thesis' teleoperation → skill → compliant execution workflow, run on
 //! the built-in simulated Panda (no hardware), with a summary table, PNG plots and a CSV log.
 //!
+//! - [`dough`]: dough rolling (thesis Ch. 5–6) with a human-corrected force skill and perception.
 //! - [`layup`]: composite layup (thesis §7.5): a scripted operator stroke → DMP → coverage plan of
 //!   a flat and an inclined part → every strip executed under Cartesian impedance + null space,
 //!   pressing with K_z.
@@ -9,6 +10,7 @@
 //! 1 an error (I/O, simulation failure); 2 bad command line; 3 the run finished but missed an
 //! acceptance figure (the artefacts are written all the same, so it can be inspected).
 
+mod dough;
 mod font;
 mod layup;
 mod plot;
@@ -33,10 +35,20 @@ usage:
       --out DIR    artefact folder (default ./teleskill-out/layup/)
       --force N    commanded contact force [N] (default 10; 2..40)
       --seed N     seed of the scripted operator's tremor (default 7)
+  teleskill demo dough [--out DIR] [--seed N]
+      dough rolling (thesis Ch. 5-6): hybrid force/position rolling of a soft deformable dough
+      with a learned 5.5 N force skill; a scripted operator corrects the force (eq 5.22), the
+      correction is folded into the skill, which then rolls this dough and a second dough of
+      other hardness; a rendered camera view with four markers -> homography -> mask -> edge ->
+      Table 6.1 metrics sets each stroke's goal at the detected edge until the shape target.
+      Writes DIR/run.csv, summary.json, force.png, camera_*.png, top_view_*.png.
+      --out DIR    artefact folder (default ./teleskill-out/dough/)
   teleskill        (no arguments) runs `teleskill demo layup`
 
 exit codes:
-  0  every acceptance figure met (tracking < 5 mm / 0.02 rad, full coverage, force within 2 N)
+  0  every acceptance figure met (layup: tracking < 5 mm / 0.02 rad, full coverage, force
+     within 2 N; dough: corrected force error < 1 N where the uncorrected one exceeds 3 N,
+     Table 6.1 shape reached on both doughs)
   1  error (I/O, simulation failure)
   2  bad command line
   3  the run finished but missed an acceptance figure (artefacts written)
@@ -46,12 +58,13 @@ exit codes:
 pub fn run(argv: &[String]) -> Result<(), String> {
     match argv.first().map(String::as_str) {
         Some("layup") => finish(layup_from_args(&argv[1..])),
+        Some("dough") => finish(dough_from_args(&argv[1..])),
         Some("-h") | Some("--help") | Some("help") => {
             print!("{HELP}");
             Ok(())
         }
-        None => usage("demo needs a scenario: layup"),
-        Some(other) => usage(&format!("unknown demo '{other}' (available: layup)")),
+        None => usage("demo needs a scenario: layup or dough"),
+        Some(other) => usage(&format!("unknown demo '{other}' (available: layup, dough)")),
     }
 }
 
@@ -112,6 +125,34 @@ fn layup_from_args(argv: &[String]) -> Result<Outcome, String> {
         }
     }
     let report = layup::run(&opts)?;
+    println!("wrote {}", report.out.display());
+    if report.failures.is_empty() {
+        Ok(Outcome::Passed)
+    } else {
+        Ok(Outcome::Failed(report.failures.join("; ")))
+    }
+}
+
+fn dough_from_args(argv: &[String]) -> Result<Outcome, String> {
+    let mut opts = dough::Options { out: PathBuf::from("teleskill-out").join("dough"), seed: 7 };
+    let mut it = argv.iter();
+    while let Some(a) = it.next() {
+        let mut value = |name: &str| it.next().cloned().ok_or_else(|| format!("{name} needs a value"));
+        match a.as_str() {
+            "-h" | "--help" => return Ok(Outcome::Help),
+            "--out" => match value("--out") {
+                Ok(v) if !v.is_empty() => opts.out = PathBuf::from(v),
+                Ok(_) => return Ok(Outcome::Usage("--out: empty path".into())),
+                Err(m) => return Ok(Outcome::Usage(m)),
+            },
+            "--seed" => match value("--seed").map(|v| v.parse::<u64>().map_err(|_| format!("--seed: '{v}' is not a non-negative integer"))) {
+                Ok(Ok(s)) => opts.seed = s,
+                Ok(Err(m)) | Err(m) => return Ok(Outcome::Usage(m)),
+            },
+            other => return Ok(Outcome::Usage(format!("unexpected argument '{other}'"))),
+        }
+    }
+    let report = dough::run(&opts)?;
     println!("wrote {}", report.out.display());
     if report.failures.is_empty() {
         Ok(Outcome::Passed)
