@@ -251,3 +251,82 @@ def test_unwritable_out_is_a_clear_error(tmp_path):
     blocker.write_text("x")
     proc, _ = run_demo(["demo", "layup", "--out", str(blocker / "sub")], tmp_path)
     assert proc.returncode == 1 and str(blocker) in proc.stderr
+
+
+# ---- teleskill demo dough -------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def dough(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dough") / "out"
+    proc, wall = run_demo(["demo", "dough", "--out", str(out)], tmp_path_factory.mktemp("cwd"))
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    print(f"demo dough wall time {wall:.1f} s")
+    return out
+
+
+def test_dough_corrected_force_skill(dough):
+    """Force error per pass recomputed from run.csv's measured normal force; F* from the
+    dough's hardness in the run's config (F* = sqrt(F_t,ok * sigma_y * W * R))."""
+    cfg = json.loads((dough / "summary.json").read_text())["config"]
+    with open(dough / "run.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    fstar = {d["name"]: math.sqrt(cfg["free_rolling_n"] * d["yield_pressure_pa"] * cfg["roller_width_m"] * cfg["roller_radius_m"]) for d in cfg["doughs"]}
+    passes = {}
+    for r in rows:
+        if r["rolling"] == "1":
+            passes.setdefault((r["dough"], int(r["pass"]), r["force_mode"]), []).append((float(r["f_n"]), float(r["f_t"])))
+    modes = {}
+    for (name, _, mode), v in passes.items():
+        fn = np.array([a for a, _ in v])
+        ft = np.array([b for _, b in v])
+        modes.setdefault((name, mode), []).append((abs(fn.mean() - fstar[name]), ft.max()))
+    soft, second = cfg["doughs"][0]["name"], cfg["doughs"][1]["name"]
+    assert cfg["doughs"][0]["yield_pressure_pa"] != cfg["doughs"][1]["yield_pressure_pa"]
+    # the learned (stiff-dough) skill on the soft dough: force error above 3 N, the roller sticks
+    assert all(e > 3.0 and ft > 3.0 for e, ft in modes[(soft, "uncorrected")])
+    # after the operator's correction is folded in: below 1 N on this dough and on the second one
+    for name in (soft, second):
+        assert len(modes[(name, "corrected")]) >= 3
+        assert all(e < 1.0 and ft < 2.0 for e, ft in modes[(name, "corrected")]), modes[(name, "corrected")]
+    assert (second, "uncorrected") not in modes and (second, "correcting") not in modes
+
+
+def test_dough_shape_reaches_table_6_1_by_opencv(dough):
+    """The final camera images re-measured with OpenCV (markers, perspective warp, contour):
+    Table 6.1's shape targets are met on both doughs."""
+    cfg = json.loads((dough / "summary.json").read_text())["config"]
+    side, rd = cfg["marker_square_m"], cfg["desired_radius_m"]
+    for d in cfg["doughs"]:
+        img = cv2.imread(str(dough / f"camera_{d['name']}.png"))
+        assert img is not None and img.std() > 10
+        dark = ((img[..., 0] < 50) & (img[..., 1] < 50)).astype(np.uint8)
+        n, _, stats, cents = cv2.connectedComponentsWithStats(dark, connectivity=4)
+        idx = np.argsort(-stats[1:, cv2.CC_STAT_AREA])[:4] + 1
+        m = cents[idx]
+        near = m[np.argsort(-m[:, 1])[:2]]
+        far = m[np.argsort(-m[:, 1])[2:]]
+        near = near[np.argsort(-near[:, 0])]
+        far = far[np.argsort(far[:, 0])]
+        src = np.float32([near[0], near[1], far[0], far[1]])
+        px = 500
+        dst = np.float32([[0, 0], [0, px], [px, px], [px, 0]])
+        # the demo's rectified frame has (i, j) = (x, y) table axes; OpenCV's dst is (col, row)
+        H = cv2.getPerspectiveTransform(src, dst)
+        top = cv2.warpPerspective(img, H, (px, px), flags=cv2.INTER_NEAREST)
+        b, g, r = top[..., 0].astype(int), top[..., 1].astype(int), top[..., 2].astype(int)
+        mask = ((r > 190) & (g > 170) & (b > 120) & (b < 210)).astype(np.uint8)
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        c = max(contours, key=cv2.contourArea)
+        mpp = side / px
+        x, y, w, h = cv2.boundingRect(c)
+        x_err, y_err = abs(w * mpp - 2 * rd), abs(h * mpp - 2 * rd)
+        area = cv2.contourArea(c) * mpp * mpp / (math.pi * rd * rd)
+        ratio = min(w / h, h / w)
+        # Table 6.1: 2.3 mm, 2.1 mm, 0.98, 0.94 (one pixel = 0.5 mm of measurement tolerance)
+        assert x_err <= 0.0023 + mpp and y_err <= 0.0023 + mpp, (d["name"], x_err, y_err)
+        assert ratio >= 0.98 - 0.01 and area >= 0.94 - 0.02, (d["name"], ratio, area)
+
+
+def test_dough_plots_are_not_blank(dough):
+    img, nonwhite, colourful = png_stats(dough / "force.png")
+    assert 0.01 < nonwhite < 0.9 and colourful > 0.002
