@@ -503,6 +503,7 @@ pub fn run(opts: &Options) -> Result<Report, String> {
     let _ = writeln!(table, "{:<8}{:>5}  {:<12}{:>9}{:>7}{:>9}{:>9}{:>9}{:>9}{:>7}{:>7}{:>9}", "dough", "pass", "force", "F[N]", "F*[N]", "|F-F*|", "max Ft", "Xerr[mm]", "Yerr[mm]", "X/Y", "area", "h[mm]");
     println!("teleskill demo dough: force skill {NOMINAL_FORCE} N (stiff dough), doughs σ_y = {} Pa and {} Pa, target radius {} mm", DOUGHS[0].1, DOUGHS[1].1, DESIRED_RADIUS * 1e3);
     let mut corrected_passes = 0;
+    let progress = super::progress::Progress::new((2 * MAX_PASSES) as u64);
     for di in 0..doughs.len() {
         if di > 0 {
             // a fresh dough of another hardness
@@ -646,9 +647,12 @@ pub fn run(opts: &Options) -> Result<Report, String> {
                 seen.metrics.area_ratio,
                 res.thickness * 1e3
             );
+            progress.set_position((di * MAX_PASSES + pass + 1) as u64);
+            progress.milestone(&format!("{} dough: pass {} ({}) done, area ratio {:.3}", DOUGHS[di].0, pass + 1, mode.name(), seen.metrics.area_ratio));
             passes.push(res);
         }
     }
+    progress.finish();
     print!("{table}");
     let mut failures = Vec::new();
     let uncorrected: Vec<&PassResult> = passes.iter().filter(|p| p.mode == ForceMode::Uncorrected).collect();
