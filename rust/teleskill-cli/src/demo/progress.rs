@@ -2,7 +2,7 @@
 //! (CI logs, pipes), so a log never fills with carriage-return redraws.
 
 use indicatif::{ProgressBar, ProgressStyle};
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 
 pub struct Progress {
     bar: Option<ProgressBar>,
@@ -33,7 +33,10 @@ impl Progress {
     pub fn milestone(&self, message: &str) {
         match &self.bar {
             Some(b) => b.set_message(message.to_string()),
-            None => println!("  {message}"),
+            // a closed pipe (e.g. `| head`) must not abort the run
+            None => {
+                let _ = writeln!(std::io::stdout(), "  {message}");
+            }
         }
     }
 
