@@ -793,6 +793,12 @@ pub fn run(opts: &Options) -> Result<Report, String> {
             st.coverage * 100.0
         );
     }
+    // --- artefacts
+    write_csv(&opts.out.join("run.csv"), &runner.rows, &parts)?;
+    write_summary(&opts.out.join("summary.json"), opts, &runner, &plans, &coverage, &failures, sim_time, loop_wall, &parts)?;
+    plot_tracking(&opts.out.join("tracking.png"), &runner.rows, sim_time)?;
+    plot_force(&opts.out.join("force.png"), &runner.rows, sim_time, opts.force)?;
+    plot_coverage(&opts.out.join("coverage.png"), &runner, &parts, &coverage)?;
     print!("{table}");
     for (pi, c) in coverage.iter().enumerate() {
         println!("{} part: {} strips, coverage {:.2} %", parts[pi].0, plans[pi].strips.len(), c * 100.0);
@@ -805,12 +811,6 @@ pub fn run(opts: &Options) -> Result<Report, String> {
     );
     println!("simulated {sim_time:.1} s in {loop_wall:.1} s wall ({} control cycles)", runner.steps);
 
-    // --- artefacts
-    write_csv(&opts.out.join("run.csv"), &runner.rows, &parts)?;
-    write_summary(&opts.out.join("summary.json"), opts, &runner, &plans, &coverage, &failures, sim_time, loop_wall, &parts)?;
-    plot_tracking(&opts.out.join("tracking.png"), &runner.rows, sim_time)?;
-    plot_force(&opts.out.join("force.png"), &runner.rows, sim_time, opts.force)?;
-    plot_coverage(&opts.out.join("coverage.png"), &runner, &parts, &coverage)?;
     println!("total wall time {:.1} s", wall.elapsed().as_secs_f64());
     let out = std::fs::canonicalize(&opts.out).unwrap_or_else(|_| opts.out.clone());
     Ok(Report { out, failures })
