@@ -10,7 +10,23 @@ project(teleskill VERSION 0.1.0 LANGUAGES C CXX)
 
 option(TELESKILL_BUILD_TESTS "Build and register the C/C++ tests" ON)
 option(TELESKILL_BUILD_EXAMPLES "Build the C/C++ examples" ON)
-option(TELESKILL_BUILD_DRIVERS "Build the hardware drivers (need their SDKs)" OFF)
+# In CI (environment CI set, as CI services do) a peer test or adapter whose dependency is
+# missing is a configure error, never a quietly dropped target; scripts/test-cmake.sh also turns
+# this on. Locally it defaults to OFF: missing optional peers are then reported and skipped.
+if(DEFINED ENV{CI} AND NOT "$ENV{CI}" MATCHES "^(|0|[Ff][Aa][Ll][Ss][Ee]|[Nn][Oo]|[Oo][Ff][Ff])$")
+  set(_require_peers_default ON)
+else()
+  set(_require_peers_default OFF)
+endif()
+option(TELESKILL_REQUIRE_PEERS "Fail at configure time when a peer test or optional adapter cannot be built" ${_require_peers_default})
+# Reports a missing optional dependency: FATAL_ERROR when TELESKILL_REQUIRE_PEERS, else a WARNING.
+function(teleskill_optional_missing what)
+  if(TELESKILL_REQUIRE_PEERS)
+    message(FATAL_ERROR "teleskill: ${what} (TELESKILL_REQUIRE_PEERS is ON: install it with scripts/install-deps.sh, or configure with -DTELESKILL_REQUIRE_PEERS=OFF to skip it)")
+  else()
+    message(WARNING "teleskill: ${what}; skipped because TELESKILL_REQUIRE_PEERS is OFF")
+  endif()
+endfunction()
 
 include(GNUInstallDirs)
 find_program(CARGO cargo REQUIRED)

@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 mkdir -p build
 BUILD=build/cmake
 PREFIX="$PWD/build/install"
-cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DCMAKE_INSTALL_PREFIX="$PREFIX" -DTELESKILL_BUILD_TESTS=ON -DTELESKILL_BUILD_EXAMPLES=ON > "$BUILD.configure.log" 2>&1 || { cat "$BUILD.configure.log"; exit 1; }
+cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DCMAKE_INSTALL_PREFIX="$PREFIX" -DTELESKILL_BUILD_TESTS=ON -DTELESKILL_BUILD_EXAMPLES=ON -DTELESKILL_REQUIRE_PEERS=ON > "$BUILD.configure.log" 2>&1 || { cat "$BUILD.configure.log"; exit 1; }
 cmake --build "$BUILD" -j2
 (cd "$BUILD" && ctest --output-on-failure)
 rm -rf "$PREFIX"

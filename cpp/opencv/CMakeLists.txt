@@ -1,7 +1,7 @@
 # OpenCV perception adapter (built only when OpenCV with the aruco module is found).
 find_package(OpenCV QUIET COMPONENTS core imgproc aruco)
 if(NOT OpenCV_FOUND)
-  message(STATUS "teleskill: OpenCV with aruco not found; the OpenCV adapter is not built")
+  teleskill_optional_missing("OpenCV 4 with the aruco module not found: the OpenCV adapter and its test cannot be built")
   return()
 endif()
 add_library(teleskill_opencv STATIC teleskill_opencv.cpp)

@@ -128,3 +128,41 @@ def random_chain_urdf(seed: int) -> str:
                  '<origin xyz="0.02 0.03 0.12" rpy="0.1 0.2 -0.3"/></joint>')
     parts.append("</robot>")
     return "\n".join(parts)
+
+
+# ---- In CI a skip is a failure ---------------------------------------------------------------
+# A peer test that skips because its tool (scipy, cv2, KDL, MuJoCo, …) is missing would let a
+# claim of verification silently not run. When CI is set (CI=true / 1 / yes, as CI services do),
+# every skip — a test's own `pytest.skip`, a `skipif`, or a module-level `importorskip` during
+# collection — is reported as a failure naming the reason. Locally skips stay skips.
+def ci_requires_everything() -> bool:
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no", "off")
+
+
+def _skip_reason(report) -> str:
+    longrepr = report.longrepr
+    if isinstance(longrepr, tuple) and len(longrepr) == 3:
+        return str(longrepr[2])
+    return str(longrepr)
+
+
+def _fail_skip(report, where: str):
+    reason = _skip_reason(report)
+    report.outcome = "failed"
+    report.longrepr = f"skipped {where} while CI is set (a skip in CI is a failure): {reason}"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if ci_requires_everything() and report.skipped and not hasattr(report, "wasxfail"):
+        _fail_skip(report, f"test {item.nodeid}")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    outcome = yield
+    report = outcome.get_result()
+    if ci_requires_everything() and report.skipped:
+        _fail_skip(report, f"module {collector.nodeid}")

@@ -80,10 +80,26 @@ def test_load_set_and_cleared(pin_panda):
     assert np.array_equal(dyn.gravity, g0)
 
 
-def test_python_example_runs():
+def _printed_vector(out: str, label: str) -> np.ndarray:
+    line = next(ln for ln in out.splitlines() if ln.startswith(label))
+    return np.array([float(x) for x in line[len(label):].strip(" []").split()])
+
+
+def test_python_example_runs(pin_panda):
+    """The example's printed g(q) and flange position equal Pinocchio's at the example's pose
+    (to the 4 printed decimals), not numbers copied from teleskill's own output."""
     out = subprocess.run([sys.executable, str(REPO / "python" / "examples" / "01_dynamics.py")],
                          capture_output=True, text=True, check=True).stdout
-    assert "g(q): [ 0.     -3.9878 -0.644  22.021" in out
+    pm, pd, fid = pin_panda
+    q = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+    g = pin.computeGeneralizedGravity(pm, pd, q)
+    pin.framesForwardKinematics(pm, pd, q)
+    p = pd.oMf[fid].translation
+    printed_g = _printed_vector(out, "g(q):")
+    printed_p = _printed_vector(out, "flange position:")
+    assert printed_g.shape == (7,) and printed_p.shape == (3,)
+    assert np.max(np.abs(printed_g - g)) <= 0.6e-4, (printed_g, g)
+    assert np.max(np.abs(printed_p - p)) <= 0.6e-4, (printed_p, p)
 
 
 def test_controller_and_simulator_from_python():

@@ -8,7 +8,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-teleskill = pytest.importorskip("teleskill")
+import teleskill  # noqa: E402  (a missing binding is an error, never a skip)
 from teleskill import TeleskillError, lib  # noqa: E402
 
 signal = pytest.importorskip("scipy.signal")
