@@ -2228,8 +2228,9 @@ tsk_status tsk_dynamics_quantity_shape(const tsk_dynamics *dynamics,
  * Copies `quantity` (a `tsk_quantity`) into `out`, which holds `len` = rows·cols doubles, in
  * `layout` (a `tsk_layout`). Values are those of the last call, which must have computed them:
  * the pipeline gives everything but TSK_TAU, inverse dynamics gives TSK_TAU and the tip pose,
- * forward kinematics the tip pose; anything else (or anything after a failed call) gives
- * TSK_ERR_NOT_COMPUTED, never a mix of old and new values.
+ * forward kinematics the tip pose; anything else gives TSK_ERR_NOT_COMPUTED, never a mix of
+ * old and new values. A call rejected for its arguments (TSK_ERR_SIZE_MISMATCH,
+ * TSK_ERR_NON_FINITE: nothing was written) leaves the earlier results readable.
  */
 tsk_status tsk_dynamics_get(const tsk_dynamics *dynamics,
                             int32_t quantity,

@@ -80,11 +80,14 @@ class Model:
         _check(lib.tsk_model_set_load(self._h, float(mass), _ptr(c), _ptr(np.ascontiguousarray(i))))
 
 
+# Quantity names are the C ABI's `tsk_quantity` names in lower case (TSK_MASS_MATRIX →
+# "mass_matrix"), the same keys `teleskill dynamics` writes; the short names of earlier versions
+# stay readable as aliases.
 _QUANTITIES = {
     "mass_matrix": "TSK_MASS_MATRIX",
-    "gravity": "TSK_GRAVITY_TORQUE",
-    "coriolis": "TSK_CORIOLIS_TORQUE",
-    "jacobian": "TSK_JACOBIAN_BASE",
+    "gravity_torque": "TSK_GRAVITY_TORQUE",
+    "coriolis_torque": "TSK_CORIOLIS_TORQUE",
+    "jacobian_base": "TSK_JACOBIAN_BASE",
     "jacobian_ee": "TSK_JACOBIAN_EE",
     "jdot_qdot": "TSK_JDOT_QDOT",
     "task_inertia": "TSK_TASK_INERTIA",
@@ -92,9 +95,19 @@ _QUANTITIES = {
     "nullspace_t": "TSK_NULLSPACE_T",
     "task_coriolis": "TSK_TASK_CORIOLIS",
     "task_gravity": "TSK_TASK_GRAVITY",
-    "tip_pose": "TSK_O_T_TIP",
+    "o_t_tip": "TSK_O_T_TIP",
     "tau": "TSK_TAU",
 }
+_ALIASES = {"gravity": "gravity_torque", "coriolis": "coriolis_torque", "jacobian": "jacobian_base",
+            "tip_pose": "o_t_tip"}
+
+
+def _quantity_code(name: str):
+    canonical = _ALIASES.get(name, name)
+    if canonical not in _QUANTITIES:
+        raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER), f"unknown dynamics quantity {name!r} (known: {', '.join(_QUANTITIES)}; "
+                             f"aliases: {', '.join(f'{a}={c}' for a, c in _ALIASES.items())})")
+    return getattr(lib, _QUANTITIES[canonical])
 
 
 class Dynamics:
@@ -142,7 +155,11 @@ class Dynamics:
                 "condition_task_inverse": m.condition_task_inverse}
 
     def get(self, name: str) -> np.ndarray:
-        code = getattr(lib, _QUANTITIES[name])
+        """The quantity `name` (see `Dynamics.quantities`) from the last computation, as a copy.
+        A quantity the last successful call did not compute raises TeleskillError naming it;
+        a failed call leaves the earlier results readable (the C ABI writes outputs only on
+        success)."""
+        code = _quantity_code(name)
         rows, cols = ffi.new("size_t *"), ffi.new("size_t *")
         _check(lib.tsk_dynamics_quantity_shape(self._h, code, rows, cols))
         out = np.empty((rows[0], cols[0]), dtype=np.float64)
@@ -155,7 +172,13 @@ class Dynamics:
         _check(lib.tsk_dynamics_conditioning(self._h, c))
         return bool(c.damped)
 
+    #: the quantity names `get` and attribute access accept (C `tsk_quantity` names, lower case)
+    quantities = tuple(_QUANTITIES)
+
     def __getattr__(self, name: str):
-        if name in _QUANTITIES:
+        if name in _QUANTITIES or name in _ALIASES:
             return self.get(name)
-        raise AttributeError(name)
+        raise AttributeError(f"'Dynamics' object has no attribute {name!r} (quantities: {', '.join(_QUANTITIES)})")
+
+    def __dir__(self):
+        return sorted(set(super().__dir__()) | set(_QUANTITIES) | set(_ALIASES))

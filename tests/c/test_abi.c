@@ -85,8 +85,12 @@ int main(void) {
     CHECK(tsk_dynamics_inverse_dynamics(fresh, probe_model, READY, z7, z7, 7) == TSK_OK);
     CHECK(tsk_dynamics_get(fresh, TSK_TAU, TSK_ROW_MAJOR, tau7, 7) == TSK_OK && fabs(tau7[3]) > 1.0);
     CHECK(tsk_dynamics_get(fresh, TSK_MASS_MATRIX, TSK_ROW_MAJOR, m49, 49) == TSK_ERR_NOT_COMPUTED);
+    /* a call rejected for its arguments writes nothing: the earlier results stay readable */
+    double tau_again[7];
     CHECK(tsk_dynamics_pipeline(fresh, probe_model, qnan7, 7, z7, 7) == TSK_ERR_NON_FINITE);
-    CHECK(tsk_dynamics_get(fresh, TSK_O_T_TIP, TSK_ROW_MAJOR, t16, 16) == TSK_ERR_NOT_COMPUTED);
+    CHECK(tsk_dynamics_pipeline(fresh, probe_model, READY, 6, z7, 7) == TSK_ERR_SIZE_MISMATCH);
+    CHECK(tsk_dynamics_get(fresh, TSK_TAU, TSK_ROW_MAJOR, tau_again, 7) == TSK_OK && memcmp(tau_again, tau7, sizeof tau7) == 0);
+    CHECK(tsk_dynamics_get(fresh, TSK_MASS_MATRIX, TSK_ROW_MAJOR, m49, 49) == TSK_ERR_NOT_COMPUTED);
     tsk_task_conditioning tc;
     CHECK(tsk_dynamics_conditioning(fresh, &tc) == TSK_ERR_NOT_COMPUTED);
     CHECK(strcmp(tsk_status_str(TSK_ERR_NOT_COMPUTED), "unknown status") != 0);

@@ -72,7 +72,7 @@ def kdl_peer(workdir) -> Path:
 
 
 def kdl_dynamics(exe: Path, urdf: Path, root: str, tip: str, cases):
-    """Runs the KDL peer; returns [{M, g, c, J, T_tip}] per case."""
+    """Runs the KDL peer; returns [{mass_matrix, gravity_torque, coriolis_torque, jacobian_base, o_t_tip}] per case."""
     text = "\n".join(" ".join(f"{x:.17g}" for x in [*q, *dq]) for q, dq in cases) + "\n"
     proc = subprocess.run([str(exe), str(urdf), root, tip], input=text, capture_output=True, text=True, check=True)
     lines = proc.stdout.split("\n")
@@ -80,8 +80,8 @@ def kdl_dynamics(exe: Path, urdf: Path, root: str, tip: str, cases):
     out = []
     for k in range(len(cases)):
         block = {ln.split()[0]: np.array(list(map(float, ln.split()[1:]))) for ln in lines[1 + 5 * k: 6 + 5 * k]}
-        out.append(dict(M=block["M"].reshape(n, n), g=block["g"], c=block["c"], J=block["J"].reshape(6, n),
-                        T_tip=block["T"].reshape(4, 4)))
+        out.append(dict(mass_matrix=block["M"].reshape(n, n), gravity_torque=block["g"], coriolis_torque=block["c"],
+                        jacobian_base=block["J"].reshape(6, n), o_t_tip=block["T"].reshape(4, 4)))
     return out
 
 

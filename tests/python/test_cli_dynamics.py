@@ -19,10 +19,10 @@ def test_main_job_prints_ready_pose_dynamics():
 
 def test_output_shape(workdir):
     out = teleskill_dynamics(["--builtin", "panda"], [(np.zeros(7) + 0.1, np.zeros(7))], workdir, "shape")[0]
-    assert out["M"].shape == (7, 7) and out["J"].shape == (6, 7) and out["Lambda"].shape == (6, 6)
-    assert out["Jbar"].shape == (7, 6) and out["Nt"].shape == (7, 7) and out["T_tip"].shape == (4, 4)
-    assert out["g"].shape == (7,) and out["c"].shape == (7,)
-    assert np.allclose(out["T_tip"][3], [0, 0, 0, 1])
+    assert out["mass_matrix"].shape == (7, 7) and out["jacobian_base"].shape == (6, 7) and out["task_inertia"].shape == (6, 6)
+    assert out["jbar"].shape == (7, 6) and out["nullspace_t"].shape == (7, 7) and out["o_t_tip"].shape == (4, 4)
+    assert out["gravity_torque"].shape == (7,) and out["coriolis_torque"].shape == (7,)
+    assert np.allclose(out["o_t_tip"][3], [0, 0, 0, 1])
 
 
 def write(workdir, name, text):
@@ -82,3 +82,38 @@ def test_bench_dynamics_prints_json():
     report = json.loads(proc.stdout)
     for key in ("mass_matrix", "nonlinear_effects", "jacobian", "pipeline"):
         assert report[key] > 0
+
+
+@pytest.mark.parametrize("cases_text, key", [
+    ('[{"q": [0,0,0,0,0,0,0], "qd": [1,0,0,0,0,0,0]}]', "qd"),
+    ('[{"q": [0,0,0,0,0,0,0], "ddq": [0,0,0,0,0,0,0]}]', "ddq"),
+    ('[{"Q": [0,0,0,0,0,0,0]}]', "Q"),
+])
+def test_unknown_case_key_is_an_error(workdir, cases_text, key):
+    """A typo in a case ("qd" for "dq") must not silently mean zero velocity."""
+    cases = write(workdir, "typo_cases.json", cases_text)
+    out = workdir / "never_written.json"
+    out.unlink(missing_ok=True)
+    proc = run_teleskill("dynamics", "--builtin", "panda", "--cases", cases, "--out", out, check=False)
+    assert proc.returncode != 0
+    assert f'unknown key "{key}"' in proc.stderr and "accepted: q, dq" in proc.stderr, proc.stderr
+    assert not out.exists()
+
+
+def test_output_names_are_the_c_quantity_names(workdir):
+    """The report's matrix keys are the C ABI's tsk_quantity names in lower case — the names
+    Python's Dynamics reads by — so one vocabulary serves CLI, C and Python."""
+    import re
+    import teleskill
+    header = (teleskill.__file__.rsplit("/", 1)[0] + "/teleskill.h")
+    text = open(header).read()
+    end = text.index("} tsk_quantity;")
+    enum = text[text.rindex("typedef enum {", 0, end):end]
+    c_names = {n.lower() for n in re.findall(r"TSK_([A-Z_]+) = \d+", enum)} - {"tau"}
+    assert len(c_names) == 12, c_names
+    out = teleskill_dynamics(["--builtin", "panda"], [(np.zeros(7) + 0.1, np.zeros(7))], workdir, "names")[0]
+    assert c_names <= set(out), c_names - set(out)
+    dyn = teleskill.Dynamics(teleskill.Model.panda())
+    dyn.pipeline(np.zeros(7) + 0.1, np.zeros(7))
+    for name in c_names:
+        assert np.allclose(getattr(dyn, name), out[name], rtol=0, atol=1e-12), name

@@ -23,7 +23,7 @@ def strip_fingers(urdf_text: str) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def compare(ours, ref, keys=("M", "g", "c", "J", "T_tip"), tol=1e-12):
+def compare(ours, ref, keys=("mass_matrix", "gravity_torque", "coriolis_torque", "jacobian_base", "o_t_tip"), tol=1e-12):
     worst = {}
     for i, (o, r) in enumerate(zip(ours, ref)):
         for k in keys:
@@ -72,6 +72,6 @@ def test_mixed_joint_robot_matches_kdl_and_pinocchio(seed, kdl_peer, workdir):
         g = pin.computeGeneralizedGravity(model, data, qp)
         c = pin.nonLinearEffects(model, data, qp, dq) - g
         J = pin.computeFrameJacobian(model, data, qp, fid, pin.LOCAL_WORLD_ALIGNED)
-        for k, ref in (("M", M), ("g", g), ("c", c), ("J", J)):
+        for k, ref in (("mass_matrix", M), ("gravity_torque", g), ("coriolis_torque", c), ("jacobian_base", J)):
             err = float(np.max(np.abs(o[k] - ref)))
             assert err <= 1e-12, f"seed {seed} case {i} {k} vs Pinocchio: {err:.3g}"

@@ -44,8 +44,8 @@ def pin_reference(pin_model, q, dq):
     Nt = np.eye(len(q)) - J.T @ Jbar.T
     mu = Jbar.T @ c - Lam @ jdot_qdot
     p = Jbar.T @ g
-    return dict(M=M, g=g, c=c, J=J, J_ee=J_local, T_tip=T, Jdot_qdot=jdot_qdot, Lambda=Lam, Jbar=Jbar, Nt=Nt,
-                mu=mu, p=p, cond=np.linalg.cond(A))
+    return dict(mass_matrix=M, gravity_torque=g, coriolis_torque=c, jacobian_base=J, jacobian_ee=J_local, o_t_tip=T, jdot_qdot=jdot_qdot, task_inertia=Lam, jbar=Jbar, nullspace_t=Nt,
+                task_coriolis=mu, task_gravity=p, cond=np.linalg.cond(A))
 
 
 def make_cases(pin_model):
@@ -94,21 +94,21 @@ def test_matches_pinocchio(which, urdf_out, builtin_out, refs, cases):
     worst = {}
     for i, (o, r) in enumerate(zip(out, refs)):
         assert not o["damped"], f"case {i}: damping unexpectedly active (cond {r['cond']:.3g})"
-        for key in ("M", "g", "c", "J", "J_ee", "T_tip", "Jdot_qdot"):
+        for key in ("mass_matrix", "gravity_torque", "coriolis_torque", "jacobian_base", "jacobian_ee", "o_t_tip", "jdot_qdot"):
             err = max_abs(o[key], r[key])
             worst[key] = max(worst.get(key, 0.0), err)
-            tol = 1e-12 if key != "Jdot_qdot" else 1e-11
+            tol = 1e-12 if key != "jdot_qdot" else 1e-11
             assert err <= tol, f"case {i} {key}: |Δ| = {err:.3g}"
-        for key in ("Lambda", "Jbar", "mu", "p"):
+        for key in ("task_inertia", "jbar", "task_coriolis", "task_gravity"):
             rel = max_abs(o[key], r[key]) / max(1.0, float(np.max(np.abs(r[key]))))
             worst[key] = max(worst.get(key, 0.0), rel)
             assert rel <= 1e-9, f"case {i} {key}: relative |Δ| = {rel:.3g} (cond {r['cond']:.3g})"
-        sv = np.linalg.svd(r["J"], compute_uv=False)
-        assert abs(o["sigma_min_J"] - sv.min()) <= 1e-9 * sv.max(), f"case {i} sigma_min"
+        sv = np.linalg.svd(r["jacobian_base"], compute_uv=False)
+        assert abs(o["sigma_min_jacobian"] - sv.min()) <= 1e-9 * sv.max(), f"case {i} sigma_min"
         assert abs(o["manipulability"] - np.prod(sv)) <= 1e-12 + 1e-7 * np.prod(sv), f"case {i} manipulability"
-        assert abs(o["cond_JMinvJt"] / r["cond"] - 1) <= 1e-5, f"case {i} cond"
-        err = max_abs(o["Nt"], r["Nt"])
-        worst["Nt"] = max(worst.get("Nt", 0.0), err)
+        assert abs(o["condition_task_inverse"] / r["cond"] - 1) <= 1e-5, f"case {i} cond"
+        err = max_abs(o["nullspace_t"], r["nullspace_t"])
+        worst["nullspace_t"] = max(worst.get("nullspace_t", 0.0), err)
         assert err <= 1e-8, f"case {i} Nt: |Δ| = {err:.3g}"
     print(f"\n{which}: worst errors vs Pinocchio: " + ", ".join(f"{k} {v:.2e}" for k, v in worst.items()))
 
@@ -120,9 +120,9 @@ def test_near_singular_cases_are_near_singular(refs):
 
 def test_builtin_equals_urdf(urdf_out, builtin_out):
     for o, b in zip(urdf_out, builtin_out):
-        for key in ("M", "g", "c", "J", "T_tip", "Jdot_qdot"):
+        for key in ("mass_matrix", "gravity_torque", "coriolis_torque", "jacobian_base", "o_t_tip", "jdot_qdot"):
             assert max_abs(o[key], b[key]) <= 1e-12, key
-        for key in ("Lambda", "Jbar", "Nt"):
+        for key in ("task_inertia", "jbar", "nullspace_t"):
             assert max_abs(o[key], b[key]) / max(1.0, float(np.max(np.abs(o[key])))) <= 1e-9, key
 
 
@@ -131,16 +131,16 @@ def test_singular_pose_is_damped_and_finite(workdir, pin_model):
     ref = pin_reference(pin_model, SINGULAR, np.zeros(7))
     assert ref["cond"] > 1e10
     assert out["damped"] is True and out["damping"] > 0
-    for key in ("Lambda", "Jbar", "Nt", "mu", "p"):
+    for key in ("task_inertia", "jbar", "nullspace_t", "task_coriolis", "task_gravity"):
         assert np.all(np.isfinite(out[key])), key
     # damping bounds the effective inertia by about 1/threshold (1e7)
-    assert np.max(np.abs(out["Lambda"])) < 2e7
+    assert np.max(np.abs(out["task_inertia"])) < 2e7
     # away from the singular direction Λ still maps like the exact one: J·J̄ stays a projector-like
     # matrix with eigenvalues in [0, 1]
-    JJbar = out["J"] @ out["Jbar"]
+    JJbar = out["jacobian_base"] @ out["jbar"]
     eig = np.linalg.eigvals(JJbar).real
     assert eig.min() > -1e-9 and eig.max() < 1 + 1e-9
-    assert out["sigma_min_J"] < 1e-4
+    assert out["sigma_min_jacobian"] < 1e-4
 
 
 def test_damping_is_continuous(workdir):
@@ -150,7 +150,7 @@ def test_damping_is_continuous(workdir):
     out = teleskill_dynamics(["--builtin", "panda"], [(q, np.zeros(7)) for q in qs], workdir, "continuity")
     damped = [o["damped"] for o in out]
     assert not damped[0] and damped[-1], "the path must cross the damping threshold"
-    norms = np.array([np.linalg.norm(o["Lambda"]) for o in out])
+    norms = np.array([np.linalg.norm(o["task_inertia"]) for o in out])
     steps = np.abs(np.diff(np.log(norms)))
     # a log-spaced path gives log-smooth growth; a switch-induced jump would show as an outlier
     assert steps.max() < 0.5, steps.max()

@@ -241,7 +241,8 @@ def test_frames_limits_metrics_and_urdf_string_match_pinocchio(panda_urdf, pin_p
 
 def test_only_what_the_last_call_computed_is_readable():
     """A workspace never hands out a mix of old and new values: after inverse dynamics only τ
-    and the poses are readable, after a failed call nothing."""
+    and the poses are readable; a call rejected for its arguments wrote nothing, so the earlier
+    results stay readable and unchanged."""
     dyn = teleskill.Dynamics(teleskill.Model.panda())
     q = np.array([0.1, -0.3, 0.2, -2.0, 0.1, 1.8, 0.5])
     with pytest.raises(teleskill.TeleskillError, match="not computed"):
@@ -253,7 +254,36 @@ def test_only_what_the_last_call_computed_is_readable():
         dyn.mass_matrix
     bad = q.copy()
     bad[0] = np.nan
+    pose = dyn.tip_pose
     with pytest.raises(teleskill.TeleskillError):
         dyn.pipeline(bad, np.zeros(7))
+    assert np.array_equal(dyn.tip_pose, pose)
     with pytest.raises(teleskill.TeleskillError, match="not computed"):
-        dyn.tip_pose
+        dyn.mass_matrix
+
+
+def test_dynamics_names_discoverable_and_errors_clear():
+    """Quantities readable by name are listed by dir(); an unknown name raises an error naming the
+    known ones; a call rejected for its arguments leaves the earlier results readable (it wrote
+    nothing), and they still equal the values of the last successful call."""
+    model = teleskill.Model.panda()
+    dyn = teleskill.Dynamics(model)
+    names = set(dir(dyn))
+    for q in ("mass_matrix", "gravity_torque", "coriolis_torque", "jacobian_base", "jacobian_ee", "jdot_qdot",
+              "task_inertia", "jbar", "nullspace_t", "task_coriolis", "task_gravity", "o_t_tip", "tau"):
+        assert q in names and q in dyn.quantities
+    with pytest.raises(teleskill.TeleskillError, match="unknown dynamics quantity 'Lambda'.*task_inertia"):
+        dyn.get("Lambda")
+    with pytest.raises(AttributeError, match="no attribute 'Lambda'.*task_inertia"):
+        dyn.Lambda  # noqa: B018
+    q = np.array([0.1, -0.3, 0.2, -2.0, 0.1, 1.8, 0.5])
+    dyn.pipeline(q, np.zeros(7))
+    lam = dyn.task_inertia
+    assert np.array_equal(dyn.gravity, dyn.gravity_torque)  # the legacy alias reads the same quantity
+    bad = q.copy()
+    bad[2] = np.nan
+    with pytest.raises(teleskill.TeleskillError, match="NaN or infinity"):
+        dyn.pipeline(bad, np.zeros(7))
+    with pytest.raises(teleskill.TeleskillError):
+        dyn.pipeline(q[:6], np.zeros(7))
+    assert np.array_equal(dyn.task_inertia, lam)

@@ -70,6 +70,12 @@ usage:
   teleskill bench control                       median step times (JSON)
 ";
 
+const SERVE_USAGE: &str = "usage: teleskill control serve [--config CFG.json]
+
+Lock-step controller over stdin/stdout on the built-in Panda: one JSON object per input line,
+one JSON reply per line (protocol: docs/control-serve.md).
+  --config CFG.json   controller configuration (the schema ControllerConfig.to_dict() writes)";
+
 pub fn run(argv: &[String]) -> Result<(), String> {
     match argv.first().map(String::as_str) {
         Some("serve") => serve(&argv[1..]),
@@ -242,7 +248,7 @@ fn finite_or_null(v: f64) -> Value {
 }
 
 fn serve(argv: &[String]) -> Result<(), String> {
-    let args = Args::parse(argv, &["config"])?;
+    let args = Args::parse_with_help(argv, &["config"], SERVE_USAGE)?;
     let (cfg, bridge_cfg) = load_config(&args)?;
     let model = panda();
     let period = cfg.period;

@@ -25,7 +25,8 @@ pub fn run(argv: &[String]) -> Result<(), String> {
         Some("fit") => fit(&argv[1..]),
         Some("rollout") => rollout(&argv[1..]),
         Some("sequence") => sequence(&argv[1..]),
-        Some("help") | Some("--help") | None => Err(USAGE.into()),
+        Some("help") | Some("--help") | Some("-h") => Err(crate::args::help(USAGE)),
+        None => Err(USAGE.into()),
         Some(other) => Err(format!("unknown dmp command '{other}'\n{USAGE}")),
     }
 }

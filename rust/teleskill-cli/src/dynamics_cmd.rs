@@ -9,6 +9,21 @@ use teleskill::panda::{self, Q_READY};
 use teleskill::urdf::{load_chain_file, ChainOptions};
 use teleskill::RobotModel;
 
+const USAGE: &str = "usage: teleskill dynamics (--urdf FILE --tip FRAME [--lock JOINT=VALUE]... | --builtin panda)
+                          --cases CASES.json --out OUT.json
+
+Evaluates the dynamics of a model at every case and writes one JSON report.
+  --urdf FILE          URDF robot description (the chain from its root to --tip is used)
+  --tip FRAME          tip link or frame name of the chain
+  --lock JOINT=VALUE   lock a joint at VALUE [rad or m] (repeatable)
+  --builtin panda      the built-in Franka Panda instead of a URDF
+  --cases CASES.json   [{\"q\": [nq], \"dq\": [nq]}, ...]; dq defaults to zeros; other keys are errors
+  --out OUT.json       {\"model\", \"tip\", \"nq\", \"cases\": [{...}]} with, per case, the C ABI's tsk_quantity
+                       names: mass_matrix, gravity_torque, coriolis_torque, jacobian_base, jacobian_ee,
+                       jdot_qdot, task_inertia, jbar, nullspace_t, task_coriolis, task_gravity, o_t_tip
+                       (matrices as row-major nested lists), plus damped, damping,
+                       min_eigenvalue_estimate, sigma_min_jacobian, manipulability, condition_task_inverse";
+
 /// Row-major nested list of any nalgebra matrix.
 fn rows<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(m: &Matrix<f64, R, C, S>) -> Value {
     Value::Array((0..m.nrows()).map(|r| Value::Array((0..m.ncols()).map(|c| json!(m[(r, c)])).collect())).collect())
@@ -41,10 +56,28 @@ fn load_model(args: &Args) -> Result<RobotModel, String> {
 /// One case: (q, q̇).
 type Case = (Vec<f64>, Vec<f64>);
 
+/// Keys a case object may hold; any other key is an error (a typo such as "qd" must not
+/// silently mean zero velocity).
+const CASE_KEYS: &[&str] = &["q", "dq"];
+
+/// Rejects keys of a JSON object outside `accepted`, naming the key and the accepted ones.
+pub fn reject_unknown_keys(obj: &serde_json::Map<String, Value>, accepted: &[&str], what: &str) -> Result<(), String> {
+    match obj.keys().find(|k| !accepted.contains(&k.as_str())) {
+        Some(k) => Err(format!("{what}: unknown key \"{k}\" (accepted: {})", accepted.join(", "))),
+        None => Ok(()),
+    }
+}
+
+/// At most this many cases per file (each case's report is a few kB of JSON).
+pub const MAX_CASES: usize = 1_000_000;
+
 fn read_cases(path: &str, nq: usize) -> Result<Vec<Case>, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?;
     let value: Value = serde_json::from_str(&text).map_err(|e| format!("{path}: not valid JSON: {e}"))?;
     let list = value.as_array().ok_or_else(|| format!("{path}: expected a JSON array of cases"))?;
+    if list.len() > MAX_CASES {
+        return Err(format!("{path}: {} cases, at most {MAX_CASES} per file", list.len()));
+    }
     let number_list = |case: &Value, key: &str, i: usize| -> Result<Vec<f64>, String> {
         let arr = match case.get(key) {
             None if key == "dq" => return Ok(vec![0.0; nq]),
@@ -63,13 +96,17 @@ fn read_cases(path: &str, nq: usize) -> Result<Vec<Case>, String> {
     };
     list.iter()
         .enumerate()
-        .map(|(i, case)| Ok((number_list(case, "q", i)?, number_list(case, "dq", i)?)))
+        .map(|(i, case)| {
+            let obj = case.as_object().ok_or_else(|| format!("{path}: case {i} is not an object"))?;
+            reject_unknown_keys(obj, CASE_KEYS, &format!("{path}: case {i}"))?;
+            Ok((number_list(case, "q", i)?, number_list(case, "dq", i)?))
+        })
         .collect()
 }
 
 /// `teleskill dynamics …`: evaluates every case and writes the JSON report.
 pub fn run(argv: &[String]) -> Result<(), String> {
-    let args = Args::parse(argv, &["urdf", "tip", "lock", "builtin", "cases", "out"])?;
+    let args = Args::parse_with_help(argv, &["urdf", "tip", "lock", "builtin", "cases", "out"], USAGE)?;
     let model = load_model(&args)?;
     let cases = read_cases(args.require("cases")?, model.nq())?;
     let out_path = args.require("out")?;
@@ -80,25 +117,27 @@ pub fn run(argv: &[String]) -> Result<(), String> {
         dynamics::pipeline(&model, &mut data, q, dq).map_err(|e| format!("case {i}: {e}"))?;
         data.jacobian_end_effector(&mut jee);
         let metrics = dynamics::singularity_metrics(&data);
+        // keys are the C ABI's tsk_quantity names in lower case (TSK_MASS_MATRIX → "mass_matrix"),
+        // the same names Python's Dynamics uses
         results.push(json!({
-            "M": rows(&data.mass_matrix),
-            "g": vector(&data.gravity_torque),
-            "c": vector(&data.coriolis_torque),
-            "J": rows(&data.jacobian.matrix),
-            "J_ee": rows(&jee.matrix),
-            "Jdot_qdot": vector(&data.jdot_qdot),
-            "Lambda": rows(&data.task_inertia),
-            "Jbar": rows(&data.jbar),
-            "Nt": rows(&data.nullspace_t),
-            "mu": vector(&data.task_coriolis),
-            "p": vector(&data.task_gravity),
-            "T_tip": rows(&data.o_t_tip.to_homogeneous()),
+            "mass_matrix": rows(&data.mass_matrix),
+            "gravity_torque": vector(&data.gravity_torque),
+            "coriolis_torque": vector(&data.coriolis_torque),
+            "jacobian_base": rows(&data.jacobian.matrix),
+            "jacobian_ee": rows(&jee.matrix),
+            "jdot_qdot": vector(&data.jdot_qdot),
+            "task_inertia": rows(&data.task_inertia),
+            "jbar": rows(&data.jbar),
+            "nullspace_t": rows(&data.nullspace_t),
+            "task_coriolis": vector(&data.task_coriolis),
+            "task_gravity": vector(&data.task_gravity),
+            "o_t_tip": rows(&data.o_t_tip.to_homogeneous()),
             "damped": data.conditioning.damped,
             "damping": data.conditioning.damping,
             "min_eigenvalue_estimate": data.conditioning.min_eigenvalue_estimate,
-            "sigma_min_J": metrics.sigma_min_jacobian,
+            "sigma_min_jacobian": metrics.sigma_min_jacobian,
             "manipulability": metrics.manipulability,
-            "cond_JMinvJt": if metrics.condition_task_inverse.is_finite() { json!(metrics.condition_task_inverse) } else { Value::Null },
+            "condition_task_inverse": if metrics.condition_task_inverse.is_finite() { json!(metrics.condition_task_inverse) } else { Value::Null },
         }));
     }
     let report = json!({ "model": model.name, "tip": model.tip_frame().name, "nq": model.nq(), "cases": results });

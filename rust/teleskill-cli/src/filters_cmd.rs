@@ -27,6 +27,8 @@ const METRICS_USAGE: &str = "usage:
   teleskill metrics ultrasound --width L --centre-x R   (thesis eq 8.1)
   teleskill metrics thickness --in HEIGHTS.csv          (first column)";
 
+const TLX_FLAGS: &[&str] = &["scale", "desired-force", "force-column", "json"];
+
 fn err<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
@@ -40,7 +42,9 @@ pub fn run_metrics(argv: &[String]) -> Result<(), String> {
         Some("mask") => mask(&argv[1..]),
         Some("ultrasound") => ultrasound(&argv[1..]),
         Some("thickness") => thickness(&argv[1..]),
-        _ => Err(format!("metrics needs a subcommand\n{METRICS_USAGE}")),
+        Some("help") | Some("--help") | Some("-h") => Err(crate::args::help(METRICS_USAGE)),
+        Some(other) => Err(format!("unknown metrics subcommand '{other}'\n{METRICS_USAGE}")),
+        None => Err(format!("metrics needs a subcommand\n{METRICS_USAGE}")),
     }
 }
 
@@ -105,8 +109,11 @@ fn fmt_summary(s: &Summary) -> String {
 }
 
 fn tlx(argv: &[String]) -> Result<(), String> {
+    if argv.first().is_some_and(|a| crate::args::is_help_flag(a)) {
+        return Args::parse_with_help(argv, TLX_FLAGS, METRICS_USAGE).map(|_| ());
+    }
     let file = argv.first().filter(|a| !a.starts_with("--")).ok_or_else(|| format!("metrics tlx needs FILE.csv\n{METRICS_USAGE}"))?;
-    let args = Args::parse(&argv[1..], &["scale", "desired-force", "force-column", "json"])?;
+    let args = Args::parse_with_help(&argv[1..], TLX_FLAGS, METRICS_USAGE)?;
     let scale: f64 = args.get("scale").map_or(Ok(THESIS_TLX_SCALE_MAX), str::parse).map_err(|_| "--scale must be a number")?;
     let desired: Option<f64> = args.get("desired-force").map(str::parse).transpose().map_err(|_| "--desired-force must be a number")?;
     let force_column = args.get("force-column").unwrap_or("fz");
@@ -244,7 +251,7 @@ fn run_kalman<const NX: usize>(model: KalmanModel<NX, 6>, spec: &Value, input: &
 
 /// Hidden peer-test entry: `metrics filter --spec SPEC.json --in X.csv --out Y.csv`.
 fn filter(argv: &[String]) -> Result<(), String> {
-    let args = Args::parse(argv, &["spec", "in", "out"])?;
+    let args = Args::parse_with_help(argv, &["spec", "in", "out"], METRICS_USAGE)?;
     let spec_path = args.require("spec")?;
     let spec: Value = serde_json::from_str(&std::fs::read_to_string(spec_path).map_err(|e| format!("{spec_path}: {e}"))?).map_err(|e| format!("{spec_path}: {e}"))?;
     let input = read_numeric_csv(args.require("in")?)?;
@@ -375,7 +382,7 @@ fn points2(rows: &[Vec<f64>], first: usize, what: &str) -> Result<Vec<[f64; 2]>,
 }
 
 fn homography(argv: &[String]) -> Result<(), String> {
-    let args = Args::parse(argv, &["in"])?;
+    let args = Args::parse_with_help(argv, &["in"], METRICS_USAGE)?;
     let rows = read_numeric_csv(args.require("in")?)?;
     let src = points2(&rows, 0, "homography")?;
     let dst = points2(&rows, 2, "homography")?;
@@ -399,7 +406,7 @@ fn parse_list(text: &str, n: usize, flag: &str) -> Result<Vec<f64>, String> {
 /// (0,500), (500,500), (500,0)) the contour is first mapped to table metres (thesis §6.3.1:
 /// 500 px ↔ 12.5 cm), and `--circle` is then in metres too.
 fn contour(argv: &[String]) -> Result<(), String> {
-    let args = Args::parse(argv, &["in", "circle", "markers"])?;
+    let args = Args::parse_with_help(argv, &["in", "circle", "markers"], METRICS_USAGE)?;
     let rows = read_numeric_csv(args.require("in")?)?;
     let mut pts = points2(&rows, 0, "contour")?;
     if let Some(m) = args.get("markers") {
@@ -421,7 +428,7 @@ fn contour(argv: &[String]) -> Result<(), String> {
 }
 
 fn mask(argv: &[String]) -> Result<(), String> {
-    let args = Args::parse(argv, &["in", "width", "height"])?;
+    let args = Args::parse_with_help(argv, &["in", "width", "height"], METRICS_USAGE)?;
     let path = args.require("in")?;
     let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
     let w: usize = args.require("width")?.parse().map_err(|_| "--width must be an integer")?;
@@ -432,7 +439,7 @@ fn mask(argv: &[String]) -> Result<(), String> {
 }
 
 fn ultrasound(argv: &[String]) -> Result<(), String> {
-    let args = Args::parse(argv, &["width", "centre-x"])?;
+    let args = Args::parse_with_help(argv, &["width", "centre-x"], METRICS_USAGE)?;
     let l: f64 = args.require("width")?.parse().map_err(|_| "--width must be a number")?;
     let r: f64 = args.require("centre-x")?.parse().map_err(|_| "--centre-x must be a number")?;
     println!("{}", json!({"delta_r": ultrasound_centre_deviation(l, r).map_err(err)?}));
@@ -440,7 +447,7 @@ fn ultrasound(argv: &[String]) -> Result<(), String> {
 }
 
 fn thickness(argv: &[String]) -> Result<(), String> {
-    let args = Args::parse(argv, &["in"])?;
+    let args = Args::parse_with_help(argv, &["in"], METRICS_USAGE)?;
     let rows = read_numeric_csv(args.require("in")?)?;
     let h: Vec<f64> = rows.iter().filter_map(|r| r.first().copied()).collect();
     let t = thickness_statistics(&h).map_err(err)?;

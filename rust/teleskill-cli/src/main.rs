@@ -25,34 +25,64 @@ usage:
   teleskill control serve [--config CFG.json]   lock-step controller over stdin/stdout
   teleskill control sim             min-jerk reach in the built-in simulator
   teleskill bench (dynamics | control | dmp | filters)
+  teleskill --version               print the version
+
+Every command and subcommand answers --help (or -h) with its options.
 ";
+
+/// `teleskill bench …`: no options besides the suite name.
+fn bench(argv: &[String]) -> Result<(), String> {
+    const BENCH_USAGE: &str = "usage: teleskill bench (dynamics | control | dmp | filters)
+
+Prints median nanoseconds per call of the suite's 1 kHz calls as one JSON line.";
+    if argv.iter().any(|a| args::is_help_flag(a)) || argv.first().map(String::as_str) == Some("help") {
+        return Err(args::help(BENCH_USAGE));
+    }
+    if let Some(extra) = argv.get(1) {
+        return Err(format!("bench {}: unexpected argument '{extra}' (bench takes no options)", argv[0]));
+    }
+    match argv.first().map(String::as_str) {
+        Some("dynamics") => dynamics_cmd::bench(),
+        Some("dmp") => dmp_cmd::bench(),
+        Some("filters") => filters_cmd::bench(),
+        Some("control") => control_cmd::bench(),
+        _ => Err(format!("bench needs one of: dynamics, control, dmp, filters\n\n{BENCH_USAGE}")),
+    }
+}
 
 fn main() -> ExitCode {
     let argv: Vec<String> = std::env::args().skip(1).collect();
+    // the command words before the first option name the command in generic help texts
+    let words: Vec<&str> = argv.iter().map(String::as_str).take_while(|a| !a.starts_with('-')).collect();
+    args::set_command_path(format!("teleskill {}", words.join(" ")).trim_end().to_string());
     let result = match argv.first().map(String::as_str) {
         None => dynamics_cmd::main_job(),
         Some("dynamics") => dynamics_cmd::run(&argv[1..]),
         Some("dmp") => dmp_cmd::run(&argv[1..]),
         Some("control") => control_cmd::run(&argv[1..]),
         Some("metrics") => filters_cmd::run_metrics(&argv[1..]),
-        Some("bench") => match argv.get(1).map(String::as_str) {
-            Some("dynamics") => dynamics_cmd::bench(),
-            Some("dmp") => dmp_cmd::bench(),
-            Some("filters") => filters_cmd::bench(),
-            Some("control") => control_cmd::bench(),
-            _ => Err(format!("bench needs one of: dynamics, control, dmp, filters\n\n{USAGE}")),
-        },
+        Some("bench") => bench(&argv[1..]),
         Some("-h") | Some("--help") | Some("help") => {
             print!("{USAGE}");
+            Ok(())
+        }
+        Some("-V") | Some("--version") => {
+            println!("teleskill {}", env!("CARGO_PKG_VERSION"));
             Ok(())
         }
         Some(other) => Err(format!("unknown command '{other}'\n\n{USAGE}")),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(message) => {
-            eprintln!("teleskill: {message}");
-            ExitCode::FAILURE
-        }
+        Err(message) => match message.strip_prefix(args::HELP_MARKER) {
+            Some(help) => {
+                println!("{}", help.trim_end());
+                ExitCode::SUCCESS
+            }
+            None => {
+                eprintln!("teleskill: {message}");
+                ExitCode::FAILURE
+            }
+        },
     }
 }

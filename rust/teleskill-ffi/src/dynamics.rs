@@ -86,8 +86,9 @@ pub struct tsk_dynamics {
     ws: Workspace,
     nq: usize,
     model_id: u64,
-    /// What the last successful call left consistent (a failed call leaves nothing readable:
-    /// the core may have updated part of the workspace before failing).
+    /// What the last successful call left consistent. A call rejected for its arguments
+    /// (wrong size, non-finite value: checked before anything is written) leaves the earlier
+    /// results readable; any other failure leaves nothing readable.
     computed: Computed,
 }
 
@@ -113,10 +114,15 @@ impl Computed {
     }
 }
 
-/// Runs a computation on the workspace, recording what it leaves readable on success and
-/// nothing on failure.
+/// Runs a computation on the workspace, recording what it leaves readable: `on_success` on
+/// success; unchanged when the arguments were rejected (the core checks sizes and finiteness of
+/// q, q̇, q̈ before writing anything, so the earlier results are intact); nothing otherwise.
 fn record(h: &mut tsk_dynamics, on_success: Computed, status: tsk_status) -> tsk_status {
-    h.computed = if status == tsk_status::TSK_OK { on_success } else { Computed::Nothing };
+    h.computed = match status {
+        tsk_status::TSK_OK => on_success,
+        tsk_status::TSK_ERR_SIZE_MISMATCH | tsk_status::TSK_ERR_NON_FINITE => h.computed,
+        _ => Computed::Nothing,
+    };
     status
 }
 
@@ -349,8 +355,9 @@ fn copy_out_rotated<C: Dim, S: RawStorage<f64, nalgebra::U6, C>>(j: &Matrix<f64,
 /// Copies `quantity` (a `tsk_quantity`) into `out`, which holds `len` = rows·cols doubles, in
 /// `layout` (a `tsk_layout`). Values are those of the last call, which must have computed them:
 /// the pipeline gives everything but TSK_TAU, inverse dynamics gives TSK_TAU and the tip pose,
-/// forward kinematics the tip pose; anything else (or anything after a failed call) gives
-/// TSK_ERR_NOT_COMPUTED, never a mix of old and new values.
+/// forward kinematics the tip pose; anything else gives TSK_ERR_NOT_COMPUTED, never a mix of
+/// old and new values. A call rejected for its arguments (TSK_ERR_SIZE_MISMATCH,
+/// TSK_ERR_NON_FINITE: nothing was written) leaves the earlier results readable.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dynamics_get(dynamics: *const tsk_dynamics, quantity: i32, layout: i32, out: *mut f64, len: usize) -> tsk_status {
     guard(|| {
