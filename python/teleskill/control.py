@@ -128,6 +128,37 @@ class _View:
             out[name] = v.to_dict() if isinstance(v, _View) else v.tolist() if isinstance(v, np.ndarray) else v
         return out
 
+    def update(self, values: dict, _path: str = "") -> None:
+        """Sets fields from a dict shaped like `to_dict()` (nested dicts for sections; any
+        subset of keys). An unknown key raises TeleskillError naming it and the accepted keys;
+        nothing is written unless every key and value is valid. The same schema is read by
+        `teleskill control serve --config` and written by `teleskill control config`."""
+        staged = []
+        self._stage(values, _path, staged)
+        for view, name, value in staged:
+            setattr(view._c, name, value)
+
+    def _stage(self, values, path, staged) -> None:
+        if not isinstance(values, dict):
+            raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER), f"{path or 'config'}: expected a dict, got {type(values).__name__}")
+        types = self._types()
+        for name, value in values.items():
+            where = f"{path}.{name}" if path else name
+            t = types.get(name)
+            if t is None:
+                raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER),
+                                     f"{path or ffi.typeof(self._c).cname}: unknown key {name!r} (accepted: {', '.join(types)})")
+            if t.kind == "struct":
+                getattr(self, name)._stage(value, where, staged)
+            elif t.kind == "array":
+                if t.item.kind == "primitive" and t.item.cname in _FLOAT_CNAMES:
+                    value = [float("nan") if v is None else v for v in np.asarray(value, dtype=object).ravel(order="F").tolist()]
+                staged.append((self, name, _c_array(t, value, where)))
+            else:
+                if value is None and t.kind == "primitive" and t.cname in _FLOAT_CNAMES:
+                    value = float("nan")
+                staged.append((self, name, _c_scalar(t, value, where)))
+
     def __repr__(self):
         return f"{ffi.typeof(self._c).cname}({self.to_dict()})"
 
@@ -149,6 +180,16 @@ class ControllerConfig(_View):
         c = ffi.new("tsk_controller_config *")
         _check(lib.tsk_controller_config_default(model._h, c))
         return cls(c[0], c)
+
+    @classmethod
+    def from_dict(cls, model: Model, values: dict) -> "ControllerConfig":
+        """The defaults for `model` with `values` (the `to_dict()` schema, any subset) applied;
+        unknown keys raise TeleskillError. A `"bridge"` key (read by `teleskill control serve`
+        for its target bridge) is not part of the controller configuration: pass it to
+        `BridgeConfig` instead."""
+        cfg = cls.default(model)
+        cfg.update(values)
+        return cfg
 
 
 class SimulatorConfig(_View):

@@ -31,7 +31,7 @@ def test_control_sim_reach_summary():
 
 def test_bad_config_is_rejected_once_with_the_field_name(tmp_path):
     cfg = tmp_path / "bad.json"
-    cfg.write_text(json.dumps({"stiffness": [100, 100, -1, 10, 10, 10]}))
+    cfg.write_text(json.dumps({"impedance": {"stiffness": [100, 100, -1, 10, 10, 10]}}))
     p = run_teleskill("control", "serve", "--config", cfg, check=False, input="")
     assert p.returncode != 0
     assert "impedance.stiffness[2]" in p.stderr
@@ -40,15 +40,18 @@ def test_bad_config_is_rejected_once_with_the_field_name(tmp_path):
     assert p.returncode != 0 and "safety.tau_rate_max" in p.stderr
     cfg.write_text(json.dumps({"no_such_gain": 1}))
     p = run_teleskill("control", "serve", "--config", cfg, check=False, input="")
-    assert p.returncode != 0 and "no_such_gain" in p.stderr
+    assert p.returncode != 0 and 'unknown key "no_such_gain"' in p.stderr and "hybrid, impedance" in p.stderr, p.stderr
+    cfg.write_text(json.dumps({"impedance": {"stifness": [1] * 6}}))
+    p = run_teleskill("control", "serve", "--config", cfg, check=False, input="")
+    assert p.returncode != 0 and 'impedance: unknown key "stifness"' in p.stderr and "stiffness" in p.stderr, p.stderr
 
 
 def test_serve_replies_once_per_line_and_rate_limits_a_far_target():
     lines = []
     for k in range(50):
-        msg = {"t": k * 1e-3, "q": Q_READY, "dq": [0.0] * 7}
+        msg = {"time": k * 1e-3, "q": Q_READY, "dq": [0.0] * 7}
         if k >= 1:  # a target ~0.6 m away from the tip, re-sent every tick
-            msg["target"] = {"p": [0.8, 0.4, 0.2], "q": [0.0, 1.0, 0.0, 0.0]}
+            msg.update(target_position=[0.8, 0.4, 0.2], target_orientation=[0.0, 1.0, 0.0, 0.0])
         lines.append(json.dumps(msg))
     p = subprocess.run([teleskill_bin(), "control", "serve"], input="\n".join(lines) + "\n",
                        capture_output=True, text=True, check=True)
@@ -61,3 +64,111 @@ def test_serve_replies_once_per_line_and_rate_limits_a_far_target():
     assert replies[0]["status_name"] == "working"
     # the first line's pose is the initial target: zero error
     assert np.linalg.norm(replies[0]["pose_error"][:3]) < 1e-12
+
+
+def serve(lines, *args):
+    p = subprocess.run([teleskill_bin(), "control", "serve", *map(str, args)],
+                       input="\n".join(json.dumps(l) if not isinstance(l, str) else l for l in lines) + "\n",
+                       capture_output=True, text=True, check=True)
+    return [json.loads(l) for l in p.stdout.splitlines()]
+
+
+def test_serve_speaks_the_c_names_and_answers_bad_lines_with_an_error_object():
+    """Input keys are tsk_control_input's fields, reply keys tsk_control_output's (+ counters =
+    tsk_controller_counters); a malformed line gets {"error", "line"} and changes nothing."""
+    import teleskill
+    from teleskill import ffi
+    first = {"time": 0.0, "q": Q_READY, "dq": [0.0] * 7}
+    replies = serve([
+        first,
+        "not json",
+        {"time": 0.001, "qd": [0.0] * 7},                  # a typo of dq
+        {"time": 0.001, "q": [0.0] * 6},                   # wrong length
+        {"time": 0.001, "mode": 7},                        # no such mode
+        [1, 2],                                            # not an object
+        {"time": 0.001, "target_position": "up"},          # wrong kind
+        {"time": 0.001},
+        {"time": 0.001},                                   # time did not advance
+        {"time": 0.0005},                                  # time went back
+    ])
+    assert len(replies) == 10
+    errors = {i + 1: r["error"] for i, r in enumerate(replies) if "error" in r}
+    assert set(errors) == {2, 3, 4, 5, 6, 7}, replies
+    for i in errors:
+        assert replies[i - 1]["line"] == i
+    assert "not valid JSON" in errors[2]
+    assert 'unknown key "qd"' in errors[3] and "wrench_ext" in errors[3] and "target_position" in errors[3]
+    assert "q: expected 7 values, got 6" in errors[4]
+    assert "mode: expected 0 (TSK_MODE_IMPEDANCE) or 1 (TSK_MODE_HYBRID), got 7" in errors[5]
+    assert "expected a JSON object" in errors[6]
+    assert "target_position" in errors[7]
+    out_fields = {name for name, _ in ffi.typeof("tsk_control_output").fields}
+    counter_fields = {name for name, _ in ffi.typeof("tsk_controller_counters").fields}
+    for r in (replies[0], replies[7]):
+        assert out_fields <= set(r) and counter_fields == set(r["counters"]), set(r) ^ out_fields
+    # the bad lines changed nothing: the controller stepped 4 times, holding still
+    assert replies[-1]["counters"]["steps"] == 4
+    assert replies[-1]["counters"]["non_monotonic"] == 2
+    assert replies[7]["counters"]["non_monotonic"] == 0
+    assert np.linalg.norm(replies[7]["pose_error"]) < 1e-12
+    assert teleskill.constants["TSK_MODE_HYBRID"] == 1
+
+
+def test_config_schema_round_trips_through_python_cli_and_c(tmp_path):
+    """One schema: a Python ControllerConfig (C struct) → to_dict() → JSON → `teleskill control
+    config --config` (CLI, through the C struct's serde form and the core's validation) → JSON →
+    ControllerConfig.from_dict (Python → C) gives back the same configuration, field for field;
+    every field of tsk_controller_config is in the CLI's output, so new fields flow through."""
+    import teleskill
+    from teleskill import ffi
+    model = teleskill.Model.panda()
+    cfg = teleskill.ControllerConfig.default(model)
+    cfg.impedance.stiffness = [900, 800, 700, 60, 50, 40]
+    cfg.impedance.damping_mode = teleskill.constants["TSK_DAMPING_LAMBDA_AWARE"]
+    cfg.impedance.inertia_feedforward = False
+    cfg.hybrid.position_axes = [True, False, True, True, False, True]
+    cfg.nullspace.centring_gain = 12.5
+    cfg.safety.tau_rate_max = 0.7
+    cfg.blend_time = 0.25
+    cfg.gravity_compensation = True
+    written = cfg.to_dict()
+    path = tmp_path / "cfg.json"
+    path.write_text(json.dumps(written))
+    cli = json.loads(run_teleskill("control", "config", "--config", path).stdout)
+
+    def keys(struct, d, prefix=""):
+        for name, f in ffi.typeof(struct).fields:
+            assert name in d, prefix + name
+            if f.type.kind == "struct":
+                keys(f.type.cname, d[name], prefix + name + ".")
+    keys("tsk_controller_config", cli)
+    back = teleskill.ControllerConfig.from_dict(model, cli).to_dict()
+    assert back == written
+    # the controller accepts it (C validation) and runs with the same values
+    ctrl = teleskill.Controller(model, teleskill.ControllerConfig.from_dict(model, cli))
+    assert ctrl.config.to_dict() == written
+    # the CLI reads its own output again unchanged
+    path.write_text(json.dumps(cli))
+    assert json.loads(run_teleskill("control", "config", "--config", path).stdout) == cli
+    # a partial file overlays the defaults
+    path.write_text(json.dumps({"impedance": {"stiffness": [1000] * 3 + [80] * 3}}))
+    part = json.loads(run_teleskill("control", "config", "--config", path).stdout)
+    default = teleskill.ControllerConfig.default(model).to_dict()
+    assert part["impedance"]["stiffness"] == [1000] * 3 + [80] * 3
+    assert part["safety"] == json.loads(json.dumps(teleskill.ControllerConfig.from_dict(model, part).to_dict()["safety"]))
+    assert teleskill.ControllerConfig.from_dict(model, part).to_dict()["nullspace"] == default["nullspace"]
+
+
+def test_python_config_from_dict_rejects_unknown_keys():
+    import pytest
+    import teleskill
+    model = teleskill.Model.panda()
+    with pytest.raises(teleskill.TeleskillError, match=r"impedance: unknown key 'stifness' \(accepted: stiffness"):
+        teleskill.ControllerConfig.from_dict(model, {"impedance": {"stifness": [1] * 6}})
+    with pytest.raises(teleskill.TeleskillError, match=r"unknown key 'bogus'.*impedance, hybrid"):
+        teleskill.ControllerConfig.from_dict(model, {"bogus": 1})
+    cfg = teleskill.ControllerConfig.default(model)
+    before = cfg.to_dict()
+    with pytest.raises(teleskill.TeleskillError):  # the second key is bad: nothing is written
+        cfg.update({"blend_time": 0.3, "safety": {"nope": 1}})
+    assert cfg.to_dict() == before

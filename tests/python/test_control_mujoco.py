@@ -137,8 +137,8 @@ class Rig:
         return np.concatenate([f, m])
 
     def step(self, **fields):
-        msg = {"t": self.d.time, "q": self.d.qpos[:7].tolist(), "dq": self.d.qvel[:7].tolist(),
-               "wrench": self.contact_wrench().tolist()}
+        msg = {"time": self.d.time, "q": self.d.qpos[:7].tolist(), "dq": self.d.qvel[:7].tolist(),
+               "wrench_ext": self.contact_wrench().tolist()}
         msg.update(fields)
         out = self.srv.step(msg)
         tau = np.array(out["tau"])
@@ -171,24 +171,26 @@ def min_jerk(t, t_end):
     return (x**3 * (10 - 15 * x + 6 * x * x), 30 * x * x * (1 - x) ** 2 / t_end, 60 * x * (1 - x) * (1 - 2 * x) / t_end**2)
 
 
-CONFIG = {"stiffness": [3000, 3000, 3000, 200, 200, 200], "damping_ratio": [1, 1, 1, 1, 1, 1],
-          "nominal_inertia": [3, 3, 3, 0.1, 0.1, 0.1],
-          "integral_gain": [20000, 20000, 20000, 500, 500, 500], "integral_limit": [15, 15, 15, 2, 2, 2]}
+# the tsk_controller_config schema (ControllerConfig.to_dict()), as `control serve --config` reads it
+IMPEDANCE = {"stiffness": [3000, 3000, 3000, 200, 200, 200], "damping_ratio": [1, 1, 1, 1, 1, 1],
+             "nominal_inertia": [3, 3, 3, 0.1, 0.1, 0.1],
+             "integral_gain": [20000, 20000, 20000, 500, 500, 500], "integral_limit": [15, 15, 15, 2, 2, 2]}
+CONFIG = {"impedance": IMPEDANCE}
 
 
 def target_msg(p, q, v=None, a=None):
-    msg = {"p": list(p), "q": list(q)}
-    if v is not None:
-        msg["v"] = list(v) + [0.0, 0.0, 0.0]
-        msg["a"] = list(a) + [0.0, 0.0, 0.0]
-    return msg
+    """The target fields of a serve line (tsk_control_input names); velocity and acceleration
+    feed-forward 0 unless given."""
+    return {"target_position": list(p), "target_orientation": list(q),
+            "target_velocity": (list(v) if v is not None else [0.0] * 3) + [0.0, 0.0, 0.0],
+            "target_acceleration": (list(a) if a is not None else [0.0] * 3) + [0.0, 0.0, 0.0]}
 
 
 def test_kinematics_agree_with_mujoco_at_start(tmp_path):
     rig = Rig(tmp_path, CONFIG)
     out = rig.step()
     p, r = rig.tip()
-    err = np.linalg.norm(np.array(out["p"]) - p)
+    err = np.linalg.norm(np.array(out["position"]) - p)
     print(f"teleskill FK vs MuJoCo site: {err * 1e3:.4f} mm")
     assert err < 0.5e-3
     rig.srv.close()
@@ -202,7 +204,7 @@ def track(rig, ref, duration):
     n = int(round(duration / DT))
     for _ in range(n):
         p, v, a = ref(rig.d.time)
-        rig.step(target=target_msg(p0 + p, q0, v, a))
+        rig.step(**target_msg(p0 + p, q0, v, a))
         pn, _, _ = ref(rig.d.time)
         pm, rm = rig.tip()
         max_e = max(max_e, float(np.linalg.norm(pm - (p0 + pn))))
@@ -259,7 +261,7 @@ def press(tmp_path, force):
     tool = mujoco.mj_name2id(m0, mujoco.mjtObj.mjOBJ_GEOM, "tool")
     z_plane = d0.geom_xpos[tool][2] - 0.01 - 0.01  # 1 cm gap below the sphere
     # no integral action during the approach (it would keep pushing into the plane)
-    cfg = dict(CONFIG, integral_gain=[0.0] * 6, hybrid={"position_axes": [True, True, False, True, True, True],
+    cfg = dict(CONFIG, impedance=dict(IMPEDANCE, integral_gain=[0.0] * 6), hybrid={"position_axes": [True, True, False, True, True, True],
                                                        "force_p": [0.3] * 6, "force_i": [8.0] * 6,
                                                        "force_damping": [60, 60, 60, 3, 3, 3]})
     rig = Rig(tmp_path, cfg, plane_z=z_plane)
@@ -268,15 +270,15 @@ def press(tmp_path, force):
     delta = np.array([0.0, 0.0, -0.0105])
     for _ in range(1500):
         s, ds, dds = min_jerk(rig.d.time, 1.0)
-        rig.step(target=target_msg(p0 + delta * s, q0, delta * ds, delta * dds))
+        rig.step(**target_msg(p0 + delta * s, q0, delta * ds, delta * dds))
     f_before = rig.contact_wrench()[2]
     assert f_before > 0.5, f"no contact before the switch: {f_before}"
     hold = target_msg(p0 + delta, q0)
     forces = []
     for k in range(3000):
-        fields = {"target": hold}
+        fields = dict(hold)
         if k == 0:
-            fields.update(mode="hybrid", desired_wrench=[0, 0, -float(force), 0, 0, 0])
+            fields.update(mode=1, desired_wrench=[0, 0, -float(force), 0, 0, 0])
         rig.step(**fields)
         forces.append(rig.contact_wrench()[2])
     return rig, np.array(forces), f_before, hold
@@ -303,9 +305,9 @@ def test_mujoco_stop_and_switch_while_pressing_35n(tmp_path):
         prev = forces[-1]
         max_df = 0.0
         for k in range(1200):
-            fields = {"target": hold}
+            fields = dict(hold)
             if k == 0:
-                fields.update({"stop": True} if action == "stop" else {"mode": "impedance"})
+                fields.update({"stop": True} if action == "stop" else {"mode": 0})
             out = rig.step(**fields)
             f = rig.contact_wrench()[2]
             max_df = max(max_df, abs(f - prev))
@@ -335,7 +337,7 @@ def test_mujoco_nullspace_centring(tmp_path):
     qt = quat_wxyz(r0)
     max_dp = 0.0
     for _ in range(4000):
-        rig.step(target=target_msg(p0, qt))
+        rig.step(**target_msg(p0, qt))
         max_dp = max(max_dp, float(np.linalg.norm(rig.tip()[0] - p0)))
     q1 = rig.d.qpos[:7].copy()
     print(f"MuJoCo centring: Q {cost(q0):.4f} → {cost(q1):.4f}, |Δq| {np.linalg.norm(q1 - q0):.3f} rad, "
@@ -352,20 +354,20 @@ def test_mujoco_faults_over_the_pipe(tmp_path):
     p0, r0 = rig.tip()
     qt = quat_wxyz(r0)
     for _ in range(200):
-        rig.step(target=target_msg(p0, qt))
+        rig.step(**target_msg(p0, qt))
     q = rig.d.qpos[:7].tolist()
     q[2] = None
-    out = rig.srv.step({"t": rig.d.time, "q": q, "dq": rig.d.qvel[:7].tolist(), "target": target_msg(p0, qt)})
+    out = rig.srv.step({"time": rig.d.time, "q": q, "dq": rig.d.qvel[:7].tolist(), **target_msg(p0, qt)})
     assert out["status_name"] == "non_finite" and all(math.isfinite(x) for x in out["tau"])
     assert out["counters"]["non_finite"] == 1
     # stale: stop re-sending the target
     statuses = [rig.step()["status_name"] for _ in range(300)]
     assert statuses[0] == "working" and statuses[-1] == "holding"
     assert 95 <= statuses.index("holding") <= 105
-    out = rig.step(target=target_msg(p0, qt), wrench=[0, 0, -1000.0, 0, 0, 0])
+    out = rig.step(**target_msg(p0, qt), wrench_ext=[0, 0, -1000.0, 0, 0, 0])
     assert out["status_name"] == "compliant_stop"
     for _ in range(600):
-        out = rig.step(target=target_msg(p0, qt))
+        out = rig.step(**target_msg(p0, qt))
     assert out["status_name"] == "stopped"
     drift = float(np.linalg.norm(rig.tip()[0] - p0))
     print(f"MuJoCo faults: counters {out['counters']}, drift {drift * 1e3:.3f} mm")

@@ -2,64 +2,35 @@
 //!
 //! # `teleskill control serve [--config CFG.json]` — lock-step pipe protocol
 //!
-//! Lets an external simulator (e.g. MuJoCo in Python) close the loop around the Rust
-//! controller on the built-in Panda model. One JSON object per line in each direction; the
-//! server answers every input line with exactly one output line and flushes, so the client
-//! can run strictly in lock step. EOF on stdin ends the session (exit 0).
-//!
-//! Input line (robot → controller); every field but `t`, `q`, `dq` is optional and, when
-//! absent, keeps its previous value:
-//! ```text
-//! {"t": 0.001,                         robot clock [s]
-//!  "q": [7], "dq": [7],                joint positions [rad] / velocities [rad/s]
-//!  "wrench": [6],                      external wrench on the tip (environment on robot),
-//!                                      base axes, at the tip (panda_link8) origin [N, N·m]
-//!  "target": {"p": [3], "q": [w,x,y,z], "v": [6], "a": [6], "t": stamp},
-//!                                      tip target; v, a default 0; stamp defaults to "t"
-//!                                      (a target never re-sent goes stale → watchdog hold)
-//!  "mode": "impedance" | "hybrid",     a change blends over blend_time (eq 5.20)
-//!  "desired_wrench": [6],              wrench the robot applies to the environment (hybrid)
-//!  "posture": [7] | null,              null-space posture target
-//!  "stiffness": [6],                   online gain change (filtered)
-//!  "stop": true}                       soft ramp-down (latched)
-//! ```
-//! Before the first target arrives, the target is the tip pose of the first line.
-//! If the config has a `"bridge"` object, targets go through the jerk-limited target bridge
-//! and the controller follows its 1 kHz reference.
-//!
-//! Output line (controller → robot):
-//! ```text
-//! {"tau": [7], "status": 0, "status_name": "working", "flags": 0,
-//!  "p": [3], "quat": [w,x,y,z], "pose_error": [6], "blend": 1.0, "ramp": 1.0,
-//!  "compute_ns": 4100, "counters": {"non_finite": 0, …, "late_cycles": 0, "missed_cycles": 0}}
-//! ```
-//! `tau` excludes gravity unless the config sets `"gravity_compensation": true` (a Franka adds
-//! gravity itself; so should a simulator emulating one).
+//! One JSON object per line each way; every input line gets exactly one reply line. The input
+//! keys are the fields of the C ABI's `tsk_control_input` (`time`, `q`, `dq`, `wrench_ext`,
+//! `target_position`, `target_orientation`, `target_velocity`, `target_acceleration`,
+//! `target_time`, `desired_wrench`, `posture`, `use_posture`, `mode` (0 impedance, 1 hybrid),
+//! `stop`) plus the command `set_stiffness`; the reply holds the fields of `tsk_control_output`,
+//! `status_name` and `counters` (`tsk_controller_counters`). A malformed line gets
+//! `{"error": …, "line": n}` and changes nothing. The full protocol: docs/control-serve.md.
 //!
 //! # `teleskill control sim [--config CFG.json] [--distance M] [--duration S]`
 //! A min-jerk reach along +y in the built-in simulator; prints one JSON summary line.
 //!
 //! # Config file
-//! A JSON object; every key optional (defaults: `ControllerConfig::panda`): `stiffness`,
-//! `damping_ratio`, `nominal_inertia`, `extra_damping`, `integral_gain`, `integral_limit` ([6]),
-//! `damping` ("ratio" | "lambda_aware"), `frame` ("base" | "ee"), `max_position_error`,
-//! `max_orientation_error`, `gain_filter_time`, `inertia_feedforward`, `coriolis_compensation`,
-//! `gravity_compensation`, `jdot_compensation`, `blend_time`, `hybrid` {`position_axes` [6 bool],
-//! `force_p`, `force_i`, `force_integral_limit`, `force_damping`}, `nullspace` {`centring_gain`,
-//! `centring_mass_weighted`, `posture_stiffness`, `damping`}, `safety` {`tau_rate_max`,
-//! `stale_after`, `max_contact_force`, `max_contact_torque`, `workspace_min`, `workspace_max`,
-//! `ramp_down_time`, `joint_margin`}, `bridge` {`max_velocity` [2], `max_acceleration` [2],
-//! `max_jerk` [2], `gain` [2], `velocity_gain` [2]}.
+//! The fields of `tsk_controller_config` as a JSON object (what Python's
+//! `ControllerConfig.to_dict()` writes; every key optional over the Panda defaults; unknown keys
+//! are errors), plus an optional `"bridge"` object with the `tsk_bridge_config` fields. The
+//! schema follows the C struct (serde derive), so new fields flow through. `teleskill control
+//! config` prints the effective configuration in this schema.
 
 use crate::args::{time_per_call, Args};
+use crate::cjson;
+use teleskill_control::controller::DampingMode;
 use nalgebra::{UnitQuaternion, Vector3};
+use teleskill_ffi::{config_from_c, config_to_c, tsk_control_input, tsk_control_output, tsk_controller_config, tsk_controller_counters, tsk_status};
 use serde_json::{json, Value};
 use std::io::{BufRead, Write};
 use teleskill::panda::{panda, Q_READY};
 use teleskill_control::bridge::{BridgeConfig, TargetBridge};
-use teleskill_control::controller::{DampingMode, GainFrame};
 use teleskill_control::orientation::{quaternion_from_matrix, quaternion_wxyz};
-use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, SimConfig, Simulator, Status, TaskController, Vector6, Vector7};
+use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, SimConfig, Simulator, TaskController, Vector6, Vector7};
 
 const HELP: &str = "teleskill control — controllers over the built-in Panda
 
@@ -67,6 +38,7 @@ usage:
   teleskill control serve [--config CFG.json]   lock-step JSON-lines controller on stdin/stdout
   teleskill control sim [--config CFG.json] [--distance M] [--duration S]
                                                 min-jerk reach in the built-in simulator
+  teleskill control config [--config CFG.json]  the effective configuration as JSON (the shared schema)
   teleskill bench control                       median step times (JSON)
 ";
 
@@ -76,10 +48,18 @@ Lock-step controller over stdin/stdout on the built-in Panda: one JSON object pe
 one JSON reply per line (protocol: docs/control-serve.md).
   --config CFG.json   controller configuration (the schema ControllerConfig.to_dict() writes)";
 
+const CONFIG_USAGE: &str = "usage: teleskill control config [--config CFG.json]
+
+Prints the validated controller configuration (the Panda defaults overlaid with CFG.json) as one
+JSON object with the tsk_controller_config field names - the schema Python's
+ControllerConfig.to_dict() writes and --config reads.
+  --config CFG.json   configuration to overlay on the defaults";
+
 pub fn run(argv: &[String]) -> Result<(), String> {
     match argv.first().map(String::as_str) {
         Some("serve") => serve(&argv[1..]),
         Some("sim") => sim(&argv[1..]),
+        Some("config") => config_cmd(&argv[1..]),
         Some("help") | Some("-h") | Some("--help") | None => {
             print!("{HELP}");
             Ok(())
@@ -88,175 +68,261 @@ pub fn run(argv: &[String]) -> Result<(), String> {
     }
 }
 
-fn arr<const N: usize>(v: &Value, what: &str) -> Result<[f64; N], String> {
-    let a = v.as_array().ok_or_else(|| format!("{what}: expected an array of {N} numbers"))?;
-    if a.len() != N {
-        return Err(format!("{what}: expected {N} numbers, got {}", a.len()));
-    }
-    let mut out = [0.0; N];
-    for (o, x) in out.iter_mut().zip(a) {
-        // JSON has no NaN; null stands for a non-finite value (fault injection)
-        *o = if x.is_null() { f64::NAN } else { x.as_f64().ok_or_else(|| format!("{what}: not a number"))? };
-    }
-    Ok(out)
-}
-
-fn num(v: &Value, what: &str) -> Result<f64, String> {
-    v.as_f64().ok_or_else(|| format!("{what}: expected a number"))
-}
-
-fn boolean(v: &Value, what: &str) -> Result<bool, String> {
-    v.as_bool().ok_or_else(|| format!("{what}: expected true/false"))
-}
-
-/// Controller (and optional bridge) config from a JSON object over the Panda defaults.
-pub fn parse_config(v: &Value) -> Result<(ControllerConfig, Option<BridgeConfig>), String> {
-    let model = panda();
-    let mut c = ControllerConfig::panda(&model);
-    let obj = v.as_object().ok_or("config: expected a JSON object")?;
+/// Target-bridge settings from the config's optional `"bridge"` object (the fields of
+/// `tsk_bridge_config` / Python `BridgeConfig.to_dict()`), over the bridge defaults.
+fn parse_bridge(v: &Value) -> Result<BridgeConfig, String> {
+    let obj = v.as_object().ok_or("config.bridge: expected an object")?;
+    let mut bc = BridgeConfig::default();
+    const KEYS: &[&str] = &["gain", "velocity_gain", "max_velocity", "max_acceleration", "max_jerk"];
+    crate::dynamics_cmd::reject_unknown_keys(obj, KEYS, "config.bridge")?;
     for (k, x) in obj {
-        let i = &mut c.impedance;
+        let mut slot = json!([0.0, 0.0]);
+        cjson::merge(&mut slot, x, &format!("config.bridge.{k}"))?;
+        let pair = [slot[0].as_f64().unwrap_or(f64::NAN), slot[1].as_f64().unwrap_or(f64::NAN)];
         match k.as_str() {
-            "stiffness" => i.stiffness = arr(x, k)?,
-            "damping_ratio" => i.damping_ratio = arr(x, k)?,
-            "nominal_inertia" => i.nominal_inertia = arr(x, k)?,
-            "extra_damping" => i.extra_damping = arr(x, k)?,
-            "integral_gain" => i.integral_gain = arr(x, k)?,
-            "integral_limit" => i.integral_limit = arr(x, k)?,
-            "max_position_error" => i.max_position_error = num(x, k)?,
-            "max_orientation_error" => i.max_orientation_error = num(x, k)?,
-            "gain_filter_time" => i.gain_filter_time = num(x, k)?,
-            "inertia_feedforward" => i.inertia_feedforward = boolean(x, k)?,
-            "max_model_force" => i.max_model_force = arr(x, k)?,
-            "damping" => {
-                i.damping = match x.as_str() {
-                    Some("ratio") => DampingMode::Ratio,
-                    Some("lambda_aware") => DampingMode::LambdaAware,
-                    _ => return Err("damping: \"ratio\" or \"lambda_aware\"".into()),
-                }
-            }
-            "frame" => {
-                i.frame = match x.as_str() {
-                    Some("base") => GainFrame::Base,
-                    Some("ee") => GainFrame::EndEffector,
-                    _ => return Err("frame: \"base\" or \"ee\"".into()),
-                }
-            }
-            "coriolis_compensation" => c.coriolis_compensation = boolean(x, k)?,
-            "gravity_compensation" => c.gravity_compensation = boolean(x, k)?,
-            "jdot_compensation" => c.jdot_compensation = boolean(x, k)?,
-            "blend_time" => c.blend_time = num(x, k)?,
-            "hybrid" => {
-                for (hk, hx) in x.as_object().ok_or("hybrid: expected an object")? {
-                    let h = &mut c.hybrid;
-                    match hk.as_str() {
-                        "position_axes" => {
-                            let a = hx.as_array().filter(|a| a.len() == 6).ok_or("hybrid.position_axes: 6 booleans")?;
-                            for (o, b) in h.position_axes.iter_mut().zip(a) {
-                                *o = b.as_bool().ok_or("hybrid.position_axes: 6 booleans")?;
-                            }
-                        }
-                        "force_p" => h.force_p = arr(hx, hk)?,
-                        "force_i" => h.force_i = arr(hx, hk)?,
-                        "force_integral_limit" => h.force_integral_limit = arr(hx, hk)?,
-                        "force_damping" => h.force_damping = arr(hx, hk)?,
-                        _ => return Err(format!("config: unknown key hybrid.{hk}")),
-                    }
-                }
-            }
-            "nullspace" => {
-                for (nk, nx) in x.as_object().ok_or("nullspace: expected an object")? {
-                    let n = &mut c.nullspace;
-                    match nk.as_str() {
-                        "centring_gain" => n.centring_gain = num(nx, nk)?,
-                        "centring_mass_weighted" => n.centring_mass_weighted = boolean(nx, nk)?,
-                        "posture_stiffness" => n.posture_stiffness = num(nx, nk)?,
-                        "damping" => n.damping = num(nx, nk)?,
-                        _ => return Err(format!("config: unknown key nullspace.{nk}")),
-                    }
-                }
-            }
-            "safety" => {
-                for (sk, sx) in x.as_object().ok_or("safety: expected an object")? {
-                    let s = &mut c.safety;
-                    match sk.as_str() {
-                        "tau_rate_max" => s.tau_rate_max = num(sx, sk)?,
-                        "stale_after" => s.stale_after = num(sx, sk)?,
-                        "max_contact_force" => s.max_contact_force = num(sx, sk)?,
-                        "max_contact_torque" => s.max_contact_torque = num(sx, sk)?,
-                        "workspace_min" => s.workspace_min = arr(sx, sk)?,
-                        "workspace_max" => s.workspace_max = arr(sx, sk)?,
-                        "ramp_down_time" => s.ramp_down_time = num(sx, sk)?,
-                        "joint_margin" => s.joint_margin = num(sx, sk)?,
-                        _ => return Err(format!("config: unknown key safety.{sk}")),
-                    }
-                }
-            }
-            "bridge" => {}
-            _ => return Err(format!("config: unknown key {k}")),
+            "gain" => bc.gain = pair,
+            "velocity_gain" => bc.velocity_gain = pair,
+            "max_velocity" => bc.max_velocity = pair,
+            "max_acceleration" => bc.max_acceleration = pair,
+            _ => bc.max_jerk = pair,
         }
     }
-    let bridge = match obj.get("bridge") {
+    Ok(bc)
+}
+
+/// The C configuration a config JSON object describes: the `tsk_controller_config` fields
+/// (what Python's `ControllerConfig.to_dict()` writes; every key optional, over the Panda
+/// defaults; unknown keys are errors), plus an optional `"bridge"` object.
+pub fn parse_config_c(v: &Value) -> Result<(tsk_controller_config, Option<BridgeConfig>), String> {
+    let mut obj = v.as_object().ok_or("config: expected a JSON object")?.clone();
+    let bridge = match obj.remove("bridge") {
         None | Some(Value::Null) => None,
-        Some(b) => {
-            let mut bc = BridgeConfig::default();
-            for (bk, bx) in b.as_object().ok_or("bridge: expected an object")? {
-                match bk.as_str() {
-                    "max_velocity" => bc.max_velocity = arr(bx, bk)?,
-                    "max_acceleration" => bc.max_acceleration = arr(bx, bk)?,
-                    "max_jerk" => bc.max_jerk = arr(bx, bk)?,
-                    "gain" => bc.gain = arr(bx, bk)?,
-                    "velocity_gain" => bc.velocity_gain = arr(bx, bk)?,
-                    _ => return Err(format!("config: unknown key bridge.{bk}")),
-                }
-            }
-            Some(bc)
-        }
+        Some(b) => Some(parse_bridge(&b)?),
     };
-    c.validate().map_err(|e| e.to_string())?;
+    let default = config_to_c(&ControllerConfig::panda(&panda()));
+    let c = cjson::overlay(&default, &Value::Object(obj), "config").map_err(|e| e.replace("config: : ", "config: "))?;
     Ok((c, bridge))
+}
+
+/// Controller (and optional bridge) config from a JSON object over the Panda defaults,
+/// validated (errors name the field, e.g. `impedance.stiffness[2]`).
+pub fn parse_config(v: &Value) -> Result<(ControllerConfig, Option<BridgeConfig>), String> {
+    let (c, bridge) = parse_config_c(v)?;
+    let cfg = config_from_c(&c).map_err(|s| format!("config: {}", status_text(s as i32)))?;
+    cfg.validate().map_err(|e| e.to_string())?;
+    Ok((cfg, bridge))
+}
+
+fn read_config_file(path: &str) -> Result<Value, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
+    serde_json::from_str(&text).map_err(|e| format!("{path}: {e}"))
 }
 
 fn load_config(args: &Args) -> Result<(ControllerConfig, Option<BridgeConfig>), String> {
     match args.get("config") {
         None => Ok((ControllerConfig::panda(&panda()), None)),
-        Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
-            let v: Value = serde_json::from_str(&text).map_err(|e| format!("{path}: {e}"))?;
-            parse_config(&v)
+        Some(path) => parse_config(&read_config_file(path)?).map_err(|e| format!("{path}: {e}")),
+    }
+}
+
+fn status_text(code: i32) -> String {
+    unsafe { std::ffi::CStr::from_ptr(teleskill_ffi::tsk_status_str(code)) }.to_string_lossy().into_owned()
+}
+
+/// The status text of a failed C call, with the library's last error message.
+fn c_error(code: tsk_status) -> String {
+    let mut buf = [0 as std::ffi::c_char; 512];
+    let mut written = 0usize;
+    let detail = unsafe {
+        if teleskill_ffi::tsk_last_error_message(buf.as_mut_ptr(), buf.len(), &mut written) == tsk_status::TSK_OK {
+            std::ffi::CStr::from_ptr(buf.as_ptr()).to_string_lossy().into_owned()
+        } else {
+            String::new()
+        }
+    };
+    let text = status_text(code as i32);
+    if detail.is_empty() { text } else { format!("{text}: {detail}") }
+}
+
+fn status_name(s: i32) -> &'static str {
+    match s {
+        0 => "working",
+        1 => "stopped",
+        2 => "holding",
+        3 => "compliant_stop",
+        4 => "non_finite",
+        5 => "ramping_down",
+        _ => "unknown",
+    }
+}
+
+/// `teleskill control config [--config CFG.json]`: the validated configuration the controller
+/// would run with, as one JSON object in the shared schema (read back by `--config`, by
+/// Python's `ControllerConfig.from_dict`).
+fn config_cmd(argv: &[String]) -> Result<(), String> {
+    let args = Args::parse_with_help(argv, &["config"], CONFIG_USAGE)?;
+    let (cfg, bridge) = load_config(&args)?;
+    let mut v = cjson::to_json(&config_to_c(&cfg));
+    if let Some(b) = bridge {
+        v["bridge"] = json!({"gain": b.gain, "velocity_gain": b.velocity_gain, "max_velocity": b.max_velocity,
+                             "max_acceleration": b.max_acceleration, "max_jerk": b.max_jerk});
+    }
+    println!("{v}");
+    Ok(())
+}
+
+/// Keys of a serve line that are commands rather than `tsk_control_input` fields.
+const SERVE_COMMANDS: &[&str] = &["set_stiffness"];
+
+/// One serve session over the C ABI (the same calls a C program makes).
+struct Session {
+    model: *mut teleskill_ffi::tsk_model,
+    ctrl: *mut teleskill_ffi::tsk_controller,
+    period: f64,
+    bridge_cfg: Option<BridgeConfig>,
+    bridge: Option<TargetBridge>,
+    input: Option<tsk_control_input>,
+    out: tsk_control_output,
+}
+
+impl Drop for Session {
+    fn drop(&mut self) {
+        unsafe {
+            teleskill_ffi::tsk_controller_free(self.ctrl);
+            teleskill_ffi::tsk_model_free(self.model);
         }
     }
 }
 
-fn status_name(s: Status) -> &'static str {
-    match s {
-        Status::Working => "working",
-        Status::Stopped => "stopped",
-        Status::Holding => "holding",
-        Status::CompliantStop => "compliant_stop",
-        Status::NonFinite => "non_finite",
-        Status::RampingDown => "ramping_down",
+impl Session {
+    fn new(cfg: &tsk_controller_config, bridge_cfg: Option<BridgeConfig>) -> Result<Session, String> {
+        let mut model = std::ptr::null_mut();
+        let s = unsafe { teleskill_ffi::tsk_model_new_panda(&mut model) };
+        if s != tsk_status::TSK_OK {
+            return Err(c_error(s));
+        }
+        let mut session = Session {
+            model,
+            ctrl: std::ptr::null_mut(),
+            period: cfg.period,
+            bridge_cfg,
+            bridge: None,
+            input: None,
+            out: unsafe { std::mem::zeroed() },
+        };
+        let s = unsafe { teleskill_ffi::tsk_controller_new(session.model, cfg, &mut session.ctrl) };
+        if s != tsk_status::TSK_OK {
+            return Err(format!("config: {}", c_error(s)));
+        }
+        Ok(session)
     }
-}
 
-fn finite_or_null(v: f64) -> Value {
-    if v.is_finite() {
-        json!(v)
-    } else {
-        Value::Null
+    /// Handles one input line; on error nothing of the session's state has changed.
+    fn line(&mut self, v: &Value) -> Result<Value, String> {
+        let obj = v.as_object().ok_or("expected a JSON object")?;
+        let mut fields = obj.clone();
+        let stiffness = fields.remove("set_stiffness");
+        let base = match self.input {
+            Some(i) => i,
+            None => self.first_input(&fields)?,
+        };
+        let mut inp: tsk_control_input = cjson::overlay(&base, &Value::Object(fields.clone()), "").map_err(|e| {
+            if e.contains("unknown key") {
+                format!("{e}; or a command: {}", SERVE_COMMANDS.join(", "))
+            } else {
+                e
+            }
+        }).map_err(|e| e.trim_start_matches(": ").to_string())?;
+        if inp.mode != teleskill_ffi::TSK_MODE_IMPEDANCE && inp.mode != teleskill_ffi::TSK_MODE_HYBRID {
+            return Err(format!("mode: expected {} (TSK_MODE_IMPEDANCE) or {} (TSK_MODE_HYBRID), got {}",
+                teleskill_ffi::TSK_MODE_IMPEDANCE, teleskill_ffi::TSK_MODE_HYBRID, inp.mode));
+        }
+        let new_target = fields.contains_key("target_position") || fields.contains_key("target_orientation");
+        if new_target && !fields.contains_key("target_time") {
+            inp.target_time = inp.time; // a target sent now is fresh (the stale-target watchdog)
+        }
+        let mut stiff = [0.0; 6];
+        if let Some(k) = &stiffness {
+            let mut slot = json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+            cjson::merge(&mut slot, k, "set_stiffness")?;
+            for (o, x) in stiff.iter_mut().zip(slot.as_array().into_iter().flatten()) {
+                *o = x.as_f64().unwrap_or(f64::NAN);
+            }
+        }
+        // the bridge (if configured) turns a sent target into the 1 kHz reference
+        let mut sent = inp;
+        let mut bridge = self.bridge.clone();
+        if let Some(b) = bridge.as_mut() {
+            if new_target {
+                let o = inp.target_orientation;
+                let quat = quaternion_wxyz(o).unwrap_or_else(|| UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(f64::NAN, 0.0, 0.0, 0.0)));
+                b.set_target(Vector3::from(inp.target_position), quat);
+            }
+            let r = b.step(self.period);
+            sent.target_position = [r.position.x, r.position.y, r.position.z];
+            let q = r.orientation.quaternion();
+            sent.target_orientation = [q.w, q.i, q.j, q.k];
+            sent.target_velocity.copy_from_slice(r.velocity.as_slice());
+            sent.target_acceleration.copy_from_slice(r.acceleration.as_slice());
+        }
+        if stiffness.is_some() {
+            let s = unsafe { teleskill_ffi::tsk_controller_set_stiffness(self.ctrl, stiff.as_ptr(), 6) };
+            if s != tsk_status::TSK_OK {
+                return Err(format!("set_stiffness: {}", c_error(s)));
+            }
+        }
+        let s = unsafe { teleskill_ffi::tsk_controller_step(self.ctrl, &sent, &mut self.out) };
+        if s != tsk_status::TSK_OK {
+            return Err(format!("step: {}", c_error(s)));
+        }
+        self.input = Some(inp);
+        self.bridge = bridge;
+        let mut counters: tsk_controller_counters = unsafe { std::mem::zeroed() };
+        let s = unsafe { teleskill_ffi::tsk_controller_counters_get(self.ctrl, &mut counters) };
+        if s != tsk_status::TSK_OK {
+            return Err(c_error(s));
+        }
+        let mut reply = cjson::to_json(&self.out);
+        reply["status_name"] = json!(status_name(self.out.status));
+        reply["counters"] = cjson::to_json(&counters);
+        Ok(reply)
+    }
+
+    /// The input before the first line: zeros, the first line's `q`, and the target at the tip
+    /// pose of that `q` (so a session starts holding still).
+    fn first_input(&mut self, fields: &serde_json::Map<String, Value>) -> Result<tsk_control_input, String> {
+        let mut zero: tsk_control_input = unsafe { std::mem::zeroed() };
+        zero.target_orientation[0] = 1.0;
+        let q_only: serde_json::Map<String, Value> = fields.iter().filter(|(k, _)| k.as_str() == "q" || k.as_str() == "time").map(|(k, v)| (k.clone(), v.clone())).collect();
+        if !q_only.contains_key("q") {
+            return Err("the first line needs \"q\" (the tip pose at q is the initial target)".into());
+        }
+        let mut i: tsk_control_input = cjson::overlay(&zero, &Value::Object(q_only), "").map_err(|e| e.trim_start_matches(": ").to_string())?;
+        let model = panda();
+        let mut probe = teleskill::dynamics::DynamicsData7::new(&model).map_err(|e| e.to_string())?;
+        teleskill::dynamics::forward_kinematics(&model, &mut probe, &i.q).map_err(|e| format!("first line: {e}"))?;
+        let p = probe.o_t_tip.p;
+        let o = quaternion_from_matrix(&probe.o_t_tip.r);
+        i.target_position = [p.x, p.y, p.z];
+        i.target_orientation = [o.w, o.i, o.j, o.k];
+        i.target_time = i.time;
+        if let Some(bc) = &self.bridge_cfg {
+            self.bridge = Some(TargetBridge::new(bc.clone(), p, o).map_err(|e| e.to_string())?);
+        }
+        Ok(i)
     }
 }
 
 fn serve(argv: &[String]) -> Result<(), String> {
     let args = Args::parse_with_help(argv, &["config"], SERVE_USAGE)?;
-    let (cfg, bridge_cfg) = load_config(&args)?;
-    let model = panda();
-    let period = cfg.period;
-    let mut ctrl = TaskController::new(&model, cfg).map_err(|e| e.to_string())?;
-    let mut probe = teleskill::dynamics::DynamicsData7::new(&model).map_err(|e| e.to_string())?;
-    let mut input: Option<ControlInput> = None;
-    let mut bridge: Option<TargetBridge> = None;
-    let mut out = ControlOutput::default();
+    let (cfg, bridge_cfg) = match args.get("config") {
+        None => (config_to_c(&ControllerConfig::panda(&panda())), None),
+        Some(path) => parse_config_c(&read_config_file(path)?).map_err(|e| format!("{path}: {e}"))?,
+    };
+    // the same validation (and field-naming errors) as the C constructor, before serving
+    let (checked, _) = (config_from_c(&cfg).map_err(|s| format!("config: {}", status_text(s as i32)))?, ());
+    checked.validate().map_err(|e| e.to_string())?;
+    let mut session = Session::new(&cfg, bridge_cfg)?;
     let stdin = std::io::stdin();
     let stdout = std::io::stdout();
     let mut w = std::io::BufWriter::new(stdout.lock());
@@ -265,94 +331,10 @@ fn serve(argv: &[String]) -> Result<(), String> {
         if line.trim().is_empty() {
             continue;
         }
-        let v: Value = serde_json::from_str(&line).map_err(|e| format!("line {}: {e}", lineno + 1))?;
-        let t = num(&v["t"], "t")?;
-        let q: [f64; 7] = arr(&v["q"], "q")?;
-        let dq: [f64; 7] = arr(&v["dq"], "dq")?;
-        let inp = match input.as_mut() {
-            Some(i) => i,
-            None => {
-                // the first line fixes the initial target at the current tip pose
-                teleskill::dynamics::forward_kinematics(&model, &mut probe, &q).map_err(|e| format!("first line: {e}"))?;
-                let mut i = ControlInput::at_rest(&q, probe.o_t_tip.p, quaternion_from_matrix(&probe.o_t_tip.r));
-                i.target_time = t;
-                if let Some(bc) = &bridge_cfg {
-                    bridge = Some(TargetBridge::new(bc.clone(), i.target_position, i.target_orientation).map_err(|e| e.to_string())?);
-                }
-                input.insert(i)
-            }
-        };
-        inp.time = t;
-        inp.q = Vector7::from_column_slice(&q);
-        inp.dq = Vector7::from_column_slice(&dq);
-        if let Some(x) = v.get("wrench") {
-            inp.wrench_ext = Vector6::from_column_slice(&arr::<6>(x, "wrench")?);
-        }
-        if let Some(tg) = v.get("target") {
-            let p: [f64; 3] = arr(&tg["p"], "target.p")?;
-            let o: [f64; 4] = arr(&tg["q"], "target.q")?;
-            let quat = quaternion_wxyz(o).unwrap_or_else(|| UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(f64::NAN, 0.0, 0.0, 0.0)));
-            let vel = match tg.get("v") { Some(x) => Vector6::from_column_slice(&arr::<6>(x, "target.v")?), None => Vector6::zeros() };
-            let acc = match tg.get("a") { Some(x) => Vector6::from_column_slice(&arr::<6>(x, "target.a")?), None => Vector6::zeros() };
-            let stamp = match tg.get("t") { Some(x) => num(x, "target.t")?, None => t };
-            match bridge.as_mut() {
-                Some(b) => b.set_target(Vector3::from(p), quat),
-                None => {
-                    inp.target_position = Vector3::from(p);
-                    inp.target_orientation = quat;
-                    inp.target_velocity = vel;
-                    inp.target_acceleration = acc;
-                }
-            }
-            inp.target_time = stamp;
-        }
-        if let Some(b) = bridge.as_mut() {
-            let r = b.step(period);
-            inp.target_position = r.position;
-            inp.target_orientation = r.orientation;
-            inp.target_velocity = r.velocity;
-            inp.target_acceleration = r.acceleration;
-        }
-        if let Some(m) = v.get("mode") {
-            inp.mode = match m.as_str() {
-                Some("impedance") => Mode::Impedance,
-                Some("hybrid") => Mode::Hybrid,
-                _ => return Err(format!("line {}: mode must be \"impedance\" or \"hybrid\"", lineno + 1)),
-            };
-        }
-        if let Some(x) = v.get("desired_wrench") {
-            inp.desired_wrench = Vector6::from_column_slice(&arr::<6>(x, "desired_wrench")?);
-        }
-        if let Some(x) = v.get("posture") {
-            inp.posture = if x.is_null() { None } else { Some(Vector7::from_column_slice(&arr::<7>(x, "posture")?)) };
-        }
-        if let Some(x) = v.get("stiffness") {
-            ctrl.set_stiffness(arr(x, "stiffness")?).map_err(|e| e.to_string())?;
-        }
-        if let Some(x) = v.get("stop") {
-            inp.stop = boolean(x, "stop")?;
-        }
-        let st = ctrl.step(inp, &mut out);
-        let c = out.safety_counters;
-        let h = out.health;
-        let reply = json!({
-            "tau": out.tau.as_slice(),
-            "status": st as i32,
-            "status_name": status_name(st),
-            "flags": out.safety_flags,
-            "p": out.position.as_slice(),
-            "quat": [out.orientation.w, out.orientation.i, out.orientation.j, out.orientation.k],
-            "pose_error": out.pose_error.iter().map(|x| finite_or_null(*x)).collect::<Vec<_>>(),
-            "blend": out.blend,
-            "ramp": out.ramp,
-            "compute_ns": h.last_compute_ns,
-            "counters": {
-                "non_finite": c.non_finite, "joint_limit": c.joint_limit, "saturated": c.saturated,
-                "rate_limited": c.rate_limited, "stale_target": c.stale_target, "contact_force": c.contact_force,
-                "workspace": c.workspace, "ramp_down": c.ramp_down, "singular": c.singular,
-                "late_cycles": h.late_cycles, "missed_cycles": h.missed_cycles, "steps": h.steps
-            }
-        });
+        let reply = serde_json::from_str::<Value>(&line)
+            .map_err(|e| format!("not valid JSON: {e}"))
+            .and_then(|v| session.line(&v))
+            .unwrap_or_else(|e| json!({"error": e, "line": lineno + 1}));
         writeln!(w, "{reply}").map_err(|e| e.to_string())?;
         w.flush().map_err(|e| e.to_string())?;
     }

@@ -3,6 +3,7 @@
 //! With no arguments it runs the main job on the embedded default (the built-in Panda).
 
 mod args;
+mod cjson;
 mod control_cmd;
 mod dynamics_cmd;
 mod dmp_cmd;

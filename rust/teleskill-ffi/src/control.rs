@@ -30,7 +30,7 @@ pub const TSK_CTRL_RAMPING_DOWN: i32 = 5;
 /// One control cycle's input (all arrays fixed size; base frame; SI units). Zero-initialise it
 /// (`memset`, `= {0}`) and fill what you use; a unit quaternion needs `target_orientation[0] = 1`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct tsk_control_input {
     /// Robot clock [s].
     pub time: f64,
@@ -66,7 +66,7 @@ pub struct tsk_control_input {
 
 /// One control cycle's output (written only by a successful tsk_controller_step).
 #[repr(C)]
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct tsk_control_output {
     /// Torque to send [N·m]: the command that left the safety layer.
     pub tau: [f64; 7],
@@ -544,7 +544,7 @@ pub unsafe extern "C" fn tsk_simulator_state(sim: *const tsk_simulator, q: *mut 
 /// Cumulative safety triggers and loop health since the controller was created — the "why"
 /// behind `tsk_control_output.status`, for logging and publishing.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct tsk_controller_counters {
     /// Steps with a non-finite state, target or torque (each safety counter counts steps).
     pub non_finite: u64,

@@ -38,7 +38,7 @@ pub const TSK_FRAME_TASK: i32 = 2;
 /// Cartesian impedance gains (thesis eqs 3.14–3.15, 7.25–7.31). 6-vectors are linear then
 /// angular, along the axes of `gain_frame`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct tsk_impedance_config {
     /// Stiffness [N/m ×3, N·m/rad ×3]; a zero axis is free guidance.
     pub stiffness: [f64; 6],
@@ -73,7 +73,7 @@ pub struct tsk_impedance_config {
 
 /// Hybrid force/position gains (thesis §5.3.2, eqs 5.15–5.19), along the impedance gain frame.
 #[repr(C)]
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct tsk_hybrid_config {
     /// Selection of eq 5.19: non-zero = position-controlled axis, zero = force-controlled axis.
     pub position_axes: [crate::tsk_bool; 6],
@@ -89,7 +89,7 @@ pub struct tsk_hybrid_config {
 
 /// Null-space posture task (thesis eqs 7.8–7.13), projected with Nᵀ.
 #[repr(C)]
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct tsk_nullspace_config {
     /// Joint-centring gain K_o of eq 7.12 [N·m], or [1/s²] when `centring_mass_weighted`.
     pub centring_gain: f64,
@@ -107,7 +107,7 @@ pub struct tsk_nullspace_config {
 
 /// Safety layer limits. Saturation and the rate limit are always the last operations on a torque.
 #[repr(C)]
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct tsk_safety_config {
     /// Joint-torque limits [N·m].
     pub tau_max: [f64; 7],
@@ -145,7 +145,7 @@ pub struct tsk_safety_config {
 /// change fields, then `tsk_controller_new` validates it once (the loop never re-checks).
 /// Layout policy: fields are only ever added in a new minor version (0.x: a new SONAME).
 #[repr(C)]
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct tsk_controller_config {
     /// Cartesian impedance gains.
     pub impedance: tsk_impedance_config,
@@ -167,7 +167,8 @@ pub struct tsk_controller_config {
     pub jdot_compensation: crate::tsk_bool,
 }
 
-pub(crate) fn config_to_c(c: &ControllerConfig) -> tsk_controller_config {
+/// Rust → C (public for the CLI, which reads and writes the same JSON schema).
+pub fn config_to_c(c: &ControllerConfig) -> tsk_controller_config {
     let i = &c.impedance;
     let (gain_frame, rot) = match i.frame {
         GainFrame::Base => (TSK_FRAME_BASE, Matrix3::identity()),
@@ -239,8 +240,8 @@ pub(crate) fn config_to_c(c: &ControllerConfig) -> tsk_controller_config {
 }
 
 /// C → Rust; only the enums are checked here (TSK_ERR_INVALID_PARAMETER), the values are
-/// validated by `TaskController::new`.
-pub(crate) fn config_from_c(c: &tsk_controller_config) -> Result<ControllerConfig, tsk_status> {
+/// validated by `TaskController::new`. Public for the CLI (one config schema for every interface).
+pub fn config_from_c(c: &tsk_controller_config) -> Result<ControllerConfig, tsk_status> {
     let i = &c.impedance;
     let damping = match i.damping_mode {
         TSK_DAMPING_RATIO => DampingMode::Ratio,
