@@ -203,7 +203,7 @@ mod tests {
         let e = overlay(&base(), &serde_json::json!({"inner": {"gian": [1, 2]}}), "cfg").unwrap_err();
         assert!(e.contains("inner: unknown key \"gian\" (accepted: gain, on)"), "{e}");
         let e = overlay(&base(), &serde_json::json!({"perio": 1}), "cfg").unwrap_err();
-        assert!(e.contains("unknown key \"perio\"") && e.contains("accepted: inner, period, mode"), "{e}");
+        assert!(e.contains("unknown key \"perio\"") && e.contains("accepted: inner, mode, period"), "{e}");
         let e = overlay(&base(), &serde_json::json!({"inner": {"gain": [1]}}), "cfg").unwrap_err();
         assert!(e.contains("inner.gain: expected 2 values, got 1"), "{e}");
         let e = overlay(&base(), &serde_json::json!({"period": "fast"}), "cfg").unwrap_err();
