@@ -8,7 +8,7 @@ import numpy as np
 from ._core import TeleskillError, _check, _payload_arrays, _out_ptr, _out_type, _ptr, _vector, constants, ffi, lib
 from .dynamics import Model
 
-__all__ = ["Controller", "ControllerConfig", "Simulator", "SimulatorConfig", "Bridge", "BridgeConfig", "TeleopMapping",
+__all__ = ["Controller", "ControlOutput", "ControllerConfig", "Simulator", "SimulatorConfig", "Bridge", "BridgeConfig", "TeleopMapping",
            "SpaceMouse", "SpaceMouseConfig", "follower_force", "leader_feedback"]
 
 
@@ -230,6 +230,62 @@ class SpaceMouseConfig(_View):
 
 
 _CONTROL_INPUT = _field_types(ffi.typeof("tsk_control_input"))
+_CONTROL_OUTPUT = _field_types(ffi.typeof("tsk_control_output"))
+_F64 = np.dtype(np.float64)
+#: per input field: (C type, shape of a float64 array that can be copied raw, or None)
+_INPUT_SPEC = {name: (t, (t.length,) if t.kind == "array" and t.item.cname == "double" else None)
+               for name, t in _CONTROL_INPUT.items()}
+_controller_step = lib.tsk_controller_step
+
+
+class ControlOutput:
+    """A reusable result of `Controller.step(out=...)`: one tsk_control_output whose array fields
+    (`tau`, `tau_requested`, `position`, `orientation`, `pose_error`, `applied_wrench`,
+    `tau_nullspace`, `velocity`, `stiffness`) are read-only NumPy views onto the C struct, so a
+    step fills them in place and nothing is allocated per cycle; scalar fields (`blend`, `ramp`,
+    `safety_flags`, `status`) are read on access. Also readable as `out["tau"]`, like the dict
+    `step()` returns without `out`. Copy a value (`out.tau.copy()`) to keep it past the next step.
+
+    Not thread-safe: one per controller loop."""
+
+    __slots__ = ("_c", "_arrays")
+
+    def __init__(self):
+        c = ffi.new("tsk_control_output *")
+        arrays = {}
+        for name, t in _CONTROL_OUTPUT.items():
+            if t.kind == "array":
+                view = np.frombuffer(ffi.buffer(getattr(c, name)), dtype=np.float64)
+                view.flags.writeable = False
+                arrays[name] = view
+        object.__setattr__(self, "_c", c)
+        object.__setattr__(self, "_arrays", arrays)
+
+    def __getattr__(self, name):
+        arrays = object.__getattribute__(self, "_arrays")
+        if name in arrays:
+            return arrays[name]
+        if name in _CONTROL_OUTPUT:
+            return getattr(object.__getattribute__(self, "_c"), name)
+        raise AttributeError(f"'ControlOutput' has no field {name!r} (tsk_control_output has {', '.join(_CONTROL_OUTPUT)})")
+
+    def __setattr__(self, name, value):
+        raise AttributeError("ControlOutput is written by Controller.step only")
+
+    def __getitem__(self, name):
+        if name not in _CONTROL_OUTPUT:
+            raise KeyError(f"{name!r}: tsk_control_output has {', '.join(_CONTROL_OUTPUT)}")
+        return getattr(self, name)
+
+    def keys(self):
+        return list(_CONTROL_OUTPUT)
+
+    def __dir__(self):
+        return sorted(set(object.__dir__(self)) | set(_CONTROL_OUTPUT))
+
+    def to_dict(self) -> dict:
+        """A snapshot: copies of the arrays, the scalars as Python numbers."""
+        return {name: (self._arrays[name].copy() if name in self._arrays else getattr(self._c, name)) for name in _CONTROL_OUTPUT}
 
 
 class Controller:
@@ -295,7 +351,11 @@ class Controller:
         _check(lib.tsk_controller_counters_get(self._h, c))
         return {name: int(getattr(c, name)) for name, _ in ffi.typeof("tsk_controller_counters").fields}
 
-    def step(self, **fields) -> dict:
+    def new_output(self) -> ControlOutput:
+        """A reusable output for `step(out=...)` (the 1 kHz idiom: make it once, before the loop)."""
+        return ControlOutput()
+
+    def step(self, out: ControlOutput | None = None, **fields):
         """One control cycle with the tsk_control_input fields given as keywords: `time`, `q`,
         `dq`, `wrench_ext`, `target_position`, `target_orientation`, `target_velocity`,
         `target_acceleration`, `target_time`, `desired_wrench`, `posture`, `use_posture`, `mode`,
@@ -310,17 +370,46 @@ class Controller:
         `Controller.input` shows the current values.
 
         An unknown field name, a wrong size or a wrong kind of value raises TeleskillError before
-        anything is written or stepped."""
+        anything is written or stepped.
+
+        Without `out`, returns a dict of fresh arrays. With `out` (a `ControlOutput`, from
+        `new_output()`), fills it in place and returns it: no per-step arrays, the path for a
+        Python loop at 1 kHz (float64 NumPy arrays of the right size are copied straight into
+        the C input; BENCHMARKS.md has the cost of both paths)."""
         staged = []
+        raw = []
         for name, value in fields.items():
-            t = _CONTROL_INPUT.get(name)
-            if t is None:
+            spec = _INPUT_SPEC.get(name)
+            if spec is None:
                 raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER),
                                      f"Controller.step: unknown input field {name!r}; tsk_control_input has {', '.join(_CONTROL_INPUT)}")
-            staged.append((name, _c_array(t, value, name) if t.kind == "array" else _c_scalar(t, value, name)))
+            t, shape = spec
+            if shape is not None:
+                # a float64 array of the right size is copied straight into the C struct
+                if type(value) is np.ndarray and value.dtype is _F64 and value.shape == shape:
+                    raw.append((name, value))
+                else:
+                    staged.append((name, _c_array(t, value, name)))
+            elif type(value) is float and t.cname == "double":
+                staged.append((name, value))
+            else:
+                staged.append((name, _c_scalar(t, value, name)))
+        inp = self._in
+        for name, value in raw:
+            try:
+                ffi.memmove(getattr(inp, name), value, value.nbytes)
+            except (BufferError, TypeError, ValueError):  # not contiguous: the general conversion
+                setattr(inp, name, _c_array(_CONTROL_INPUT[name], value, name))
         for name, value in staged:
-            setattr(self._in, name, value)
-        _check(lib.tsk_controller_step(self._h, self._in, self._out))
+            setattr(inp, name, value)
+        if out is not None:
+            if type(out) is not ControlOutput:
+                raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER), "Controller.step: out must be a ControlOutput (Controller.new_output())")
+            status = _controller_step(self._h, inp, out._c)
+            if status:
+                _check(status)
+            return out
+        _check(lib.tsk_controller_step(self._h, inp, self._out))
         o = self._out
 
         def arr(field):

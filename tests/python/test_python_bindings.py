@@ -287,3 +287,42 @@ def test_dynamics_names_discoverable_and_errors_clear():
     with pytest.raises(teleskill.TeleskillError):
         dyn.pipeline(q[:6], np.zeros(7))
     assert np.array_equal(dyn.task_inertia, lam)
+
+
+def test_controller_reusable_output_equals_the_dict_path():
+    """`step(out=o)` fills one ControlOutput in place (the same array objects every step, views
+    onto the C struct) with exactly the values the dict path returns for the same inputs; list
+    inputs, float32 and strided arrays take the general conversion and give the same result."""
+    model = teleskill.Model.panda()
+    a, b = teleskill.Controller(model), teleskill.Controller(model)
+    o = b.new_output()
+    assert "tau" in dir(o) and set(o.keys()) == set(a.step(q=np.zeros(7) + 0.1, dq=np.zeros(7)))
+    a2 = teleskill.Controller(model)
+    q0 = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+    tau_obj = o.tau
+    rng = np.random.default_rng(1)
+    for k in range(50):
+        q = q0 + 0.01 * rng.normal(size=7)
+        dq = 0.1 * rng.normal(size=7)
+        w = rng.normal(size=6)
+        tgt = np.array([0.3, 0.05 * np.sin(k / 10), 0.5])
+        kw = dict(time=k * 1e-3, q=q, dq=dq, wrench_ext=w, target_position=tgt, target_time=k * 1e-3)
+        ref = a2.step(**kw)
+        mixed = dict(kw, q=list(q), dq=np.repeat(dq, 2)[::2], wrench_ext=np.repeat(w, 2)[::2])
+        got = b.step(out=o, **mixed if k % 2 else kw)
+        assert got is o and o.tau is tau_obj
+        for name in ref:
+            assert np.array_equal(np.asarray(ref[name]), np.asarray(o[name])), (k, name)
+    snap = o.to_dict()
+    b.step(out=o, time=1.0, q=q0, dq=np.zeros(7))
+    assert not np.array_equal(snap["tau"], o.tau)  # the snapshot is a copy, the view moved on
+    with pytest.raises(ValueError):
+        o.tau[0] = 1.0  # read-only views
+    with pytest.raises(AttributeError, match="no field 'torque'.*tau"):
+        o.torque  # noqa: B018
+    with pytest.raises(teleskill.TeleskillError, match="unknown input field 'qd'"):
+        b.step(out=o, qd=np.zeros(7))
+    with pytest.raises(teleskill.TeleskillError, match="expected 7 values"):
+        b.step(out=o, q=np.zeros(6))
+    with pytest.raises(teleskill.TeleskillError, match="out must be a ControlOutput"):
+        b.step(out={}, q=q0)
