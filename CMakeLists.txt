@@ -91,6 +91,8 @@ write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/teleskillConfigVer
   VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/teleskillConfig.cmake" "${CMAKE_CURRENT_BINARY_DIR}/teleskillConfigVersion.cmake"
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/teleskill)
+# the .pc file lives in <prefix>/<libdir>/pkgconfig: its prefix is that many directories up
+file(RELATIVE_PATH TELESKILL_PC_PREFIX_FROM_PCDIR "/prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/prefix")
 configure_file(cmake/teleskill.pc.in "${CMAKE_CURRENT_BINARY_DIR}/teleskill.pc" @ONLY)
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/teleskill.pc" DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 

@@ -24,3 +24,28 @@ echo "== consumer: pkg-config"
 export PKG_CONFIG_PATH="$PREFIX/lib/pkgconfig"
 cc tests/consumer/pkgconfig/main.c -o build/consumer-pkgconfig $(pkg-config --cflags --libs teleskill)
 LD_LIBRARY_PATH="$(pkg-config --variable=libdir teleskill)" build/consumer-pkgconfig
+
+echo "== relocatable package: install to a second prefix, move it, consume it from there"
+SECOND="$PWD/build/install-second"
+rm -rf "$SECOND" "$SECOND-moved"
+cmake --install "$BUILD" --prefix "$SECOND" > /dev/null
+mv "$SECOND" "$SECOND-moved"
+export PKG_CONFIG_PATH="$SECOND-moved/lib/pkgconfig"
+test "$(pkg-config --variable=includedir teleskill | xargs realpath)" = "$(realpath "$SECOND-moved/include")"
+cc tests/consumer/pkgconfig/main.c -o build/consumer-pkgconfig-moved $(pkg-config --cflags --libs teleskill)
+LD_LIBRARY_PATH="$(pkg-config --variable=libdir teleskill)" build/consumer-pkgconfig-moved
+rm -rf build/consumer-cmake-moved
+cmake -S tests/consumer/cmake -B build/consumer-cmake-moved -DCMAKE_PREFIX_PATH="$SECOND-moved" > /dev/null
+cmake --build build/consumer-cmake-moved -j2 > /dev/null
+LD_LIBRARY_PATH="$SECOND-moved/lib" build/consumer-cmake-moved/consumer_shared
+
+echo "== consumer without Eigen: a clear configure-time message; C-only mode works"
+rm -rf build/consumer-no-eigen
+if cmake -S tests/consumer/cmake -B build/consumer-no-eigen -DCMAKE_PREFIX_PATH="$PREFIX" -DCMAKE_DISABLE_FIND_PACKAGE_Eigen3=ON > build/consumer-no-eigen.log 2>&1; then
+  echo "configure without Eigen should have failed"; exit 1
+fi
+grep -q "teleskill needs Eigen 3.3" build/consumer-no-eigen.log || { cat build/consumer-no-eigen.log; exit 1; }
+rm -rf build/consumer-c-only
+cmake -S tests/consumer/c_only -B build/consumer-c-only -DCMAKE_PREFIX_PATH="$PREFIX" -DCMAKE_DISABLE_FIND_PACKAGE_Eigen3=ON > /dev/null
+cmake --build build/consumer-c-only -j2 > /dev/null
+LD_LIBRARY_PATH="$PREFIX/lib" build/consumer-c-only/consumer_c

@@ -6,7 +6,7 @@ use serde_json::{json, Value};
 use std::hint::black_box;
 use teleskill::dynamics::{self, DynamicsData, DynamicsData7};
 use teleskill::panda::{self, Q_READY};
-use teleskill::urdf::{load_chain_file, ChainOptions};
+use teleskill::urdf::{load_chain_file_with_warnings, ChainOptions};
 use teleskill::RobotModel;
 
 const USAGE: &str = "usage: teleskill dynamics (--urdf FILE --tip FRAME [--lock JOINT=VALUE]... | --builtin panda)
@@ -45,8 +45,12 @@ fn load_model(args: &Args) -> Result<RobotModel, String> {
                 let value: f64 = value.trim().parse().map_err(|_| format!("--lock '{spec}': value is not a number"))?;
                 locks.push((name.trim().to_string(), value));
             }
-            load_chain_file(std::path::Path::new(path), &ChainOptions { tip, locks, gravity: None })
-                .map_err(|e| e.to_string())
+            let (model, warnings) = load_chain_file_with_warnings(std::path::Path::new(path), &ChainOptions { tip, locks, gravity: None })
+                .map_err(|e| e.to_string())?;
+            for w in warnings {
+                eprintln!("teleskill: warning: {w}");
+            }
+            Ok(model)
         }
         (Some(_), Some(_)) => Err("give either --urdf or --builtin, not both".into()),
         (None, None) => Err("one of --urdf FILE or --builtin panda is required".into()),

@@ -33,6 +33,9 @@ pub struct ChainOptions {
 struct UrdfLink {
     name: String,
     inertia: Inertia,
+    /// Why the inertia is not physically valid, if it is not: an error when the link's mass
+    /// reaches a moving body of the chain, a warning when it only adds to the fixed base.
+    invalid_inertia: Option<Error>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,6 +56,12 @@ struct UrdfJoint {
     axis: Vector3<f64>,
     limits: JointLimits,
     mimic: Option<(String, f64, f64)>,
+    /// A problem that matters only if the joint moves in the chain (unsupported type, missing
+    /// or inverted limits): an error then, a warning when the joint is frozen.
+    deferred: Option<Error>,
+    /// The type is not one a serial chain can move (floating, planar, …): frozen off the path,
+    /// an error on it.
+    unsupported: bool,
 }
 
 fn urdf_err(element: impl Into<String>, reason: impl Into<String>) -> Error {
@@ -120,12 +129,11 @@ fn parse_link(node: roxmltree::Node) -> Result<UrdfLink> {
             let get = |a: &str| number_attr(inode, a, &el, Some(0.0));
             let (ixx, ixy, ixz, iyy, iyz, izz) = (get("ixx")?, get("ixy")?, get("ixz")?, get("iyy")?, get("iyz")?, get("izz")?);
             let local = Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
-            let inertia = Inertia::new(mass, origin.p, origin.r * local * origin.r.transpose());
-            inertia.validate().map_err(|why| urdf_err(format!("{element} <inertial>"), why))?;
-            inertia
+            Inertia::new(mass, origin.p, origin.r * local * origin.r.transpose())
         }
     };
-    Ok(UrdfLink { name, inertia })
+    let invalid_inertia = inertia.validate().err().map(|why| urdf_err(format!("{element} <inertial>"), why));
+    Ok(UrdfLink { name, inertia, invalid_inertia })
 }
 
 fn parse_joint(node: roxmltree::Node) -> Result<UrdfJoint> {
@@ -136,8 +144,14 @@ fn parse_joint(node: roxmltree::Node) -> Result<UrdfJoint> {
         Some("continuous") => UrdfJointType::Continuous,
         Some("prismatic") => UrdfJointType::Prismatic,
         Some("fixed") => UrdfJointType::Fixed,
-        Some(other) => return Err(urdf_err(&element, format!("unsupported joint type '{other}' (serial chains take revolute, continuous, prismatic, fixed)"))),
+        // frozen at its zero configuration unless the chain needs it to move (then an error)
+        Some(_) => UrdfJointType::Fixed,
         None => return Err(urdf_err(&element, "missing attribute type")),
+    };
+    let mut deferred = match node.attribute("type") {
+        Some(t @ ("revolute" | "continuous" | "prismatic" | "fixed")) => { let _ = t; None }
+        Some(other) => Some(urdf_err(&element, format!("unsupported joint type '{other}' (serial chains take revolute, continuous, prismatic, fixed)"))),
+        None => None,
     };
     let link_ref = |tag: &str| -> Result<String> {
         child(node, tag)
@@ -175,7 +189,10 @@ fn parse_joint(node: roxmltree::Node) -> Result<UrdfJoint> {
             };
             JointLimits { lower: f64::NEG_INFINITY, upper: f64::INFINITY, velocity, effort }
         }
-        (_, None) => return Err(urdf_err(&element, "revolute and prismatic joints need a <limit>")),
+        (_, None) => {
+            deferred = deferred.or(Some(urdf_err(&element, "revolute and prismatic joints need a <limit>")));
+            JointLimits::UNLIMITED
+        }
         (_, Some(l)) => {
             let el = format!("{element} <limit>");
             let lim = JointLimits {
@@ -185,7 +202,7 @@ fn parse_joint(node: roxmltree::Node) -> Result<UrdfJoint> {
                 effort: number_attr(l, "effort", &el, None)?,
             };
             if lim.lower > lim.upper {
-                return Err(urdf_err(el, "lower limit is above upper limit"));
+                deferred = deferred.or(Some(urdf_err(el, "lower limit is above upper limit")));
             }
             lim
         }
@@ -198,7 +215,8 @@ fn parse_joint(node: roxmltree::Node) -> Result<UrdfJoint> {
             Some((leader, number_attr(m, "multiplier", &el, Some(1.0))?, number_attr(m, "offset", &el, Some(0.0))?))
         }
     };
-    Ok(UrdfJoint { name, kind, parent, child: child_link, origin, axis, limits, mimic })
+    let unsupported = !matches!(node.attribute("type"), Some("revolute" | "continuous" | "prismatic" | "fixed"));
+    Ok(UrdfJoint { name, kind, parent, child: child_link, origin, axis, limits, mimic, deferred, unsupported })
 }
 
 /// Parses URDF text and reduces it to the chain described by `options`.
@@ -208,6 +226,17 @@ fn parse_joint(node: roxmltree::Node) -> Result<UrdfJoint> {
 /// physically valid (negative mass, not symmetric positive semi-definite, triangle
 /// inequality), an unknown tip or lock, or mimic relations that cannot be honoured.
 pub fn load_chain(urdf: &str, options: &ChainOptions) -> Result<RobotModel> {
+    load_chain_with_warnings(urdf, options).map(|(model, _)| model)
+}
+
+/// As [`load_chain`], also returning warnings about parts of the description that cannot affect
+/// the reduced chain and were therefore ignored rather than refused: a link whose inertia is
+/// not physically valid but hangs (through fixed or frozen joints) from the fixed base — e.g. a
+/// 1 µg antenna with a rounded, slightly non-PSD tensor — and joints off the chain with an
+/// unsupported type or missing limits (frozen at their zero or lock value). What the chain uses
+/// is validated strictly: the same defects on a moving body or a moving joint are errors.
+pub fn load_chain_with_warnings(urdf: &str, options: &ChainOptions) -> Result<(RobotModel, Vec<String>)> {
+    let mut warnings = Vec::new();
     let doc = roxmltree::Document::parse(urdf).map_err(|e| urdf_err("document", format!("not well-formed XML: {e}")))?;
     let robot = doc.root_element();
     if !robot.has_tag_name("robot") {
@@ -371,6 +400,11 @@ pub fn load_chain(urdf: &str, options: &ChainOptions) -> Result<RobotModel> {
         }
         visited[link] = true;
         frames.push(Frame { name: links[link].name.clone(), body, placement });
+        match (body, &links[link].invalid_inertia) {
+            (Some(_), Some(problem)) => return Err(problem.clone()),
+            (None, Some(problem)) => warnings.push(format!("{problem} (ignored: the link is fixed to the base and cannot affect the chain)")),
+            _ => {}
+        }
         if let Some(b) = body {
             body_inertia[b] = body_inertia[b].combined(&links[link].inertia.transformed(&placement));
         }
@@ -382,6 +416,12 @@ pub fn load_chain(urdf: &str, options: &ChainOptions) -> Result<RobotModel> {
                 UrdfJointType::Prismatic => JointKind::Prismatic,
                 _ => JointKind::Revolute,
             };
+            if let Some(problem) = &j.deferred {
+                if is_free(ji) || (on_path[ji] && j.unsupported) {
+                    return Err(problem.clone());
+                }
+                warnings.push(format!("{problem} (ignored: the joint is not a moving joint of the chain)"));
+            }
             if is_free(ji) {
                 let (coordinate, multiplier, offset) = match resolve_mimic(ji)? {
                     None => (coordinate_of[&ji], 1.0, 0.0),
@@ -426,11 +466,11 @@ pub fn load_chain(urdf: &str, options: &ChainOptions) -> Result<RobotModel> {
         joint.inertia = inertia;
     }
     let gravity = options.gravity.unwrap_or(Vector3::new(0.0, 0.0, -STANDARD_GRAVITY));
-    RobotModel::new(robot_name, chain, coordinates, frames, &options.tip, gravity)
-        .map_err(|e| match e {
-            Error::Model { reason } => urdf_err("<robot>", reason),
-            other => other,
-        })
+    let model = RobotModel::new(robot_name, chain, coordinates, frames, &options.tip, gravity).map_err(|e| match e {
+        Error::Model { reason } => urdf_err("<robot>", reason),
+        other => other,
+    })?;
+    Ok((model, warnings))
 }
 
 /// Largest URDF file read (robot descriptions are kilobytes; a device or a wrong path such as
@@ -450,7 +490,12 @@ pub fn read_text_limited(path: &std::path::Path, limit: u64) -> std::io::Result<
 
 /// Reads a URDF file and reduces it to a chain; I/O errors are reported as URDF errors on the document.
 pub fn load_chain_file(path: &std::path::Path, options: &ChainOptions) -> Result<RobotModel> {
+    load_chain_file_with_warnings(path, options).map(|(model, _)| model)
+}
+
+/// As [`load_chain_file`], with the warnings of [`load_chain_with_warnings`].
+pub fn load_chain_file_with_warnings(path: &std::path::Path, options: &ChainOptions) -> Result<(RobotModel, Vec<String>)> {
     let text = read_text_limited(path, MAX_URDF_BYTES)
         .map_err(|e| urdf_err("document", format!("cannot read {}: {e}", path.display())))?;
-    load_chain(&text, options)
+    load_chain_with_warnings(&text, options)
 }
