@@ -89,10 +89,15 @@ fn malformed_xml_and_unsupported_joints() {
     let (el, why) = err("<robot name='x'><link name='a'></robot>", "a");
     assert_eq!(el, "document");
     assert!(why.contains("XML"), "{why}");
+    // an unsupported joint type on the chain is an error; off the chain (the finger, when the
+    // tip is "tip") it is frozen with a warning
     let t = BASE.replace(r#"type="prismatic""#, r#"type="floating""#);
-    let (el, why) = err(&t, "tip");
+    let (el, why) = err(&t, "finger");
     assert_eq!(el, "joint 'grip'");
     assert!(why.contains("unsupported joint type 'floating'"), "{why}");
+    let (m, warnings) = teleskill::urdf::load_chain_with_warnings(&t, &opts("tip")).unwrap();
+    assert_eq!(m.nq(), 2);
+    assert!(warnings.len() == 1 && warnings[0].contains("unsupported joint type 'floating'") && warnings[0].contains("ignored"), "{warnings:?}");
     let t = BASE.replace(r#"<axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10" velocity="2"/></joint>
   <joint name="b""#, r#"<axis xyz="0 0 0"/><limit lower="-3" upper="3" effort="10" velocity="2"/></joint>
   <joint name="b""#);
@@ -101,6 +106,11 @@ fn malformed_xml_and_unsupported_joints() {
     let t = BASE.replacen(r#"<limit lower="-3" upper="3" effort="10" velocity="2"/>"#, "", 1);
     let (_, why) = err(&t, "tip");
     assert!(why.contains("need a <limit>"), "{why}");
+    // …but only where the joint moves: locked, the missing limit is a warning
+    let locked = ChainOptions { tip: "tip".into(), locks: vec![("a".into(), 0.1)], gravity: None };
+    let (m, warnings) = teleskill::urdf::load_chain_with_warnings(&t, &locked).unwrap();
+    assert_eq!(m.nq(), 1);
+    assert!(warnings.iter().any(|w| w.contains("need a <limit>")), "{warnings:?}");
     let (_, why) = err("<robot name='x'></robot>", "a");
     assert!(why.contains("no <link>"), "{why}");
 }
@@ -132,4 +142,18 @@ fn locking_changes_the_chain() {
     teleskill::dynamics::gravity(&m, &mut d1, &[0.7]).unwrap();
     teleskill::dynamics::gravity(&full, &mut d2, &[0.7, 0.3]).unwrap();
     assert!((d1.gravity_torque[0] - d2.gravity_torque[0]).abs() < 1e-12);
+}
+
+#[test]
+fn invalid_inertia_counts_only_where_it_reaches_a_moving_body() {
+    // a non-PSD inertia on a link fixed to the base: a warning; on the moving finger: an error
+    let bad = r#"<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="-1e-4"/>"#;
+    let on_finger = BASE.replace(r#"<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/>"#, bad);
+    let (el, _) = err(&on_finger, "tip");
+    assert_eq!(el, "link 'finger' <inertial>");
+    let on_base = BASE.replace(r#"<link name="base"/>"#,
+        &format!(r#"<link name="base"/><link name="antenna"><inertial><mass value="1e-9"/>{bad}</inertial></link><joint name="ant" type="fixed"><parent link="base"/><child link="antenna"/></joint>"#));
+    let (m, warnings) = teleskill::urdf::load_chain_with_warnings(&on_base, &opts("tip")).unwrap();
+    assert_eq!(m.nq(), 2);
+    assert!(warnings.len() == 1 && warnings[0].contains("link 'antenna'") && warnings[0].contains("fixed to the base"), "{warnings:?}");
 }
