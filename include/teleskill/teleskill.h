@@ -427,7 +427,7 @@ typedef enum {
    */
   TSK_ERR_MODEL = 201,
   /**
-   * A file could not be read.
+   * A file could not be read or written (which, and why: tsk_last_error_message).
    */
   TSK_ERR_IO = 202,
   /**

@@ -86,3 +86,14 @@ def test_tlx_bad_inputs_are_clear_errors(tmp_path):
         proc = subprocess.run([BIN, "metrics", "tlx", path], capture_output=True, text=True)
         assert proc.returncode != 0, name
         assert message in proc.stderr, (name, proc.stderr)
+
+
+def test_tlx_out_of_range_names_line_value_and_scale(tmp_path):
+    """A rating outside the scale names the file line, the subscale, its value and the scale."""
+    from conftest import run_teleskill
+    p = tmp_path / "study.csv"
+    p.write_text("participant,interface,MD,PD,TD,PE,EF,FR\n1,a,5,5,5,5,5,5\n2,a,5,5,5,5,5,99\n")
+    proc = run_teleskill("metrics", "tlx", p, "--scale", "21", check=False)
+    assert proc.returncode != 0
+    assert "line 3: participant 2 / a: FR = 99 is outside the rating scale [0, 21]" in proc.stderr, proc.stderr
+    assert "line 0" not in proc.stderr

@@ -326,3 +326,15 @@ def test_controller_reusable_output_equals_the_dict_path():
         b.step(out=o, q=np.zeros(6))
     with pytest.raises(teleskill.TeleskillError, match="out must be a ControlOutput"):
         b.step(out={}, q=q0)
+
+
+def test_failed_save_says_written_not_read(tmp_path):
+    """A save into a directory that does not exist reports a write failure with the path."""
+    demo = np.column_stack([np.linspace(0, 1, 50), np.linspace(0.3, 0.5, 50), np.zeros(50), np.full(50, 0.4),
+                            np.ones(50), np.zeros(50), np.zeros(50), np.zeros(50)])
+    skill = teleskill.Skill.fit(demo)
+    target = tmp_path / "no_such_dir" / "skill.json"
+    with pytest.raises(teleskill.TeleskillError) as e:
+        skill.save(target)
+    text = str(e.value)
+    assert "read or written" in text and "could not be read\n" not in text, text

@@ -27,7 +27,7 @@ pub enum tsk_status {
     TSK_ERR_URDF = 200,
     /// A model request was inconsistent (unknown frame, invalid payload, …).
     TSK_ERR_MODEL = 201,
-    /// A file could not be read.
+    /// A file could not be read or written (which, and why: tsk_last_error_message).
     TSK_ERR_IO = 202,
     /// A matrix that must be positive definite was not (M(q), J·M⁻¹·Jᵀ).
     TSK_ERR_NOT_POSITIVE_DEFINITE = 300,
@@ -84,7 +84,7 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         199 => "internal error (panic caught at the ABI boundary)\0",
         200 => "malformed or unsupported URDF\0",
         201 => "inconsistent model request\0",
-        202 => "file could not be read\0",
+        202 => "file could not be read or written\0",
         300 => "matrix is not positive definite\0",
         301 => "quantity not computed by the last successful call\0",
         400 => "invalid controller configuration\0",

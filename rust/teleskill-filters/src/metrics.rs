@@ -88,6 +88,8 @@ pub fn force_statistics(samples: &[f64], desired: Option<f64>) -> Result<ForceSt
 /// One participant × interface row of a study CSV.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StudyRow {
+    /// 1-based line of the row in its CSV file (0 when the row was not read from a file).
+    pub line: usize,
     pub participant: String,
     pub interface: String,
     pub ratings: [f64; 6],
@@ -157,6 +159,7 @@ pub fn parse_study_csv(text: &str) -> Result<Vec<StudyRow>> {
             _ => return Err(Error::Parse { line: lineno, reason: "force_mean and force_var go together".into() }),
         };
         rows.push(StudyRow {
+            line: lineno,
             participant: cells[participant].to_string(),
             interface: cells[interface].to_string(),
             ratings,
@@ -215,9 +218,17 @@ pub struct InterfaceSummary {
 pub fn summarise(rows: &[StudyRow], scale_max: f64) -> Result<(Vec<RowScores>, Vec<InterfaceSummary>)> {
     let mut scores = Vec::with_capacity(rows.len());
     for r in rows {
-        let raw = raw_tlx(&r.ratings, scale_max).map_err(|e| Error::Parse { line: 0, reason: format!("participant {} / {}: {e}", r.participant, r.interface) })?;
+        // name the row's line, the subscale, its value and the scale in the error
+        let at_row = |e: Error| {
+            let detail = match r.ratings.iter().zip(TLX_SUBSCALES).find(|(v, _)| !(v.is_finite() && (0.0..=scale_max).contains(*v))) {
+                Some((v, name)) => format!("{name} = {v} is outside the rating scale [0, {scale_max}] ({e})"),
+                None => e.to_string(),
+            };
+            Error::Parse { line: r.line, reason: format!("participant {} / {}: {detail}", r.participant, r.interface) }
+        };
+        let raw = raw_tlx(&r.ratings, scale_max).map_err(at_row)?;
         let weighted = match &r.weights {
-            Some(w) => Some(weighted_tlx(&r.ratings, w, scale_max).map_err(|e| Error::Parse { line: 0, reason: format!("participant {} / {}: {e}", r.participant, r.interface) })?),
+            Some(w) => Some(weighted_tlx(&r.ratings, w, scale_max).map_err(at_row)?),
             None => None,
         };
         scores.push(RowScores { participant: r.participant.clone(), interface: r.interface.clone(), raw_tlx: raw, weighted_tlx: weighted });
