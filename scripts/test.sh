@@ -19,6 +19,11 @@ echo "== Rust examples"
 cargo run --release --locked -q -p teleskill --example 01_dynamics
 cargo run --release --locked -q -p teleskill-control --example 02_impedance
 
+echo "== API reference (rustdoc for the crates, Doxygen for the C header; warnings fail)"
+# Units in brackets ("[m]", "[s]") are the docs' convention, not intra-doc links.
+RUSTDOCFLAGS="-D warnings -A rustdoc::broken_intra_doc_links" cargo doc --release --no-deps --workspace --lib --locked
+mkdir -p build && doxygen docs/Doxyfile
+
 echo "== C / C++ (CMake package, ctest, consumers)"
 scripts/test-cmake.sh
 

@@ -2595,7 +2595,7 @@ tsk_status tsk_savgol_weights(size_t window,
 /**
  * Offline Savitzky–Golay smoothing (`deriv` = 0) or differentiation of `x` (`n` uniformly
  * spaced samples, `delta` apart) into `y` (`y_len` = `n` doubles), with scipy
- * `savgol_filter(…, mode='interp')` edges: the first and last `window/2` outputs come from the
+ * `savgol_filter(…, mode="interp")` edges: the first and last `window/2` outputs come from the
  * polynomial fitted to the first/last full window. `n` ≥ `window` (else TSK_ERR_SIZE_MISMATCH);
  * other parameters as in `tsk_savgol_weights`; NaN in `x` gives TSK_ERR_NON_FINITE. `y` is
  * written only on success and may be `x` itself (in place). Offline call: it allocates.
