@@ -11,6 +11,7 @@ APT_PACKAGES=(
   libopencv-dev libopencv-contrib-dev
   valgrind
   libclang-dev iproute2 xvfb xauth
+  doxygen
 )
 missing=()
 for p in "${APT_PACKAGES[@]}"; do

@@ -510,7 +510,7 @@ typedef enum {
    */
   TSK_ERR_MODEL = 201,
   /**
-   * A file could not be read.
+   * A file could not be read or written (which, and why: tsk_last_error_message).
    */
   TSK_ERR_IO = 202,
   /**
@@ -2469,8 +2469,9 @@ tsk_status tsk_dynamics_quantity_shape(const tsk_dynamics *dynamics,
  * Copies `quantity` (a `tsk_quantity`) into `out`, which holds `len` = rows·cols doubles, in
  * `layout` (a `tsk_layout`). Values are those of the last call, which must have computed them:
  * the pipeline gives everything but TSK_TAU, inverse dynamics gives TSK_TAU and the tip pose,
- * forward kinematics the tip pose; anything else (or anything after a failed call) gives
- * TSK_ERR_NOT_COMPUTED, never a mix of old and new values.
+ * forward kinematics the tip pose; anything else gives TSK_ERR_NOT_COMPUTED, never a mix of
+ * old and new values. A call rejected for its arguments (TSK_ERR_SIZE_MISMATCH,
+ * TSK_ERR_NON_FINITE: nothing was written) leaves the earlier results readable.
  */
 tsk_status tsk_dynamics_get(const tsk_dynamics *dynamics,
                             int32_t quantity,
@@ -2835,7 +2836,7 @@ tsk_status tsk_savgol_weights(size_t window,
 /**
  * Offline Savitzky–Golay smoothing (`deriv` = 0) or differentiation of `x` (`n` uniformly
  * spaced samples, `delta` apart) into `y` (`y_len` = `n` doubles), with scipy
- * `savgol_filter(…, mode='interp')` edges: the first and last `window/2` outputs come from the
+ * `savgol_filter(…, mode="interp")` edges: the first and last `window/2` outputs come from the
  * polynomial fitted to the first/last full window. `n` ≥ `window` (else TSK_ERR_SIZE_MISMATCH);
  * other parameters as in `tsk_savgol_weights`; NaN in `x` gives TSK_ERR_NON_FINITE. `y` is
  * written only on success and may be `x` itself (in place). Offline call: it allocates.

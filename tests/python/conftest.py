@@ -72,7 +72,7 @@ def kdl_peer(workdir) -> Path:
 
 
 def kdl_dynamics(exe: Path, urdf: Path, root: str, tip: str, cases):
-    """Runs the KDL peer; returns [{M, g, c, J, T_tip}] per case."""
+    """Runs the KDL peer; returns [{mass_matrix, gravity_torque, coriolis_torque, jacobian_base, o_t_tip}] per case."""
     text = "\n".join(" ".join(f"{x:.17g}" for x in [*q, *dq]) for q, dq in cases) + "\n"
     proc = subprocess.run([str(exe), str(urdf), root, tip], input=text, capture_output=True, text=True, check=True)
     lines = proc.stdout.split("\n")
@@ -80,8 +80,8 @@ def kdl_dynamics(exe: Path, urdf: Path, root: str, tip: str, cases):
     out = []
     for k in range(len(cases)):
         block = {ln.split()[0]: np.array(list(map(float, ln.split()[1:]))) for ln in lines[1 + 5 * k: 6 + 5 * k]}
-        out.append(dict(M=block["M"].reshape(n, n), g=block["g"], c=block["c"], J=block["J"].reshape(6, n),
-                        T_tip=block["T"].reshape(4, 4)))
+        out.append(dict(mass_matrix=block["M"].reshape(n, n), gravity_torque=block["g"], coriolis_torque=block["c"],
+                        jacobian_base=block["J"].reshape(6, n), o_t_tip=block["T"].reshape(4, 4)))
     return out
 
 
@@ -128,3 +128,41 @@ def random_chain_urdf(seed: int) -> str:
                  '<origin xyz="0.02 0.03 0.12" rpy="0.1 0.2 -0.3"/></joint>')
     parts.append("</robot>")
     return "\n".join(parts)
+
+
+# ---- In CI a skip is a failure ---------------------------------------------------------------
+# A peer test that skips because its tool (scipy, cv2, KDL, MuJoCo, …) is missing would let a
+# claim of verification silently not run. When CI is set (CI=true / 1 / yes, as CI services do),
+# every skip — a test's own `pytest.skip`, a `skipif`, or a module-level `importorskip` during
+# collection — is reported as a failure naming the reason. Locally skips stay skips.
+def ci_requires_everything() -> bool:
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no", "off")
+
+
+def _skip_reason(report) -> str:
+    longrepr = report.longrepr
+    if isinstance(longrepr, tuple) and len(longrepr) == 3:
+        return str(longrepr[2])
+    return str(longrepr)
+
+
+def _fail_skip(report, where: str):
+    reason = _skip_reason(report)
+    report.outcome = "failed"
+    report.longrepr = f"skipped {where} while CI is set (a skip in CI is a failure): {reason}"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if ci_requires_everything() and report.skipped and not hasattr(report, "wasxfail"):
+        _fail_skip(report, f"test {item.nodeid}")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    outcome = yield
+    report = outcome.get_result()
+    if ci_requires_everything() and report.skipped:
+        _fail_skip(report, f"module {collector.nodeid}")

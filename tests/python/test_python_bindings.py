@@ -80,10 +80,26 @@ def test_load_set_and_cleared(pin_panda):
     assert np.array_equal(dyn.gravity, g0)
 
 
-def test_python_example_runs():
+def _printed_vector(out: str, label: str) -> np.ndarray:
+    line = next(ln for ln in out.splitlines() if ln.startswith(label))
+    return np.array([float(x) for x in line[len(label):].strip(" []").split()])
+
+
+def test_python_example_runs(pin_panda):
+    """The example's printed g(q) and flange position equal Pinocchio's at the example's pose
+    (to the 4 printed decimals), not numbers copied from teleskill's own output."""
     out = subprocess.run([sys.executable, str(REPO / "python" / "examples" / "01_dynamics.py")],
                          capture_output=True, text=True, check=True).stdout
-    assert "g(q): [ 0.     -3.9878 -0.644  22.021" in out
+    pm, pd, fid = pin_panda
+    q = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+    g = pin.computeGeneralizedGravity(pm, pd, q)
+    pin.framesForwardKinematics(pm, pd, q)
+    p = pd.oMf[fid].translation
+    printed_g = _printed_vector(out, "g(q):")
+    printed_p = _printed_vector(out, "flange position:")
+    assert printed_g.shape == (7,) and printed_p.shape == (3,)
+    assert np.max(np.abs(printed_g - g)) <= 0.6e-4, (printed_g, g)
+    assert np.max(np.abs(printed_p - p)) <= 0.6e-4, (printed_p, p)
 
 
 def test_controller_and_simulator_from_python():
@@ -225,7 +241,8 @@ def test_frames_limits_metrics_and_urdf_string_match_pinocchio(panda_urdf, pin_p
 
 def test_only_what_the_last_call_computed_is_readable():
     """A workspace never hands out a mix of old and new values: after inverse dynamics only τ
-    and the poses are readable, after a failed call nothing."""
+    and the poses are readable; a call rejected for its arguments wrote nothing, so the earlier
+    results stay readable and unchanged."""
     dyn = teleskill.Dynamics(teleskill.Model.panda())
     q = np.array([0.1, -0.3, 0.2, -2.0, 0.1, 1.8, 0.5])
     with pytest.raises(teleskill.TeleskillError, match="not computed"):
@@ -237,7 +254,87 @@ def test_only_what_the_last_call_computed_is_readable():
         dyn.mass_matrix
     bad = q.copy()
     bad[0] = np.nan
+    pose = dyn.tip_pose
     with pytest.raises(teleskill.TeleskillError):
         dyn.pipeline(bad, np.zeros(7))
+    assert np.array_equal(dyn.tip_pose, pose)
     with pytest.raises(teleskill.TeleskillError, match="not computed"):
-        dyn.tip_pose
+        dyn.mass_matrix
+
+
+def test_dynamics_names_discoverable_and_errors_clear():
+    """Quantities readable by name are listed by dir(); an unknown name raises an error naming the
+    known ones; a call rejected for its arguments leaves the earlier results readable (it wrote
+    nothing), and they still equal the values of the last successful call."""
+    model = teleskill.Model.panda()
+    dyn = teleskill.Dynamics(model)
+    names = set(dir(dyn))
+    for q in ("mass_matrix", "gravity_torque", "coriolis_torque", "jacobian_base", "jacobian_ee", "jdot_qdot",
+              "task_inertia", "jbar", "nullspace_t", "task_coriolis", "task_gravity", "o_t_tip", "tau"):
+        assert q in names and q in dyn.quantities
+    with pytest.raises(teleskill.TeleskillError, match="unknown dynamics quantity 'Lambda'.*task_inertia"):
+        dyn.get("Lambda")
+    with pytest.raises(AttributeError, match="no attribute 'Lambda'.*task_inertia"):
+        dyn.Lambda  # noqa: B018
+    q = np.array([0.1, -0.3, 0.2, -2.0, 0.1, 1.8, 0.5])
+    dyn.pipeline(q, np.zeros(7))
+    lam = dyn.task_inertia
+    assert np.array_equal(dyn.gravity, dyn.gravity_torque)  # the legacy alias reads the same quantity
+    bad = q.copy()
+    bad[2] = np.nan
+    with pytest.raises(teleskill.TeleskillError, match="NaN or infinity"):
+        dyn.pipeline(bad, np.zeros(7))
+    with pytest.raises(teleskill.TeleskillError):
+        dyn.pipeline(q[:6], np.zeros(7))
+    assert np.array_equal(dyn.task_inertia, lam)
+
+
+def test_controller_reusable_output_equals_the_dict_path():
+    """`step(out=o)` fills one ControlOutput in place (the same array objects every step, views
+    onto the C struct) with exactly the values the dict path returns for the same inputs; list
+    inputs, float32 and strided arrays take the general conversion and give the same result."""
+    model = teleskill.Model.panda()
+    a, b = teleskill.Controller(model), teleskill.Controller(model)
+    o = b.new_output()
+    assert "tau" in dir(o) and set(o.keys()) == set(a.step(q=np.zeros(7) + 0.1, dq=np.zeros(7)))
+    a2 = teleskill.Controller(model)
+    q0 = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+    tau_obj = o.tau
+    rng = np.random.default_rng(1)
+    for k in range(50):
+        q = q0 + 0.01 * rng.normal(size=7)
+        dq = 0.1 * rng.normal(size=7)
+        w = rng.normal(size=6)
+        tgt = np.array([0.3, 0.05 * np.sin(k / 10), 0.5])
+        kw = dict(time=k * 1e-3, q=q, dq=dq, wrench_ext=w, target_position=tgt, target_time=k * 1e-3)
+        ref = a2.step(**kw)
+        mixed = dict(kw, q=list(q), dq=np.repeat(dq, 2)[::2], wrench_ext=np.repeat(w, 2)[::2])
+        got = b.step(out=o, **mixed if k % 2 else kw)
+        assert got is o and o.tau is tau_obj
+        for name in ref:
+            assert np.array_equal(np.asarray(ref[name]), np.asarray(o[name])), (k, name)
+    snap = o.to_dict()
+    b.step(out=o, time=1.0, q=q0, dq=np.zeros(7))
+    assert not np.array_equal(snap["tau"], o.tau)  # the snapshot is a copy, the view moved on
+    with pytest.raises(ValueError):
+        o.tau[0] = 1.0  # read-only views
+    with pytest.raises(AttributeError, match="no field 'torque'.*tau"):
+        o.torque  # noqa: B018
+    with pytest.raises(teleskill.TeleskillError, match="unknown input field 'qd'"):
+        b.step(out=o, qd=np.zeros(7))
+    with pytest.raises(teleskill.TeleskillError, match="expected 7 values"):
+        b.step(out=o, q=np.zeros(6))
+    with pytest.raises(teleskill.TeleskillError, match="out must be a ControlOutput"):
+        b.step(out={}, q=q0)
+
+
+def test_failed_save_says_written_not_read(tmp_path):
+    """A save into a directory that does not exist reports a write failure with the path."""
+    demo = np.column_stack([np.linspace(0, 1, 50), np.linspace(0.3, 0.5, 50), np.zeros(50), np.full(50, 0.4),
+                            np.ones(50), np.zeros(50), np.zeros(50), np.zeros(50)])
+    skill = teleskill.Skill.fit(demo)
+    target = tmp_path / "no_such_dir" / "skill.json"
+    with pytest.raises(teleskill.TeleskillError) as e:
+        skill.save(target)
+    text = str(e.value)
+    assert "read or written" in text and "could not be read\n" not in text, text
