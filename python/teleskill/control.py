@@ -387,7 +387,7 @@ def follower_force(k_r, d_r, scale: float, x_m, x_r, xdot_r) -> np.ndarray:
 
 
 def leader_feedback(k_m, d_m, f_e, xdot_m) -> np.ndarray:
-    """Eq 3.19: u_m = −K_m·f_e − D_m·ẋ_m (diagonal gains, 6-vectors)."""
+    """Eq 3.19, restoring: u_m = K_m·f_ext − D_m·ẋ_m, f_ext the wrench of the environment on the follower in device axes (diagonal gains, 6-vectors)."""
     args = [_vector(v, 6, n) for v, n in ((k_m, "k_m"), (d_m, "d_m"), (f_e, "f_e"), (xdot_m, "xdot_m"))]
     out = np.empty(6)
     _check(lib.tsk_teleop_leader_feedback(*(_ptr(a) for a in args), _out_ptr(out)))

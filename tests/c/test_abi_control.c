@@ -379,7 +379,7 @@ static void teleop_checks(void) {
   CHECK(tsk_teleop_leader_feedback(km, dm, fe, NULL, u) == TSK_ERR_NULL_POINTER);
   CHECK(tsk_teleop_leader_feedback(km, dm, bad6, vm, u) == TSK_ERR_NON_FINITE);
   CHECK(tsk_teleop_leader_feedback(km, dm, fe, vm, u) == TSK_OK);
-  CHECK(fabs(u[2] + 3.0) < 1e-12 && fabs(u[0] + 0.4) < 1e-12 && u[1] == 0.0); /* eq 3.19 */
+  CHECK(fabs(u[2] - 3.0) < 1e-12 && fabs(u[0] + 0.4) < 1e-12 && u[1] == 0.0); /* eq 3.19, f_e = −f_ext: restoring (+z table force → +z on the stylus) */
 
   /* mapping: leader base turned 90° about z in the robot base, half-scale, with a clutch */
   const double rz90[9] = {0, 1, 0, -1, 0, 0, 0, 0, 1};

@@ -133,7 +133,7 @@ def test_teleop_laws_equal_eqs_3_18_and_3_19():
     k, d, xm, xr, vr = (rng.uniform(-1, 1, 6) * s for s in (100, 10, 0.2, 0.2, 0.5))
     np.testing.assert_allclose(teleskill.follower_force(k, d, 0.7, xm, xr, vr), k * (0.7 * xm - xr) - d * vr, rtol=0, atol=1e-13)
     f_e, vm = rng.normal(size=6) * 10, rng.normal(size=6)
-    np.testing.assert_allclose(teleskill.leader_feedback(k, d, f_e, vm), -k * f_e - d * vm, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(teleskill.leader_feedback(k, d, f_e, vm), k * f_e - d * vm, rtol=0, atol=1e-12)  # restoring: f_e is the environment on the follower
     with pytest.raises(TeleskillError):
         teleskill.follower_force(k, d, 0.7, xm, xr, vr[:5])
 

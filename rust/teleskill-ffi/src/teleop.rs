@@ -244,9 +244,11 @@ pub unsafe extern "C" fn tsk_teleop_follower_force(
     })
 }
 
-/// Leader force feedback u_m = −K_m·f_e − D_m·ẋ_m (thesis eq 3.19): `k_m` scales the
-/// follower's contact wrench `f_e` (environment on follower), `d_m` damps the leader velocity
-/// `xdot_m` (6 doubles each). `u_m` receives 6 doubles.
+/// Leader force feedback u_m = K_m·f_ext − D_m·ẋ_m (thesis eq 3.19, whose f_e is the force the
+/// follower exerts on the environment, f_e = −f_ext): `k_m` scales `f_e`, here the wrench the
+/// environment applies to the follower (what a wrist F/T sensor reads), expressed in the
+/// device axes; `d_m` damps the leader velocity `xdot_m` (6 doubles each). With k_m ≥ 0 the
+/// feedback is restoring: pressing down on a table pushes the stylus up. `u_m` receives 6 doubles.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_leader_feedback(k_m: *const f64, d_m: *const f64, f_e: *const f64, xdot_m: *const f64, u_m: *mut f64) -> tsk_status {
     guard(|| {
