@@ -1,0 +1,27 @@
+//! The full bilateral step (leader, links, follower mapping and passivity, impedance
+//! controller, simulator) allocates nothing once built.
+
+use nalgebra::Vector3;
+use teleskill_teleop::rig::{BilateralRig, RigConfig, RigSample};
+use teleskill_testkit::allocations;
+
+#[global_allocator]
+static GLOBAL: teleskill_testkit::CountingAllocator = teleskill_testkit::CountingAllocator;
+
+#[test]
+fn bilateral_step_does_not_allocate() {
+    let mut rig = BilateralRig::new(RigConfig { round_trip: 0.2, jitter: 0.2, loss: 0.05, ..RigConfig::default() }).unwrap();
+    let mut s = RigSample::default();
+    // warm up: fill the in-flight queues
+    for _ in 0..300 {
+        rig.step(&Vector3::zeros(), &Vector3::zeros(), true, &mut s);
+    }
+    let before = allocations();
+    for k in 0..2000 {
+        let z = -0.04 * (k as f64 / 2000.0);
+        rig.drop_leader_packets = (500..700).contains(&k);
+        rig.step(&Vector3::new(0.0, 0.0, z), &Vector3::new(0.0, 0.0, -0.02), k % 900 < 800, &mut s);
+    }
+    assert_eq!(allocations() - before, 0);
+    assert!(s.wrench[2] > 0.0, "it reached the wall");
+}
