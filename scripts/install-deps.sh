@@ -10,6 +10,7 @@ APT_PACKAGES=(
   liborocos-kdl-dev libkdl-parser-dev liburdfdom-dev
   libopencv-dev libopencv-contrib-dev
   valgrind
+  spacenavd libspnav-dev   # SpaceMouse daemon + client library (teleop tests)
 )
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
