@@ -678,6 +678,14 @@ typedef struct tsk_spacemouse tsk_spacemouse;
 typedef struct tsk_teleop_mapping tsk_teleop_mapping;
 
 /**
+ * The simulated bilateral rig of thesis Fig. 3.9: stylus + scripted hand, leader and
+ * follower ends over simulated links, the default impedance controller on the built-in Panda
+ * simulator with a wall. Not thread-safe; `tsk_teleop_rig_step` allocates nothing.
+ * Ownership: `tsk_teleop_rig_new`, released by `tsk_teleop_rig_free`.
+ */
+typedef struct tsk_teleop_rig tsk_teleop_rig;
+
+/**
  * Wrench pipeline for a 6-axis F/T sensor at the flange: finite check → bias removal (tare) →
  * tool-gravity compensation `f = m·S_R_O·g`, `τ = S_c × f` → Kalman filter → output in the
  * sensor, end-effector and base frames, each with its covariance (wrench transform
@@ -1993,6 +2001,75 @@ typedef struct {
    */
   double device_rotation[9];
 } tsk_spacemouse_config;
+
+/**
+ * Settings of the simulated bilateral rig (see `tsk_teleop_rig_config_default`).
+ */
+typedef struct {
+  /**
+   * Stylus mass [kg] and device force limit [N].
+   */
+  double stylus_mass;
+  double max_force;
+  /**
+   * Operator hand stiffness [N/m] and damping [N·s/m] to the scripted hand position.
+   */
+  double hand_stiffness;
+  double hand_damping;
+  /**
+   * Force scale k_f and position scale s_p [-].
+   */
+  double force_scale;
+  double position_scale;
+  /**
+   * Wall: depth below the start pose [m], stiffness [N/m], damping [N·s/m].
+   */
+  double wall_depth;
+  double wall_stiffness;
+  double wall_damping;
+  /**
+   * Round-trip delay [s], jitter fraction [-], loss probability [-], random seed.
+   */
+  double round_trip;
+  double jitter;
+  double loss;
+  uint64_t seed;
+  /**
+   * Passivity layer on (non-zero) or off, and its initial energy E₀ [J].
+   */
+  tsk_bool passivity;
+  double initial_energy;
+} tsk_teleop_rig_config;
+
+/**
+ * One tick of the rig.
+ */
+typedef struct {
+  double time;
+  /**
+   * Stylus position [m] and velocity [m/s] (leader base), device force [N].
+   */
+  double stylus[3];
+  double stylus_velocity[3];
+  double device_force[3];
+  /**
+   * Follower tool position [m, base], orientation (w x y z), twist, f_ext (environment on robot).
+   */
+  double follower_position[3];
+  double follower_orientation[4];
+  double follower_twist[6];
+  double wrench[6];
+  /**
+   * Net energy through both ports [J] (≥ −2·E₀ with the passivity layer).
+   */
+  double energy;
+  /**
+   * Follower state (0 following, 1 energy-limited, 2 leader silent, 3 no leader yet) and the
+   * controller status (`tsk_control_status` numbers).
+   */
+  int32_t follower_status;
+  int32_t controller_status;
+} tsk_teleop_sample;
 
 #ifdef __cplusplus
 extern "C" {
@@ -3356,9 +3433,11 @@ tsk_status tsk_teleop_follower_force(const double *k_r,
                                      double *f_r);
 
 /**
- * Leader force feedback u_m = −K_m·f_e − D_m·ẋ_m (thesis eq 3.19): `k_m` scales the
- * follower's contact wrench `f_e` (environment on follower), `d_m` damps the leader velocity
- * `xdot_m` (6 doubles each). `u_m` receives 6 doubles.
+ * Leader force feedback u_m = K_m·f_ext − D_m·ẋ_m (thesis eq 3.19, whose f_e is the force the
+ * follower exerts on the environment, f_e = −f_ext): `k_m` scales `f_e`, here the wrench the
+ * environment applies to the follower (what a wrist F/T sensor reads), expressed in the
+ * device axes; `d_m` damps the leader velocity `xdot_m` (6 doubles each). With k_m ≥ 0 the
+ * feedback is restoring: pressing down on a table pushes the stylus up. `u_m` receives 6 doubles.
  */
 tsk_status tsk_teleop_leader_feedback(const double *k_m,
                                       const double *d_m,
@@ -3428,6 +3507,76 @@ tsk_status tsk_spacemouse_update(tsk_spacemouse *mouse,
                                  double dt,
                                  double *position,
                                  double *orientation);
+
+/**
+ * Leader force feedback for a 3-axis device (Touch / Touch X): u_m = K_m·f_ext − D_m·ẋ_m
+ * (thesis eq 3.19 with f_e = −f_ext; restoring), 3 doubles each: `k_m`, `d_m` diagonal gains,
+ * `f_ext` the force of the environment on the follower in device axes, `xdot_m` the stylus
+ * velocity. `u_m` receives 3 doubles.
+ */
+tsk_status tsk_teleop_leader_feedback3(const double *k_m,
+                                       const double *d_m,
+                                       const double *f_ext,
+                                       const double *xdot_m,
+                                       double *u_m);
+
+/**
+ * Leader twist (6 doubles, leader base, linear then angular) → robot target twist (robot
+ * base): (s_p·R·v, s_o·R·ω); zero while the clutch is released.
+ */
+tsk_status tsk_teleop_mapping_twist(const tsk_teleop_mapping *mapping,
+                                    const double *leader_twist,
+                                    double *robot_twist);
+
+/**
+ * A robot-base wrench (6 doubles, e.g. the environment on the follower) → the same wrench in
+ * the leader base axes (Rᵀ·f, Rᵀ·m), for the feedback law.
+ */
+tsk_status tsk_teleop_mapping_wrench_to_device(const tsk_teleop_mapping *mapping,
+                                               const double *wrench_robot,
+                                               double *wrench_device);
+
+/**
+ * Position (3 doubles) and unit quaternion (4 doubles, w x y z, w ≥ 0) of a 4×4 homogeneous
+ * pose given as 16 doubles column-major (libfranka `O_T_EE`, OpenHaptics
+ * `HD_CURRENT_TRANSFORM`). TSK_ERR_NOT_A_TRANSFORM unless the last row is 0 0 0 1 and the
+ * rotation block is orthonormal with determinant +1 (to 1e-6).
+ */
+tsk_status tsk_pose_to_wxyz(const double *transform, double *position, double *orientation);
+
+/**
+ * The 4×4 homogeneous pose (16 doubles, column-major) of `position` (3) and `orientation`
+ * (4, w x y z, non-zero; normalised here).
+ */
+tsk_status tsk_pose_from_wxyz(const double *position, const double *orientation, double *transform);
+
+/**
+ * The defaults: stylus 0.08 kg / 3.3 N, hand 300 N/m and 7 N·s/m, force scale 0.2, position
+ * scale 1, a 20 kN/m, 300 N·s/m wall 2 cm below, ideal link, passivity on with E₀ = 0.05 J.
+ */
+tsk_status tsk_teleop_rig_config_default(tsk_teleop_rig_config *out);
+
+/**
+ * Builds a rig. TSK_ERR_CONFIG for a non-finite or out-of-range setting (masses, stiffnesses,
+ * scales > 0; damping, depth, delay ≥ 0; jitter in [0, 1); loss in [0, 1]; delay ≤ 10 s).
+ */
+tsk_status tsk_teleop_rig_new(const tsk_teleop_rig_config *config, tsk_teleop_rig **out);
+
+/**
+ * Releases a rig. NULL is a no-op.
+ */
+void tsk_teleop_rig_free(tsk_teleop_rig *rig);
+
+/**
+ * One 1 kHz tick with the operator's hand at `hand` moving at `hand_velocity` (3 doubles
+ * each, leader base [m, m/s]) and the clutch (non-zero = engaged); writes `sample`.
+ * A non-finite hand is refused (TSK_ERR_NON_FINITE) and the rig does not advance.
+ */
+tsk_status tsk_teleop_rig_step(tsk_teleop_rig *rig,
+                               const double *hand,
+                               const double *hand_velocity,
+                               tsk_bool clutch,
+                               tsk_teleop_sample *sample);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -26,5 +26,7 @@ from .filters import *  # noqa: F401,F403
 from .filters import __all__ as _filters_all
 from .skills import *  # noqa: F401,F403
 from .skills import __all__ as _skills_all
+from .teleop import *  # noqa: F401,F403
+from .teleop import __all__ as _teleop_all
 
-__all__ = ["TeleskillError", "version", "constants", "ffi", "lib", *_dynamics_all, *_control_all, *_filters_all, *_skills_all]
+__all__ = ["TeleskillError", "version", "constants", "ffi", "lib", *_dynamics_all, *_control_all, *_filters_all, *_skills_all, *_teleop_all]

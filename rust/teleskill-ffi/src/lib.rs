@@ -40,6 +40,7 @@ mod skills_library;
 mod skills_sequence;
 mod status;
 mod teleop;
+mod teleop_loop;
 
 pub use control::*;
 pub use control_config::*;
@@ -58,6 +59,7 @@ pub use skills_library::*;
 pub use skills_sequence::*;
 pub use status::*;
 pub use teleop::*;
+pub use teleop_loop::*;
 
 use std::cell::RefCell;
 use std::ffi::{c_char, CStr};

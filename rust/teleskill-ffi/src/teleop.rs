@@ -11,12 +11,12 @@ use teleskill_control::teleop::{follower_force, leader_feedback, SpaceMouseInteg
 use teleskill_control::Vector6;
 
 /// Reads a position (3 doubles, finite).
-unsafe fn position_in(p: *const f64) -> Result<Vector3<f64>, tsk_status> {
+pub(crate) unsafe fn position_in(p: *const f64) -> Result<Vector3<f64>, tsk_status> {
     Ok(Vector3::from(unsafe { finite_array::<3>(p, 3) }?))
 }
 
 /// Reads a quaternion (4 doubles w, x, y, z, finite, non-zero; normalised here).
-unsafe fn quaternion_in(q: *const f64) -> Result<UnitQuaternion<f64>, tsk_status> {
+pub(crate) unsafe fn quaternion_in(q: *const f64) -> Result<UnitQuaternion<f64>, tsk_status> {
     let s = unsafe { finite_array::<4>(q, 4) }?;
     let quat = Quaternion::new(s[0], s[1], s[2], s[3]);
     if quat.norm() < 1e-9 {
@@ -25,7 +25,7 @@ unsafe fn quaternion_in(q: *const f64) -> Result<UnitQuaternion<f64>, tsk_status
     Ok(UnitQuaternion::from_quaternion(quat))
 }
 
-unsafe fn vector6_in(v: *const f64) -> Result<Vector6, tsk_status> {
+pub(crate) unsafe fn vector6_in(v: *const f64) -> Result<Vector6, tsk_status> {
     Ok(Vector6::from(unsafe { finite_array::<6>(v, 6) }?))
 }
 
@@ -267,6 +267,12 @@ pub unsafe extern "C" fn tsk_teleop_leader_feedback(k_m: *const f64, d_m: *const
 /// `tsk_teleop_mapping_new`, released by `tsk_teleop_mapping_free`.
 pub struct tsk_teleop_mapping {
     inner: TeleopMapping,
+}
+
+impl tsk_teleop_mapping {
+    pub(crate) fn inner(&self) -> &TeleopMapping {
+        &self.inner
+    }
 }
 
 /// A disengaged mapping holding the robot pose (`robot_position`, `robot_orientation`):
