@@ -10,6 +10,7 @@ project(teleskill VERSION 0.1.0 LANGUAGES C CXX)
 
 option(TELESKILL_BUILD_TESTS "Build and register the C/C++ tests" ON)
 option(TELESKILL_BUILD_EXAMPLES "Build the C/C++ examples" ON)
+option(TELESKILL_BUILD_DRIVERS "Build the device drivers (cpp/franka, cpp/haptics, cpp/spacemouse) and the HD device simulator" ON)
 # In CI (environment CI set, as CI services do) a peer test or adapter whose dependency is
 # missing is a configure error, never a quietly dropped target; scripts/test-cmake.sh also turns
 # this on. Locally it defaults to OFF: missing optional peers are then reported and skipped.
@@ -106,7 +107,8 @@ if(TELESKILL_BUILD_EXAMPLES)
   add_subdirectory(cpp/examples)
 endif()
 add_subdirectory(cpp/opencv)
-add_subdirectory(cpp/franka)
 if(TELESKILL_BUILD_DRIVERS)
-  message(STATUS "teleskill: no hardware driver is part of this version yet")
+  add_subdirectory(cpp/franka)      # libfranka adapter + teleskill-franka (when libfranka is found)
+  add_subdirectory(cpp/haptics)     # HD device simulator + Touch driver (real SDK when found)
+  add_subdirectory(cpp/spacemouse)  # SpaceMouse leader (libspnav when found)
 endif()

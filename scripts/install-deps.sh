@@ -12,6 +12,7 @@ APT_PACKAGES=(
   valgrind
   libclang-dev iproute2 xvfb xauth
   doxygen
+  spacenavd libspnav-dev   # SpaceMouse daemon + client library (teleop tests)
 )
 missing=()
 for p in "${APT_PACKAGES[@]}"; do

@@ -28,5 +28,7 @@ from .robot import *  # noqa: F401,F403
 from .robot import __all__ as _robot_all
 from .skills import *  # noqa: F401,F403
 from .skills import __all__ as _skills_all
+from .teleop import *  # noqa: F401,F403
+from .teleop import __all__ as _teleop_all
 
-__all__ = ["TeleskillError", "version", "constants", "ffi", "lib", *_dynamics_all, *_control_all, *_filters_all, *_skills_all, *_robot_all]
+__all__ = ["TeleskillError", "version", "constants", "ffi", "lib", *_dynamics_all, *_control_all, *_filters_all, *_skills_all, *_robot_all, *_teleop_all]

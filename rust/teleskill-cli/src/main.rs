@@ -10,6 +10,7 @@ mod dynamics_cmd;
 mod dmp_cmd;
 mod filters_cmd;
 mod lcm_cmd;
+mod teleop_cmd;
 
 use std::process::ExitCode;
 
@@ -28,6 +29,8 @@ usage:
   teleskill metrics (homography | contour | mask | ultrasound | thickness) ...
   teleskill control serve [--config CFG.json]   lock-step controller over stdin/stdout
   teleskill control sim             min-jerk reach in the built-in simulator
+  teleskill teleop [--script press|reach] [--round-trip S] [--record OUT.csv] ...
+                                    bilateral loop: simulated Touch → built-in Panda (`teleop --help`)
   teleskill bench (dynamics | control | dmp | filters)
   teleskill lcm (doctor | log-to-csv | spy | types)   LCM tools (see `teleskill lcm help`)
   teleskill --version               print the version
@@ -67,6 +70,7 @@ fn main() -> ExitCode {
         Some("dmp") => dmp_cmd::run(&argv[1..]),
         Some("control") => control_cmd::run(&argv[1..]),
         Some("lcm") => lcm_cmd::run(&argv[1..]),
+        Some("teleop") => teleop_cmd::run(&argv[1..]),
         Some("metrics") => filters_cmd::run_metrics(&argv[1..]),
         Some("bench") => bench(&argv[1..]),
         Some("-h") | Some("--help") | Some("help") => {
