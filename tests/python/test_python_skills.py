@@ -373,7 +373,7 @@ def test_library_round_trip_and_bad_files(tmp_path, reach):
     text = path.read_text()
     data = json.loads(text)
     bad = tmp_path / "bad.json"
-    future = dict(data, version=2)
+    future = dict(data, version=3)
     inner_future = json.loads(text)
     inner_future["skills"]["reach"]["version"] = 9
     cases = {"truncated": text[: len(text) // 2], "newer": json.dumps(future), "skill `reach`": json.dumps(inner_future),

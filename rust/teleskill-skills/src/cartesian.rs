@@ -3,19 +3,34 @@
 //! coupling for moving goals (eqs. 4.20–4.22), a non-zero goal (junction) velocity and an additive
 //! coupling term for the human correction H (eq. 5.10).
 //!
+//! The attractor is not the fixed goal but a minimum-jerk transport from the start to the goal
+//! (see `CartesianDmp::position_transport`; Ijspeert et al. 2013's delayed goal with a fifth-order
+//! profile): the forcing term only carries the demo's deviation from that transport, which makes
+//! goal = start demos, constant-orientation demos generalised to a rotated goal and the start of
+//! every rollout well-posed (no division by g − y₀, no acceleration step at t = 0).
+//!
 //! Model/state split: [`CartesianModel`] holds what learning produced (basis, weights, gains,
 //! demonstrated geometry) and is never mutated by a rollout; [`CartesianDmp`] holds the phase, τ,
 //! the pose and the spatial scaling, is sized at construction and steps without allocating.
 //!
 //! A position-only skill is a composite skill whose orientation weights are zero and whose
 //! demonstrated orientation is constant: it keeps the start orientation (or rotates to a new goal
-//! orientation as a plain critically damped system).
+//! orientation along the minimum-jerk transport).
 
 use crate::basis::{Basis, CanonicalSystem};
 use crate::error::{check_finite, Error};
 use crate::quat;
-use crate::transform::{critically_damped_step, spatial_scaling3, validate_alpha_z, ScalingMode, MIN_DISPLACEMENT};
-use nalgebra::{Matrix3, Quaternion, Vector3, Vector6};
+use crate::transform::{critically_damped_step, min_jerk, spatial_scaling3, validate_alpha_z, ScalingMode, MIN_DISPLACEMENT};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3, Vector6};
+
+/// Largest magnitude accepted for a pose coordinate, a rotation or a velocity in a model, and for
+/// a reference position in a rollout (a skill works in metres, radians and seconds: 1e6 is far
+/// beyond any real value, and keeps every product in a rollout finite).
+pub const MAX_MODEL_MAGNITUDE: f64 = 1e6;
+/// Largest magnitude accepted for a forcing-term weight. Weights of the `diagonal` scaling mode
+/// are divided by the demonstrated displacement (down to 1e-6), so they reach ~1e9 on legitimate
+/// demos; 1e12 leaves room for that while keeping `S·f` (|S| ≤ 1e6·1e6) far from overflow.
+pub const MAX_WEIGHT_MAGNITUDE: f64 = 1e12;
 
 
 /// A Cartesian pose: position \[m\] and unit quaternion (w, x, y, z), both in the base frame.
@@ -81,6 +96,12 @@ pub struct CartesianModel {
     pub demo_rotation: Vector3<f64>,
     /// Whether the demonstration carried orientation.
     pub has_orientation: bool,
+    /// Whether the demonstrated start→goal displacement is a usable reference for spatial scaling
+    /// (false for a loop / out-and-back demo: its shape is then used unscaled, see
+    /// [`crate::transform::displacement_is_scalable`]).
+    pub position_scalable: bool,
+    /// The same for the demonstrated rotation (false for a constant orientation).
+    pub orientation_scalable: bool,
 }
 
 impl CartesianModel {
@@ -118,19 +139,39 @@ impl CartesianModel {
         }
         for w in &self.weights {
             check_finite("weights", w.as_slice())?;
+            check_bounded("weights", w.as_slice(), MAX_WEIGHT_MAGNITUDE)?;
         }
-        if !(self.demo_duration.is_finite() && self.demo_duration > 0.0) {
-            return Err(Error::InvalidConfig { field: "demo_duration", reason: format!("must be > 0, got {}", self.demo_duration) });
+        if !(self.demo_duration.is_finite() && self.demo_duration >= MIN_DURATION && self.demo_duration <= MAX_DURATION) {
+            return Err(Error::InvalidConfig {
+                field: "demo_duration",
+                reason: format!("must be in [{MIN_DURATION}, {MAX_DURATION}] s, got {}", self.demo_duration),
+            });
         }
         for (name, q) in [("demo_start", &self.demo_start), ("demo_goal", &self.demo_goal)] {
             check_finite(name, q.position.as_slice())?;
+            check_bounded(name, q.position.as_slice(), MAX_MODEL_MAGNITUDE)?;
             check_finite(name, &quat::to_wxyz(&q.orientation))?;
             if (q.orientation.norm() - 1.0).abs() > 1e-6 {
                 return Err(Error::InvalidConfig { field: "orientation", reason: format!("{name} quaternion is not unit") });
             }
         }
         check_finite("demo_rotation", self.demo_rotation.as_slice())?;
-        check_finite("demo_goal_velocity", self.demo_goal_velocity.as_slice())
+        check_bounded("demo_rotation", self.demo_rotation.as_slice(), MAX_MODEL_MAGNITUDE)?;
+        check_finite("demo_goal_velocity", self.demo_goal_velocity.as_slice())?;
+        check_bounded("demo_goal_velocity", self.demo_goal_velocity.as_slice(), MAX_MODEL_MAGNITUDE)
+    }
+}
+
+/// Shortest duration \[s\] a skill may be learned with or rolled out over (one 1 kHz period: a
+/// shorter one is not a motion a controller can follow).
+pub const MIN_DURATION: f64 = 1e-3;
+/// Longest duration \[s\] (one day).
+pub const MAX_DURATION: f64 = 86_400.0;
+
+fn check_bounded(field: &'static str, values: &[f64], limit: f64) -> Result<(), Error> {
+    match values.iter().find(|v| v.abs() > limit) {
+        None => Ok(()),
+        Some(v) => Err(Error::InvalidConfig { field, reason: format!("|{v}| exceeds the limit {limit:e}") }),
     }
 }
 
@@ -160,8 +201,11 @@ impl DmpConfig {
             return Err(Error::InvalidConfig { field: "dt", reason: format!("must be > 0, got {}", self.dt) });
         }
         if let Some(d) = self.duration {
-            if !(d.is_finite() && d > 0.0) {
-                return Err(Error::InvalidConfig { field: "duration", reason: format!("must be > 0, got {d}") });
+            if !(d.is_finite() && d >= MIN_DURATION && d <= MAX_DURATION) {
+                return Err(Error::InvalidConfig {
+                    field: "duration",
+                    reason: format!("must be in [{MIN_DURATION}, {MAX_DURATION}] s, got {d}"),
+                });
             }
         }
         CanonicalSystem { alpha_x: 1.0, phase_stop_gain: self.phase_stop_gain }.validate()?;
@@ -271,6 +315,8 @@ pub struct CartesianDmp {
     z_o: Vector3<f64>,
     goal_orientation: Quaternion<f64>,
     goal_position: Vector3<f64>,
+    /// Rotation of the minimum-jerk orientation transport, `2 log(q_g q̄₀)` on the demo's branch.
+    rotation: Vector3<f64>,
     scale_p: Matrix3<f64>,
     scale_o: Matrix3<f64>,
 }
@@ -298,6 +344,7 @@ impl CartesianDmp {
             z_o: Vector3::zeros(),
             goal_orientation: model.demo_goal.orientation,
             goal_position: model.demo_goal.position,
+            rotation: Vector3::zeros(),
             scale_p: Matrix3::identity(),
             scale_o: Matrix3::identity(),
         };
@@ -333,9 +380,15 @@ impl CartesianDmp {
         self.angular_velocity = *angular_velocity;
         self.goal_position = goal.position;
         self.goal_orientation = goal.orientation;
-        self.scale_p = spatial_scaling3(model.gains.scaling, &model.demo_displacement(), &(goal.position - start.position));
+        self.scale_p = spatial_scaling3(
+            model.gains.scaling,
+            &model.demo_displacement(),
+            &(goal.position - start.position),
+            model.position_scalable,
+        );
         let rotation = model.rotation_like_demo(&goal.orientation, &start.orientation);
-        self.scale_o = spatial_scaling3(model.gains.scaling, &model.demo_rotation(), &rotation);
+        self.scale_o = spatial_scaling3(model.gains.scaling, &model.demo_rotation(), &rotation, model.orientation_scalable);
+        self.rotation = rotation;
         self.s = 0.0;
         self.x = 1.0;
         self.tau = if self.config.temporal_coupling_gain > 0.0 {
@@ -343,7 +396,8 @@ impl CartesianDmp {
         } else {
             self.nominal_tau
         };
-        self.e_o = rotation;
+        // The orientation error is taken to the transport q_v(s), which starts at the start pose.
+        self.e_o = Vector3::zeros();
         self.z_o = quat::error_rate_from_angular_velocity(&self.e_o, angular_velocity) * self.tau;
         Ok(())
     }
@@ -364,10 +418,12 @@ impl CartesianDmp {
     /// Advances one control period: canonical system, position and orientation transformation
     /// systems, temporal coupling. Writes the reference into `out`. Allocation-free.
     ///
-    /// Position (eqs. 4.11–4.12, with the moving/junction goal of Mülling et al. 2013):
-    /// `e = g_m − p`, `τ²ë = −α_z(β_z e + τė) + S_p f(x) + H_p`, where the virtual goal
-    /// `g_m = g + S_p ġ_d τ_d (s − 1)` moves at the demonstrated junction velocity until s = 1.
-    /// Orientation (eqs. 4.13–4.16): `e_o = 2 log(q_g * q̄)`, same dynamics with `S_o`.
+    /// Position (eqs. 4.11–4.12 written on the error to a moving attractor): `e = g_v(s) − p`,
+    /// `τ²ë = −α_z(β_z e + τė) + S_p f(x) + H_p`, where `g_v` is the minimum-jerk transport from
+    /// the start to the (junction) goal, see `position_transport`; the pose is `p = g_v − e`, so
+    /// the attractor's velocity and acceleration are fed forward.
+    /// Orientation (eqs. 4.13–4.16 on the same idea): `e_o = 2 log(q_v * q̄)` with the
+    /// minimum-jerk rotation `q_v(s) = exp(m(s) r/2) q₀`, same dynamics with `S_o`.
     pub fn step(&mut self, model: &CartesianModel, input: &CartesianInput, out: &mut CartesianOutput) -> Status {
         let finite = input.goal_position.iter().chain(input.goal_velocity.iter()).chain(input.coupling.iter()).all(|v| v.is_finite())
             && [input.goal_orientation.w, input.goal_orientation.i, input.goal_orientation.j, input.goal_orientation.k]
@@ -383,66 +439,82 @@ impl CartesianDmp {
         let gains = &model.gains;
         // What the goal re-anchoring below may change, kept so that a step ending non-finite
         // leaves the state exactly as it was (all small Copy values: allocation-free).
-        let kept = (self.e_o, self.z_o, self.goal_orientation, self.scale_o, self.goal_position, self.scale_p);
+        let kept = (self.e_o, self.z_o, self.goal_orientation, self.scale_o, self.goal_position, self.scale_p, self.rotation);
 
-        // Goal changes: re-anchor the orientation error at the current pose, rescale.
+        // Canonical system (integrated, with phase stopping): ṡ = ds/dt over this period.
+        let ds = self.canonical.advance(dt, self.tau, input.tracking_error);
+        let s_dot = ds / dt;
+
+        // Goal changes: re-anchor the orientation error at the current pose against the new
+        // transport (the pose and angular velocity stay continuous), rescale.
         if input.goal_orientation != self.goal_orientation {
             let q_g = input.goal_orientation.normalize();
-            self.e_o = quat::orientation_error(&q_g, &self.orientation);
-            self.z_o = quat::error_rate_from_angular_velocity(&self.e_o, &self.angular_velocity) * self.tau;
-            self.goal_orientation = q_g;
             let rotation = model.rotation_like_demo(&q_g, &self.start.orientation);
-            self.scale_o = spatial_scaling3(gains.scaling, &model.demo_rotation(), &rotation);
+            let (q_v, w_v) = self.orientation_transport(&rotation, self.s, s_dot);
+            self.e_o = quat::orientation_error(&q_v, &self.orientation);
+            let w_rel = self.angular_velocity - rotate(&quat::orientation_from_error(&self.e_o, &Quaternion::identity()), &w_v);
+            self.z_o = quat::error_rate_from_angular_velocity(&self.e_o, &w_rel) * self.tau;
+            self.goal_orientation = q_g;
+            self.rotation = rotation;
+            self.scale_o = spatial_scaling3(gains.scaling, &model.demo_rotation(), &rotation, model.orientation_scalable);
         }
         if input.goal_position != self.goal_position {
             self.goal_position = input.goal_position;
-            self.scale_p =
-                spatial_scaling3(gains.scaling, &model.demo_displacement(), &(input.goal_position - self.start.position));
+            self.scale_p = spatial_scaling3(
+                gains.scaling,
+                &model.demo_displacement(),
+                &(input.goal_position - self.start.position),
+                model.position_scalable,
+            );
         }
 
-        // Canonical system (integrated, with phase stopping).
-        let ds = self.canonical.advance(dt, self.tau, input.tracking_error);
         let x_mid = self.x * (-0.5 * gains.alpha_x * ds).exp();
         let f = model.basis.forcing(x_mid, &model.weights);
         let f_p = self.scale_p * f.fixed_rows::<3>(0) + input.coupling.fixed_rows::<3>(0);
         let f_o = self.scale_o * f.fixed_rows::<3>(3) + input.coupling.fixed_rows::<3>(3);
 
-        // Virtual goal moving at the (scaled) junction velocity until the demonstrated end.
-        let (g_m, g_m_dot) = if self.s < 1.0 {
-            let v = self.scale_p * model.demo_goal_velocity * model.demo_duration;
-            (input.goal_position + v * (self.s - 1.0), input.goal_velocity + v * (ds / dt))
-        } else {
-            (input.goal_position, input.goal_velocity)
-        };
-
         let tau = self.tau;
         let h = dt / tau;
-        let e_p = g_m - self.position;
-        let z_p = (g_m_dot - self.velocity) * tau;
+        let s1 = self.s + ds;
+        // Position: the error to the minimum-jerk transport g_v(s) follows the critically damped
+        // law exactly (zero-order hold on f); the pose is g_v − e.
+        // The junction goal moves during the whole step that crosses s = 1 (decided at its start),
+        // so the velocity handed to a following primitive is the junction velocity.
+        let moving = self.s < 1.0;
+        let (g_v, g_v_dot, _) = self.position_transport(model, &input.goal_position, &input.goal_velocity, self.s, s_dot, moving);
+        let e_p = g_v - self.position;
+        let z_p = (g_v_dot - self.velocity) * tau;
         let (e_p1, z_p1) = critically_damped_step(&e_p, &z_p, &f_p, gains.alpha_z, h);
+        let (g_v1, g_v1_dot, g_v1_dd) =
+            self.position_transport(model, &(input.goal_position + input.goal_velocity * dt), &input.goal_velocity, s1, s_dot, moving);
         let (e_o1, z_o1) = critically_damped_step(&self.e_o, &self.z_o, &f_o, gains.alpha_z, h);
 
         let beta = 0.25 * gains.alpha_z;
         let e_p_dd = (f_p - (e_p1 * beta + z_p1) * gains.alpha_z) / (tau * tau);
-        let position = g_m + g_m_dot * dt - e_p1;
-        let velocity = g_m_dot - z_p1 / tau;
-        let orientation = quat::orientation_from_error(&e_o1, &self.goal_orientation);
-        let angular_velocity = quat::angular_velocity_from_error_rate(&e_o1, &(z_o1 / tau));
-        if !(position.iter().chain(velocity.iter()).chain(angular_velocity.iter()).all(|v| v.is_finite())
-            && orientation.w.is_finite())
+        let position = g_v1 - e_p1;
+        let velocity = g_v1_dot - z_p1 / tau;
+        let acceleration = g_v1_dd - e_p_dd;
+        // Orientation: q = exp(e_o/2)⁻¹ q_v(s), ω = ω_rel + R(exp(e_o/2)⁻¹) ω_v.
+        let (q_v1, w_v1) = self.orientation_transport(&self.rotation, s1, s_dot);
+        let q_rel = quat::orientation_from_error(&e_o1, &Quaternion::identity());
+        let orientation = q_rel * q_v1;
+        let angular_velocity = quat::angular_velocity_from_error_rate(&e_o1, &(z_o1 / tau)) + rotate(&q_rel, &w_v1);
+        if !(position.iter().chain(velocity.iter()).chain(acceleration.iter()).chain(angular_velocity.iter()).all(|v| v.is_finite())
+            && orientation.w.is_finite()
+            && position.iter().all(|v| v.abs() <= MAX_MODEL_MAGNITUDE))
         {
-            (self.e_o, self.z_o, self.goal_orientation, self.scale_o, self.goal_position, self.scale_p) = kept;
+            (self.e_o, self.z_o, self.goal_orientation, self.scale_o, self.goal_position, self.scale_p, self.rotation) = kept;
             self.write(out);
             return Status::NonFinite;
         }
         self.position = position;
         self.velocity = velocity;
-        self.acceleration = -e_p_dd;
+        self.acceleration = acceleration;
         self.orientation = orientation;
         self.angular_velocity = angular_velocity;
         self.e_o = e_o1;
         self.z_o = z_o1;
-        self.s += ds;
+        self.s = s1;
         self.x *= (-gains.alpha_x * ds).exp();
 
         // Temporal coupling τ̇ = −γ(τ − τ_a) + τ̇_a (eq. 4.20).
@@ -467,6 +539,44 @@ impl CartesianDmp {
         } else {
             Status::Working
         }
+    }
+
+    /// Minimum-jerk position transport at canonical time `s` (phase rate `s_dot` \[1/s\]):
+    /// `g_v = p₀ + m(s)(g_m − p₀)` with its velocity and acceleration, where
+    /// `g_m = g + S_p ġ_d τ_d (s − 1)` (s < 1) is the junction goal moving at the demonstrated end
+    /// velocity (Mülling et al. 2013) and m the minimum-jerk profile. This is the delayed goal of
+    /// Ijspeert et al. 2013 (§2.1.4: the attractor moves smoothly from the start to the goal
+    /// instead of jumping there) with a fifth-order profile in place of the first-order filter, so
+    /// the attractor's velocity *and* acceleration vanish at the start: a rollout from rest
+    /// starts without an acceleration step, and a new start/goal changes the motion by a
+    /// minimum-jerk displacement only (peak acceleration 5.77·Δ/τ²). The start offset plays the
+    /// role of Hoffmann et al. 2009's `−K(g − y₀)s` term, which likewise removes the forcing
+    /// term's dependence on `g − y₀` (goal = start demos are learned like any other).
+    fn position_transport(
+        &self,
+        model: &CartesianModel,
+        goal: &Vector3<f64>,
+        goal_velocity: &Vector3<f64>,
+        s: f64,
+        s_dot: f64,
+        junction_moving: bool,
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        let (g_m, g_m_dot) = if junction_moving {
+            let v = self.scale_p * model.demo_goal_velocity * model.demo_duration;
+            (goal + v * (s - 1.0), goal_velocity + v * s_dot)
+        } else {
+            (*goal, *goal_velocity)
+        };
+        let (m, m1, m2) = min_jerk(s);
+        let d = g_m - self.start.position;
+        (self.start.position + d * m, g_m_dot * m + d * (m1 * s_dot), g_m_dot * (2.0 * m1 * s_dot) + d * (m2 * s_dot * s_dot))
+    }
+
+    /// Minimum-jerk orientation transport `q_v(s) = exp(m(s)·r/2) q₀` (r = `rotation`) and its
+    /// angular velocity `m′(s) ṡ r` (base frame).
+    fn orientation_transport(&self, rotation: &Vector3<f64>, s: f64, s_dot: f64) -> (Quaternion<f64>, Vector3<f64>) {
+        let (m, m1, _) = min_jerk(s);
+        (quat::exp_half(&(rotation * (0.5 * m))) * self.start.orientation, rotation * (m1 * s_dot))
     }
 
     fn write(&self, out: &mut CartesianOutput) {
@@ -534,4 +644,10 @@ impl CartesianDmp {
     pub fn config(&self) -> &DmpConfig {
         &self.config
     }
+}
+
+/// `R(q) v` for a unit quaternion q.
+#[inline]
+fn rotate(q: &Quaternion<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    UnitQuaternion::new_unchecked(*q).transform_vector(v)
 }

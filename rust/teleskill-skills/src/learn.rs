@@ -14,7 +14,7 @@ use crate::cartesian::{CartesianModel, DmpGains, Pose};
 use crate::demo::Demo;
 use crate::error::Error;
 use crate::quat;
-use crate::transform::{ScalingMode, MIN_DISPLACEMENT};
+use crate::transform::{displacement_is_scalable, min_jerk, ScalingMode, MIN_DISPLACEMENT};
 use nalgebra::{DMatrix, Quaternion, SVector, Vector3, Vector6};
 
 /// Default number of basis functions per DoF.
@@ -278,15 +278,37 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
             }
         }
     };
+    // Demonstrated rotation on the branch the demo took: the unwrapped error to the goal at s = 0.
+    let mut to_goal: Vec<[f64; 6]> = q_s
+        .iter()
+        .map(|q| {
+            let eo = quat::orientation_error(&q_goal, q);
+            [0.0, 0.0, 0.0, eo.x, eo.y, eo.z]
+        })
+        .collect();
+    unwrap_rotation_vectors(&mut to_goal);
+    let demo_rot = Vector3::new(to_goal[0][3], to_goal[0][4], to_goal[0][5]);
+    drop(to_goal);
+
+    // Error to the minimum-jerk transport (the rollout's attractor, see `CartesianDmp::step`):
+    // position e = g_v − y with g_v = p₀ + m(s)(g_m − p₀), g_m = g + v_f (t − T); orientation
+    // e_o = 2 log(q_v q̄) with q_v = exp(m(s) r/2) q₀.
+    let tau = duration;
     for i in 0..n {
         let t = dt * i as f64;
+        let (m, m1, m2) = min_jerk(t / tau);
         let g_m = p_goal + v_f * (t - duration);
+        let d = g_m - p_start;
+        let g_v = p_start + d * m;
+        let g_v_dot = v_f * m + d * (m1 / tau);
+        let g_v_dd = v_f * (2.0 * m1 / tau) + d * (m2 / (tau * tau));
         for c in 0..3 {
-            e[i][c] = g_m[c] - smooth[i][c];
-            d1[i][c] = v_f[c] - d1[i][c];
-            d2[i][c] = -d2[i][c];
+            e[i][c] = g_v[c] - smooth[i][c];
+            d1[i][c] = g_v_dot[c] - d1[i][c];
+            d2[i][c] = g_v_dd[c] - d2[i][c];
         }
-        let eo = quat::orientation_error(&q_goal, &q_s[i]);
+        let q_v = quat::exp_half(&(demo_rot * (0.5 * m))) * q_start;
+        let eo = quat::orientation_error(&q_v, &q_s[i]);
         e[i][3] = eo.x;
         e[i][4] = eo.y;
         e[i][5] = eo.z;
@@ -306,9 +328,11 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
     // Desired forcing term f_d = τ² ë + α(β e + τ ė), in the demo frame.
     let alpha = cfg.gains.alpha_z;
     let beta = 0.25 * alpha;
-    let tau = duration;
     let demo_disp = p_goal - p_start;
-    let demo_rot = Vector3::new(e[0][3], e[0][4], e[0][5]);
+    let position_excursion = smooth.iter().map(|v| (Vector3::new(v[0], v[1], v[2]) - p_start).norm()).fold(0.0, f64::max);
+    let rotation_excursion = q_s.iter().map(|q| quat::orientation_error(q, &q_start).norm()).fold(0.0, f64::max);
+    let position_scalable = displacement_is_scalable(demo_disp.norm(), position_excursion);
+    let orientation_scalable = displacement_is_scalable(demo_rot.norm(), rotation_excursion);
     let mut divisor = [1.0f64; 6];
     if cfg.gains.scaling == ScalingMode::Diagonal {
         for c in 0..3 {
@@ -328,7 +352,7 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
     if weights.iter().any(|w| !w.iter().all(|v| v.is_finite())) {
         return Err(Error::InvalidDemo { reason: "learning produced non-finite weights".into() });
     }
-    Ok(CartesianModel {
+    let model = CartesianModel {
         gains: cfg.gains,
         basis,
         weights,
@@ -338,7 +362,12 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         demo_goal_velocity: v_f,
         demo_rotation: demo_rot,
         has_orientation: demo.orientation.is_some(),
-    })
+        position_scalable,
+        orientation_scalable,
+    };
+    // What is saved must load again: the same checks as a skill file.
+    model.validate().map_err(|e| Error::InvalidDemo { reason: format!("the learned skill is unusable: {e}") })?;
+    Ok(model)
 }
 
 /// Ridge regression of forcing targets sampled uniformly over the demonstrated duration onto the

@@ -1,20 +1,25 @@
 //! Versioned JSON skill files and a named skill library.
 //!
-//! Format `teleskill-skill`, version 1 (one skill per file):
+//! Format `teleskill-skill`, version 2 (one skill per file):
 //! ```json
-//! { "format": "teleskill-skill", "version": 1, "name": "reach",
+//! { "format": "teleskill-skill", "version": 2, "name": "reach",
 //!   "metadata": { "demo_source": "demo.csv", "samples": 2001, "frame": "base",
 //!                 "units": { "position": "m", "orientation": "unit quaternion w,x,y,z", "time": "s" },
 //!                 "created_by": "teleskill 0.1.0", "notes": "" },
 //!   "gains": { "alpha_z": 60.0, "beta_z": 15.0, "alpha_x": 4.605, "basis": 50, "scaling": "rotation_scale" },
 //!   "demo": { "start": [x,y,z,qw,qx,qy,qz], "goal": [...], "duration_s": 2.0,
-//!             "goal_velocity": [vx,vy,vz], "rotation": [rx,ry,rz], "has_orientation": true },
+//!             "goal_velocity": [vx,vy,vz], "rotation": [rx,ry,rz], "has_orientation": true,
+//!             "position_scalable": true, "orientation_scalable": true },
 //!   "weights": { "position": [[w_1..w_N] ×3], "orientation": [[w_1..w_N] ×3] } }
 //! ```
 //! `rotation` is the demonstrated `2 log(q_g q̄₀)` on the branch the demo took (norm > π for
 //! rotations beyond 180°). Weights are in the demonstration's units and frame (forcing term of the error dynamics, see
-//! [`crate::cartesian`]). A library file (`teleskill-skill-library`, version 1) holds
+//! [`crate::cartesian`]). A library file (`teleskill-skill-library`, version 2) holds
 //! `{ "skills": { name: <skill object> } }`.
+//!
+//! Version 2 learns the forcing term against a minimum-jerk transport instead of a fixed goal
+//! (see [`crate::cartesian`]): version-1 weights mean something else, so a version-1 file is
+//! refused with a message asking to refit it from its demonstration (nothing is guessed).
 //!
 //! Readers reject other formats, newer versions ([`Error::UnsupportedVersion`]), truncated or
 //! corrupt JSON and inconsistent content with a clear [`Error`]. Writers write a temporary file in
@@ -35,7 +40,7 @@ pub const SKILL_FORMAT: &str = "teleskill-skill";
 /// Format name of a library file.
 pub const LIBRARY_FORMAT: &str = "teleskill-skill-library";
 /// Newest format version this build reads and the one it writes.
-pub const FORMAT_VERSION: u64 = 1;
+pub const FORMAT_VERSION: u64 = 2;
 
 /// Descriptive metadata stored with a skill.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -90,6 +95,8 @@ struct DemoV1 {
     goal_velocity: [f64; 3],
     rotation: [f64; 3],
     has_orientation: bool,
+    position_scalable: bool,
+    orientation_scalable: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -152,6 +159,8 @@ impl Skill {
                 goal_velocity: [m.demo_goal_velocity.x, m.demo_goal_velocity.y, m.demo_goal_velocity.z],
                 rotation: [m.demo_rotation.x, m.demo_rotation.y, m.demo_rotation.z],
                 has_orientation: m.has_orientation,
+                position_scalable: m.position_scalable,
+                orientation_scalable: m.orientation_scalable,
             },
             weights: WeightsV1 { position: [col(0), col(1), col(2)], orientation: [col(3), col(4), col(5)] },
         }
@@ -196,12 +205,14 @@ impl Skill {
             demo_goal_velocity: Vector3::new(gv[0], gv[1], gv[2]),
             demo_rotation: Vector3::new(v.demo.rotation[0], v.demo.rotation[1], v.demo.rotation[2]),
             has_orientation: v.demo.has_orientation,
+            position_scalable: v.demo.position_scalable,
+            orientation_scalable: v.demo.orientation_scalable,
         };
         model.validate().map_err(|e| bad(format!("inconsistent content: {e}")))?;
         Ok(Skill { name: v.name, metadata: v.metadata, model })
     }
 
-    /// Serialises to the version-1 JSON text.
+    /// Serialises to the current-version JSON text.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(&self.to_v1()).expect("skill serialisation cannot fail")
     }
@@ -249,6 +260,14 @@ fn parse_checked(text: &str, format: &str) -> Result<serde_json::Value, Error> {
     }
     if version == 0 {
         return Err(Error::SkillFile { reason: "version 0 is not a released format".into() });
+    }
+    if version < FORMAT_VERSION {
+        return Err(Error::SkillFile {
+            reason: format!(
+                "version {version} was learned with the fixed-goal formulation, whose weights version {FORMAT_VERSION} \
+                 cannot reuse; refit the skill from its demonstration (teleskill dmp fit)"
+            ),
+        });
     }
     Ok(value)
 }

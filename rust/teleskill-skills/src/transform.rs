@@ -9,6 +9,46 @@ use serde::{Deserialize, Serialize};
 /// Below this norm \[m or rad\] a displacement is treated as zero for spatial scaling.
 pub const MIN_DISPLACEMENT: f64 = 1e-6;
 
+/// Largest factor by which [`ScalingMode::RotationScale`] enlarges the demonstrated *shape* (the
+/// deviation of the demo from its minimum-jerk start→goal transport, see [`min_jerk`]). The
+/// transport itself always goes exactly to the new goal; only the deviation is capped, so a demo
+/// whose start–goal distance is tiny compared with the new one does not blow its wiggles (or its
+/// noise) up by the distance ratio. With the cap at 1.5 the new peak acceleration is bounded by
+/// `1.5·a_demo + 5.77·Δ/T²` (Δ = change of the start→goal displacement, T the duration).
+pub const MAX_SHAPE_GAIN: f64 = 1.5;
+
+/// A demonstration whose start→goal displacement is shorter than this fraction of its largest
+/// excursion from the start (a loop, an out-and-back wipe, a constant orientation with noise) gives
+/// no meaningful direction to rotate about: its shape is used unscaled (S = I), and the new
+/// displacement is carried by the minimum-jerk transport alone.
+pub const DEGENERATE_DISPLACEMENT_RATIO: f64 = 0.1;
+
+/// Absolute floor of the degenerate test above \[m or rad\] (1 mm / 1 mrad): below it the
+/// displacement is at the level of operator noise.
+pub const DEGENERATE_DISPLACEMENT_FLOOR: f64 = 1e-3;
+
+/// Minimum-jerk profile of normalised time s (Flash & Hogan 1985): `m(s) = 10s³ − 15s⁴ + 6s⁵`
+/// for s ∈ \[0, 1\] (0 before, 1 after), with its first and second derivatives in s. m, m′, m″
+/// vanish at s = 0 and m′, m″ at s = 1, so an attractor moved along it starts and ends without a
+/// velocity or acceleration step; its peak second derivative is 10/√3 ≈ 5.77.
+#[inline]
+pub fn min_jerk(s: f64) -> (f64, f64, f64) {
+    if s <= 0.0 {
+        return (0.0, 0.0, 0.0);
+    }
+    if s >= 1.0 {
+        return (1.0, 0.0, 0.0);
+    }
+    let s2 = s * s;
+    (s2 * s * (10.0 - 15.0 * s + 6.0 * s2), 30.0 * s2 * (1.0 - s) * (1.0 - s), 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s))
+}
+
+/// Whether a demonstrated displacement `displacement` can serve as the reference direction of
+/// spatial scaling, given the demo's largest excursion from its start `excursion` (same units).
+pub fn displacement_is_scalable(displacement: f64, excursion: f64) -> bool {
+    displacement >= DEGENERATE_DISPLACEMENT_FLOOR && displacement >= DEGENERATE_DISPLACEMENT_RATIO * excursion
+}
+
 /// Exact zero-order-hold step of the critically damped error dynamics over normalised time
 /// `h = dt/τ` with the forcing `f` held constant:
 /// with ω = α_z/2 and E = exp(−ωh),
@@ -43,7 +83,9 @@ pub enum ScalingMode {
     /// demonstrated displacement a onto the new one b, times the length ratio. Well-posed for every
     /// new goal (g = y₀ gives S = 0: the skill stays put), falls back to S = I when the demo's own
     /// displacement is zero. The default: a new goal reproduces the demo shape exactly, rotated and
-    /// uniformly scaled, so accelerations scale by ‖b‖/‖a‖.
+    /// uniformly scaled, so accelerations scale by ‖b‖/‖a‖. teleskill applies S to the shape only
+    /// (the deviation from the minimum-jerk transport) and caps its length ratio at
+    /// [`MAX_SHAPE_GAIN`]; a degenerate demo (see [`displacement_is_scalable`]) uses S = I.
     #[default]
     RotationScale,
     /// Pastor et al. 2009 / Hoffmann et al. 2009 style: the forcing term is used as learned (S = I),
@@ -67,8 +109,12 @@ pub fn rotation_between(a: &Vector3<f64>, b: &Vector3<f64>) -> Matrix3<f64> {
     }
 }
 
-/// Spatial scaling matrix S (3-D) mapping the demonstrated displacement `demo` to `new`.
-pub fn spatial_scaling3(mode: ScalingMode, demo: &Vector3<f64>, new: &Vector3<f64>) -> Matrix3<f64> {
+/// Spatial scaling matrix S (3-D) of the demonstrated shape for a new displacement `new`, the
+/// demonstrated one being `demo`; `scalable = false` (a degenerate demo) gives S = I.
+pub fn spatial_scaling3(mode: ScalingMode, demo: &Vector3<f64>, new: &Vector3<f64>, scalable: bool) -> Matrix3<f64> {
+    if !scalable && mode != ScalingMode::Diagonal {
+        return Matrix3::identity();
+    }
     match mode {
         ScalingMode::Identity => Matrix3::identity(),
         ScalingMode::Diagonal => {
@@ -89,7 +135,7 @@ pub fn spatial_scaling3(mode: ScalingMode, demo: &Vector3<f64>, new: &Vector3<f6
             if nb < MIN_DISPLACEMENT {
                 return Matrix3::zeros();
             }
-            rotation_between(&(demo / na), &(new / nb)) * (nb / na)
+            rotation_between(&(demo / na), &(new / nb)) * (nb / na).min(MAX_SHAPE_GAIN)
         }
     }
 }
@@ -141,11 +187,30 @@ mod tests {
     #[test]
     fn rotation_scale_maps_demo_onto_new() {
         let a = Vector3::new(0.3, 0.0, -0.1);
-        for b in [Vector3::new(0.0, 0.2, 0.05), -a * 2.0, a * 0.5, Vector3::zeros()] {
-            let s = spatial_scaling3(ScalingMode::RotationScale, &a, &b);
+        for b in [Vector3::new(0.0, 0.2, 0.05), -a * 1.4, a * 0.5, Vector3::zeros()] {
+            let s = spatial_scaling3(ScalingMode::RotationScale, &a, &b, true);
             assert!((s * a - b).norm() < 1e-12);
         }
-        let s = spatial_scaling3(ScalingMode::RotationScale, &Vector3::zeros(), &a);
+        // Beyond the cap the direction still maps onto the new one, the length ratio is capped.
+        let b = Vector3::new(0.0, 3.0, 0.0);
+        let s = spatial_scaling3(ScalingMode::RotationScale, &a, &b, true);
+        assert!((s * a - b.normalize() * a.norm() * MAX_SHAPE_GAIN).norm() < 1e-12);
+        let s = spatial_scaling3(ScalingMode::RotationScale, &Vector3::zeros(), &a, true);
         assert_eq!(s, Matrix3::identity());
+        assert_eq!(spatial_scaling3(ScalingMode::RotationScale, &a, &b, false), Matrix3::identity());
+    }
+
+    #[test]
+    fn min_jerk_derivatives_match_finite_differences() {
+        let h = 1e-6;
+        for k in 1..100 {
+            let s = k as f64 / 100.0;
+            let (m, d1, d2) = min_jerk(s);
+            let (mp, d1p, _) = min_jerk(s + h);
+            let (mm, d1m, _) = min_jerk(s - h);
+            assert!(((mp - mm) / (2.0 * h) - d1).abs() < 1e-6 && ((d1p - d1m) / (2.0 * h) - d2).abs() < 1e-5, "s {s}");
+            assert!((0.0..=1.0).contains(&m));
+            assert!(d2.abs() <= 10.0 / 3f64.sqrt() + 1e-9);
+        }
     }
 }

@@ -151,7 +151,9 @@ fn incremental_gradient_law_converges_to_the_batch_forcing_term() {
     let err_of = |w: &[Vector6<f64>]| xs.iter().map(|&x| (m.basis.forcing(x, w) - m.basis.forcing(x, &m.weights)).norm()).fold(0.0, f64::max);
     let scale = xs.iter().map(|&x| m.basis.forcing(x, &m.weights).norm()).fold(0.0, f64::max);
     let e0 = err_of(&w);
-    for _ in 0..200 {
+    // The law's gain is x·ψ: late in the motion (x ≈ 0.04 at s = 0.7, where the pick-and-place
+    // arc's deviation still acts) each pass moves the weights by ~λx² only, hence many passes.
+    for _ in 0..800 {
         for &x in &xs {
             let target = m.basis.forcing(x, &m.weights);
             learner.update(&m.basis, &mut w, x, &target);
@@ -203,8 +205,21 @@ fn skill_files_reject_bad_content() {
     assert_eq!(Skill::from_json(&json).unwrap(), skill);
     let truncated = &json[..json.len() / 2];
     assert!(Skill::from_json(truncated).unwrap_err().to_string().contains("truncated"));
-    let future = json.replace("\"version\": 1", "\"version\": 7");
-    assert_eq!(Skill::from_json(&future).unwrap_err(), Error::UnsupportedVersion { found: 7, supported: 1 });
+    let future = json.replace("\"version\": 2", "\"version\": 7");
+    assert_eq!(Skill::from_json(&future).unwrap_err(), Error::UnsupportedVersion { found: 7, supported: 2 });
+    // A version-1 file (fixed-goal weights) is refused with the way out, not misread.
+    let old = json.replace("\"version\": 2", "\"version\": 1");
+    assert!(Skill::from_json(&old).unwrap_err().to_string().contains("refit"), "{}", Skill::from_json(&old).unwrap_err());
+    // Absurd but finite content: a weight of 1e308, a duration of 1e-300 s, a start at 1e300 m.
+    let w = skill.model.weights[3][0];
+    let huge = json.replacen(&format!("{w:?}"), "1e308", 1);
+    assert_ne!(huge, json);
+    assert!(Skill::from_json(&huge).unwrap_err().to_string().contains("exceeds the limit"), "{}", Skill::from_json(&huge).unwrap_err());
+    let tiny = json.replacen("\"duration_s\": 2.0", "\"duration_s\": 1e-300", 1);
+    assert!(Skill::from_json(&tiny).unwrap_err().to_string().contains("demo_duration"));
+    let far = json.replacen(&format!("{:?}", skill.model.demo_start.position.x), "1e300", 1);
+    assert_ne!(far, json);
+    assert!(Skill::from_json(&far).is_err());
     let other = json.replace("teleskill-skill", "something-else");
     assert!(Skill::from_json(&other).unwrap_err().to_string().contains("not a teleskill-skill"));
     let nan = json.replacen("\"duration_s\": 2.0", "\"duration_s\": -1.0", 1);
