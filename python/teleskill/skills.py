@@ -34,6 +34,22 @@ def _count(n, name: str) -> int:
     return int(n)
 
 
+#: Most steps `Skill.rollout` computes in one call (the CLI's `dmp rollout` limit as well): the
+#: count comes from duration / dt, so it is checked before the result array is allocated.
+MAX_ROLLOUT_STEPS = 2_000_000
+
+
+def _pose(x, orientation, name: str) -> np.ndarray:
+    """A 7-vector pose from 7 values, or from 3 (x, y, z) completed with `orientation` (w, x, y, z):
+    the CLI's `--start`/`--goal` rule, so a position-only skill takes positions only."""
+    a = np.ascontiguousarray(x, dtype=np.float64)
+    if a.ndim == 1 and a.shape[0] == 3:
+        return np.ascontiguousarray(np.r_[a, np.asarray(orientation, dtype=np.float64)[-4:]])
+    if a.ndim != 1 or a.shape[0] != 7:
+        raise TeleskillError(int(lib.TSK_ERR_SIZE_MISMATCH), f"{name}: expected 3 (x,y,z) or 7 (x,y,z,qw,qx,qy,qz) values, got shape {a.shape}")
+    return a
+
+
 def _pose_array(c_array) -> np.ndarray:
     return np.frombuffer(ffi.buffer(c_array), dtype=np.float64).copy()
 
@@ -148,21 +164,26 @@ class Skill:
                 "demo_goal_velocity": _pose_array(i.demo_goal_velocity)}
 
     def rollout(self, start, goal, dt: float = 1e-3, duration: float = 0.0, steps: int | None = None) -> np.ndarray:
-        """Steps the composite Cartesian DMP from `start` to `goal` (7-vectors x,y,z,qw,qx,qy,qz)
+        """Steps the composite Cartesian DMP from `start` to `goal` (7-vectors x,y,z,qw,qx,qy,qz, or
+        3-vectors x,y,z keeping the demonstrated start/goal orientation)
         at period `dt` [s] over `duration` [s] (0: the demonstration's, `info["duration"]`).
         Returns the poses after each step (steps × 7; the start pose itself is not included).
         By default the whole movement: round(duration / dt) steps, the rows after the first of
         `teleskill dmp rollout`. `steps` sets the count instead (beyond the duration the DMP
         keeps converging on the goal)."""
-        s, g = _vector(start, 7, "start"), _vector(goal, 7, "goal")
+        info = self.info
+        s, g = _pose(start, info["demo_start"], "start"), _pose(goal, info["demo_goal"], "goal")
         out = ffi.new("tsk_dmp **")
         _check(lib.tsk_dmp_new(self._h, float(dt), float(duration), _ptr(s), _ptr(g), out))
         dmp = ffi.gc(out[0], lib.tsk_dmp_free)
         if steps is None:
-            total = float(duration) if float(duration) > 0.0 else self.info["duration"]
-            n = int(round(total / float(dt)))  # dt > 0 and a finite duration: checked by tsk_dmp_new
+            total = float(duration) if float(duration) > 0.0 else info["duration"]
+            n = int(round(total / float(dt)))  # 0 < dt <= duration, both finite: checked by tsk_dmp_new
         else:
             n = _count(steps, "steps")
+        if n > MAX_ROLLOUT_STEPS:
+            raise TeleskillError(int(lib.TSK_ERR_SKILL_CONFIG),
+                                 f"{n} steps exceed the limit of {MAX_ROLLOUT_STEPS} (raise dt or shorten the motion)")
         poses = np.empty((n, 7))
         pose, twist, st = ffi.new("double[7]"), ffi.new("double[6]"), ffi.new("int32_t *")
         for k in range(n):
@@ -186,8 +207,8 @@ class Dmp(_Output):
         super().__init__()
         self.skill = skill
         info = skill.info
-        self.goal = _vector(info["demo_goal"] if goal is None else goal, 7, "goal").copy()
-        s = _vector(info["demo_start"] if start is None else start, 7, "start")
+        self.goal = _pose(info["demo_goal"] if goal is None else goal, info["demo_goal"], "goal").copy()
+        s = _pose(info["demo_start"] if start is None else start, info["demo_start"], "start")
         cfg = _dmp_config(dt, duration, phase_stop_gain, temporal_coupling_gain)
         out = ffi.new("tsk_dmp **")
         _check(lib.tsk_dmp_new_with_config(skill._h, cfg, _ptr(s), _ptr(self.goal), out))
@@ -200,8 +221,8 @@ class Dmp(_Output):
         """Restarts at `start` (default: the current pose) moving at `velocity` [m/s] and
         `angular_velocity` [rad/s] (default: at rest), aimed at `goal` (default: the current goal)."""
         # every array stays referenced by a local while the C call reads it
-        s = _vector(self.pose if start is None else start, 7, "start")
-        g = _vector(self.goal if goal is None else goal, 7, "goal")
+        s = _pose(self.pose if start is None else start, self.pose, "start")
+        g = _pose(self.goal if goal is None else goal, self.goal, "goal")
         v = _vector(np.zeros(3) if velocity is None else velocity, 3, "velocity")
         w = _vector(np.zeros(3) if angular_velocity is None else angular_velocity, 3, "angular_velocity")
         _check(lib.tsk_dmp_reset(self._h, self.skill._h, _ptr(s), _ptr(v), _ptr(w), _ptr(g)))
@@ -211,7 +232,7 @@ class Dmp(_Output):
     def step(self, goal=None, goal_velocity=None, tracking_error: float = 0.0, coupling=None) -> int:
         """One control period; returns 0 while running, 1 past the demonstrated duration. A
         non-finite input raises TeleskillError (the state is left unchanged)."""
-        new_goal = self.goal if goal is None else _vector(goal, 7, "goal").copy()
+        new_goal = self.goal if goal is None else _pose(goal, self.goal, "goal").copy()
         i = self._in
         i.goal = new_goal.tolist()
         i.goal_velocity = [0.0, 0.0, 0.0] if goal_velocity is None else _vector(goal_velocity, 3, "goal_velocity").tolist()
@@ -261,10 +282,11 @@ class Sequence(_Output):
             if not 0 <= int(index) < len(skills):
                 raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER), f"item {k}: skill index {index} but {len(skills)} skills")
             c_items[k].skill = int(index)
-            c_items[k].goal = _vector(skills[int(index)].info["demo_goal"] if goal is None else goal, 7, f"goal {k}").tolist()
+            demo_goal = skills[int(index)].info["demo_goal"]
+            c_items[k].goal = _pose(demo_goal if goal is None else goal, demo_goal, f"goal {k}").tolist()
         if start is None and items:
             start = skills[int(items[0][0])].info["demo_start"]
-        self._start = _vector(start, 7, "start").copy()
+        self._start = _pose(start, skills[int(items[0][0])].info["demo_start"] if items else np.r_[0, 0, 0, 1.0, 0, 0, 0], "start").copy()
         c_skills = ffi.new("const tsk_skill *[]", max(len(skills), 1))
         for k, s in enumerate(skills):
             c_skills[k] = s._h

@@ -217,10 +217,11 @@ def test_force_dmp_against_movement_primitives():
           f" movement_primitives {err_peer:.4f} / {rms_peer:.4f} N")
     # Both reproduce the profile (max within 2 % of the 15 N press; ours peaks at the start of the
     # ramp, where the demo is smoothed before differentiation), with comparable RMS errors, and
-    # they agree with each other within their own reproduction errors.
+    # the press level of the generating profile is held (its plateau, against the truth).
     assert err < 0.3 and err_peer < 0.3
     assert rms <= 1.5 * rms_peer
-    assert np.abs(ours - Fp[1:]).max() <= err + err_peer + 1e-9
+    peak = np.abs(F[1:]).max()
+    assert abs(np.abs(ours).max() - peak) <= 0.01 * peak
     # A new end level is reached (the rollout keeps the learned shape, moves the level).
     fd = ts.ForceDmp(fs)
     fd.reset(info["demo_start"], [-5.0, 1.0, 0.0])
@@ -460,3 +461,27 @@ def test_bad_input_raises(reach):
     d.step()
     d2.step()
     assert np.array_equal(d.pose, d2.pose)
+
+
+def test_rollout_sizes_durations_and_position_only_poses():
+    t = np.linspace(0, 1, 401)
+    s = min_jerk(t)
+    demo = np.c_[t, 0.4 + 0.2 * s, -0.1 + 0.1 * s, np.full_like(t, 0.3)]
+    sk = ts.Skill.fit(demo)
+    start, goal = sk.info["demo_start"], sk.info["demo_goal"]
+    for kw, status in [({"dt": 10.0}, ts.lib.TSK_ERR_SKILL_CONFIG), ({"duration": -1.0}, ts.lib.TSK_ERR_SKILL_CONFIG),
+                       ({"dt": 1e-9}, ts.lib.TSK_ERR_SKILL_CONFIG)]:
+        with pytest.raises(ts.TeleskillError) as e:
+            sk.rollout(start, goal, **kw)
+        assert e.value.status == status, (kw, e.value)
+    with pytest.raises(ts.TeleskillError):
+        ts.Dmp(sk, duration=-2.0)
+    # A position-only skill takes 3-value start/goal, like the CLI; the truth is the generator's
+    # end point (and the demo's constant orientation is kept).
+    Y = sk.rollout(start[:3], [0.7, 0.1, 0.3])
+    assert Y.shape == (1000, 7)
+    assert np.linalg.norm(Y[-1, :3] - [0.7, 0.1, 0.3]) < 1e-5
+    assert np.allclose(Y[:, 3:], [1, 0, 0, 0], atol=1e-9)
+    d = ts.Dmp(sk, start=start[:3], goal=[0.6, 0.0, 0.3])
+    d.rollout(1000)
+    assert np.linalg.norm(d.pose[:3] - [0.6, 0.0, 0.3]) < 1e-5

@@ -136,3 +136,42 @@ def test_rollout_columns_and_temporal_scaling(tmp_path, good_skill):
     assert out.read_text().splitlines()[0] == "t,x,y,z"
     end = np.loadtxt(out, delimiter=",", skiprows=1)[-1, 1:4]
     assert np.linalg.norm(end - [0.7, 0.1, 0.35]) < 1e-4
+
+
+# ---------------------------------------------------------------- sizes and durations from input (issue 15)
+def test_absurd_periods_and_durations_are_errors(tmp_path, good_skill):
+    out = tmp_path / "traj.csv"
+    cases = {("--dt", "1e-9"): "limit of 2000000", ("--dt", "10"): "exceeds the rollout duration",
+             ("--duration", "1e-300"): "duration", ("--duration", "-2"): "must be > 0",
+             ("--hold", "1e300"): "--hold"}
+    for (flag, value), needle in cases.items():
+        p = run("dmp", "rollout", "--skill", good_skill, "--out", out, flag, value)
+        assert p.returncode != 0 and needle in p.stderr, (flag, value, p.returncode, p.stderr)
+        assert not out.exists()
+    p = run("dmp", "sequence", "--skill", good_skill, "--out", out, "--dt", "1e-9")
+    assert p.returncode != 0 and "limit of 2000000" in p.stderr, p.stderr
+    assert not out.exists()
+
+
+def test_loaded_skills_are_bounded(tmp_path, good_skill):
+    out = tmp_path / "traj.csv"
+    data = json.loads(good_skill.read_text())
+    edits = {"weight": lambda d: d["weights"]["position"][0].__setitem__(3, 1e308),
+             "duration": lambda d: d["demo"].__setitem__("duration_s", 1e-300),
+             "start": lambda d: d["demo"]["start"].__setitem__(0, 1e300)}
+    for name, edit in edits.items():
+        d = json.loads(json.dumps(data))
+        edit(d)
+        bad = tmp_path / f"bad_{name}.json"
+        bad.write_text(json.dumps(d))
+        p = run("dmp", "rollout", "--skill", bad, "--out", out)
+        assert p.returncode != 0 and ("exceeds the limit" in p.stderr or "demo_duration" in p.stderr), (name, p.stderr)
+        assert not out.exists()
+    # A weight within the limit whose rollout leaves the finite range (|x| > 1e6 m) is an error too.
+    d = json.loads(json.dumps(data))
+    d["weights"]["position"][0] = [1e11] * len(d["weights"]["position"][0])
+    bad = tmp_path / "bad_range.json"
+    bad.write_text(json.dumps(d))
+    p = run("dmp", "rollout", "--skill", bad, "--out", out)
+    assert p.returncode != 0 and "non-finite" in p.stderr, p.stderr
+    assert not out.exists()

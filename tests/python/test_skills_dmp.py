@@ -213,9 +213,10 @@ def test_clean_reproduction(tmp_path, name):
     assert ep.max() <= 0.3e-3 and eo.max() <= 1.5e-3
     # The peer reproduces the same demo (the metric and the demo are sound) ...
     assert pp.max() < 5e-3 and po.max() < 20e-3
-    # ... and both implementations agree with each other within their own reproduction errors.
-    dp, do = errors(Pp, Qp, Pr, Qr)
-    assert dp.max() <= pp.max() + ep.max() + 1e-6
+    # ... and the timing is the demo's: peak speed and the time it is reached match the generator.
+    v_demo, v_ours = np.linalg.norm(np.diff(P, axis=0), axis=1) / DT, np.linalg.norm(np.diff(Pr, axis=0), axis=1) / DT
+    assert abs(v_ours.max() - v_demo.max()) <= 0.01 * v_demo.max()
+    assert abs(int(v_ours.argmax()) - int(v_demo.argmax())) <= 0.01 * len(t)
 
 
 @pytest.mark.parametrize("name", ["reach", "curved", "pick_place", "signflip"])
@@ -260,8 +261,18 @@ def test_pick_place_new_goal(tmp_path):
     # It stays at the goal afterwards (no drift from a forcing term still acting).
     assert settle_p.max() <= 0.1e-3 and settle_p[-1] <= 0.01e-3
     assert ours_acc <= 1.5 * demo_acc * scale
-    # The shape is kept: the rollout is the demo rotated and scaled about the start.
-    assert np.all(np.isfinite(Pr))
+    # The shape is kept: the rollout is the demo rotated and scaled about the start (Koutras &
+    # Doulgeri 2020: S = k·R(a→b), k = |b|/|a|; here k < 1.5, below the shape-gain cap).
+    a_vec, b_vec = P[-1] - P[0], C - P[0]
+    ua, ub = a_vec / np.linalg.norm(a_vec), b_vec / np.linalg.norm(b_vec)
+    kx = np.cross(ua, ub)
+    K = np.array([[0, -kx[2], kx[1]], [kx[2], 0, -kx[0]], [-kx[1], kx[0], 0]])
+    R = np.eye(3) + K + K @ K / (1 + ua @ ub)
+    assert scale < 1.5
+    truth = P[0] + (scale * (R @ (P - P[0]).T)).T
+    shape_err = np.linalg.norm(Pr[: k + 1] - truth, axis=1).max()
+    print(f"  shape vs the demo rotated and scaled: {shape_err*1e3:.3f} mm")
+    assert shape_err <= 0.5e-3
 
 
 def test_goal_equals_start(tmp_path):

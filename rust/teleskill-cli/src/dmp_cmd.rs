@@ -95,6 +95,20 @@ fn positive(a: &Args, flag: &str) -> Result<Option<f64>, String> {
     }
 }
 
+/// Most rows a rollout or sequence writes (33 min at 1 kHz, ~200 MB of CSV): the row count comes
+/// from user input (duration/dt), so it is bounded before anything is allocated.
+pub const MAX_ROLLOUT_STEPS: usize = 2_000_000;
+
+fn step_count(total: f64, dt: f64) -> Result<usize, String> {
+    let steps = (total / dt).round();
+    if !(steps <= MAX_ROLLOUT_STEPS as f64) {
+        return Err(format!(
+            "{total} s at --dt {dt} s is {steps:e} steps, more than the limit of {MAX_ROLLOUT_STEPS} (raise --dt or shorten the motion)"
+        ));
+    }
+    Ok(steps as usize)
+}
+
 fn rollout(argv: &[String]) -> Result<(), String> {
     let a = Args::parse(argv, &["skill", "start", "goal", "duration", "dt", "hold", "out"])?;
     let skill_path = a.require("skill")?;
@@ -115,8 +129,12 @@ fn rollout(argv: &[String]) -> Result<(), String> {
         None => 0.0,
         Some(_) => positive(&a, "hold")?.unwrap_or(0.0),
     };
+    if hold > teleskill_skills::cartesian::MAX_DURATION {
+        return Err(format!("--hold: at most {} s, got {hold}", teleskill_skills::cartesian::MAX_DURATION));
+    }
     let cfg = DmpConfig { dt, duration: Some(duration), ..DmpConfig::default() };
-    let (t, p, q) = simulate(model, &cfg, &start, &goal, duration + hold).map_err(|e| e.to_string())?;
+    let steps = step_count(duration + hold, dt)?;
+    let (t, p, q) = simulate(model, &cfg, &start, &goal, steps).map_err(|e| e.to_string())?;
     let text = format_csv(&t, &p, if model.has_orientation { Some(&q) } else { None });
     write_atomic(Path::new(out), text.as_bytes()).map_err(|e| e.to_string())
 }
@@ -150,7 +168,10 @@ fn sequence(argv: &[String]) -> Result<(), String> {
     let hold = positive(&a, "hold")?.unwrap_or(0.0);
     let cfg = DmpConfig { dt, ..DmpConfig::default() };
     let mut seq = Sequence::new(&models, &items, &start, &cfg).map_err(|e| e.to_string())?;
-    let limit = ((models.iter().map(|m| m.demo_duration).sum::<f64>() * 4.0 + hold) / dt) as usize + 10;
+    if hold > teleskill_skills::cartesian::MAX_DURATION {
+        return Err(format!("--hold: at most {} s, got {hold}", teleskill_skills::cartesian::MAX_DURATION));
+    }
+    let limit = step_count(models.iter().map(|m| m.demo_duration).sum::<f64>() * 4.0 + hold, dt)? + 10;
     let mut o = CartesianOutput { position: start.position, orientation: start.orientation, ..CartesianOutput::default() };
     let (mut t, mut p, mut q) = (vec![0.0], vec![start.position], vec![start.orientation]);
     let mut k = 0usize;
@@ -183,10 +204,9 @@ fn sequence(argv: &[String]) -> Result<(), String> {
 
 type Trajectory = (Vec<f64>, Vec<Vector3<f64>>, Vec<Quaternion<f64>>);
 
-fn simulate(model: &CartesianModel, cfg: &DmpConfig, start: &Pose, goal: &Pose, total: f64) -> Result<Trajectory, teleskill_skills::Error> {
+fn simulate(model: &CartesianModel, cfg: &DmpConfig, start: &Pose, goal: &Pose, steps: usize) -> Result<Trajectory, teleskill_skills::Error> {
     let mut dmp = CartesianDmp::new(model, cfg)?;
     dmp.reset(model, start, &Vector3::zeros(), &Vector3::zeros(), goal)?;
-    let steps = (total / cfg.dt).round() as usize;
     let input = CartesianInput::fixed(goal);
     let mut o = dmp.output();
     let (mut t, mut p, mut q) = (Vec::with_capacity(steps + 1), Vec::with_capacity(steps + 1), Vec::with_capacity(steps + 1));

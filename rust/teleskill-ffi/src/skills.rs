@@ -477,7 +477,8 @@ unsafe fn dmp_with_skill<'a>(dmp: *mut tsk_dmp, skill: *const tsk_skill) -> Resu
 pub struct tsk_dmp_config {
     /// Control period [s] (> 0; default 1e-3).
     pub dt: f64,
-    /// Nominal duration τ [s] for a motion the size of the demonstration; ≤ 0 = the demo's.
+    /// Nominal duration τ [s] for a motion the size of the demonstration; 0 = the demo's; a
+    /// negative value is TSK_ERR_SKILL_CONFIG (as in the CLI).
     pub duration: f64,
     /// Phase-stopping gain α_e [1/m²] (≥ 0; 0 = off): `τ ẋ = −α_x x/(1 + α_e ε²)` (eq. 4.8 with
     /// Ijspeert et al. 2013's coupling), ε = tsk_dmp_input.tracking_error.
@@ -513,12 +514,23 @@ pub(crate) unsafe fn dmp_config_from(c: *const tsk_dmp_config) -> Result<DmpConf
     }
     let cfg = DmpConfig {
         dt: c.dt,
-        duration: (c.duration > 0.0).then_some(c.duration),
+        duration: rollout_duration(c.duration)?,
         phase_stop_gain: c.phase_stop_gain,
         temporal_coupling_gain: c.temporal_coupling_gain,
     };
     cfg.validate().map_err(skill_error)?;
     Ok(cfg)
+}
+
+/// 0 = the demonstration's duration, a negative one is an error (the same rule as `--duration`).
+fn rollout_duration(duration: f64) -> Result<Option<f64>, tsk_status> {
+    if duration == 0.0 {
+        Ok(None)
+    } else if duration > 0.0 {
+        Ok(Some(duration))
+    } else {
+        Err(fail(tsk_status::TSK_ERR_SKILL_CONFIG, format!("invalid config `duration`: must be > 0 (0 = the demo's), got {duration}")))
+    }
 }
 
 unsafe fn new_dmp(skill: *const tsk_skill, cfg: &DmpConfig, start: *const f64, goal: *const f64, out: *mut *mut tsk_dmp) -> tsk_status {
@@ -543,7 +555,8 @@ unsafe fn new_dmp(skill: *const tsk_skill, cfg: &DmpConfig, start: *const f64, g
     tsk_status::TSK_OK
 }
 
-/// A rollout at control period `dt` [s] and duration `duration` [s] (≤ 0: the demonstration's),
+/// A rollout at control period `dt` [s] (≤ the duration) and duration `duration` [s] (0: the
+/// demonstration's; negative: TSK_ERR_SKILL_CONFIG),
 /// starting at `start` and aimed at `goal` (7 doubles each: x, y, z, qw, qx, qy, qz; unit quaternions).
 /// The rollout is bound to this `skill` handle (see tsk_dmp).
 #[no_mangle]
@@ -552,7 +565,11 @@ pub unsafe extern "C" fn tsk_dmp_new(skill: *const tsk_skill, dt: f64, duration:
         if !duration.is_finite() {
             return tsk_status::TSK_ERR_NON_FINITE;
         }
-        let cfg = DmpConfig { dt, duration: if duration > 0.0 { Some(duration) } else { None }, ..DmpConfig::default() };
+        let duration = match rollout_duration(duration) {
+            Ok(d) => d,
+            Err(e) => return e,
+        };
+        let cfg = DmpConfig { dt, duration, ..DmpConfig::default() };
         unsafe { new_dmp(skill, &cfg, start, goal, out) }
     })
 }

@@ -168,6 +168,15 @@ pub const MIN_DURATION: f64 = 1e-3;
 /// Longest duration \[s\] (one day).
 pub const MAX_DURATION: f64 = 86_400.0;
 
+/// A rollout needs at least one control period within its duration (`dt` > duration would give
+/// a "rollout" of its start pose only).
+fn check_period(dt: f64, duration: f64) -> Result<(), Error> {
+    if dt > duration {
+        return Err(Error::InvalidConfig { field: "dt", reason: format!("the period {dt} s exceeds the rollout duration {duration} s") });
+    }
+    Ok(())
+}
+
 fn check_bounded(field: &'static str, values: &[f64], limit: f64) -> Result<(), Error> {
     match values.iter().find(|v| v.abs() > limit) {
         None => Ok(()),
@@ -327,6 +336,7 @@ impl CartesianDmp {
         config.validate()?;
         model.validate()?;
         let nominal_tau = config.duration.unwrap_or(model.demo_duration);
+        check_period(config.dt, nominal_tau)?;
         let mut dmp = CartesianDmp {
             config: *config,
             canonical: CanonicalSystem { alpha_x: model.gains.alpha_x, phase_stop_gain: config.phase_stop_gain },
@@ -619,9 +629,13 @@ impl CartesianDmp {
     /// `reset` this equals a rollout built with `DmpConfig::duration = Some(duration)`.
     /// Allocation-free.
     pub fn set_duration(&mut self, duration: f64) -> Result<(), Error> {
-        if !(duration.is_finite() && duration > 0.0) {
-            return Err(Error::InvalidConfig { field: "duration", reason: format!("must be > 0, got {duration}") });
+        if !(duration.is_finite() && duration >= MIN_DURATION && duration <= MAX_DURATION) {
+            return Err(Error::InvalidConfig {
+                field: "duration",
+                reason: format!("must be in [{MIN_DURATION}, {MAX_DURATION}] s, got {duration}"),
+            });
         }
+        check_period(self.config.dt, duration)?;
         let ratio = duration / self.nominal_tau;
         self.nominal_tau = duration;
         self.config.duration = Some(duration);
