@@ -236,6 +236,14 @@ static void test_dmp(const tsk_skill* skill) {
   memcpy(twisted, info.demo_start, sizeof twisted);
   twisted[3] = 2.0; /* not a unit quaternion */
   CHECK(tsk_dmp_new_with_config(skill, &dc, twisted, info.demo_goal, &d) == TSK_ERR_SKILL_CONFIG && d == sentinel);
+  /* negative durations and a period longer than the motion are refused (as in the CLI) */
+  CHECK(tsk_dmp_new(skill, 1e-3, -2.0, info.demo_start, info.demo_goal, &d) == TSK_ERR_SKILL_CONFIG && d == sentinel);
+  CHECK(tsk_dmp_new(skill, 10.0, 0.0, info.demo_start, info.demo_goal, &d) == TSK_ERR_SKILL_CONFIG && d == sentinel);
+  {
+    tsk_dmp_config neg = dc;
+    neg.duration = -1.0;
+    CHECK(tsk_dmp_new_with_config(skill, &neg, info.demo_start, info.demo_goal, &d) == TSK_ERR_SKILL_CONFIG && d == sentinel);
+  }
 
   /* the full input with a fixed goal reproduces tsk_dmp_step bit for bit */
   tsk_dmp *a = NULL, *b = NULL;
@@ -843,15 +851,15 @@ static void test_library(const tsk_skill* reach) {
   if (text) {
     CHECK(file_write(bad_path, text, len / 2));
     CHECK(tsk_library_load(bad_path, &bad) == TSK_ERR_SKILL_FILE && bad == sentinel && strstr(err(), "truncated") != NULL);
-    char* v = strstr(text, "\"version\": 1");
+    char* v = strstr(text, "\"version\": 2");
     if (v) {
       v[11] = '7';
       CHECK(file_write(bad_path, text, len));
       CHECK(tsk_library_load(bad_path, &bad) == TSK_ERR_SKILL_FILE && bad == sentinel && strstr(err(), "newer") != NULL);
-      v[11] = '1';
+      v[11] = '2';
     }
     /* a skill inside the library from a future version */
-    char* inner = strstr(text + (v ? (v - text) + 12 : 0), "\"version\": 1");
+    char* inner = strstr(text + (v ? (v - text) + 12 : 0), "\"version\": 2");
     CHECK(inner != NULL);
     if (inner) {
       inner[11] = '3';

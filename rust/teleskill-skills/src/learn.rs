@@ -279,8 +279,11 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         }
     };
     // Demonstrated rotation on the branch the demo took: the unwrapped error to the goal at s = 0.
+    // Unwrapping only needs successive samples less than π apart, so ~1000 of them suffice.
+    let stride = (n / 1000).max(1);
     let mut to_goal: Vec<[f64; 6]> = q_s
         .iter()
+        .step_by(stride)
         .map(|q| {
             let eo = quat::orientation_error(&q_goal, q);
             [0.0, 0.0, 0.0, eo.x, eo.y, eo.z]
@@ -330,7 +333,7 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
     let beta = 0.25 * alpha;
     let demo_disp = p_goal - p_start;
     let position_excursion = smooth.iter().map(|v| (Vector3::new(v[0], v[1], v[2]) - p_start).norm()).fold(0.0, f64::max);
-    let rotation_excursion = q_s.iter().map(|q| quat::orientation_error(q, &q_start).norm()).fold(0.0, f64::max);
+    let rotation_excursion = q_s.iter().step_by(stride).map(|q| quat::orientation_error(q, &q_start).norm()).fold(0.0, f64::max);
     let position_scalable = displacement_is_scalable(demo_disp.norm(), position_excursion);
     let orientation_scalable = displacement_is_scalable(demo_rot.norm(), rotation_excursion);
     let mut divisor = [1.0f64; 6];
