@@ -1754,7 +1754,8 @@ typedef struct {
    */
   double dt;
   /**
-   * Nominal duration τ [s] for a motion the size of the demonstration; ≤ 0 = the demo's.
+   * Nominal duration τ [s] for a motion the size of the demonstration; 0 = the demo's; a
+   * negative value is TSK_ERR_SKILL_CONFIG (as in the CLI).
    */
   double duration;
   /**
@@ -2893,7 +2894,8 @@ tsk_status tsk_skill_name(const tsk_skill *skill, char *buf, size_t len, size_t 
 tsk_status tsk_dmp_config_default(tsk_dmp_config *out);
 
 /**
- * A rollout at control period `dt` [s] and duration `duration` [s] (≤ 0: the demonstration's),
+ * A rollout at control period `dt` [s] (≤ the duration) and duration `duration` [s] (0: the
+ * demonstration's; negative: TSK_ERR_SKILL_CONFIG),
  * starting at `start` and aimed at `goal` (7 doubles each: x, y, z, qw, qx, qy, qz; unit quaternions).
  * The rollout is bound to this `skill` handle (see tsk_dmp).
  */
