@@ -7,6 +7,7 @@ mod control_cmd;
 mod dynamics_cmd;
 mod dmp_cmd;
 mod filters_cmd;
+mod policy_cmd;
 
 use std::process::ExitCode;
 
@@ -24,6 +25,7 @@ usage:
   teleskill metrics (homography | contour | mask | ultrasound | thickness) ...
   teleskill control serve [--config CFG.json]   lock-step controller over stdin/stdout
   teleskill control sim             min-jerk reach in the built-in simulator
+  teleskill policy (check | infer | demo | run) --model M.onnx --spec S.json ...   learned policies
   teleskill bench (dynamics | control | dmp | filters)
 ";
 
@@ -34,6 +36,7 @@ fn main() -> ExitCode {
         Some("dynamics") => dynamics_cmd::run(&argv[1..]),
         Some("dmp") => dmp_cmd::run(&argv[1..]),
         Some("control") => control_cmd::run(&argv[1..]),
+        Some("policy") => policy_cmd::run(&argv[1..]),
         Some("metrics") => filters_cmd::run_metrics(&argv[1..]),
         Some("bench") => match argv.get(1).map(String::as_str) {
             Some("dynamics") => dynamics_cmd::bench(),

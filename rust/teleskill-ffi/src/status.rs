@@ -54,6 +54,14 @@ pub enum tsk_status {
     /// A pose was not a homogeneous transform: rotation not orthonormal with det +1, or last row
     /// not (0, 0, 0, 1) — often a row-major matrix where column-major is expected.
     TSK_ERR_NOT_A_TRANSFORM = 602,
+    /// A policy spec failed to parse or validate (unknown key, bad shape, bad statistics).
+    TSK_ERR_POLICY_SPEC = 1800,
+    /// A policy model could not be read or parsed (ONNX).
+    TSK_ERR_POLICY_MODEL = 1801,
+    /// A policy model's inputs/outputs do not match its spec (names, shapes, types).
+    TSK_ERR_POLICY_MISMATCH = 1802,
+    /// Policy inference failed.
+    TSK_ERR_POLICY_INFERENCE = 1803,
 }
 
 impl From<&teleskill_core::Error> for tsk_status {
@@ -96,6 +104,10 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         600 => "filter parameter out of range\0",
         601 => "degenerate geometry\0",
         602 => "pose is not a homogeneous transform (check the column-major layout)\0",
+        1800 => "invalid policy spec\0",
+        1801 => "policy model could not be read or parsed\0",
+        1802 => "policy model does not match its spec\0",
+        1803 => "policy inference failed\0",
         _ => "unknown status\0",
     };
     s.as_ptr() as *const c_char
