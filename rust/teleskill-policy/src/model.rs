@@ -11,6 +11,7 @@ use crate::spec::{expand, Modality, PolicySpec, Representation};
 use crate::{ActionChunk, Observation, Policy, PolicyError};
 use nalgebra::{UnitQuaternion, Vector3};
 use tract_onnx::prelude::*;
+use tract_onnx::tract_hir::infer::Factoid;
 
 type Plan = SimplePlan<TypedFact, Box<dyn TypedOp>, Graph<TypedFact, Box<dyn TypedOp>>>;
 
@@ -185,8 +186,9 @@ impl OnnxPolicy {
             match inp.modality {
                 Modality::Image => {
                     if let Some(img) = images {
-                        buf.copy_from_slice(&img[offset..offset + buf.len()]);
-                        offset += buf.len();
+                        let n = buf.len();
+                        buf.copy_from_slice(&img[offset..offset + n]);
+                        offset += n;
                     } else {
                         let src =
                             self.image_source.as_mut().ok_or_else(|| PolicyError::Input(format!("input {}: no image source set", inp.name)))?;

@@ -114,13 +114,11 @@ impl Recorder {
             return false;
         }
         self.rows.push(*s);
-        let k = self.rows.len() as f64;
         self.next_time += 1.0 / self.rate_hz;
         // never fall behind by more than one row after a gap in the input
         if s.observation.time > self.next_time + 1.0 / self.rate_hz {
             self.next_time = s.observation.time + 1.0 / self.rate_hz;
         }
-        let _ = k;
         true
     }
 

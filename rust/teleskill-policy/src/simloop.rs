@@ -21,7 +21,7 @@ use crate::recorder::{write_pgm, Recorder, Sample};
 use crate::runner::PolicyRunner;
 use crate::slot::slot;
 use crate::{ActionChunk, Observation, Policy, PolicyError, Waypoint};
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use std::time::{Duration, Instant};
 use teleskill_control::bridge::{BridgeConfig, TargetBridge};
 use teleskill_control::orientation::quaternion_from_matrix;
@@ -380,10 +380,4 @@ pub fn sim_camera(width: usize, height: usize) -> crate::model::ImageSource {
         render_tip_image(&centre, &obs.position, width, height, out);
         true
     })
-}
-
-#[allow(dead_code)]
-fn _unit(q: &UnitQuaternion<f64>) -> [f64; 4] {
-    let c = q.quaternion().coords;
-    [c[3], c[0], c[1], c[2]]
 }
