@@ -182,6 +182,21 @@
 #define TSK_SAMPLE_REJECTED_OUTLIER 2
 
 /**
+ * Most waypoints a chunk carries.
+ */
+#define TSK_POLICY_MAX_STEPS 64
+
+/**
+ * Buffer policy: ACT temporal ensembling (weights exp(−m·i), i = 0 the oldest chunk).
+ */
+#define TSK_POLICY_ENSEMBLE 0
+
+/**
+ * Buffer policy: the newest chunk replaces the older ones.
+ */
+#define TSK_POLICY_REPLACE 1
+
+/**
  * `*status` of tsk_dmp_step and tsk_dmp_step_input: running (canonical time s < 1).
  */
 #define TSK_DMP_RUNNING 0
@@ -477,6 +492,22 @@ typedef enum {
    * not (0, 0, 0, 1) — often a row-major matrix where column-major is expected.
    */
   TSK_ERR_NOT_A_TRANSFORM = 602,
+  /**
+   * A policy spec failed to parse or validate (unknown key, bad shape, bad statistics).
+   */
+  TSK_ERR_POLICY_SPEC = 1800,
+  /**
+   * A policy model could not be read or parsed (ONNX).
+   */
+  TSK_ERR_POLICY_MODEL = 1801,
+  /**
+   * A policy model's inputs/outputs do not match its spec (names, shapes, types).
+   */
+  TSK_ERR_POLICY_MISMATCH = 1802,
+  /**
+   * Policy inference failed.
+   */
+  TSK_ERR_POLICY_INFERENCE = 1803,
 } tsk_status;
 
 /**
@@ -635,6 +666,22 @@ typedef struct tsk_model tsk_model;
  * Ownership: `tsk_moving_average_new`, released by `tsk_moving_average_free`.
  */
 typedef struct tsk_moving_average tsk_moving_average;
+
+/**
+ * A loaded ONNX policy. Ownership: `tsk_policy_load`, released by `tsk_policy_free`.
+ */
+typedef struct tsk_policy tsk_policy;
+
+/**
+ * The 1 kHz side. Ownership: `tsk_policy_executor_new`, released by `tsk_policy_executor_free`.
+ */
+typedef struct tsk_policy_executor tsk_policy_executor;
+
+/**
+ * The policy-thread side of an executor's slot. Ownership: `tsk_policy_executor_new`,
+ * released by `tsk_policy_feed_free` (independently of the executor).
+ */
+typedef struct tsk_policy_feed tsk_policy_feed;
 
 /**
  * A sequence of primitives with continuity at the junctions. It owns copies of the skills it
@@ -1674,6 +1721,180 @@ typedef struct {
 } tsk_identified_tool;
 
 /**
+ * Steps, rate and image size of a loaded policy.
+ */
+typedef struct {
+  /**
+   * Waypoints per chunk N.
+   */
+  size_t steps;
+  /**
+   * Policy rate [Hz].
+   */
+  double rate_hz;
+  /**
+   * Pixels all image inputs take together (C·H·W summed; 0 = no image input).
+   */
+  size_t image_len;
+} tsk_policy_info;
+
+/**
+ * What the policy sees: tip pose, twist, filtered wrench (base frame), joint state.
+ */
+typedef struct {
+  /**
+   * Robot clock [s].
+   */
+  double time;
+  /**
+   * [m, base]
+   */
+  double position[3];
+  /**
+   * w, x, y, z
+   */
+  double orientation[4];
+  /**
+   * [m/s, rad/s, base]
+   */
+  double twist[6];
+  /**
+   * [N, N·m, base], environment on the tip
+   */
+  double wrench[6];
+  /**
+   * [rad]
+   */
+  double q[7];
+  /**
+   * [rad/s]
+   */
+  double dq[7];
+} tsk_observation;
+
+/**
+ * One absolute target pose.
+ */
+typedef struct {
+  /**
+   * [m, base]
+   */
+  double position[3];
+  /**
+   * w, x, y, z
+   */
+  double orientation[4];
+} tsk_waypoint;
+
+/**
+ * N waypoints of one inference; waypoint i is the target for `observation_time + (i+1)·period`.
+ */
+typedef struct {
+  double observation_time;
+  double period;
+  /**
+   * Waypoints used, 1..TSK_POLICY_MAX_STEPS.
+   */
+  size_t len;
+  tsk_waypoint waypoints[64];
+} tsk_action_chunk;
+
+/**
+ * Limits of the target bridge; index 0 is translation, 1 rotation.
+ */
+typedef struct {
+  /**
+   * Position-loop gain k [1/s].
+   */
+  double gain[2];
+  /**
+   * Velocity-loop gain k_v [1/s].
+   */
+  double velocity_gain[2];
+  /**
+   * Speed limits [m/s, rad/s].
+   */
+  double max_velocity[2];
+  /**
+   * Acceleration limits [m/s², rad/s²].
+   */
+  double max_acceleration[2];
+  /**
+   * Jerk limits [m/s³, rad/s³].
+   */
+  double max_jerk[2];
+} tsk_bridge_config;
+
+/**
+ * Limits and timing of the executor (see teleskill_policy::executor).
+ */
+typedef struct {
+  tsk_bridge_config bridge;
+  /**
+   * TSK_POLICY_ENSEMBLE or TSK_POLICY_REPLACE.
+   */
+  int32_t mode;
+  /**
+   * Ensembling weight exponent m ≥ 0.
+   */
+  double ensemble_m;
+  /**
+   * Policy period T [s] and waypoints per chunk N.
+   */
+  double period;
+  size_t steps;
+  /**
+   * Hold after this many periods without an accepted chunk.
+   */
+  uint32_t stale_periods;
+  /**
+   * Workspace box [m, base].
+   */
+  double workspace_min[3];
+  double workspace_max[3];
+  /**
+   * Largest step between consecutive waypoints [m], [rad].
+   */
+  double max_step;
+  double max_rotation_step;
+} tsk_policy_executor_config;
+
+/**
+ * One 1 kHz reference sample of the bridge: the controller's target pose, twist and acceleration.
+ */
+typedef struct {
+  /**
+   * Reference position [m, base].
+   */
+  double position[3];
+  /**
+   * w, x, y, z.
+   */
+  double orientation[4];
+  /**
+   * [m/s, rad/s] and [m/s², rad/s²], base frame.
+   */
+  double velocity[6];
+  /**
+   * Reference acceleration, linear then angular [m/s², rad/s²].
+   */
+  double acceleration[6];
+} tsk_reference;
+
+/**
+ * Cumulative executor counters.
+ */
+typedef struct {
+  uint64_t accepted;
+  uint64_t rejected_non_finite;
+  uint64_t rejected_workspace;
+  uint64_t rejected_step;
+  uint64_t holds;
+  uint64_t hold_ticks;
+  uint64_t goal_clamped;
+} tsk_policy_counters;
+
+/**
  * Learning settings for tsk_skill_fit_with_config; start from tsk_learn_config_default. The
  * desired forcing term `f_d = τ_d² ë + α_z(β_z e + τ_d ė)` (eqs. 4.27–4.28 on e = g − y) is fitted
  * by ridge regression over the normalised basis (the minimiser of eq. 4.29 over all samples).
@@ -1922,54 +2143,6 @@ typedef struct {
   size_t skill;
   double goal[7];
 } tsk_sequence_item;
-
-/**
- * Limits of the target bridge; index 0 is translation, 1 rotation.
- */
-typedef struct {
-  /**
-   * Position-loop gain k [1/s].
-   */
-  double gain[2];
-  /**
-   * Velocity-loop gain k_v [1/s].
-   */
-  double velocity_gain[2];
-  /**
-   * Speed limits [m/s, rad/s].
-   */
-  double max_velocity[2];
-  /**
-   * Acceleration limits [m/s², rad/s²].
-   */
-  double max_acceleration[2];
-  /**
-   * Jerk limits [m/s³, rad/s³].
-   */
-  double max_jerk[2];
-} tsk_bridge_config;
-
-/**
- * One 1 kHz reference sample of the bridge: the controller's target pose, twist and acceleration.
- */
-typedef struct {
-  /**
-   * Reference position [m, base].
-   */
-  double position[3];
-  /**
-   * w, x, y, z.
-   */
-  double orientation[4];
-  /**
-   * [m/s, rad/s] and [m/s², rad/s²], base frame.
-   */
-  double velocity[6];
-  /**
-   * Reference acceleration, linear then angular [m/s², rad/s²].
-   */
-  double acceleration[6];
-} tsk_reference;
 
 /**
  * SpaceMouse settings: dead-band on each normalised axis, scales from normalised readings to
@@ -2822,6 +2995,93 @@ tsk_status tsk_model_set_load(tsk_model *model,
                               double mass,
                               const double *com,
                               const double *inertia);
+
+/**
+ * Loads the ONNX model at `model_path` and checks it against the spec at `spec_path` (both
+ * UTF-8 paths): inputs and outputs by name and shape, normalisation statistics, action layout.
+ * Errors: TSK_ERR_POLICY_SPEC, TSK_ERR_POLICY_MODEL, TSK_ERR_POLICY_MISMATCH (details in
+ * tsk_last_error_message).
+ */
+tsk_status tsk_policy_load(const char *model_path, const char *spec_path, tsk_policy **out);
+
+/**
+ * Releases a policy. NULL is a no-op.
+ */
+void tsk_policy_free(tsk_policy *policy);
+
+/**
+ * Steps, rate and image size of `policy`.
+ */
+tsk_status tsk_policy_info_get(const tsk_policy *policy, tsk_policy_info *out);
+
+/**
+ * One inference (policy thread only: allocates, takes milliseconds): `observation` and the
+ * frames `images` (`images_len` floats in [0, 1]: every image input's C·H·W pixels in input
+ * order; NULL/0 when the model has none) → absolute waypoints in `out`. Inputs are
+ * normalised with the spec's statistics, outputs de-normalised, delta actions composed with
+ * the observed pose. Non-finite or mis-sized inputs give TSK_ERR_SIZE_MISMATCH; `out` is
+ * written only on success (the waypoints may still be non-finite if the model says so: the
+ * executor's bounds refuse them).
+ */
+tsk_status tsk_policy_infer(tsk_policy *policy,
+                            const tsk_observation *observation,
+                            const float *images,
+                            size_t images_len,
+                            tsk_action_chunk *out);
+
+/**
+ * The defaults for period T [s] and N steps: ensembling m = 0.01, hold after 3 periods,
+ * 2 cm / 0.1 rad per period, a Panda-sized workspace box, the bridge's defaults.
+ */
+tsk_status tsk_policy_executor_config_default(double period,
+                                              size_t steps,
+                                              tsk_policy_executor_config *out);
+
+/**
+ * An executor holding the start pose (`start_position` 3, `start_orientation` 4 w x y z) from
+ * robot time `t0` [s], and the feed that hands it chunks. Bad limits give TSK_ERR_CONFIG.
+ */
+tsk_status tsk_policy_executor_new(const tsk_policy_executor_config *config,
+                                   const double *start_position,
+                                   const double *start_orientation,
+                                   double t0,
+                                   tsk_policy_executor **executor,
+                                   tsk_policy_feed **feed);
+
+/**
+ * Releases an executor. NULL is a no-op.
+ */
+void tsk_policy_executor_free(tsk_policy_executor *executor);
+
+/**
+ * Releases a feed. NULL is a no-op.
+ */
+void tsk_policy_feed_free(tsk_policy_feed *feed);
+
+/**
+ * Hands a chunk to the executor (policy thread; never blocks, never allocates). The chunk is
+ * checked by the executor's bounds when it takes it; a `len` outside 1..TSK_POLICY_MAX_STEPS
+ * is refused here with TSK_ERR_SIZE_MISMATCH.
+ */
+tsk_status tsk_policy_feed_push(tsk_policy_feed *feed, const tsk_action_chunk *chunk);
+
+/**
+ * One 1 kHz tick at robot time `t` [s], advancing the bridge by `dt` [s] (> 0, finite):
+ * takes a pending chunk (bounds), reads the buffer, runs the watchdog, steps the bridge;
+ * writes the controller's reference to `out` and the executor status (0 waiting, 1 following,
+ * 2 holding) to `status` (may be NULL). Never blocks, never allocates.
+ */
+tsk_status tsk_policy_executor_step(tsk_policy_executor *executor,
+                                    double t,
+                                    double dt,
+                                    tsk_reference *out,
+                                    int32_t *status);
+
+/**
+ * The executor's cumulative counters.
+ */
+tsk_status tsk_policy_executor_counters(const tsk_policy_executor *executor,
+                                        tsk_policy_counters *out);
 
 /**
  * Writes the default learning settings into `*out` (what tsk_skill_fit uses).
