@@ -107,7 +107,7 @@ static void laws_and_mapping() {
   CHECK(std::abs(f[1] - (50.0 * 0.2 - 5.0 * 0.2)) < 1e-12 && f[0] == 0.0);
   Vector6 fe = Vector6::Zero(), u;
   fe[2] = 8.0;
-  CHECK(teleskill::teleop::leader_feedback(Vector6::Constant(0.5), Vector6::Zero(), fe, Vector6::Zero(), u) == TSK_OK && u[2] == -4.0);
+  CHECK(teleskill::teleop::leader_feedback(Vector6::Constant(0.5), Vector6::Zero(), fe, Vector6::Zero(), u) == TSK_OK && u[2] == 4.0);  // restoring: f_e is the environment's force on the follower
 
   Eigen::Matrix3d r = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   TeleopMapping m;

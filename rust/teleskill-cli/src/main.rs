@@ -11,6 +11,7 @@ mod dmp_cmd;
 mod filters_cmd;
 mod lcm_cmd;
 mod teleop_cmd;
+mod policy_cmd;
 
 use std::process::ExitCode;
 
@@ -31,6 +32,7 @@ usage:
   teleskill control sim             min-jerk reach in the built-in simulator
   teleskill teleop [--script press|reach] [--round-trip S] [--record OUT.csv] ...
                                     bilateral loop: simulated Touch → built-in Panda (`teleop --help`)
+  teleskill policy (check | infer | demo | run) --model M.onnx --spec S.json ...   learned policies
   teleskill bench (dynamics | control | dmp | filters)
   teleskill lcm (doctor | log-to-csv | spy | types)   LCM tools (see `teleskill lcm help`)
   teleskill --version               print the version
@@ -71,6 +73,7 @@ fn main() -> ExitCode {
         Some("control") => control_cmd::run(&argv[1..]),
         Some("lcm") => lcm_cmd::run(&argv[1..]),
         Some("teleop") => teleop_cmd::run(&argv[1..]),
+        Some("policy") => policy_cmd::run(&argv[1..]),
         Some("metrics") => filters_cmd::run_metrics(&argv[1..]),
         Some("bench") => bench(&argv[1..]),
         Some("-h") | Some("--help") | Some("help") => {
