@@ -70,7 +70,8 @@ add_library(teleskill_static STATIC IMPORTED GLOBAL)
 set_target_properties(teleskill_static PROPERTIES
   IMPORTED_LOCATION "${_a}"
   INTERFACE_INCLUDE_DIRECTORIES "${_include_dir}"
-  INTERFACE_LINK_LIBRARIES "pthread;dl;m")
+  # liblcm (bundled in the archive) needs GLib at run time, by its runtime name (no -dev package)
+  INTERFACE_LINK_LIBRARIES "pthread;dl;m;-l:libglib-2.0.so.0")
 if(TARGET Eigen3::Eigen)
   set_property(TARGET teleskill APPEND PROPERTY INTERFACE_LINK_LIBRARIES Eigen3::Eigen)
   set_property(TARGET teleskill_static APPEND PROPERTY INTERFACE_LINK_LIBRARIES Eigen3::Eigen)

@@ -203,6 +203,26 @@
 #define TSK_SAMPLE_REJECTED_OUTLIER 2
 
 /**
+ * Longest channel name LCM accepts (`LCM_MAX_CHANNEL_NAME_LENGTH` in lcm.h), without the NUL.
+ */
+#define TSK_LCM_MAX_CHANNEL 63
+
+/**
+ * Largest `queue_capacity` of tsk_lcm_publisher_new (messages; each slot holds 1 KiB).
+ */
+#define TSK_LCM_MAX_QUEUE (1 << 16)
+
+/**
+ * Largest message tsk_lcm_log_write accepts [bytes] (bounds what a reader has to allocate).
+ */
+#define TSK_LCM_MAX_MESSAGE (64 << 20)
+
+/**
+ * Largest timeout of the waiting calls [ms].
+ */
+#define TSK_LCM_MAX_TIMEOUT_MS 60000
+
+/**
  * `tsk_robot_options.gravity`: the robot adds g(q) itself (Franka); the torque sent excludes it.
  */
 #define TSK_GRAVITY_ROBOT_ADDS 0
@@ -466,7 +486,7 @@ typedef enum {
 
 /**
  * Result of every fallible call. 0 = success; 100s: arguments; 200s: models and files;
- * 300s: dynamics; 400s: control; 500s: skills; 600s: filters; 700s: robot loop. Numbers never change meaning.
+ * 300s: dynamics; 400s: control; 500s: skills; 600s: filters; 700s: robot loop; 800s: LCM. Numbers never change meaning.
  */
 typedef enum {
   /**
@@ -569,6 +589,36 @@ typedef enum {
    * Skill playback was asked for, but no skill is loaded (tsk_robot_load_skill).
    */
   TSK_ERR_ROBOT_NO_SKILL = 701,
+  /**
+   * liblcm failed: could not start on the URL (for udpm:// usually no multicast route; run
+   * `teleskill lcm doctor`), subscribe or handle (details: tsk_last_error_message).
+   */
+  TSK_ERR_LCM = 800,
+  /**
+   * No valid LCM message has been received yet (nothing was written).
+   */
+  TSK_ERR_LCM_NO_MESSAGE = 801,
+  /**
+   * A caller buffer was too small for the LCM event; the needed sizes were written and the
+   * event is kept for a retry.
+   */
+  TSK_ERR_LCM_BUFFER_TOO_SMALL = 802,
+  /**
+   * The LCM log has no further event.
+   */
+  TSK_ERR_LCM_END_OF_LOG = 803,
+  /**
+   * Bytes were not a message of the expected LCM type (fingerprint, truncated, …).
+   */
+  TSK_ERR_LCM_DECODE = 804,
+  /**
+   * The LCM publisher queue was full: messages were dropped and counted.
+   */
+  TSK_ERR_LCM_QUEUE_FULL = 805,
+  /**
+   * The LCM publisher did not publish its queue within the timeout.
+   */
+  TSK_ERR_LCM_TIMEOUT = 806,
 } tsk_status;
 
 /**
@@ -693,6 +743,27 @@ typedef struct tsk_ft_filter tsk_ft_filter;
  * released by `tsk_jerk_limited_free`.
  */
 typedef struct tsk_jerk_limited tsk_jerk_limited;
+
+/**
+ * An LCM log file (liblcm's eventlog format, read by lcm-logplayer, lcm-spy, Python
+ * `lcm.EventLog`). Ownership: tsk_lcm_log_open_write / _read, then tsk_lcm_log_free. Not
+ * thread-safe.
+ */
+typedef struct tsk_lcm_log tsk_lcm_log;
+
+/**
+ * Publishes controller steps over LCM from a thread of its own. Ownership:
+ * tsk_lcm_publisher_new, then tsk_lcm_publisher_free (which publishes what is still queued).
+ * tsk_lcm_publisher_push_control is for one thread (the control loop); stats and flush may be
+ * called from any thread.
+ */
+typedef struct tsk_lcm_publisher tsk_lcm_publisher;
+
+/**
+ * Receives `cartesian_target_t` on one channel. Ownership: tsk_lcm_target_subscriber_new,
+ * then tsk_lcm_target_subscriber_free. Not thread-safe.
+ */
+typedef struct tsk_lcm_target_subscriber tsk_lcm_target_subscriber;
 
 /**
  * Named skills, sorted by name (byte order). Thread safety: reading (count, name, get, save)
@@ -1814,6 +1885,62 @@ typedef struct {
    */
   double rms_torque_residual;
 } tsk_identified_tool;
+
+/**
+ * Counters of a tsk_lcm_publisher (messages, not controller steps: one step makes three).
+ */
+typedef struct {
+  /**
+   * Accepted into the queue.
+   */
+  uint64_t queued;
+  /**
+   * Handed to liblcm and published.
+   */
+  uint64_t published;
+  /**
+   * Dropped because the queue was full.
+   */
+  uint64_t dropped;
+  /**
+   * liblcm refused to publish them.
+   */
+  uint64_t failed;
+} tsk_lcm_stats;
+
+/**
+ * A Cartesian target received over LCM (`cartesian_target_t`; fields as in lcm_types/).
+ */
+typedef struct {
+  /**
+   * Time the target was produced, since the Unix epoch [µs].
+   */
+  int64_t utime;
+  /**
+   * Position in the base frame [m].
+   */
+  double position[3];
+  /**
+   * Orientation quaternion w, x, y, z [-].
+   */
+  double orientation[4];
+  /**
+   * Twist: linear then angular [m/s, rad/s].
+   */
+  double twist[6];
+  /**
+   * Acceleration: linear then angular [m/s², rad/s²].
+   */
+  double acceleration[6];
+  /**
+   * 1: use `stiffness` instead of the controller's own.
+   */
+  uint8_t override_stiffness;
+  /**
+   * Stiffness diagonal [N/m ×3, N·m/rad ×3].
+   */
+  double stiffness[6];
+} tsk_lcm_target;
 
 /**
  * Options of the loop core (fill with tsk_robot_options_default).
@@ -3070,6 +3197,137 @@ tsk_status tsk_identify_tool(const tsk_wrench_config *mounting,
                              const double *o_t_ee,
                              size_t n_samples,
                              tsk_identified_tool *out);
+
+/**
+ * Starts liblcm on `url` (NULL: `LCM_DEFAULT_URL`, else LCM's default) and a publisher thread.
+ * Channels are `<channel_prefix>ROBOT_STATE`, `<channel_prefix>CONTROLLER_STATUS` and
+ * `<channel_prefix>WRENCH` (prefix may be "" but not NULL; each name at most
+ * TSK_LCM_MAX_CHANNEL bytes). `queue_capacity` messages (1..=TSK_LCM_MAX_QUEUE) are allocated
+ * now, once. Errors: TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_UTF8, TSK_ERR_SIZE_MISMATCH (capacity
+ * or channel length), TSK_ERR_LCM (liblcm could not start: for udpm:// usually no multicast
+ * route, see `teleskill lcm doctor`).
+ */
+tsk_status tsk_lcm_publisher_new(const char *url,
+                                 const char *channel_prefix,
+                                 size_t queue_capacity,
+                                 tsk_lcm_publisher **out);
+
+/**
+ * Publishes what is queued, stops the thread and frees the handle. NULL is a no-op.
+ */
+void tsk_lcm_publisher_free(tsk_lcm_publisher *publisher);
+
+/**
+ * Queues one controller step as three messages, `utime` [µs since the Unix epoch] in each:
+ * - `robot_state_t`: q, dq and O_F_ext_hat_K = `input->wrench_ext`; O_T_EE from
+ *   `output->position`/`orientation`; tau_J_d = `output->tau`; q_d = `input->posture` when
+ *   `use_posture` is set, else q; tau_J and tau_ext_hat are NaN (a controller step does not
+ *   measure them); controller_mode MODE_CARTESIAN_IMPEDANCE or MODE_HYBRID_FORCE_POSITION from
+ *   `input->mode`; status_code = `output->status`; safety_flags mapped from the TSK_SAFETY_* bits.
+ * - `controller_status_t`: status, steps pushed so far, steps with the saturation / rate-limit
+ *   bits, messages dropped so far; late/missed cycles 0 and compute times NaN (not measured here).
+ * - `wrench_t` (frame "base"): raw = filtered = `input->wrench_ext`, covariance NaN (unknown).
+ *
+ * Never blocks, never allocates (the messages are encoded into preallocated slots). Returns
+ * TSK_OK when all three were queued, TSK_ERR_LCM_QUEUE_FULL when some were dropped (counted in
+ * tsk_lcm_publisher_stats), TSK_ERR_NULL_POINTER.
+ */
+tsk_status tsk_lcm_publisher_push_control(tsk_lcm_publisher *publisher,
+                                          int64_t utime,
+                                          const tsk_control_input *input,
+                                          const tsk_control_output *output);
+
+/**
+ * Copies the publisher's counters into `*out`. Thread-safe, allocation-free.
+ */
+tsk_status tsk_lcm_publisher_stats(const tsk_lcm_publisher *publisher, tsk_lcm_stats *out);
+
+/**
+ * Waits until every queued message has been handed to liblcm (published or failed), at most
+ * `timeout_ms` (0..=TSK_LCM_MAX_TIMEOUT_MS). Not for the control loop. Errors:
+ * TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_PARAMETER (timeout), TSK_ERR_LCM_TIMEOUT.
+ */
+tsk_status tsk_lcm_publisher_flush(const tsk_lcm_publisher *publisher, int32_t timeout_ms);
+
+/**
+ * Starts liblcm on `url` (NULL: LCM_DEFAULT_URL, else LCM's default; `file:///x.lcmlog?speed=0`
+ * replays a log) and subscribes to `channel` (an exact name or an LCM regular expression, at
+ * most TSK_LCM_MAX_CHANNEL bytes). Errors: TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_UTF8,
+ * TSK_ERR_SIZE_MISMATCH (channel length), TSK_ERR_LCM.
+ */
+tsk_status tsk_lcm_target_subscriber_new(const char *url,
+                                         const char *channel,
+                                         tsk_lcm_target_subscriber **out);
+
+/**
+ * Frees the subscriber (NULL is a no-op).
+ */
+void tsk_lcm_target_subscriber_free(tsk_lcm_target_subscriber *subscriber);
+
+/**
+ * Waits up to `timeout_ms` (0..=TSK_LCM_MAX_TIMEOUT_MS) for a message, then handles what else
+ * is already pending (at most 1000 messages), and writes the newest valid target to `*out` and
+ * its age, now − utime [s] by the wall clock, to `*age_s` (a caller compares it with its own
+ * stale limit). Messages that fail to decode (wrong type, truncated) or hold NaN/infinity are
+ * refused and counted (`*rejected` when not NULL; the last reason in tsk_last_error_message) and
+ * never replace the newest valid target. Errors: TSK_ERR_NULL_POINTER (sub, out, age_s),
+ * TSK_ERR_INVALID_PARAMETER (timeout), TSK_ERR_LCM_NO_MESSAGE (no valid target yet: nothing
+ * written), TSK_ERR_LCM (liblcm failed).
+ */
+tsk_status tsk_lcm_target_subscriber_poll(tsk_lcm_target_subscriber *subscriber,
+                                          int32_t timeout_ms,
+                                          tsk_lcm_target *out,
+                                          double *age_s,
+                                          uint64_t *rejected);
+
+/**
+ * Creates (truncates) an LCM log at `path` for writing. Errors: TSK_ERR_NULL_POINTER,
+ * TSK_ERR_INVALID_UTF8, TSK_ERR_IO.
+ */
+tsk_status tsk_lcm_log_open_write(const char *path, tsk_lcm_log **out);
+
+/**
+ * Opens an LCM log at `path` for reading. Errors: TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_UTF8,
+ * TSK_ERR_IO.
+ */
+tsk_status tsk_lcm_log_open_read(const char *path, tsk_lcm_log **out);
+
+/**
+ * Closes the log (NULL is a no-op).
+ */
+void tsk_lcm_log_free(tsk_lcm_log *log);
+
+/**
+ * Appends one event: `len` bytes of an encoded LCM message (checked to start with the
+ * fingerprint of a teleskill type unless `any_type` is non-zero) on `channel` with
+ * `timestamp_us`. Errors: TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_UTF8, TSK_ERR_SIZE_MISMATCH
+ * (channel length, `len` 0 or above TSK_LCM_MAX_MESSAGE), TSK_ERR_LCM_DECODE (unknown
+ * fingerprint), TSK_ERR_INVALID_PARAMETER (a log opened for reading), TSK_ERR_IO.
+ */
+tsk_status tsk_lcm_log_write(tsk_lcm_log *log,
+                             const char *channel,
+                             int64_t timestamp_us,
+                             const uint8_t *data,
+                             size_t len,
+                             tsk_bool any_type);
+
+/**
+ * Reads the next event into caller buffers: the channel (NUL-terminated, `channel_cap` bytes
+ * including the NUL), the log's timestamp [µs], and the message bytes (`data_cap` bytes).
+ * `*channel_len` (without NUL) and `*data_len` receive the event's sizes whenever an event is
+ * there, also when a buffer is too small: then nothing else is written, the event is kept, and
+ * TSK_ERR_LCM_BUFFER_TOO_SMALL asks for a retry with larger buffers. Errors:
+ * TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_PARAMETER (a log opened for writing),
+ * TSK_ERR_LCM_END_OF_LOG (no further event, or a corrupt tail, which liblcm stops at).
+ */
+tsk_status tsk_lcm_log_read_next(tsk_lcm_log *log,
+                                 char *channel,
+                                 size_t channel_cap,
+                                 size_t *channel_len,
+                                 int64_t *timestamp_us,
+                                 uint8_t *data,
+                                 size_t data_cap,
+                                 size_t *data_len);
 
 /**
  * The built-in Franka Panda (franka_description parameters, flange `panda_link8`, Franka

@@ -3,7 +3,7 @@
 use std::ffi::c_char;
 
 /// Result of every fallible call. 0 = success; 100s: arguments; 200s: models and files;
-/// 300s: dynamics; 400s: control; 500s: skills; 600s: filters; 700s: robot loop. Numbers never change meaning.
+/// 300s: dynamics; 400s: control; 500s: skills; 600s: filters; 700s: robot loop; 800s: LCM. Numbers never change meaning.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum tsk_status {
@@ -59,6 +59,22 @@ pub enum tsk_status {
     TSK_ERR_ROBOT_PHASE = 700,
     /// Skill playback was asked for, but no skill is loaded (tsk_robot_load_skill).
     TSK_ERR_ROBOT_NO_SKILL = 701,
+    /// liblcm failed: could not start on the URL (for udpm:// usually no multicast route; run
+    /// `teleskill lcm doctor`), subscribe or handle (details: tsk_last_error_message).
+    TSK_ERR_LCM = 800,
+    /// No valid LCM message has been received yet (nothing was written).
+    TSK_ERR_LCM_NO_MESSAGE = 801,
+    /// A caller buffer was too small for the LCM event; the needed sizes were written and the
+    /// event is kept for a retry.
+    TSK_ERR_LCM_BUFFER_TOO_SMALL = 802,
+    /// The LCM log has no further event.
+    TSK_ERR_LCM_END_OF_LOG = 803,
+    /// Bytes were not a message of the expected LCM type (fingerprint, truncated, …).
+    TSK_ERR_LCM_DECODE = 804,
+    /// The LCM publisher queue was full: messages were dropped and counted.
+    TSK_ERR_LCM_QUEUE_FULL = 805,
+    /// The LCM publisher did not publish its queue within the timeout.
+    TSK_ERR_LCM_TIMEOUT = 806,
 }
 
 impl From<&teleskill_core::Error> for tsk_status {
@@ -103,6 +119,13 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         602 => "pose is not a homogeneous transform (check the column-major layout)\0",
         700 => "not allowed in the robot loop's current phase\0",
         701 => "no skill loaded for playback\0",
+        800 => "liblcm failed (see tsk_last_error_message; for udpm:// run `teleskill lcm doctor`)\0",
+        801 => "no LCM message received yet\0",
+        802 => "buffer too small for the LCM event (sizes written; event kept)\0",
+        803 => "end of the LCM log\0",
+        804 => "not a message of the expected LCM type\0",
+        805 => "LCM publisher queue full (messages dropped and counted)\0",
+        806 => "LCM publisher did not drain its queue in time\0",
         _ => "unknown status\0",
     };
     s.as_ptr() as *const c_char

@@ -1,0 +1,703 @@
+//! LCM through the C ABI: a publisher that turns one controller step into `robot_state_t`,
+//! `controller_status_t` and `wrench_t` messages (encoded on the calling thread into
+//! preallocated buffers, handed to a publisher thread through lock-free queues), a subscriber
+//! for `cartesian_target_t` that reports the age of the newest target, and liblcm event-log
+//! files (write an encoded message, read the next event into caller buffers).
+//!
+//! Transport and log format are liblcm's own (crate `teleskill-lcm`, bound with bindgen), so
+//! any LCM peer (lcm-logger, lcm-spy, Python `lcm`, lcm-gen C/C++ types) reads what this
+//! publishes. URLs are liblcm's: `udpm://239.255.76.67:7667?ttl=0`, `file:///path.lcmlog?mode=w`,
+//! or NULL for `LCM_DEFAULT_URL` (else LCM's default).
+
+use crate::control::{tsk_control_input, tsk_control_output, TSK_MODE_HYBRID, TSK_MODE_IMPEDANCE};
+use crate::control_config::{TSK_SAFETY_CONTACT_FORCE, TSK_SAFETY_JOINT_LIMIT, TSK_SAFETY_NON_FINITE, TSK_SAFETY_RATE_LIMITED, TSK_SAFETY_SATURATED, TSK_SAFETY_STALE_TARGET};
+use crate::{c_str, free_handle, guard, into_handle, set_last_error, tsk_status};
+use crossbeam_queue::ArrayQueue;
+use std::ffi::{c_char, CString};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use teleskill_lcm::{CartesianTarget, ControllerStatus, Lcm, LcmMessage, Log, LogEvent, RobotState, Wrench};
+
+/// Longest channel name LCM accepts (`LCM_MAX_CHANNEL_NAME_LENGTH` in lcm.h), without the NUL.
+pub const TSK_LCM_MAX_CHANNEL: usize = 63;
+/// Largest `queue_capacity` of tsk_lcm_publisher_new (messages; each slot holds 1 KiB).
+pub const TSK_LCM_MAX_QUEUE: usize = 1 << 16;
+/// Largest message tsk_lcm_log_write accepts [bytes] (bounds what a reader has to allocate).
+pub const TSK_LCM_MAX_MESSAGE: usize = 64 << 20;
+/// Largest timeout of the waiting calls [ms].
+pub const TSK_LCM_MAX_TIMEOUT_MS: i32 = 60_000;
+
+/// Channel suffixes of tsk_lcm_publisher (appended to the prefix given at construction).
+const SUFFIXES: [&str; 3] = ["ROBOT_STATE", "CONTROLLER_STATUS", "WRENCH"];
+/// Bytes per queue slot: robot_state_t encodes to 545 bytes, controller_status_t to 84,
+/// wrench_t with the frame id "base" to 169.
+const SLOT_BYTES: usize = 1024;
+
+struct Slot {
+    channel: u8,
+    len: usize,
+    buf: [u8; SLOT_BYTES],
+}
+
+#[derive(Default)]
+struct Counters {
+    queued: AtomicU64,
+    published: AtomicU64,
+    dropped: AtomicU64,
+    failed: AtomicU64,
+    stop: AtomicBool,
+}
+
+/// Counters of a tsk_lcm_publisher (messages, not controller steps: one step makes three).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct tsk_lcm_stats {
+    /// Accepted into the queue.
+    pub queued: u64,
+    /// Handed to liblcm and published.
+    pub published: u64,
+    /// Dropped because the queue was full.
+    pub dropped: u64,
+    /// liblcm refused to publish them.
+    pub failed: u64,
+}
+
+/// Publishes controller steps over LCM from a thread of its own. Ownership:
+/// tsk_lcm_publisher_new, then tsk_lcm_publisher_free (which publishes what is still queued).
+/// tsk_lcm_publisher_push_control is for one thread (the control loop); stats and flush may be
+/// called from any thread.
+pub struct tsk_lcm_publisher {
+    free: Arc<ArrayQueue<Box<Slot>>>,
+    full: Arc<ArrayQueue<Box<Slot>>>,
+    counters: Arc<Counters>,
+    thread: Option<JoinHandle<()>>,
+    state: RobotState,
+    status: ControllerStatus,
+    wrench: Wrench,
+    cycles: i64,
+    saturated: i64,
+    rate_limited: i64,
+}
+
+fn channel_ok(name: &str) -> Result<(), tsk_status> {
+    if name.is_empty() || name.len() > TSK_LCM_MAX_CHANNEL {
+        set_last_error(format!("LCM channel '{name}': length {} (1..={TSK_LCM_MAX_CHANNEL} bytes)", name.len()));
+        return Err(tsk_status::TSK_ERR_SIZE_MISMATCH);
+    }
+    Ok(())
+}
+
+/// Borrows an optional URL (NULL: LCM_DEFAULT_URL or LCM's default).
+unsafe fn opt_url<'a>(url: *const c_char) -> Result<Option<&'a str>, tsk_status> {
+    if url.is_null() {
+        Ok(None)
+    } else {
+        unsafe { c_str(url) }.map(Some)
+    }
+}
+
+fn lcm_error(e: teleskill_lcm::LcmError) -> tsk_status {
+    set_last_error(e.to_string());
+    tsk_status::TSK_ERR_LCM
+}
+
+/// Starts liblcm on `url` (NULL: `LCM_DEFAULT_URL`, else LCM's default) and a publisher thread.
+/// Channels are `<channel_prefix>ROBOT_STATE`, `<channel_prefix>CONTROLLER_STATUS` and
+/// `<channel_prefix>WRENCH` (prefix may be "" but not NULL; each name at most
+/// TSK_LCM_MAX_CHANNEL bytes). `queue_capacity` messages (1..=TSK_LCM_MAX_QUEUE) are allocated
+/// now, once. Errors: TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_UTF8, TSK_ERR_SIZE_MISMATCH (capacity
+/// or channel length), TSK_ERR_LCM (liblcm could not start: for udpm:// usually no multicast
+/// route, see `teleskill lcm doctor`).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_publisher_new(url: *const c_char, channel_prefix: *const c_char, queue_capacity: usize, out: *mut *mut tsk_lcm_publisher) -> tsk_status {
+    guard(|| {
+        if out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let url = match unsafe { opt_url(url) } {
+            Ok(u) => u,
+            Err(s) => return s,
+        };
+        let prefix = match unsafe { c_str(channel_prefix) } {
+            Ok(p) => p,
+            Err(s) => return s,
+        };
+        if queue_capacity == 0 || queue_capacity > TSK_LCM_MAX_QUEUE {
+            set_last_error(format!("queue_capacity {queue_capacity}: must be 1..={TSK_LCM_MAX_QUEUE}"));
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let mut names = Vec::with_capacity(SUFFIXES.len());
+        for s in SUFFIXES {
+            let name = format!("{prefix}{s}");
+            if let Err(st) = channel_ok(&name) {
+                return st;
+            }
+            match CString::new(name) {
+                Ok(c) => names.push(c),
+                Err(_) => return tsk_status::TSK_ERR_INVALID_PARAMETER,
+            }
+        }
+        let lcm = match Lcm::new(url) {
+            Ok(l) => l,
+            Err(e) => return lcm_error(e),
+        };
+        let free = Arc::new(ArrayQueue::new(queue_capacity));
+        for _ in 0..queue_capacity {
+            let _ = free.push(Box::new(Slot { channel: 0, len: 0, buf: [0; SLOT_BYTES] }));
+        }
+        let full: Arc<ArrayQueue<Box<Slot>>> = Arc::new(ArrayQueue::new(queue_capacity));
+        let counters = Arc::new(Counters::default());
+        let (f, q, c) = (free.clone(), full.clone(), counters.clone());
+        let thread = std::thread::Builder::new().name("tsk-lcm-publisher".into()).spawn(move || loop {
+            match q.pop() {
+                Some(slot) => {
+                    let ok = lcm.publish(&names[slot.channel as usize], &slot.buf[..slot.len]).is_ok();
+                    // count before the slot goes back, so flush sees published + failed == queued
+                    (if ok { &c.published } else { &c.failed }).fetch_add(1, Ordering::Release);
+                    let _ = f.push(slot);
+                }
+                None if c.stop.load(Ordering::Acquire) => break,
+                None => std::thread::sleep(Duration::from_micros(100)),
+            }
+        });
+        let thread = match thread {
+            Ok(t) => t,
+            Err(e) => {
+                set_last_error(format!("LCM publisher thread: {e}"));
+                return tsk_status::TSK_ERR_LCM;
+            }
+        };
+        let wrench = Wrench { frame_id: "base".into(), ..Default::default() };
+        let p = tsk_lcm_publisher {
+            free,
+            full,
+            counters,
+            thread: Some(thread),
+            state: RobotState::default(),
+            status: ControllerStatus::default(),
+            wrench,
+            cycles: 0,
+            saturated: 0,
+            rate_limited: 0,
+        };
+        unsafe { *out = into_handle(p) };
+        tsk_status::TSK_OK
+    })
+}
+
+/// Publishes what is queued, stops the thread and frees the handle. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_publisher_free(publisher: *mut tsk_lcm_publisher) {
+    unsafe { free_handle(publisher) }
+}
+
+impl Drop for tsk_lcm_publisher {
+    fn drop(&mut self) {
+        self.counters.stop.store(true, Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Homogeneous 4×4 pose, column-major (libfranka's O_T_EE layout), of position p and unit
+/// quaternion q = (w, x, y, z): the standard rotation matrix of a unit quaternion
+/// (Siciliano et al., Robotics, eq. 2.33), normalised first.
+fn pose_column_major(p: &[f64; 3], q: &[f64; 4]) -> [f64; 16] {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    let (w, x, y, z) = if n > 0.0 && n.is_finite() { (q[0] / n, q[1] / n, q[2] / n, q[3] / n) } else { (f64::NAN, f64::NAN, f64::NAN, f64::NAN) };
+    let r = [
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+    ];
+    let mut t = [0.0; 16];
+    for c in 0..3 {
+        for (row, rr) in r.iter().enumerate() {
+            t[c * 4 + row] = rr[c];
+        }
+    }
+    t[12] = p[0];
+    t[13] = p[1];
+    t[14] = p[2];
+    t[15] = 1.0;
+    t
+}
+
+/// robot_state_t's SAFETY_* bits from the controller's TSK_SAFETY_* bits.
+fn safety_bits(tsk: u32) -> i32 {
+    let map = [
+        (TSK_SAFETY_JOINT_LIMIT, RobotState::SAFETY_JOINT_LIMIT_REPULSION),
+        (TSK_SAFETY_SATURATED, RobotState::SAFETY_TORQUE_SATURATED),
+        (TSK_SAFETY_RATE_LIMITED, RobotState::SAFETY_TORQUE_RATE_LIMITED),
+        (TSK_SAFETY_STALE_TARGET, RobotState::SAFETY_WATCHDOG_EXPIRED),
+        (TSK_SAFETY_CONTACT_FORCE, RobotState::SAFETY_FORCE_LIMITED),
+        (TSK_SAFETY_NON_FINITE, RobotState::SAFETY_NON_FINITE_INPUT),
+    ];
+    map.iter().filter(|(t, _)| tsk & t != 0).fold(0, |acc, (_, b)| acc | b)
+}
+
+impl tsk_lcm_publisher {
+    /// Takes a free slot, encodes `msg` into it and queues it; a drop is counted when no slot is
+    /// free. Allocation-free: the slots were made by the constructor.
+    fn queue<T: LcmMessage>(&self, channel: u8, msg: &T) -> bool {
+        let Some(mut slot) = self.free.pop() else {
+            self.counters.dropped.fetch_add(1, Ordering::Relaxed);
+            return false;
+        };
+        match msg.encode(&mut slot.buf) {
+            Ok(n) => {
+                slot.channel = channel;
+                slot.len = n;
+                // count first: the publisher thread may publish it at once
+                self.counters.queued.fetch_add(1, Ordering::Release);
+                if let Err(slot) = self.full.push(slot) {
+                    // cannot happen (both queues hold capacity slots), but never lose a slot
+                    self.counters.queued.fetch_sub(1, Ordering::Release);
+                    self.counters.dropped.fetch_add(1, Ordering::Relaxed);
+                    let _ = self.free.push(slot);
+                    return false;
+                }
+                true
+            }
+            Err(_) => {
+                self.counters.failed.fetch_add(1, Ordering::Relaxed);
+                let _ = self.free.push(slot);
+                false
+            }
+        }
+    }
+}
+
+/// Queues one controller step as three messages, `utime` [µs since the Unix epoch] in each:
+/// - `robot_state_t`: q, dq and O_F_ext_hat_K = `input->wrench_ext`; O_T_EE from
+///   `output->position`/`orientation`; tau_J_d = `output->tau`; q_d = `input->posture` when
+///   `use_posture` is set, else q; tau_J and tau_ext_hat are NaN (a controller step does not
+///   measure them); controller_mode MODE_CARTESIAN_IMPEDANCE or MODE_HYBRID_FORCE_POSITION from
+///   `input->mode`; status_code = `output->status`; safety_flags mapped from the TSK_SAFETY_* bits.
+/// - `controller_status_t`: status, steps pushed so far, steps with the saturation / rate-limit
+///   bits, messages dropped so far; late/missed cycles 0 and compute times NaN (not measured here).
+/// - `wrench_t` (frame "base"): raw = filtered = `input->wrench_ext`, covariance NaN (unknown).
+///
+/// Never blocks, never allocates (the messages are encoded into preallocated slots). Returns
+/// TSK_OK when all three were queued, TSK_ERR_LCM_QUEUE_FULL when some were dropped (counted in
+/// tsk_lcm_publisher_stats), TSK_ERR_NULL_POINTER.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_publisher_push_control(publisher: *mut tsk_lcm_publisher, utime: i64, input: *const tsk_control_input, output: *const tsk_control_output) -> tsk_status {
+    guard(|| {
+        if publisher.is_null() || input.is_null() || output.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        // SAFETY: valid handle and structs by the caller's contract; inputs are copied out first.
+        let (p, i, o) = unsafe { (&mut *publisher, *input, *output) };
+        p.cycles += 1;
+        p.saturated += (o.safety_flags & TSK_SAFETY_SATURATED != 0) as i64;
+        p.rate_limited += (o.safety_flags & TSK_SAFETY_RATE_LIMITED != 0) as i64;
+
+        let s = &mut p.state;
+        s.utime = utime;
+        s.q = i.q;
+        s.q_d = if i.use_posture != 0 { i.posture } else { i.q };
+        s.dq = i.dq;
+        s.tau_j = [f64::NAN; 7];
+        s.tau_j_d = o.tau;
+        s.tau_ext_hat = [f64::NAN; 7];
+        s.o_t_ee = pose_column_major(&o.position, &o.orientation);
+        s.o_f_ext_hat_k = i.wrench_ext;
+        s.controller_mode = match i.mode {
+            TSK_MODE_IMPEDANCE => RobotState::MODE_CARTESIAN_IMPEDANCE,
+            TSK_MODE_HYBRID => RobotState::MODE_HYBRID_FORCE_POSITION,
+            _ => RobotState::MODE_IDLE,
+        };
+        s.status_code = o.status;
+        s.safety_flags = safety_bits(o.safety_flags);
+
+        let st = &mut p.status;
+        st.utime = utime;
+        st.status = o.status;
+        st.cycles = p.cycles;
+        st.late_cycles = 0;
+        st.missed_cycles = 0;
+        st.saturated_cycles = p.saturated;
+        st.rate_limited_cycles = p.rate_limited;
+        st.dropped_messages = p.counters.dropped.load(Ordering::Relaxed) as i64;
+        st.compute_time_last = f64::NAN;
+        st.compute_time_max = f64::NAN;
+
+        let w = &mut p.wrench;
+        w.utime = utime;
+        w.raw = i.wrench_ext;
+        w.filtered = i.wrench_ext;
+        w.covariance_diagonal = [f64::NAN; 6];
+
+        let a = p.queue(0, &p.state);
+        let b = p.queue(1, &p.status);
+        let c = p.queue(2, &p.wrench);
+        if a && b && c {
+            tsk_status::TSK_OK
+        } else {
+            tsk_status::TSK_ERR_LCM_QUEUE_FULL
+        }
+    })
+}
+
+/// Copies the publisher's counters into `*out`. Thread-safe, allocation-free.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_publisher_stats(publisher: *const tsk_lcm_publisher, out: *mut tsk_lcm_stats) -> tsk_status {
+    guard(|| {
+        if publisher.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let c = unsafe { &(*publisher).counters };
+        let s = tsk_lcm_stats {
+            queued: c.queued.load(Ordering::Acquire),
+            published: c.published.load(Ordering::Acquire),
+            dropped: c.dropped.load(Ordering::Relaxed),
+            failed: c.failed.load(Ordering::Relaxed),
+        };
+        unsafe { *out = s };
+        tsk_status::TSK_OK
+    })
+}
+
+/// Waits until every queued message has been handed to liblcm (published or failed), at most
+/// `timeout_ms` (0..=TSK_LCM_MAX_TIMEOUT_MS). Not for the control loop. Errors:
+/// TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_PARAMETER (timeout), TSK_ERR_LCM_TIMEOUT.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_publisher_flush(publisher: *const tsk_lcm_publisher, timeout_ms: i32) -> tsk_status {
+    guard(|| {
+        if publisher.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if !(0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms) {
+            return tsk_status::TSK_ERR_INVALID_PARAMETER;
+        }
+        let c = unsafe { &(*publisher).counters };
+        let deadline = Instant::now() + Duration::from_millis(timeout_ms as u64);
+        loop {
+            let done = c.published.load(Ordering::Acquire) + c.failed.load(Ordering::Acquire);
+            if done >= c.queued.load(Ordering::Acquire) {
+                return tsk_status::TSK_OK;
+            }
+            if Instant::now() >= deadline {
+                return tsk_status::TSK_ERR_LCM_TIMEOUT;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    })
+}
+
+/// A Cartesian target received over LCM (`cartesian_target_t`; fields as in lcm_types/).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct tsk_lcm_target {
+    /// Time the target was produced, since the Unix epoch [µs].
+    pub utime: i64,
+    /// Position in the base frame [m].
+    pub position: [f64; 3],
+    /// Orientation quaternion w, x, y, z [-].
+    pub orientation: [f64; 4],
+    /// Twist: linear then angular [m/s, rad/s].
+    pub twist: [f64; 6],
+    /// Acceleration: linear then angular [m/s², rad/s²].
+    pub acceleration: [f64; 6],
+    /// 1: use `stiffness` instead of the controller's own.
+    pub override_stiffness: u8,
+    /// Stiffness diagonal [N/m ×3, N·m/rad ×3].
+    pub stiffness: [f64; 6],
+}
+
+#[derive(Default)]
+struct Inbox {
+    latest: Option<CartesianTarget>,
+    received: u64,
+    rejected: u64,
+    last_reject: Option<teleskill_lcm::DecodeError>,
+    non_finite: bool,
+}
+
+/// Receives `cartesian_target_t` on one channel. Ownership: tsk_lcm_target_subscriber_new,
+/// then tsk_lcm_target_subscriber_free. Not thread-safe.
+pub struct tsk_lcm_target_subscriber {
+    lcm: Lcm,
+    inbox: Arc<Mutex<Inbox>>,
+}
+
+/// Starts liblcm on `url` (NULL: LCM_DEFAULT_URL, else LCM's default; `file:///x.lcmlog?speed=0`
+/// replays a log) and subscribes to `channel` (an exact name or an LCM regular expression, at
+/// most TSK_LCM_MAX_CHANNEL bytes). Errors: TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_UTF8,
+/// TSK_ERR_SIZE_MISMATCH (channel length), TSK_ERR_LCM.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_target_subscriber_new(url: *const c_char, channel: *const c_char, out: *mut *mut tsk_lcm_target_subscriber) -> tsk_status {
+    guard(|| {
+        if out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let url = match unsafe { opt_url(url) } {
+            Ok(u) => u,
+            Err(s) => return s,
+        };
+        let channel = match unsafe { c_str(channel) } {
+            Ok(c) => c,
+            Err(s) => return s,
+        };
+        if let Err(s) = channel_ok(channel) {
+            return s;
+        }
+        let mut lcm = match Lcm::new(url) {
+            Ok(l) => l,
+            Err(e) => return lcm_error(e),
+        };
+        let inbox = Arc::new(Mutex::new(Inbox::default()));
+        let ib = inbox.clone();
+        let sub = lcm.subscribe_message::<CartesianTarget, _>(channel, move |_, msg, _| {
+            let mut ib = ib.lock().unwrap_or_else(|p| p.into_inner());
+            match msg {
+                Ok(t) => {
+                    let finite = t.position.iter().chain(&t.orientation).chain(&t.twist).chain(&t.acceleration).chain(&t.stiffness).all(|v| v.is_finite());
+                    if finite {
+                        ib.latest = Some(t);
+                        ib.received += 1;
+                    } else {
+                        ib.rejected += 1;
+                        ib.non_finite = true;
+                    }
+                }
+                Err(e) => {
+                    ib.rejected += 1;
+                    ib.last_reject = Some(e);
+                }
+            }
+        });
+        if let Err(e) = sub {
+            return lcm_error(e);
+        }
+        unsafe { *out = into_handle(tsk_lcm_target_subscriber { lcm, inbox }) };
+        tsk_status::TSK_OK
+    })
+}
+
+/// Frees the subscriber (NULL is a no-op).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_target_subscriber_free(subscriber: *mut tsk_lcm_target_subscriber) {
+    unsafe { free_handle(subscriber) }
+}
+
+fn now_us() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_micros() as i64)
+}
+
+/// Waits up to `timeout_ms` (0..=TSK_LCM_MAX_TIMEOUT_MS) for a message, then handles what else
+/// is already pending (at most 1000 messages), and writes the newest valid target to `*out` and
+/// its age, now − utime [s] by the wall clock, to `*age_s` (a caller compares it with its own
+/// stale limit). Messages that fail to decode (wrong type, truncated) or hold NaN/infinity are
+/// refused and counted (`*rejected` when not NULL; the last reason in tsk_last_error_message) and
+/// never replace the newest valid target. Errors: TSK_ERR_NULL_POINTER (sub, out, age_s),
+/// TSK_ERR_INVALID_PARAMETER (timeout), TSK_ERR_LCM_NO_MESSAGE (no valid target yet: nothing
+/// written), TSK_ERR_LCM (liblcm failed).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_target_subscriber_poll(subscriber: *mut tsk_lcm_target_subscriber, timeout_ms: i32, out: *mut tsk_lcm_target, age_s: *mut f64, rejected: *mut u64) -> tsk_status {
+    guard(|| {
+        if subscriber.is_null() || out.is_null() || age_s.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if !(0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms) {
+            return tsk_status::TSK_ERR_INVALID_PARAMETER;
+        }
+        let sub = unsafe { &mut *subscriber };
+        let mut wait = timeout_ms;
+        for _ in 0..1000 {
+            match sub.lcm.handle_timeout(wait) {
+                Ok(true) => wait = 0,
+                Ok(false) => break,
+                Err(e) => return lcm_error(e),
+            }
+        }
+        let mut ib = sub.inbox.lock().unwrap_or_else(|p| p.into_inner());
+        if !rejected.is_null() {
+            unsafe { *rejected = ib.rejected };
+        }
+        if let Some(e) = ib.last_reject.take() {
+            set_last_error(format!("refused an LCM message: {e}"));
+        } else if std::mem::take(&mut ib.non_finite) {
+            set_last_error("refused a cartesian_target_t holding NaN or infinity".into());
+        }
+        let Some(t) = ib.latest.as_ref() else {
+            return tsk_status::TSK_ERR_LCM_NO_MESSAGE;
+        };
+        let c = tsk_lcm_target {
+            utime: t.utime,
+            position: t.position,
+            orientation: t.orientation,
+            twist: t.twist,
+            acceleration: t.acceleration,
+            override_stiffness: t.override_stiffness as u8,
+            stiffness: t.stiffness,
+        };
+        let age = (now_us().saturating_sub(t.utime)) as f64 * 1e-6;
+        unsafe {
+            *out = c;
+            *age_s = age;
+        }
+        tsk_status::TSK_OK
+    })
+}
+
+/// An LCM log file (liblcm's eventlog format, read by lcm-logplayer, lcm-spy, Python
+/// `lcm.EventLog`). Ownership: tsk_lcm_log_open_write / _read, then tsk_lcm_log_free. Not
+/// thread-safe.
+pub struct tsk_lcm_log {
+    log: Log,
+    writable: bool,
+    /// An event read but not yet delivered (the caller's buffers were too small).
+    pending: Option<LogEvent>,
+}
+
+unsafe fn open_log(path: *const c_char, write: bool, out: *mut *mut tsk_lcm_log) -> tsk_status {
+    if out.is_null() {
+        return tsk_status::TSK_ERR_NULL_POINTER;
+    }
+    let path = match unsafe { c_str(path) } {
+        Ok(p) => p,
+        Err(s) => return s,
+    };
+    let log = if write { Log::create(path) } else { Log::open_read(path) };
+    match log {
+        Ok(log) => {
+            unsafe { *out = into_handle(tsk_lcm_log { log, writable: write, pending: None }) };
+            tsk_status::TSK_OK
+        }
+        Err(e) => {
+            set_last_error(e.to_string());
+            tsk_status::TSK_ERR_IO
+        }
+    }
+}
+
+/// Creates (truncates) an LCM log at `path` for writing. Errors: TSK_ERR_NULL_POINTER,
+/// TSK_ERR_INVALID_UTF8, TSK_ERR_IO.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_log_open_write(path: *const c_char, out: *mut *mut tsk_lcm_log) -> tsk_status {
+    guard(|| unsafe { open_log(path, true, out) })
+}
+
+/// Opens an LCM log at `path` for reading. Errors: TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_UTF8,
+/// TSK_ERR_IO.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_log_open_read(path: *const c_char, out: *mut *mut tsk_lcm_log) -> tsk_status {
+    guard(|| unsafe { open_log(path, false, out) })
+}
+
+/// Closes the log (NULL is a no-op).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_log_free(log: *mut tsk_lcm_log) {
+    unsafe { free_handle(log) }
+}
+
+/// Appends one event: `len` bytes of an encoded LCM message (checked to start with the
+/// fingerprint of a teleskill type unless `any_type` is non-zero) on `channel` with
+/// `timestamp_us`. Errors: TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_UTF8, TSK_ERR_SIZE_MISMATCH
+/// (channel length, `len` 0 or above TSK_LCM_MAX_MESSAGE), TSK_ERR_LCM_DECODE (unknown
+/// fingerprint), TSK_ERR_INVALID_PARAMETER (a log opened for reading), TSK_ERR_IO.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_log_write(log: *mut tsk_lcm_log, channel: *const c_char, timestamp_us: i64, data: *const u8, len: usize, any_type: crate::tsk_bool) -> tsk_status {
+    guard(|| {
+        if log.is_null() || data.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let channel = match unsafe { c_str(channel) } {
+            Ok(c) => c,
+            Err(s) => return s,
+        };
+        if let Err(s) = channel_ok(channel) {
+            return s;
+        }
+        if len == 0 || len > TSK_LCM_MAX_MESSAGE {
+            set_last_error(format!("message length {len}: must be 1..={TSK_LCM_MAX_MESSAGE} bytes"));
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let l = unsafe { &mut *log };
+        if !l.writable {
+            set_last_error("tsk_lcm_log_write: the log was opened for reading".into());
+            return tsk_status::TSK_ERR_INVALID_PARAMETER;
+        }
+        // SAFETY: `len` readable bytes by the caller's contract (bounded above).
+        let bytes = unsafe { std::slice::from_raw_parts(data, len) };
+        if any_type == 0 {
+            let known = teleskill_lcm::codec::peek_fingerprint(bytes).ok().and_then(teleskill_lcm::type_name_for_fingerprint);
+            if known.is_none() {
+                set_last_error(format!("tsk_lcm_log_write: {len} bytes do not start with the fingerprint of a teleskill type (pass any_type to log other types)"));
+                return tsk_status::TSK_ERR_LCM_DECODE;
+            }
+        }
+        match l.log.write(channel, timestamp_us, bytes) {
+            Ok(()) => tsk_status::TSK_OK,
+            Err(e) => {
+                set_last_error(e.to_string());
+                tsk_status::TSK_ERR_IO
+            }
+        }
+    })
+}
+
+/// Reads the next event into caller buffers: the channel (NUL-terminated, `channel_cap` bytes
+/// including the NUL), the log's timestamp [µs], and the message bytes (`data_cap` bytes).
+/// `*channel_len` (without NUL) and `*data_len` receive the event's sizes whenever an event is
+/// there, also when a buffer is too small: then nothing else is written, the event is kept, and
+/// TSK_ERR_LCM_BUFFER_TOO_SMALL asks for a retry with larger buffers. Errors:
+/// TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_PARAMETER (a log opened for writing),
+/// TSK_ERR_LCM_END_OF_LOG (no further event, or a corrupt tail, which liblcm stops at).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_log_read_next(
+    log: *mut tsk_lcm_log,
+    channel: *mut c_char,
+    channel_cap: usize,
+    channel_len: *mut usize,
+    timestamp_us: *mut i64,
+    data: *mut u8,
+    data_cap: usize,
+    data_len: *mut usize,
+) -> tsk_status {
+    guard(|| {
+        if log.is_null() || channel.is_null() || channel_len.is_null() || timestamp_us.is_null() || data_len.is_null() || (data.is_null() && data_cap > 0) {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let l = unsafe { &mut *log };
+        if l.writable {
+            set_last_error("tsk_lcm_log_read_next: the log was opened for writing".into());
+            return tsk_status::TSK_ERR_INVALID_PARAMETER;
+        }
+        if l.pending.is_none() {
+            l.pending = l.log.read_next();
+        }
+        let Some(ev) = l.pending.as_ref() else {
+            return tsk_status::TSK_ERR_LCM_END_OF_LOG;
+        };
+        unsafe {
+            *channel_len = ev.channel.len();
+            *data_len = ev.data.len();
+        }
+        if ev.channel.len() + 1 > channel_cap || ev.data.len() > data_cap {
+            set_last_error(format!(
+                "LCM log event on '{}': needs {} bytes for the channel (with NUL) and {} for the data; got {channel_cap} and {data_cap}",
+                ev.channel,
+                ev.channel.len() + 1,
+                ev.data.len()
+            ));
+            return tsk_status::TSK_ERR_LCM_BUFFER_TOO_SMALL;
+        }
+        // SAFETY: the caller's buffers hold channel_cap and data_cap bytes (checked above).
+        unsafe {
+            std::ptr::copy_nonoverlapping(ev.channel.as_ptr(), channel as *mut u8, ev.channel.len());
+            *channel.add(ev.channel.len()) = 0;
+            if !ev.data.is_empty() {
+                std::ptr::copy_nonoverlapping(ev.data.as_ptr(), data, ev.data.len());
+            }
+            *timestamp_us = ev.timestamp;
+        }
+        l.pending = None;
+        tsk_status::TSK_OK
+    })
+}
