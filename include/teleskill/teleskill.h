@@ -3272,7 +3272,9 @@ void tsk_lcm_target_subscriber_free(tsk_lcm_target_subscriber *subscriber);
  * refused and counted (`*rejected` when not NULL; the last reason in tsk_last_error_message) and
  * never replace the newest valid target. Errors: TSK_ERR_NULL_POINTER (sub, out, age_s),
  * TSK_ERR_INVALID_PARAMETER (timeout), TSK_ERR_LCM_NO_MESSAGE (no valid target yet: nothing
- * written), TSK_ERR_LCM (liblcm failed).
+ * written), TSK_ERR_LCM (liblcm stopped before any valid target arrived).
+ * When liblcm stops handling (the end of a `file://` replay, or a broken transport) the
+ * subscriber no longer waits: later polls return the newest target at once, its age growing.
  */
 tsk_status tsk_lcm_target_subscriber_poll(tsk_lcm_target_subscriber *subscriber,
                                           int32_t timeout_ms,

@@ -16,7 +16,7 @@
 /* lcm-gen's C output for lcm_types/cartesian_target_t.lcm: __get_hash = 0xc6be97a93fb4c21b,
  * fingerprint = rotl64(hash, 1) (no nested types). */
 #define CARTESIAN_TARGET_FP 0x8d7d2f527f698437ULL
-#define ROBOT_STATE_SIZE 545 /* 8 fingerprint + 8 utime + 42*8 + 16*8 + 6*8 + 1 + 4 + 4 */
+#define ROBOT_STATE_SIZE 537 /* 8 fingerprint + 8 utime + (42 + 16 + 6) * 8 + 1 + 4 + 4 */
 
 static char g_dir[4096];
 
@@ -234,6 +234,7 @@ static void writer_and_subscriber(void) {
   /* replay the whole log (each poll handles everything pending) */
   tsk_status s = TSK_ERR_LCM_NO_MESSAGE;
   for (int i = 0; i < 50 && (s == TSK_ERR_LCM_NO_MESSAGE || rejected < 3); ++i) s = tsk_lcm_target_subscriber_poll(sub, 100, &t, &age, &rejected);
+  if (s != TSK_OK) fprintf(stderr, "poll: %d (%s), rejected %llu\n", (int)s, tsk_status_str(s), (unsigned long long)rejected);
   CHECK(s == TSK_OK);
   CHECK(rejected == 3); /* truncated, NaN, foreign type */
   CHECK(t.utime == 1000 && t.position[0] == 0.5 && t.position[1] == 0.1 && t.orientation[0] == 1.0);

@@ -31,7 +31,7 @@ pub const TSK_LCM_MAX_TIMEOUT_MS: i32 = 60_000;
 
 /// Channel suffixes of tsk_lcm_publisher (appended to the prefix given at construction).
 const SUFFIXES: [&str; 3] = ["ROBOT_STATE", "CONTROLLER_STATUS", "WRENCH"];
-/// Bytes per queue slot: robot_state_t encodes to 545 bytes, controller_status_t to 84,
+/// Bytes per queue slot: robot_state_t encodes to 537 bytes, controller_status_t to 84,
 /// wrench_t with the frame id "base" to 169.
 const SLOT_BYTES: usize = 1024;
 
@@ -423,6 +423,8 @@ struct Inbox {
 pub struct tsk_lcm_target_subscriber {
     lcm: Lcm,
     inbox: Arc<Mutex<Inbox>>,
+    /// liblcm's handle failed once (end of a replayed log): no further waiting.
+    ended: bool,
 }
 
 /// Starts liblcm on `url` (NULL: LCM_DEFAULT_URL, else LCM's default; `file:///x.lcmlog?speed=0`
@@ -474,7 +476,7 @@ pub unsafe extern "C" fn tsk_lcm_target_subscriber_new(url: *const c_char, chann
         if let Err(e) = sub {
             return lcm_error(e);
         }
-        unsafe { *out = into_handle(tsk_lcm_target_subscriber { lcm, inbox }) };
+        unsafe { *out = into_handle(tsk_lcm_target_subscriber { lcm, inbox, ended: false }) };
         tsk_status::TSK_OK
     })
 }
@@ -496,7 +498,9 @@ fn now_us() -> i64 {
 /// refused and counted (`*rejected` when not NULL; the last reason in tsk_last_error_message) and
 /// never replace the newest valid target. Errors: TSK_ERR_NULL_POINTER (sub, out, age_s),
 /// TSK_ERR_INVALID_PARAMETER (timeout), TSK_ERR_LCM_NO_MESSAGE (no valid target yet: nothing
-/// written), TSK_ERR_LCM (liblcm failed).
+/// written), TSK_ERR_LCM (liblcm stopped before any valid target arrived).
+/// When liblcm stops handling (the end of a `file://` replay, or a broken transport) the
+/// subscriber no longer waits: later polls return the newest target at once, its age growing.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_target_subscriber_poll(subscriber: *mut tsk_lcm_target_subscriber, timeout_ms: i32, out: *mut tsk_lcm_target, age_s: *mut f64, rejected: *mut u64) -> tsk_status {
     guard(|| {
@@ -509,13 +513,21 @@ pub unsafe extern "C" fn tsk_lcm_target_subscriber_poll(subscriber: *mut tsk_lcm
         let sub = unsafe { &mut *subscriber };
         let mut wait = timeout_ms;
         for _ in 0..1000 {
+            if sub.ended {
+                break;
+            }
             match sub.lcm.handle_timeout(wait) {
                 Ok(true) => wait = 0,
                 Ok(false) => break,
-                Err(e) => return lcm_error(e),
+                // liblcm stops handling at the end of a file:// replay (or on a broken socket)
+                Err(_) => sub.ended = true,
             }
         }
         let mut ib = sub.inbox.lock().unwrap_or_else(|p| p.into_inner());
+        if sub.ended && ib.latest.is_none() {
+            set_last_error("liblcm stopped handling messages (end of a replayed log, or a transport failure) before any valid target arrived".into());
+            return tsk_status::TSK_ERR_LCM;
+        }
         if !rejected.is_null() {
             unsafe { *rejected = ib.rejected };
         }
