@@ -13,6 +13,7 @@ use crate::control::{tsk_control_input, tsk_control_output, TSK_MODE_HYBRID, TSK
 use crate::control_config::{TSK_SAFETY_CONTACT_FORCE, TSK_SAFETY_JOINT_LIMIT, TSK_SAFETY_NON_FINITE, TSK_SAFETY_RATE_LIMITED, TSK_SAFETY_SATURATED, TSK_SAFETY_STALE_TARGET};
 use crate::{c_str, free_handle, guard, into_handle, set_last_error, tsk_status};
 use crossbeam_queue::ArrayQueue;
+use std::cell::UnsafeCell;
 use std::ffi::{c_char, CString};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -73,6 +74,13 @@ pub struct tsk_lcm_publisher {
     full: Arc<ArrayQueue<Box<Slot>>>,
     counters: Arc<Counters>,
     thread: Option<JoinHandle<()>>,
+    /// The control thread's message buffers. Only tsk_lcm_publisher_push_control (one thread)
+    /// touches them; stats/flush from other threads read only `counters`, so no `&mut` to the
+    /// whole handle is ever formed while they run.
+    scratch: UnsafeCell<Scratch>,
+}
+
+struct Scratch {
     state: RobotState,
     status: ControllerStatus,
     wrench: Wrench,
@@ -175,12 +183,14 @@ pub unsafe extern "C" fn tsk_lcm_publisher_new(url: *const c_char, channel_prefi
             full,
             counters,
             thread: Some(thread),
-            state: RobotState::default(),
-            status: ControllerStatus::default(),
-            wrench,
-            cycles: 0,
-            saturated: 0,
-            rate_limited: 0,
+            scratch: UnsafeCell::new(Scratch {
+                state: RobotState::default(),
+                status: ControllerStatus::default(),
+                wrench,
+                cycles: 0,
+                saturated: 0,
+                rate_limited: 0,
+            }),
         };
         unsafe { *out = into_handle(p) };
         tsk_status::TSK_OK
@@ -291,12 +301,14 @@ pub unsafe extern "C" fn tsk_lcm_publisher_push_control(publisher: *mut tsk_lcm_
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
         // SAFETY: valid handle and structs by the caller's contract; inputs are copied out first.
-        let (p, i, o) = unsafe { (&mut *publisher, *input, *output) };
-        p.cycles += 1;
-        p.saturated += (o.safety_flags & TSK_SAFETY_SATURATED != 0) as i64;
-        p.rate_limited += (o.safety_flags & TSK_SAFETY_RATE_LIMITED != 0) as i64;
+        let (p, i, o) = unsafe { (&*publisher, *input, *output) };
+        // SAFETY: one pushing thread by contract; nothing else reads the scratch buffers.
+        let sc = unsafe { &mut *p.scratch.get() };
+        sc.cycles += 1;
+        sc.saturated += (o.safety_flags & TSK_SAFETY_SATURATED != 0) as i64;
+        sc.rate_limited += (o.safety_flags & TSK_SAFETY_RATE_LIMITED != 0) as i64;
 
-        let s = &mut p.state;
+        let s = &mut sc.state;
         s.utime = utime;
         s.q = i.q;
         s.q_d = if i.use_posture != 0 { i.posture } else { i.q };
@@ -314,27 +326,27 @@ pub unsafe extern "C" fn tsk_lcm_publisher_push_control(publisher: *mut tsk_lcm_
         s.status_code = o.status;
         s.safety_flags = safety_bits(o.safety_flags);
 
-        let st = &mut p.status;
+        let st = &mut sc.status;
         st.utime = utime;
         st.status = o.status;
-        st.cycles = p.cycles;
+        st.cycles = sc.cycles;
         st.late_cycles = 0;
         st.missed_cycles = 0;
-        st.saturated_cycles = p.saturated;
-        st.rate_limited_cycles = p.rate_limited;
+        st.saturated_cycles = sc.saturated;
+        st.rate_limited_cycles = sc.rate_limited;
         st.dropped_messages = p.counters.dropped.load(Ordering::Relaxed) as i64;
         st.compute_time_last = f64::NAN;
         st.compute_time_max = f64::NAN;
 
-        let w = &mut p.wrench;
+        let w = &mut sc.wrench;
         w.utime = utime;
         w.raw = i.wrench_ext;
         w.filtered = i.wrench_ext;
         w.covariance_diagonal = [f64::NAN; 6];
 
-        let a = p.queue(0, &p.state);
-        let b = p.queue(1, &p.status);
-        let c = p.queue(2, &p.wrench);
+        let a = p.queue(0, &sc.state);
+        let b = p.queue(1, &sc.status);
+        let c = p.queue(2, &sc.wrench);
         if a && b && c {
             tsk_status::TSK_OK
         } else {
