@@ -1935,7 +1935,7 @@ typedef struct {
   /**
    * 1: use `stiffness` instead of the controller's own.
    */
-  uint8_t override_stiffness;
+  tsk_bool override_stiffness;
   /**
    * Stiffness diagonal [N/m ×3, N·m/rad ×3].
    */

@@ -416,7 +416,7 @@ pub struct tsk_lcm_target {
     /// Acceleration: linear then angular [m/s², rad/s²].
     pub acceleration: [f64; 6],
     /// 1: use `stiffness` instead of the controller's own.
-    pub override_stiffness: u8,
+    pub override_stiffness: crate::tsk_bool,
     /// Stiffness diagonal [N/m ×3, N·m/rad ×3].
     pub stiffness: [f64; 6],
 }
