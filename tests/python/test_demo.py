@@ -330,3 +330,200 @@ def test_dough_shape_reaches_table_6_1_by_opencv(dough):
 def test_dough_plots_are_not_blank(dough):
     img, nonwhite, colourful = png_stats(dough / "force.png")
     assert 0.01 < nonwhite < 0.9 and colourful > 0.002
+
+
+# ---- run.lcmlog of every demo (read back with the pip `lcm` package and lcm-gen's classes) ----
+
+STATE_CH, WRENCH_CH, SKILL_CH = "TELESKILL_ROBOT_STATE", "TELESKILL_WRENCH", "TELESKILL_SKILL_STATUS"
+
+
+@pytest.fixture(scope="module")
+def lcmtypes(tmp_path_factory):
+    """lcm-gen's Python classes of lcm_types/*.lcm: a decoder nobody here wrote."""
+    import sys
+    from conftest import REPO
+    out = tmp_path_factory.mktemp("lcmgen")
+    files = sorted(str(p) for p in (REPO / "lcm_types").glob("*.lcm"))
+    subprocess.run(["lcm-gen", "-p", "--ppath", str(out), *files], check=True)
+    # lcm-gen's package is also called `teleskill`: import it aside the bindings, then restore them
+    saved = {m: sys.modules.pop(m) for m in list(sys.modules) if m == "teleskill" or m.startswith("teleskill.")}
+    sys.path.insert(0, str(out))
+    try:
+        from teleskill.robot_state_t import robot_state_t
+        from teleskill.skill_status_t import skill_status_t
+        from teleskill.wrench_t import wrench_t
+    finally:
+        sys.path.remove(str(out))
+        for name in [m for m in sys.modules if m == "teleskill" or m.startswith("teleskill.")]:
+            del sys.modules[name]
+        sys.modules.update(saved)
+    return robot_state_t, wrench_t, skill_status_t
+
+
+def read_lcmlog(path, lcmtypes):
+    import lcm
+    robot_state_t, wrench_t, skill_status_t = lcmtypes
+    log = lcm.EventLog(str(path), "r")
+    events = list(log)
+    log.close()
+    by = {}
+    for ev in events:
+        by.setdefault(ev.channel, []).append(ev)
+    states = [robot_state_t.decode(ev.data) for ev in by.get(STATE_CH, [])]
+    wrenches = [wrench_t.decode(ev.data) for ev in by.get(WRENCH_CH, [])]
+    skills = [skill_status_t.decode(ev.data) for ev in by.get(SKILL_CH, [])]
+    # event timestamps are the messages' utime and never go backwards (lcm-logplayer replays them)
+    assert all(ev.timestamp == m.utime for ev, m in zip(by.get(STATE_CH, []), states))
+    assert np.all(np.diff([ev.timestamp for ev in events]) >= 0)
+    return events, by, states, wrenches, skills
+
+
+def check_states_match(states, wrenches, t, pos, force, pos_tol=2e-6, force_tol=1e-3):
+    """Decoded robot_state_t / wrench_t against the CSV rows (same count, time, pose, wrench)."""
+    assert len(states) == len(t) == len(wrenches)
+    ut = np.array([s.utime for s in states], dtype=np.int64)
+    assert np.allclose((ut - ut[0]) * 1e-6, t - t[0], atol=1.1e-4)
+    T = np.array([s.o_t_ee for s in states]).reshape(-1, 4, 4).transpose(0, 2, 1)  # column-major
+    assert np.allclose(T[:, 3], [0, 0, 0, 1])
+    assert np.allclose(T[:, :3, :3] @ T[:, :3, :3].transpose(0, 2, 1), np.eye(3), atol=1e-9)
+    assert np.abs(T[:, :3, 3] - pos).max() < pos_tol
+    f = np.array([s.o_f_ext_hat_k[:3] for s in states])
+    assert np.abs(f - force).max() < force_tol
+    fw = np.array([w.raw[:3] for w in wrenches])
+    assert np.abs(fw - force).max() < force_tol
+    assert all(w.frame_id == "base" for w in wrenches)
+    assert np.all(np.isfinite([s.q for s in states])) and np.ptp([s.q for s in states], axis=0).max() > 0.05
+    return T
+
+
+def test_layup_lcmlog_decodes_and_matches_the_csv(main_job, lcmtypes):
+    out, _ = main_job
+    _, d = load_csv(out / "run.csv")
+    events, by, states, wrenches, skills = read_lcmlog(out / "run.lcmlog", lcmtypes)
+    assert set(by) == {STATE_CH, WRENCH_CH, SKILL_CH}
+    roll = d["phase"] == "roll"
+    assert len(events) == 2 * len(d["t"]) + roll.sum()
+    T = check_states_match(states, wrenches, d["t"], vec(d, ""), vec(d, "f_"))
+    # the orientation equals the CSV quaternion's rotation
+    R = quat_to_matrix(d["qw"], d["qx"], d["qy"], d["qz"])
+    assert np.abs(T[:, :3, :3] - R).max() < 1e-5
+    # skill_status_t exactly while rolling, mode SKILL there and CARTESIAN_IMPEDANCE elsewhere
+    modes = np.array([s.controller_mode for s in states])
+    assert np.all(modes[roll] == 5) and np.all(modes[~roll] == 2)
+    ut_roll = np.array([s.utime for s in states])[roll]
+    assert np.array_equal([s.utime for s in skills], ut_roll)
+    phase = np.array([s.phase for s in skills])
+    assert np.all((phase > 0) & (phase <= 1)) and phase.min() < 0.1 and phase.max() > 0.9
+    assert {s.skill_name for s in skills} == {"layup_stroke"} and len({s.sequence_index for s in skills}) == 25
+
+
+def test_dough_lcmlog_decodes_and_matches_the_csv(dough, lcmtypes):
+    with open(dough / "run.csv") as f:
+        rows = list(csv.DictReader(f))
+    col = lambda k: np.array([float(r[k]) for r in rows])
+    events, by, states, wrenches, _ = read_lcmlog(dough / "run.lcmlog", lcmtypes)
+    assert set(by) == {STATE_CH, WRENCH_CH} and len(events) == 2 * len(rows)
+    pos = np.stack([col("x"), col("y"), col("z")], -1)
+    f = np.array([s.o_f_ext_hat_k[2] for s in states])
+    assert np.abs(f - col("f_n")).max() < 1e-3
+    T = np.array([s.o_t_ee for s in states]).reshape(-1, 4, 4).transpose(0, 2, 1)
+    assert np.abs(T[:, :3, 3] - pos).max() < 2e-6
+    hybrid = np.array([r["f_cmd"] != "0.0000" for r in rows])
+    modes = np.array([s.controller_mode for s in states])
+    assert np.all(modes[hybrid] == 3) and np.all(modes[~hybrid] == 2)
+
+
+# ---- teleskill demo teleop -----------------------------------------------------------------
+
+TELEOP_SCALE, TELEOP_RTT = 0.25, 0.1
+
+
+@pytest.fixture(scope="module")
+def teleop(tmp_path_factory):
+    cwd = tmp_path_factory.mktemp("teleop")
+    proc, wall = run_demo(["demo", "teleop", "--force-scale", str(TELEOP_SCALE), "--round-trip", str(TELEOP_RTT)], cwd)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    out = cwd / "teleskill-out" / "teleop"
+    assert "wrote" in proc.stdout and out.is_dir()
+    print(f"demo teleop wall time {wall:.1f} s")
+    with open(out / "run.csv") as f:
+        rows = list(csv.DictReader(f))
+    d = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    for k, v in d.items():
+        assert np.all(np.isfinite(v)), k
+    return out, d
+
+
+def test_teleop_leader_feels_the_scaled_contact_force(teleop):
+    _, d = teleop
+    tel = d["phase"] == 0
+    t, fz, dev = d["t"][tel], d["fext_z"][tel], d["device_fz"][tel]
+    # real contact: the follower is pushed onto the surface (and stopped by it ~2 cm down)
+    z = d["follower_z"][tel]
+    assert fz.max() > 3.0 and np.all(fz[t < 0.2] < 0.05)
+    assert 0.017 < z[0] - z.min() < 0.023
+    # while holding, device force / contact force is the commanded feedback scale
+    hold = t >= t[-1] - 0.4
+    ratio = dev[hold].mean() / fz[hold].mean()
+    assert abs(ratio - TELEOP_SCALE) < 0.05 * TELEOP_SCALE, ratio
+    # the feedback arrives one link delay (RTT/2) late: least-squares lag of dev(t) vs k_f·f(t-L)
+    dt = np.median(np.diff(t))
+    errs = []
+    for lag in range(0, int(0.2 / dt)):
+        a, b = dev[lag:], TELEOP_SCALE * fz[: len(fz) - lag]
+        errs.append(np.mean((a - b) ** 2))
+    best = np.argmin(errs) * dt
+    assert abs(best - TELEOP_RTT / 2) <= 2 * dt, best
+    # the leader's stylus is pushed back: it stops short of the scripted hand by f_dev / k_hand
+    assert np.all(d["stylus_z"][tel][hold] > d["hand_z"][tel][hold] + 0.002)
+
+
+def test_teleop_playback_follows_the_recorded_path(teleop):
+    out, d = teleop
+    tel, play = d["phase"] == 0, d["phase"] == 1
+    rec_t = d["t_phase"][tel]
+    rec = np.stack([d["follower_x"][tel], d["follower_y"][tel], d["follower_z"][tel]], -1)
+    pt = d["t_phase"][play]
+    assert pt.max() > 3.0
+    sel = pt <= rec_t.max()
+    recorded = np.stack([np.interp(pt[sel], rec_t, rec[:, i]) for i in range(3)], -1)
+    for prefix in ("follower_", "target_"):
+        p = np.stack([d[prefix + "x"][play], d[prefix + "y"][play], d[prefix + "z"][play]], -1)[sel]
+        err = np.linalg.norm(p - recorded, axis=1)
+        assert err.max() < 0.005, (prefix, err.max())
+        print(f"{prefix} playback error max {err.max() * 1e3:.3f} mm rms {np.sqrt(np.mean(err ** 2)) * 1e3:.3f} mm")
+    # the path is not trivial: the recorded slide is ~4 cm and the playback presses the surface too
+    assert np.ptp(rec[:, 0]) > 0.03
+    assert d["fext_z"][play].max() > 0.5
+    # the demonstration file is what `dmp fit --demo` reads
+    demo = np.genfromtxt(out / "demonstration.csv", delimiter=",", names=True)
+    assert len(demo) > 3000 and abs(np.ptp(demo["x"]) - np.ptp(rec[:, 0])) < 1e-3
+    skill = json.loads((out / "skill.json").read_text())
+    assert skill["name"] == "teleop_press_slide"
+
+
+def test_teleop_lcmlog_and_plots(teleop, lcmtypes):
+    out, d = teleop
+    events, by, states, wrenches, skills = read_lcmlog(out / "run.lcmlog", lcmtypes)
+    play = d["phase"] == 1
+    assert set(by) == {STATE_CH, WRENCH_CH, SKILL_CH}
+    assert len(events) == 2 * len(d["t"]) + play.sum() and len(skills) == play.sum()
+    pos = np.stack([d["follower_x"], d["follower_y"], d["follower_z"]], -1)
+    force = np.stack([d["fext_x"], d["fext_y"], d["fext_z"]], -1)
+    check_states_match(states, wrenches, d["t"], pos, force, pos_tol=1e-6, force_tol=1e-4)
+    modes = np.array([s.controller_mode for s in states])
+    assert np.all(modes[~play] == 4) and np.all(modes[play] == 5)
+    for name in ("teleop.png", "playback.png"):
+        img, nonwhite, colourful = png_stats(out / name)
+        assert 0.01 < nonwhite < 0.9 and colourful > 0.002 and img.std() > 10, name
+
+
+def test_teleop_help_and_bad_arguments(tmp_path):
+    proc, _ = run_demo(["demo", "teleop", "--help"], tmp_path)
+    assert proc.returncode == 0 and "--force-scale" in proc.stdout and "exit codes" in proc.stdout
+    for args in (["--force-scale", "5"], ["--force-scale", "nan"], ["--round-trip", "-1"], ["--round-trip", "inf"],
+                 ["--round-trip"], ["--bogus"]):
+        proc, _ = run_demo(["demo", "teleop", *args], tmp_path)
+        assert proc.returncode == 2, (args, proc.returncode, proc.stderr)
+        assert "usage" in proc.stderr
+    assert not (tmp_path / "teleskill-out").exists()

@@ -386,6 +386,8 @@ struct Loop {
     rows: Vec<Row>,
     steps: usize,
     tag: (usize, usize, ForceMode),
+    lcm: super::lcmlog::LcmLog,
+    last_status: i32,
 }
 
 impl Loop {
@@ -407,6 +409,19 @@ impl Loop {
             let (_, p) = self.sim.tip();
             let (dough_i, pass, fm) = self.tag;
             self.rows.push(Row { t: self.sim.time, dough: dough_i, pass, mode: fm, rolling, p: *p, f_n, f_t, f_cmd: if mode == Mode::Hybrid { force } else { 0.0 }, f_skill });
+            let (r, p) = self.sim.tip();
+            self.lcm.state(&super::lcmlog::StateSample {
+                t: self.sim.time,
+                q: self.sim.q.as_slice(),
+                dq: self.sim.dq.as_slice(),
+                tau_cmd: self.out.tau.as_slice(),
+                rotation: r,
+                position: p,
+                wrench: &wrench,
+                mode: if mode == Mode::Hybrid { 3 } else { 2 },
+                status_code: self.last_status,
+                safety_flags: self.out.safety_flags as i32,
+            })?;
         }
         self.input.time = self.sim.time;
         self.input.q = self.sim.q;
@@ -419,7 +434,7 @@ impl Loop {
         self.input.target_time = self.sim.time;
         self.input.mode = mode;
         self.input.desired_wrench = Vector6::new(0.0, 0.0, -force, 0.0, 0.0, 0.0);
-        self.ctrl.step(&self.input, &mut self.out);
+        self.last_status = self.ctrl.step(&self.input, &mut self.out) as i32;
         self.sim.step(&self.out.tau).map_err(|e| format!("simulator: {e}"))?;
         self.steps += 1;
         Ok((f_n, f_t))
@@ -493,7 +508,7 @@ pub fn run(opts: &Options) -> Result<Report, String> {
     let mut dyn_c = CorrectionDynamics::new(25.0, 10.0).map_err(|e| e.to_string())?;
     let mut u = 0.0;
 
-    let mut lp = Loop { sim, ctrl, input: ControlInput::at_rest(&Q_READY, p0, q0), out: ControlOutput::default(), rows: Vec::new(), steps: 0, tag: (0, 0, ForceMode::Uncorrected) };
+    let mut lp = Loop { sim, ctrl, input: ControlInput::at_rest(&Q_READY, p0, q0), out: ControlOutput::default(), rows: Vec::new(), steps: 0, tag: (0, 0, ForceMode::Uncorrected), lcm: super::lcmlog::LcmLog::create(&opts.out.join("run.lcmlog"))?, last_status: 0 };
     let cam = Camera::new();
     let mut passes: Vec<PassResult> = Vec::new();
     let mut reference = at_rest(p0, q0);

@@ -431,6 +431,11 @@ struct Runner {
     not_working: usize,
     safety_flags: u32,
     progress: Progress,
+    /// run.lcmlog, the running skill's (phase, tau) while rolling, the last controller status.
+    lcm: super::lcmlog::LcmLog,
+    skill_phase: Option<(f64, f64)>,
+    strips_total: usize,
+    last_status: Status,
 }
 
 impl Runner {
@@ -491,6 +496,23 @@ impl Runner {
                 error,
                 orientation_error,
             });
+            let (r, _) = self.sim.tip();
+            let mode = if phase == Phase::Roll { 5 } else { 2 };
+            self.lcm.state(&super::lcmlog::StateSample {
+                t: self.sim.time,
+                q: self.sim.q.as_slice(),
+                dq: self.sim.dq.as_slice(),
+                tau_cmd: self.out.tau.as_slice(),
+                rotation: r,
+                position: &p,
+                wrench: &wrench,
+                mode,
+                status_code: self.last_status as i32,
+                safety_flags: self.out.safety_flags as i32,
+            })?;
+            if let Some((x, tau)) = self.skill_phase {
+                self.lcm.skill(self.sim.time, "layup_stroke", x, tau, strip as i32, self.strips_total as i32)?;
+            }
         }
         if self.steps % 500 == 0 {
             self.progress.set_position(self.steps as u64);
@@ -507,6 +529,7 @@ impl Runner {
         self.input.target_acceleration = reference.acceleration;
         self.input.target_time = self.sim.time;
         let status = self.ctrl.step(&self.input, &mut self.out);
+        self.last_status = status;
         if status != Status::Working {
             self.not_working += 1;
         }
@@ -662,6 +685,10 @@ pub fn run(opts: &Options) -> Result<Report, String> {
         not_working: 0,
         safety_flags: 0,
         progress,
+        lcm: super::lcmlog::LcmLog::create(&opts.out.join("run.lcmlog"))?,
+        skill_phase: None,
+        strips_total,
+        last_status: Status::Working,
     };
 
     let mut reference = at_rest(p0, q0);
@@ -718,6 +745,7 @@ pub fn run(opts: &Options) -> Result<Report, String> {
                     return Err(format!("DMP rollout of strip {} became non-finite", gi + 1));
                 }
                 let r = on_plane(&dmp_out, &start, &n);
+                runner.skill_phase = Some((dmp_out.phase, skill_model.demo_duration));
                 runner.step(&r, Phase::Roll, gi)?;
                 reference = r;
                 if status == teleskill_skills::Status::Finished {
@@ -727,6 +755,7 @@ pub fn run(opts: &Options) -> Result<Report, String> {
                     }
                 }
             }
+            runner.skill_phase = None;
             reference = at_rest(reference.position, reference.orientation);
             // release: ramp the press out, then lift along the normal
             let (p_trim, ramp) = (runner.trim, 0.25);

@@ -13,8 +13,10 @@
 mod dough;
 mod font;
 mod layup;
+mod lcmlog;
 mod plot;
 mod progress;
+mod teleop;
 
 use std::path::PathBuf;
 
@@ -43,12 +45,27 @@ usage:
       Table 6.1 metrics sets each stroke's goal at the detected edge until the shape target.
       Writes DIR/run.csv, summary.json, force.png, camera_*.png, top_view_*.png.
       --out DIR    artefact folder (default ./teleskill-out/dough/)
+  teleskill demo teleop [--out DIR] [--round-trip S] [--force-scale K]
+      bilateral teleoperation (thesis §3.3): a scripted hand on the simulated haptic stylus
+      pushes the follower (built-in Panda, impedance control) onto a surface 2 cm below, slides
+      4 cm along it and holds, over a delayed link with the passivity layer; the stylus renders
+      the contact force times K. The follower path is recorded (DIR/demonstration.csv), learned
+      as a DMP (DIR/skill.json) and played back on a fresh follower against the same surface.
+      Writes DIR/run.csv (250 Hz), run.lcmlog, summary.json, teleop.png, playback.png.
+      --out DIR          artefact folder (default ./teleskill-out/teleop/)
+      --round-trip S     round-trip delay of the link [s] (default 0.1; 0..1)
+      --force-scale K    force feedback scale (default 0.2; 0.02..0.3, the stylus is limited
+                         to 3.3 N)
+  Every demo also writes DIR/run.lcmlog (LCM eventlog, play with lcm-logplayer): channels
+  TELESKILL_ROBOT_STATE (robot_state_t), TELESKILL_WRENCH (wrench_t), TELESKILL_SKILL_STATUS
+  (skill_status_t while a skill runs), 250 Hz.
   teleskill        (no arguments) runs `teleskill demo layup`
 
 exit codes:
   0  every acceptance figure met (layup: tracking < 5 mm / 0.02 rad, full coverage, force
      within 2 N; dough: corrected force error < 1 N where the uncorrected one exceeds 3 N,
-     Table 6.1 shape reached on both doughs)
+     Table 6.1 shape reached on both doughs; teleop: device/contact force ratio within 5 %
+     of K while holding, playback within 5 mm of the recorded path)
   1  error (I/O, simulation failure)
   2  bad command line
   3  the run finished but missed an acceptance figure (artefacts written)
@@ -59,12 +76,13 @@ pub fn run(argv: &[String]) -> Result<(), String> {
     match argv.first().map(String::as_str) {
         Some("layup") => finish(layup_from_args(&argv[1..])),
         Some("dough") => finish(dough_from_args(&argv[1..])),
+        Some("teleop") => finish(teleop_from_args(&argv[1..])),
         Some("-h") | Some("--help") | Some("help") => {
             print!("{HELP}");
             Ok(())
         }
         None => usage("demo needs a scenario: layup or dough"),
-        Some(other) => usage(&format!("unknown demo '{other}' (available: layup, dough)")),
+        Some(other) => usage(&format!("unknown demo '{other}' (available: layup, dough, teleop)")),
     }
 }
 
@@ -153,6 +171,47 @@ fn dough_from_args(argv: &[String]) -> Result<Outcome, String> {
         }
     }
     let report = dough::run(&opts)?;
+    println!("wrote {}", report.out.display());
+    if report.failures.is_empty() {
+        Ok(Outcome::Passed)
+    } else {
+        Ok(Outcome::Failed(report.failures.join("; ")))
+    }
+}
+
+fn teleop_from_args(argv: &[String]) -> Result<Outcome, String> {
+    let mut opts = teleop::Options { out: PathBuf::from("teleskill-out").join("teleop"), round_trip: 0.1, force_scale: 0.2 };
+    let mut it = argv.iter();
+    let number = |name: &str, v: Result<String, String>, lo: f64, hi: f64| -> Result<f64, String> {
+        let v = v?;
+        let x: f64 = v.parse().map_err(|_| format!("{name}: '{v}' is not a number"))?;
+        if x.is_finite() && (lo..=hi).contains(&x) {
+            Ok(x)
+        } else {
+            Err(format!("{name}: {v} is outside {lo}..{hi}"))
+        }
+    };
+    while let Some(a) = it.next() {
+        let mut value = |name: &str| it.next().cloned().ok_or_else(|| format!("{name} needs a value"));
+        match a.as_str() {
+            "-h" | "--help" => return Ok(Outcome::Help),
+            "--out" => match value("--out") {
+                Ok(v) if !v.is_empty() => opts.out = PathBuf::from(v),
+                Ok(_) => return Ok(Outcome::Usage("--out: empty path".into())),
+                Err(m) => return Ok(Outcome::Usage(m)),
+            },
+            "--round-trip" => match number("--round-trip", value("--round-trip"), 0.0, 1.0) {
+                Ok(x) => opts.round_trip = x,
+                Err(m) => return Ok(Outcome::Usage(m)),
+            },
+            "--force-scale" => match number("--force-scale", value("--force-scale"), 0.02, 0.3) {
+                Ok(x) => opts.force_scale = x,
+                Err(m) => return Ok(Outcome::Usage(m)),
+            },
+            other => return Ok(Outcome::Usage(format!("unexpected argument '{other}'"))),
+        }
+    }
+    let report = teleop::run(&opts)?;
     println!("wrote {}", report.out.display());
     if report.failures.is_empty() {
         Ok(Outcome::Passed)
