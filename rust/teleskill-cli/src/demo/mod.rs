@@ -53,9 +53,8 @@ usage:
       as a DMP (DIR/skill.json) and played back on a fresh follower against the same surface.
       Writes DIR/run.csv (250 Hz), run.lcmlog, summary.json, teleop.png, playback.png.
       --out DIR          artefact folder (default ./teleskill-out/teleop/)
-      --round-trip S     round-trip delay of the link [s] (default 0.1; 0..1)
-      --force-scale K    force feedback scale (default 0.2; 0.02..0.3, the stylus is limited
-                         to 3.3 N)
+      --round-trip S     round-trip delay of the link [s] (default 0.1; 0..0.15)
+      --force-scale K    force feedback scale (default 0.2; 0.15..0.25)
   Every demo also writes DIR/run.lcmlog (LCM eventlog, play with lcm-logplayer): channels
   TELESKILL_ROBOT_STATE (robot_state_t), TELESKILL_WRENCH (wrench_t), TELESKILL_SKILL_STATUS
   (skill_status_t while a skill runs), 250 Hz.
@@ -200,11 +199,11 @@ fn teleop_from_args(argv: &[String]) -> Result<Outcome, String> {
                 Ok(_) => return Ok(Outcome::Usage("--out: empty path".into())),
                 Err(m) => return Ok(Outcome::Usage(m)),
             },
-            "--round-trip" => match number("--round-trip", value("--round-trip"), 0.0, 1.0) {
+            "--round-trip" => match number("--round-trip", value("--round-trip"), 0.0, 0.15) {
                 Ok(x) => opts.round_trip = x,
                 Err(m) => return Ok(Outcome::Usage(m)),
             },
-            "--force-scale" => match number("--force-scale", value("--force-scale"), 0.02, 0.3) {
+            "--force-scale" => match number("--force-scale", value("--force-scale"), 0.15, 0.25) {
                 Ok(x) => opts.force_scale = x,
                 Err(m) => return Ok(Outcome::Usage(m)),
             },

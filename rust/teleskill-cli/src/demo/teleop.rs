@@ -45,10 +45,13 @@ const LOG_EVERY: usize = 4;
 /// Script timing [s]: rest, press down, slide along the surface, hold.
 const T_PRESS: (f64, f64) = (0.2, 1.2);
 const T_SLIDE: (f64, f64) = (1.4, 2.6);
-const T_END: f64 = 3.2;
+const T_END: f64 = 3.6;
 /// Slide length along x [m]; the hand goes this far below the surface [m].
 const SLIDE: f64 = 0.04;
-const HAND_BEYOND: f64 = 0.0146;
+const HAND_BEYOND: f64 = 0.009;
+/// The operator's grip: the rig's default 300 N/m hand with a firm 20 N·s/m damping (the
+/// rig's relaxed 7 N·s/m grip lets a 100 ms loop chatter on the stiff surface).
+const HAND_DAMPING: f64 = 20.0;
 /// Acceptance: feedback ratio within this relative band of k_f during the hold; playback
 /// (executed on the follower) within this distance of the recorded path everywhere.
 const RATIO_BAND: f64 = 0.05;
@@ -122,7 +125,7 @@ fn log_state(log: &mut LcmLog, rig: &BilateralRig, t: f64, wrench: &Vector6<f64>
 pub fn run(opts: &Options) -> Result<Report, String> {
     let wall = std::time::Instant::now();
     std::fs::create_dir_all(&opts.out).map_err(|e| format!("{}: {e}", opts.out.display()))?;
-    let cfg = RigConfig { round_trip: opts.round_trip, force_scale: opts.force_scale, ..RigConfig::default() };
+    let cfg = RigConfig { round_trip: opts.round_trip, force_scale: opts.force_scale, hand_damping: HAND_DAMPING, ..RigConfig::default() };
     let depth = cfg.wall_depth + HAND_BEYOND;
     let mut log = LcmLog::create(&opts.out.join("run.lcmlog"))?;
     let teleop_steps = (T_END / DT).round() as usize;
