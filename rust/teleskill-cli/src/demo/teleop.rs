@@ -146,10 +146,17 @@ pub fn run(opts: &Options) -> Result<Report, String> {
     let mut peak_force: f64 = 0.0;
     let (mut hold_dev, mut hold_ext, mut hold_n) = (0.0, 0.0, 0usize);
     let mut min_energy = f64::INFINITY;
+    let mut last_status = Status::Working;
     for k in 0..teleop_steps {
         let t = k as f64 * DT;
         let (h, hv) = hand(t, depth);
+        if k % LOG_EVERY == 0 {
+            // the state the rig's tick at t reads (pose, wrench), as the CSV row below records it
+            let f_ext = rig.sim.measured_wrench();
+            log_state(&mut log, &rig, t, &f_ext, MODE_TELEOPERATION, last_status)?;
+        }
         rig.step(&h, &hv, true, &mut s);
+        last_status = s.controller_status.unwrap_or(Status::Working);
         if !s.wrench.iter().all(|v| v.is_finite()) || !s.follower.iter().all(|v| v.is_finite()) {
             return Err(format!("teleoperation became non-finite at t = {t:.3} s"));
         }
@@ -174,7 +181,6 @@ pub fn run(opts: &Options) -> Result<Report, String> {
                 energy: s.energy,
                 target: rig.input.target_position,
             });
-            log_state(&mut log, &rig, t, &s.wrench, MODE_TELEOPERATION, s.controller_status.unwrap_or(Status::Working))?;
         }
         if k % 100 == 0 {
             progress.set_position(k as u64);
