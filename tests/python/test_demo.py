@@ -544,3 +544,10 @@ def test_lcm_logplayer_replays_the_run_log(teleop, tmp_path):
     b = list(lcm.EventLog(str(replay), "r"))
     assert len(a) == len(b) > 1000
     assert all(x.channel == y.channel and x.data == y.data for x, y in zip(a, b))
+
+
+def test_teleop_unwritable_out_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    proc, _ = run_demo(["demo", "teleop", "--out", str(blocker / "sub")], tmp_path)
+    assert proc.returncode == 1 and str(blocker) in proc.stderr
