@@ -5,6 +5,9 @@
 //! - [`layup`]: composite layup (thesis §7.5): a scripted operator stroke → DMP → coverage plan of
 //!   a flat and an inclined part → every strip executed under Cartesian impedance + null space,
 //!   pressing with K_z.
+//! - [`teleop`]: bilateral teleoperation on `teleskill-teleop`'s simulated rig under delay →
+//!   recorded follower path → DMP → playback on the follower.
+//! - [`lcmlog`]: every demo's `run.lcmlog` (robot_state_t, wrench_t, skill_status_t).
 //!
 //! Exit codes (stable, also printed by `--help`): 0 the run met every acceptance figure;
 //! 1 an error (I/O, simulation failure); 2 bad command line; 3 the run finished but missed an
