@@ -24,6 +24,13 @@ SUBCOMMANDS = [
     (["metrics", "mask"], []),
     (["metrics", "ultrasound"], []),
     (["metrics", "thickness"], []),
+    (["policy", "check"], []),
+    (["policy", "infer"], []),
+    (["policy", "demo"], []),
+    (["policy", "run"], []),
+    (["teleop"], []),
+    (["lcm", "log-to-csv"], []),
+    (["lcm", "doctor"], []),
 ]
 
 

@@ -25,9 +25,24 @@ pub fn run(argv: &[String]) -> Result<(), String> {
         Some("infer") => infer(&argv[1..]),
         Some("demo") => demo(&argv[1..]),
         Some("run") => run_loop(&argv[1..]),
-        _ => Err("policy needs one of: check, infer, demo, run (see the module doc / README)".into()),
+        Some("-h") | Some("--help") | Some("help") => Err(crate::args::help(USAGE)),
+        _ => Err(format!("policy needs one of: check, infer, demo, run\n\n{USAGE}")),
     }
 }
+
+const USAGE: &str = "usage: teleskill policy (check | infer | demo | run) ...
+
+  policy check --model M.onnx --spec S.json
+        load the model, validate it against the spec, print its inputs and outputs
+  policy infer --model M.onnx --spec S.json --inputs IN.json [--out OUT.json]
+        run the model once on raw inputs {\"name\": [floats...]}; print every output
+  policy demo --out DIR [--episodes K] [--horizon N] [--rate HZ]
+        record scripted demonstrations of the built-in task as a dataset (teleskill-dataset/1)
+  policy run --model M.onnx --spec S.json [--duration S] [--mode ensemble|replace] [--m M]
+             [--stale-periods K] [--max-step M] [--trace OUT.csv]
+        the closed loop in the built-in simulator; prints a JSON summary
+
+Every subcommand answers --help with its options.";
 
 fn load(args: &Args) -> Result<OnnxPolicy, String> {
     let spec = PolicySpec::from_path(args.require("spec")?).map_err(|e| e.to_string())?;
