@@ -58,6 +58,17 @@ impl Opts {
         let mut o = Opts { values: Vec::new(), switches: Vec::new(), positional: Vec::new() };
         let mut it = argv.iter();
         while let Some(a) = it.next() {
+            if crate::args::is_help_flag(a) {
+                let mut text = String::from("options:\n");
+                for n in names {
+                    text.push_str(&format!("  --{n} VALUE\n"));
+                }
+                for s in switches {
+                    text.push_str(&format!("  --{s}\n"));
+                }
+                text.push_str("  -h, --help   print this help and exit\n");
+                return Err(crate::args::help(&text));
+            }
             match a.strip_prefix("--") {
                 Some(n) if switches.contains(&n) => o.switches.push(n.to_string()),
                 Some(n) if names.contains(&n) => {

@@ -39,10 +39,10 @@ fn minjerk(s: f64) -> (f64, f64) {
 
 /// Entry point of `teleskill teleop …`.
 pub fn run(argv: &[String]) -> Result<(), String> {
-    if matches!(argv.first().map(String::as_str), Some("--help") | Some("help") | Some("-h")) {
-        return Err(USAGE.into());
+    if argv.first().map(String::as_str) == Some("help") {
+        return Err(crate::args::help(USAGE));
     }
-    let a = Args::parse(argv, &["leader", "follower", "script", "duration", "round-trip", "jitter", "loss", "passivity", "force-scale", "record", "status"])?;
+    let a = Args::parse_with_help(argv, &["leader", "follower", "script", "duration", "round-trip", "jitter", "loss", "passivity", "force-scale", "record", "status"], USAGE)?;
     match a.get("leader").unwrap_or("touch-sim") {
         "touch-sim" => {}
         "touch" | "spacemouse" => return Err(format!("--leader {}: real devices run through the drivers in cpp/ (not from this command yet); use touch-sim", a.get("leader").unwrap_or(""))),
