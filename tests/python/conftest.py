@@ -166,3 +166,24 @@ def pytest_make_collect_report(collector):
     report = outcome.get_result()
     if ci_requires_everything() and report.skipped:
         _fail_skip(report, f"module {collector.nodeid}")
+
+
+def lcmgen_python_types(out_dir) -> dict:
+    """lcm-gen's Python classes of every type in lcm_types/ (a codec nobody here wrote), keyed by
+    type name. lcm-gen's package is also called `teleskill`, so it is imported aside the bindings,
+    which are restored afterwards."""
+    import importlib
+    import sys
+    files = sorted(str(p) for p in (REPO / "lcm_types").glob("*.lcm"))
+    subprocess.run(["lcm-gen", "-p", "--ppath", str(out_dir), *files], check=True)
+    names = [Path(f).stem for f in files]
+    ours = lambda m: m == "teleskill" or m.startswith("teleskill.")  # noqa: E731
+    saved = {m: sys.modules.pop(m) for m in list(sys.modules) if ours(m)}
+    sys.path.insert(0, str(out_dir))
+    try:
+        return {n: getattr(importlib.import_module(f"teleskill.{n}"), n) for n in names}
+    finally:
+        sys.path.remove(str(out_dir))
+        for m in [m for m in sys.modules if ours(m)]:
+            del sys.modules[m]
+        sys.modules.update(saved)

@@ -340,24 +340,9 @@ STATE_CH, WRENCH_CH, SKILL_CH = "TELESKILL_ROBOT_STATE", "TELESKILL_WRENCH", "TE
 @pytest.fixture(scope="module")
 def lcmtypes(tmp_path_factory):
     """lcm-gen's Python classes of lcm_types/*.lcm: a decoder nobody here wrote."""
-    import sys
-    from conftest import REPO
-    out = tmp_path_factory.mktemp("lcmgen")
-    files = sorted(str(p) for p in (REPO / "lcm_types").glob("*.lcm"))
-    subprocess.run(["lcm-gen", "-p", "--ppath", str(out), *files], check=True)
-    # lcm-gen's package is also called `teleskill`: import it aside the bindings, then restore them
-    saved = {m: sys.modules.pop(m) for m in list(sys.modules) if m == "teleskill" or m.startswith("teleskill.")}
-    sys.path.insert(0, str(out))
-    try:
-        from teleskill.robot_state_t import robot_state_t
-        from teleskill.skill_status_t import skill_status_t
-        from teleskill.wrench_t import wrench_t
-    finally:
-        sys.path.remove(str(out))
-        for name in [m for m in sys.modules if m == "teleskill" or m.startswith("teleskill.")]:
-            del sys.modules[name]
-        sys.modules.update(saved)
-    return robot_state_t, wrench_t, skill_status_t
+    from conftest import lcmgen_python_types
+    t = lcmgen_python_types(tmp_path_factory.mktemp("lcmgen"))
+    return t["robot_state_t"], t["wrench_t"], t["skill_status_t"]
 
 
 def read_lcmlog(path, lcmtypes):

@@ -19,29 +19,14 @@ import pytest
 from pytransform3d import rotations as pr
 
 import teleskill
-from conftest import REPO
+from conftest import REPO, lcmgen_python_types
 
 
 @pytest.fixture(scope="module")
 def gen(tmp_path_factory):
     """lcm-gen's Python classes of lcm_types/ (package `teleskill`, imported aside the bindings)."""
     out = tmp_path_factory.mktemp("lcmgen")
-    files = sorted(str(p) for p in (REPO / "lcm_types").glob("*.lcm"))
-    subprocess.run(["lcm-gen", "-p", "--ppath", str(out), *files], check=True)
-    saved = {m: sys.modules.pop(m) for m in list(sys.modules) if m == "teleskill" or m.startswith("teleskill.")}
-    sys.path.insert(0, str(out))
-    try:
-        from teleskill.cartesian_target_t import cartesian_target_t
-        from teleskill.controller_status_t import controller_status_t
-        from teleskill.robot_state_t import robot_state_t
-        from teleskill.wrench_t import wrench_t
-    finally:
-        sys.path.remove(str(out))
-        for name in [m for m in sys.modules if m == "teleskill" or m.startswith("teleskill.")]:
-            del sys.modules[name]
-        sys.modules.update(saved)
-    return {"robot_state_t": robot_state_t, "controller_status_t": controller_status_t, "wrench_t": wrench_t,
-            "cartesian_target_t": cartesian_target_t, "dir": out}
+    return {**lcmgen_python_types(out), "dir": out}
 
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])

@@ -17,28 +17,14 @@ import numpy as np
 import pytest
 from pytransform3d import rotations as pr
 
-from conftest import REPO, run_teleskill, teleskill_bin
+from conftest import REPO, lcmgen_python_types, run_teleskill, teleskill_bin
 
 
 @pytest.fixture(scope="module")
 def lcmtypes(tmp_path_factory):
     """lcm-gen's Python classes of teleskill's types (an independent encoder)."""
-    out = tmp_path_factory.mktemp("lcmgen")
-    files = sorted(str(p) for p in (REPO / "lcm_types").glob("*.lcm"))
-    subprocess.run(["lcm-gen", "-p", "--ppath", str(out), *files], check=True)
-    # lcm-gen's package is also called `teleskill`: import it aside the bindings, then restore them
-    saved = {m: sys.modules.pop(m) for m in list(sys.modules) if m == "teleskill" or m.startswith("teleskill.")}
-    sys.path.insert(0, str(out))
-    try:
-        from teleskill.demonstration_sample_t import demonstration_sample_t
-        from teleskill.robot_state_t import robot_state_t
-        from teleskill.wrench_t import wrench_t
-    finally:
-        sys.path.remove(str(out))
-        for name in [m for m in sys.modules if m == "teleskill" or m.startswith("teleskill.")]:
-            del sys.modules[name]
-        sys.modules.update(saved)
-    return demonstration_sample_t, robot_state_t, wrench_t
+    t = lcmgen_python_types(tmp_path_factory.mktemp("lcmgen"))
+    return t["demonstration_sample_t"], t["robot_state_t"], t["wrench_t"]
 
 
 def reach(n=300):
