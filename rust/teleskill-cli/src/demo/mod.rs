@@ -127,9 +127,8 @@ fn layup_from_args(argv: &[String]) -> Result<Outcome, String> {
         let mut value = |name: &str| it.next().cloned().ok_or_else(|| format!("{name} needs a value"));
         match a.as_str() {
             "-h" | "--help" => return Ok(Outcome::Help),
-            "--out" => match value("--out") {
-                Ok(v) if !v.is_empty() => opts.out = PathBuf::from(v),
-                Ok(_) => return Ok(Outcome::Usage("--out: empty path".into())),
+            "--out" => match out_dir(value("--out")) {
+                Ok(p) => opts.out = p,
                 Err(m) => return Ok(Outcome::Usage(m)),
             },
             "--force" => match value("--force").map(|v| v.parse::<f64>().map_err(|_| format!("--force: '{v}' is not a number"))) {
@@ -137,20 +136,15 @@ fn layup_from_args(argv: &[String]) -> Result<Outcome, String> {
                 Ok(Ok(f)) => return Ok(Outcome::Usage(format!("--force: {f} N is outside 2..40 N"))),
                 Ok(Err(m)) | Err(m) => return Ok(Outcome::Usage(m)),
             },
-            "--seed" => match value("--seed").map(|v| v.parse::<u64>().map_err(|_| format!("--seed: '{v}' is not a non-negative integer"))) {
-                Ok(Ok(s)) => opts.seed = s,
-                Ok(Err(m)) | Err(m) => return Ok(Outcome::Usage(m)),
+            "--seed" => match seed(value("--seed")) {
+                Ok(s) => opts.seed = s,
+                Err(m) => return Ok(Outcome::Usage(m)),
             },
             other => return Ok(Outcome::Usage(format!("unexpected argument '{other}'"))),
         }
     }
     let report = layup::run(&opts)?;
-    println!("wrote {}", report.out.display());
-    if report.failures.is_empty() {
-        Ok(Outcome::Passed)
-    } else {
-        Ok(Outcome::Failed(report.failures.join("; ")))
-    }
+    Ok(outcome_of(&report.out, &report.failures))
 }
 
 fn dough_from_args(argv: &[String]) -> Result<Outcome, String> {
@@ -160,25 +154,19 @@ fn dough_from_args(argv: &[String]) -> Result<Outcome, String> {
         let mut value = |name: &str| it.next().cloned().ok_or_else(|| format!("{name} needs a value"));
         match a.as_str() {
             "-h" | "--help" => return Ok(Outcome::Help),
-            "--out" => match value("--out") {
-                Ok(v) if !v.is_empty() => opts.out = PathBuf::from(v),
-                Ok(_) => return Ok(Outcome::Usage("--out: empty path".into())),
+            "--out" => match out_dir(value("--out")) {
+                Ok(p) => opts.out = p,
                 Err(m) => return Ok(Outcome::Usage(m)),
             },
-            "--seed" => match value("--seed").map(|v| v.parse::<u64>().map_err(|_| format!("--seed: '{v}' is not a non-negative integer"))) {
-                Ok(Ok(s)) => opts.seed = s,
-                Ok(Err(m)) | Err(m) => return Ok(Outcome::Usage(m)),
+            "--seed" => match seed(value("--seed")) {
+                Ok(s) => opts.seed = s,
+                Err(m) => return Ok(Outcome::Usage(m)),
             },
             other => return Ok(Outcome::Usage(format!("unexpected argument '{other}'"))),
         }
     }
     let report = dough::run(&opts)?;
-    println!("wrote {}", report.out.display());
-    if report.failures.is_empty() {
-        Ok(Outcome::Passed)
-    } else {
-        Ok(Outcome::Failed(report.failures.join("; ")))
-    }
+    Ok(outcome_of(&report.out, &report.failures))
 }
 
 fn teleop_from_args(argv: &[String]) -> Result<Outcome, String> {
@@ -197,9 +185,8 @@ fn teleop_from_args(argv: &[String]) -> Result<Outcome, String> {
         let mut value = |name: &str| it.next().cloned().ok_or_else(|| format!("{name} needs a value"));
         match a.as_str() {
             "-h" | "--help" => return Ok(Outcome::Help),
-            "--out" => match value("--out") {
-                Ok(v) if !v.is_empty() => opts.out = PathBuf::from(v),
-                Ok(_) => return Ok(Outcome::Usage("--out: empty path".into())),
+            "--out" => match out_dir(value("--out")) {
+                Ok(p) => opts.out = p,
                 Err(m) => return Ok(Outcome::Usage(m)),
             },
             "--round-trip" => match number("--round-trip", value("--round-trip"), 0.0, 0.15) {
@@ -214,10 +201,29 @@ fn teleop_from_args(argv: &[String]) -> Result<Outcome, String> {
         }
     }
     let report = teleop::run(&opts)?;
-    println!("wrote {}", report.out.display());
-    if report.failures.is_empty() {
-        Ok(Outcome::Passed)
+    Ok(outcome_of(&report.out, &report.failures))
+}
+
+/// `--out DIR`: a non-empty path.
+fn out_dir(value: Result<String, String>) -> Result<PathBuf, String> {
+    match value? {
+        v if v.is_empty() => Err("--out: empty path".into()),
+        v => Ok(PathBuf::from(v)),
+    }
+}
+
+/// `--seed N`: a non-negative integer.
+fn seed(value: Result<String, String>) -> Result<u64, String> {
+    let v = value?;
+    v.parse::<u64>().map_err(|_| format!("--seed: '{v}' is not a non-negative integer"))
+}
+
+/// Says where a demo wrote its artefacts and turns its missed acceptance figures into the outcome.
+fn outcome_of(out: &std::path::Path, failures: &[String]) -> Outcome {
+    println!("wrote {}", out.display());
+    if failures.is_empty() {
+        Outcome::Passed
     } else {
-        Ok(Outcome::Failed(report.failures.join("; ")))
+        Outcome::Failed(failures.join("; "))
     }
 }
