@@ -2,7 +2,10 @@
 //! the safety layer) and `tsk_simulator` (1 kHz forward dynamics with plane contact), 7-DoF.
 
 use crate::model::tsk_model;
-use crate::{f64_slice, guard, set_last_error, tsk_status};
+use crate::boundary::{fail_with, guard, AbiResult, Handle};
+use crate::errors::{config_fail, core_status};
+use crate::model::apply_payload;
+use crate::tsk_status;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, PlaneContact, SimConfig, Simulator, TaskController, Vector6, Vector7};
 
@@ -116,36 +119,28 @@ pub struct tsk_controller {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_new_panda(model: *const tsk_model, out: *mut *mut tsk_controller) -> tsk_status {
     guard(|| {
-        if model.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let m = unsafe { &(*model).inner };
-        if m.nq() != 7 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        unsafe { new_controller(m, ControllerConfig::panda(m), out) }
+        require!(model, out);
+        let m = &try_ref!(model).inner;
+        ensure!(m.nq() == 7, TSK_ERR_SIZE_MISMATCH);
+        try_out!(out).write(new_controller(m, ControllerConfig::panda(m))?);
+        Ok(())
     })
 }
 
+impl_handle!(tsk_controller, tsk_simulator);
+
 /// Builds the handle (shared by the Panda-default and the configured constructors).
-pub(crate) unsafe fn new_controller(m: &teleskill_core::RobotModel, cfg: ControllerConfig, out: *mut *mut tsk_controller) -> tsk_status {
-    match TaskController::new(m, cfg) {
-        Ok(ctrl) => {
-            let input = ControlInput::at_rest(&[0.0; 7], Vector3::zeros(), UnitQuaternion::identity());
-            unsafe { *out = crate::into_handle(tsk_controller { ctrl, input, output: ControlOutput::default(), faulted: false }) };
-            tsk_status::TSK_OK
-        }
-        Err(e) => {
-            set_last_error(e.to_string());
-            tsk_status::TSK_ERR_CONFIG
-        }
-    }
+pub(crate) fn new_controller(m: &teleskill_core::RobotModel, cfg: ControllerConfig) -> AbiResult<*mut tsk_controller> {
+    let ctrl = TaskController::new(m, cfg).map_err(config_fail)?;
+    let input = ControlInput::at_rest(&[0.0; 7], Vector3::zeros(), UnitQuaternion::identity());
+    Ok(tsk_controller { ctrl, input, output: ControlOutput::default(), faulted: false }.into_raw())
 }
 
 /// Releases a controller. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_free(controller: *mut tsk_controller) {
-    unsafe { crate::free_handle(controller) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_controller_new*).
+    unsafe { tsk_controller::free(controller) }
 }
 
 /// Sets the per-axis stiffness target (6 doubles, [N/m ×3, N·m/rad ×3]); the controller
@@ -153,20 +148,8 @@ pub unsafe extern "C" fn tsk_controller_free(controller: *mut tsk_controller) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_set_stiffness(controller: *mut tsk_controller, stiffness: *const f64, len: usize) -> tsk_status {
     guard(|| {
-        if controller.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let k = match unsafe { crate::finite_array::<6>(stiffness, len) } {
-            Ok(k) => k,
-            Err(e) => return e,
-        };
-        match unsafe { &mut (*controller).ctrl }.set_stiffness(k) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => {
-                set_last_error(e.to_string());
-                tsk_status::TSK_ERR_CONFIG
-            }
-        }
+        let c = try_mut!(controller);
+        c.ctrl.set_stiffness(try_finite!(stiffness, len)).map_err(config_fail)
     })
 }
 
@@ -178,10 +161,9 @@ pub unsafe extern "C" fn tsk_controller_set_stiffness(controller: *mut tsk_contr
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_set_load(controller: *mut tsk_controller, mass: f64, com: *const f64, inertia: *const f64) -> tsk_status {
     guard(|| {
-        if controller.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { crate::model::apply_payload(mass, com, inertia, |p| (*controller).ctrl.set_load(p)) }
+        let c = try_mut!(controller);
+        // SAFETY: forwarded ABI contract (3 and 9 doubles).
+        unsafe { apply_payload(mass, com, inertia, |p| c.ctrl.set_load(p)) }
     })
 }
 
@@ -190,14 +172,10 @@ pub unsafe extern "C" fn tsk_controller_set_load(controller: *mut tsk_controller
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_reset(controller: *mut tsk_controller) -> tsk_status {
     guard(|| {
-        if controller.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe {
-            (*controller).ctrl.reset();
-            (*controller).faulted = false;
-        }
-        tsk_status::TSK_OK
+        let c = try_mut!(controller);
+        c.ctrl.reset();
+        c.faulted = false;
+        Ok(())
     })
 }
 
@@ -209,32 +187,28 @@ pub unsafe extern "C" fn tsk_controller_reset(controller: *mut tsk_controller) -
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_step(controller: *mut tsk_controller, input: *const tsk_control_input, out: *mut tsk_control_output) -> tsk_status {
     guard(|| {
-        if controller.is_null() || input.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let c = unsafe { &mut *controller };
-        if c.faulted {
-            return tsk_status::TSK_ERR_PANIC;
-        }
-        let i = unsafe { &*input };
+        require!(controller, input, out);
+        let c = try_mut!(controller);
+        ensure!(!c.faulted, TSK_ERR_PANIC);
+        let i = try_ref!(input);
         let mode = match i.mode {
             TSK_MODE_IMPEDANCE => Mode::Impedance,
             TSK_MODE_HYBRID => Mode::Hybrid,
-            _ => return tsk_status::TSK_ERR_INVALID_PARAMETER,
+            _ => return Err(tsk_status::TSK_ERR_INVALID_PARAMETER),
         };
         let o = &i.target_orientation;
         let inp = &mut c.input;
         inp.time = i.time;
-        inp.q = Vector7::from_column_slice(&i.q);
-        inp.dq = Vector7::from_column_slice(&i.dq);
-        inp.wrench_ext = Vector6::from_column_slice(&i.wrench_ext);
-        inp.target_position = Vector3::from_column_slice(&i.target_position);
+        inp.q = Vector7::from(i.q);
+        inp.dq = Vector7::from(i.dq);
+        inp.wrench_ext = Vector6::from(i.wrench_ext);
+        inp.target_position = Vector3::from(i.target_position);
         inp.target_orientation = UnitQuaternion::new_unchecked(Quaternion::new(o[0], o[1], o[2], o[3]).normalize());
-        inp.target_velocity = Vector6::from_column_slice(&i.target_velocity);
-        inp.target_acceleration = Vector6::from_column_slice(&i.target_acceleration);
+        inp.target_velocity = Vector6::from(i.target_velocity);
+        inp.target_acceleration = Vector6::from(i.target_acceleration);
         inp.target_time = i.target_time;
-        inp.desired_wrench = Vector6::from_column_slice(&i.desired_wrench);
-        inp.posture = if i.use_posture != 0 { Some(Vector7::from_column_slice(&i.posture)) } else { None };
+        inp.desired_wrench = Vector6::from(i.desired_wrench);
+        inp.posture = if i.use_posture != 0 { Some(Vector7::from(i.posture)) } else { None };
         inp.mode = mode;
         inp.stop = i.stop != 0;
         c.faulted = true;
@@ -242,30 +216,22 @@ pub unsafe extern "C" fn tsk_controller_step(controller: *mut tsk_controller, in
         c.faulted = false;
         let r = &c.output;
         let q = r.orientation.quaternion();
-        let mut res = tsk_control_output {
-            tau: [0.0; 7],
-            tau_requested: [0.0; 7],
-            tau_nullspace: [0.0; 7],
-            velocity: [0.0; 6],
-            stiffness: [0.0; 6],
-            position: [r.position.x, r.position.y, r.position.z],
+        try_out!(out).write(tsk_control_output {
+            tau: r.tau.into(),
+            tau_requested: r.tau_requested.into(),
+            tau_nullspace: r.tau_nullspace.into(),
+            velocity: r.velocity.into(),
+            stiffness: r.stiffness.into(),
+            position: r.position.into(),
             orientation: [q.w, q.i, q.j, q.k],
-            pose_error: [0.0; 6],
-            applied_wrench: [0.0; 6],
+            pose_error: r.pose_error.into(),
+            applied_wrench: r.applied_wrench.into(),
             blend: r.blend,
             ramp: r.ramp,
             safety_flags: r.safety_flags,
             status: status as i32,
-        };
-        res.tau.copy_from_slice(r.tau.as_slice());
-        res.tau_requested.copy_from_slice(r.tau_requested.as_slice());
-        res.pose_error.copy_from_slice(r.pose_error.as_slice());
-        res.tau_nullspace.copy_from_slice(r.tau_nullspace.as_slice());
-        res.velocity.copy_from_slice(r.velocity.as_slice());
-        res.stiffness.copy_from_slice(r.stiffness.as_slice());
-        res.applied_wrench.copy_from_slice(r.applied_wrench.as_slice());
-        unsafe { *out = res };
-        tsk_status::TSK_OK
+        });
+        Ok(())
     })
 }
 
@@ -302,35 +268,28 @@ pub struct tsk_simulator_config {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_simulator_config_default(out: *mut tsk_simulator_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        let out = try_out!(out);
         let d = SimConfig::default();
         let p = PlaneContact::horizontal(0.0);
-        unsafe {
-            *out = tsk_simulator_config {
-                dt: d.dt,
-                robot_adds_gravity: d.robot_adds_gravity as crate::tsk_bool,
-                joint_damping: d.joint_damping,
-                has_plane: 0,
-                plane_point: p.point.into(),
-                plane_normal: p.normal.into(),
-                plane_stiffness: p.stiffness,
-                plane_damping: p.damping,
-                plane_friction: p.friction,
-                plane_slip_speed: p.slip_speed,
-                tool_offset: p.tool_offset.into(),
-            }
-        };
-        tsk_status::TSK_OK
+        out.write(tsk_simulator_config {
+            dt: d.dt,
+            robot_adds_gravity: d.robot_adds_gravity as crate::tsk_bool,
+            joint_damping: d.joint_damping,
+            has_plane: 0,
+            plane_point: p.point.into(),
+            plane_normal: p.normal.into(),
+            plane_stiffness: p.stiffness,
+            plane_damping: p.damping,
+            plane_friction: p.friction,
+            plane_slip_speed: p.slip_speed,
+            tool_offset: p.tool_offset.into(),
+        });
+        Ok(())
     })
 }
 
 fn sim_config_from_c(c: &tsk_simulator_config) -> Result<SimConfig, tsk_status> {
-    let bad = |what: &str| {
-        set_last_error(format!("simulator config: {what}"));
-        Err(tsk_status::TSK_ERR_CONFIG)
-    };
+    let bad = |what: &str| fail_with(tsk_status::TSK_ERR_CONFIG, format!("simulator config: {what}"));
     if !(c.dt.is_finite() && c.dt > 0.0) {
         return bad("dt must be finite and > 0");
     }
@@ -367,29 +326,15 @@ fn sim_config_from_c(c: &tsk_simulator_config) -> Result<SimConfig, tsk_status> 
     Ok(SimConfig { dt: c.dt, robot_adds_gravity: c.robot_adds_gravity != 0, joint_damping: c.joint_damping, plane })
 }
 
-unsafe fn new_simulator(model: *const tsk_model, cfg: Result<SimConfig, tsk_status>, q0: *const f64, n: usize, out: *mut *mut tsk_simulator) -> tsk_status {
-    if model.is_null() || out.is_null() {
-        return tsk_status::TSK_ERR_NULL_POINTER;
-    }
-    let m = unsafe { &(*model).inner };
-    if m.nq() != 7 || n != 7 {
-        return tsk_status::TSK_ERR_SIZE_MISMATCH;
-    }
-    let q0 = match unsafe { crate::finite_array::<7>(q0, n) } {
-        Ok(q) => q,
-        Err(e) => return e,
-    };
-    let cfg = match cfg {
-        Ok(c) => c,
-        Err(e) => return e,
-    };
-    match Simulator::new(m, cfg, &q0) {
-        Ok(sim) => {
-            unsafe { *out = crate::into_handle(tsk_simulator { sim }) };
-            tsk_status::TSK_OK
-        }
-        Err(e) => tsk_status::from(&e),
-    }
+/// Builds a simulator for a 7-DoF model starting at rest at `q0` (7 doubles, `n` = 7).
+unsafe fn new_simulator(model: *const tsk_model, cfg: AbiResult<SimConfig>, q0: *const f64, n: usize, out: *mut *mut tsk_simulator) -> AbiResult {
+    require!(model, out);
+    let m = &try_ref!(model).inner;
+    ensure!(m.nq() == 7 && n == 7, TSK_ERR_SIZE_MISMATCH);
+    let q0: [f64; 7] = try_finite!(q0, n);
+    let sim = Simulator::new(m, cfg?, &q0).map_err(core_status)?;
+    try_out!(out).write(tsk_simulator { sim }.into_raw());
+    Ok(())
 }
 
 /// The built-in simulator of a 7-DoF `model`: 1 kHz semi-implicit Euler on
@@ -398,10 +343,9 @@ unsafe fn new_simulator(model: *const tsk_model, cfg: Result<SimConfig, tsk_stat
 #[no_mangle]
 pub unsafe extern "C" fn tsk_simulator_new(model: *const tsk_model, q0: *const f64, n: usize, plane_z: f64, out: *mut *mut tsk_simulator) -> tsk_status {
     guard(|| {
-        if plane_z.is_infinite() {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
+        ensure!(!plane_z.is_infinite(), TSK_ERR_NON_FINITE);
         let cfg = SimConfig { plane: if plane_z.is_nan() { None } else { Some(PlaneContact::horizontal(plane_z)) }, ..SimConfig::default() };
+        // SAFETY: forwarded ABI contract.
         unsafe { new_simulator(model, Ok(cfg), q0, n, out) }
     })
 }
@@ -417,10 +361,9 @@ pub unsafe extern "C" fn tsk_simulator_new_with_config(
     out: *mut *mut tsk_simulator,
 ) -> tsk_status {
     guard(|| {
-        if config.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { new_simulator(model, sim_config_from_c(&*config), q0, n, out) }
+        let cfg = sim_config_from_c(try_ref!(config));
+        // SAFETY: forwarded ABI contract.
+        unsafe { new_simulator(model, cfg, q0, n, out) }
     })
 }
 
@@ -429,10 +372,9 @@ pub unsafe extern "C" fn tsk_simulator_new_with_config(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_simulator_set_load(sim: *mut tsk_simulator, mass: f64, com: *const f64, inertia: *const f64) -> tsk_status {
     guard(|| {
-        if sim.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { crate::model::apply_payload(mass, com, inertia, |p| (*sim).sim.set_load(p)) }
+        let s = try_mut!(sim);
+        // SAFETY: forwarded ABI contract (3 and 9 doubles).
+        unsafe { apply_payload(mass, com, inertia, |p| s.sim.set_load(p)) }
     })
 }
 
@@ -441,15 +383,9 @@ pub unsafe extern "C" fn tsk_simulator_set_load(sim: *mut tsk_simulator, mass: f
 #[no_mangle]
 pub unsafe extern "C" fn tsk_simulator_set_external_wrench(sim: *mut tsk_simulator, wrench: *const f64, len: usize) -> tsk_status {
     guard(|| {
-        if sim.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let w = match unsafe { crate::finite_array::<6>(wrench, len) } {
-            Ok(w) => w,
-            Err(e) => return e,
-        };
-        unsafe { (*sim).sim.external_wrench = Vector6::from(w) };
-        tsk_status::TSK_OK
+        let s = try_mut!(sim);
+        s.sim.external_wrench = Vector6::from(try_finite!(wrench, len; 6));
+        Ok(())
     })
 }
 
@@ -458,17 +394,10 @@ pub unsafe extern "C" fn tsk_simulator_set_external_wrench(sim: *mut tsk_simulat
 #[no_mangle]
 pub unsafe extern "C" fn tsk_simulator_tip_pose(sim: *const tsk_simulator, o_t_tip: *mut f64, len: usize) -> tsk_status {
     guard(|| {
-        if sim.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if len != 16 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let out = match unsafe { crate::f64_slice_mut(o_t_tip, 16) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
-        let (r, p) = unsafe { (*sim).sim.tip() };
+        let s = try_ref!(sim);
+        ensure!(len == 16, TSK_ERR_SIZE_MISMATCH);
+        let out = try_slice_mut!(o_t_tip, 16);
+        let (r, p) = s.sim.tip();
         for c in 0..3 {
             for row in 0..3 {
                 out[4 * c + row] = r[(row, c)];
@@ -477,7 +406,7 @@ pub unsafe extern "C" fn tsk_simulator_tip_pose(sim: *const tsk_simulator, o_t_t
         }
         out[12..15].copy_from_slice(p.as_slice());
         out[15] = 1.0;
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -489,27 +418,17 @@ pub struct tsk_simulator {
 /// Releases a simulator. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_simulator_free(sim: *mut tsk_simulator) {
-    unsafe { crate::free_handle(sim) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_simulator_new*).
+    unsafe { tsk_simulator::free(sim) }
 }
 
 /// Advances one step with torque `tau` (7 doubles [N·m]); NaN entries count as 0 like a drive rejecting them.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_simulator_step(sim: *mut tsk_simulator, tau: *const f64, n: usize) -> tsk_status {
     guard(|| {
-        if sim.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if n != 7 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let t = match unsafe { f64_slice(tau, 7) } {
-            Ok(t) => t,
-            Err(e) => return e,
-        };
-        match unsafe { &mut (*sim).sim }.step(&Vector7::from_column_slice(t)) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => tsk_status::from(&e),
-        }
+        let s = try_mut!(sim);
+        let t: [f64; 7] = try_array!(tau, n);
+        s.sim.step(&Vector7::from(t)).map_err(core_status)
     })
 }
 
@@ -518,26 +437,20 @@ pub unsafe extern "C" fn tsk_simulator_step(sim: *mut tsk_simulator, tau: *const
 #[no_mangle]
 pub unsafe extern "C" fn tsk_simulator_state(sim: *const tsk_simulator, q: *mut f64, dq: *mut f64, time: *mut f64, wrench: *mut f64) -> tsk_status {
     guard(|| {
-        if sim.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
+        let s = &try_ref!(sim).sim;
+        if let Some(q) = opt_out!(q as *mut [f64; 7]) {
+            q.write(s.q.into());
         }
-        let s = unsafe { &(*sim).sim };
-        unsafe {
-            if !q.is_null() {
-                std::ptr::copy_nonoverlapping(s.q.as_ptr(), q, 7);
-            }
-            if !dq.is_null() {
-                std::ptr::copy_nonoverlapping(s.dq.as_ptr(), dq, 7);
-            }
-            if !time.is_null() {
-                *time = s.time;
-            }
-            if !wrench.is_null() {
-                let w = s.measured_wrench();
-                std::ptr::copy_nonoverlapping(w.as_ptr(), wrench, 6);
-            }
+        if let Some(dq) = opt_out!(dq as *mut [f64; 7]) {
+            dq.write(s.dq.into());
         }
-        tsk_status::TSK_OK
+        if let Some(t) = opt_out!(time) {
+            t.write(s.time);
+        }
+        if let Some(w) = opt_out!(wrench as *mut [f64; 6]) {
+            w.write(s.measured_wrench().into());
+        }
+        Ok(())
     })
 }
 
@@ -590,34 +503,30 @@ pub struct tsk_controller_counters {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_counters_get(controller: *const tsk_controller, out: *mut tsk_controller_counters) -> tsk_status {
     guard(|| {
-        if controller.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let o = unsafe { &(*controller).output };
+        require!(controller, out);
+        let o = &try_ref!(controller).output;
         let (s, h) = (&o.safety_counters, &o.health);
-        unsafe {
-            *out = tsk_controller_counters {
-                non_finite: s.non_finite,
-                joint_limit: s.joint_limit,
-                saturated: s.saturated,
-                rate_limited: s.rate_limited,
-                stale_target: s.stale_target,
-                contact_force: s.contact_force,
-                workspace: s.workspace,
-                ramp_down: s.ramp_down,
-                singular: s.singular,
-                steps: h.steps,
-                late_cycles: h.late_cycles,
-                missed_cycles: h.missed_cycles,
-                non_monotonic: h.non_monotonic,
-                last_compute_ns: h.last_compute_ns,
-                max_compute_ns: h.max_compute_ns,
-                joint_velocity: s.joint_velocity,
-                cartesian_speed: s.cartesian_speed,
-                feedforward: s.feedforward,
-                pose_error: s.pose_error,
-            }
-        };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_controller_counters {
+            non_finite: s.non_finite,
+            joint_limit: s.joint_limit,
+            saturated: s.saturated,
+            rate_limited: s.rate_limited,
+            stale_target: s.stale_target,
+            contact_force: s.contact_force,
+            workspace: s.workspace,
+            ramp_down: s.ramp_down,
+            singular: s.singular,
+            steps: h.steps,
+            late_cycles: h.late_cycles,
+            missed_cycles: h.missed_cycles,
+            non_monotonic: h.non_monotonic,
+            last_compute_ns: h.last_compute_ns,
+            max_compute_ns: h.max_compute_ns,
+            joint_velocity: s.joint_velocity,
+            cartesian_speed: s.cartesian_speed,
+            feedforward: s.feedforward,
+            pose_error: s.pose_error,
+        });
+        Ok(())
     })
 }

@@ -6,7 +6,9 @@
 
 use crate::control::{new_controller, tsk_controller};
 use crate::model::tsk_model;
-use crate::{guard, set_last_error, tsk_status};
+use crate::boundary::{fail_with, guard};
+use crate::errors::config_fail;
+use crate::tsk_status;
 use nalgebra::Matrix3;
 use teleskill_control::controller::{DampingMode, GainFrame, HybridConfig, ImpedanceConfig};
 use teleskill_control::nullspace::NullspaceConfig;
@@ -186,6 +188,38 @@ pub struct tsk_controller_config {
     pub jdot_compensation: crate::tsk_bool,
 }
 
+mirror_fields!(HybridConfig <=> tsk_hybrid_config { position_axes: bools, force_p, force_i, force_integral_limit, force_damping });
+mirror_fields!(NullspaceConfig <=> tsk_nullspace_config {
+    centring_gain,
+    centring_mass_weighted: bool,
+    posture_stiffness,
+    damping,
+    joint_lower,
+    joint_upper,
+});
+mirror_fields!(SafetyConfig <=> tsk_safety_config {
+    tau_max,
+    tau_rate_max,
+    joint_lower,
+    joint_upper,
+    joint_margin,
+    joint_repulsion_stiffness,
+    joint_beyond_limit_stiffness,
+    joint_limit_damping,
+    stale_after,
+    max_contact_force,
+    max_contact_torque,
+    workspace_min,
+    workspace_max,
+    ramp_down_time,
+    hold_damping,
+    joint_velocity_max,
+    joint_velocity_brake_start,
+    velocity_brake_time,
+    max_cartesian_speed,
+    max_cartesian_acceleration,
+});
+
 /// Rust → C (public for the CLI, which reads and writes the same JSON schema).
 pub fn config_to_c(c: &ControllerConfig) -> tsk_controller_config {
     let i = &c.impedance;
@@ -196,8 +230,6 @@ pub fn config_to_c(c: &ControllerConfig) -> tsk_controller_config {
     };
     let mut task_rotation = [0.0; 9];
     task_rotation.copy_from_slice(rot.as_slice());
-    let n = &c.nullspace;
-    let s = &c.safety;
     tsk_controller_config {
         impedance: tsk_impedance_config {
             stiffness: i.stiffness,
@@ -218,43 +250,9 @@ pub fn config_to_c(c: &ControllerConfig) -> tsk_controller_config {
             inertia_feedforward: i.inertia_feedforward as crate::tsk_bool,
             max_model_force: i.max_model_force,
         },
-        hybrid: tsk_hybrid_config {
-            position_axes: c.hybrid.position_axes.map(|b| b as crate::tsk_bool),
-            force_p: c.hybrid.force_p,
-            force_i: c.hybrid.force_i,
-            force_integral_limit: c.hybrid.force_integral_limit,
-            force_damping: c.hybrid.force_damping,
-        },
-        nullspace: tsk_nullspace_config {
-            centring_gain: n.centring_gain,
-            centring_mass_weighted: n.centring_mass_weighted as crate::tsk_bool,
-            posture_stiffness: n.posture_stiffness,
-            damping: n.damping,
-            joint_lower: n.joint_lower,
-            joint_upper: n.joint_upper,
-        },
-        safety: tsk_safety_config {
-            tau_max: s.tau_max,
-            tau_rate_max: s.tau_rate_max,
-            joint_lower: s.joint_lower,
-            joint_upper: s.joint_upper,
-            joint_margin: s.joint_margin,
-            joint_repulsion_stiffness: s.joint_repulsion_stiffness,
-            joint_beyond_limit_stiffness: s.joint_beyond_limit_stiffness,
-            joint_limit_damping: s.joint_limit_damping,
-            stale_after: s.stale_after,
-            max_contact_force: s.max_contact_force,
-            max_contact_torque: s.max_contact_torque,
-            workspace_min: s.workspace_min,
-            workspace_max: s.workspace_max,
-            ramp_down_time: s.ramp_down_time,
-            hold_damping: s.hold_damping,
-            joint_velocity_max: s.joint_velocity_max,
-            joint_velocity_brake_start: s.joint_velocity_brake_start,
-            velocity_brake_time: s.velocity_brake_time,
-            max_cartesian_speed: s.max_cartesian_speed,
-            max_cartesian_acceleration: s.max_cartesian_acceleration,
-        },
+        hybrid: (&c.hybrid).into(),
+        nullspace: (&c.nullspace).into(),
+        safety: (&c.safety).into(),
         period: c.period,
         blend_time: c.blend_time,
         coriolis_compensation: c.coriolis_compensation as crate::tsk_bool,
@@ -270,22 +268,14 @@ pub fn config_from_c(c: &tsk_controller_config) -> Result<ControllerConfig, tsk_
     let damping = match i.damping_mode {
         TSK_DAMPING_RATIO => DampingMode::Ratio,
         TSK_DAMPING_LAMBDA_AWARE => DampingMode::LambdaAware,
-        _ => {
-            set_last_error(format!("impedance.damping_mode: unknown value {}", i.damping_mode));
-            return Err(tsk_status::TSK_ERR_INVALID_PARAMETER);
-        }
+        _ => return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("impedance.damping_mode: unknown value {}", i.damping_mode)),
     };
     let frame = match i.gain_frame {
         TSK_FRAME_BASE => GainFrame::Base,
         TSK_FRAME_END_EFFECTOR => GainFrame::EndEffector,
         TSK_FRAME_TASK => GainFrame::Task(Matrix3::from_column_slice(&i.task_rotation)),
-        _ => {
-            set_last_error(format!("impedance.gain_frame: unknown value {}", i.gain_frame));
-            return Err(tsk_status::TSK_ERR_INVALID_PARAMETER);
-        }
+        _ => return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("impedance.gain_frame: unknown value {}", i.gain_frame)),
     };
-    let n = &c.nullspace;
-    let s = &c.safety;
     Ok(ControllerConfig {
         impedance: ImpedanceConfig {
             stiffness: i.stiffness,
@@ -302,43 +292,9 @@ pub fn config_from_c(c: &tsk_controller_config) -> Result<ControllerConfig, tsk_
             inertia_feedforward: i.inertia_feedforward != 0,
             max_model_force: i.max_model_force,
         },
-        hybrid: HybridConfig {
-            position_axes: c.hybrid.position_axes.map(|b| b != 0),
-            force_p: c.hybrid.force_p,
-            force_i: c.hybrid.force_i,
-            force_integral_limit: c.hybrid.force_integral_limit,
-            force_damping: c.hybrid.force_damping,
-        },
-        nullspace: NullspaceConfig {
-            centring_gain: n.centring_gain,
-            centring_mass_weighted: n.centring_mass_weighted != 0,
-            posture_stiffness: n.posture_stiffness,
-            damping: n.damping,
-            joint_lower: n.joint_lower,
-            joint_upper: n.joint_upper,
-        },
-        safety: SafetyConfig {
-            tau_max: s.tau_max,
-            tau_rate_max: s.tau_rate_max,
-            joint_lower: s.joint_lower,
-            joint_upper: s.joint_upper,
-            joint_margin: s.joint_margin,
-            joint_repulsion_stiffness: s.joint_repulsion_stiffness,
-            joint_beyond_limit_stiffness: s.joint_beyond_limit_stiffness,
-            joint_limit_damping: s.joint_limit_damping,
-            stale_after: s.stale_after,
-            max_contact_force: s.max_contact_force,
-            max_contact_torque: s.max_contact_torque,
-            workspace_min: s.workspace_min,
-            workspace_max: s.workspace_max,
-            ramp_down_time: s.ramp_down_time,
-            hold_damping: s.hold_damping,
-            joint_velocity_max: s.joint_velocity_max,
-            joint_velocity_brake_start: s.joint_velocity_brake_start,
-            velocity_brake_time: s.velocity_brake_time,
-            max_cartesian_speed: s.max_cartesian_speed,
-            max_cartesian_acceleration: s.max_cartesian_acceleration,
-        },
+        hybrid: (&c.hybrid).into(),
+        nullspace: (&c.nullspace).into(),
+        safety: (&c.safety).into(),
         period: c.period,
         blend_time: c.blend_time,
         coriolis_compensation: c.coriolis_compensation != 0,
@@ -354,15 +310,11 @@ pub fn config_from_c(c: &tsk_controller_config) -> Result<ControllerConfig, tsk_
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_config_default(model: *const tsk_model, out: *mut tsk_controller_config) -> tsk_status {
     guard(|| {
-        if model.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let m = unsafe { &(*model).inner };
-        if m.nq() != 7 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        unsafe { *out = config_to_c(&ControllerConfig::panda(m)) };
-        tsk_status::TSK_OK
+        require!(model, out);
+        let m = &try_ref!(model).inner;
+        ensure!(m.nq() == 7, TSK_ERR_SIZE_MISMATCH);
+        try_out!(out).write(config_to_c(&ControllerConfig::panda(m)));
+        Ok(())
     })
 }
 
@@ -373,18 +325,12 @@ pub unsafe extern "C" fn tsk_controller_config_default(model: *const tsk_model, 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_new(model: *const tsk_model, config: *const tsk_controller_config, out: *mut *mut tsk_controller) -> tsk_status {
     guard(|| {
-        if model.is_null() || config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let m = unsafe { &(*model).inner };
-        if m.nq() != 7 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let cfg = match config_from_c(unsafe { &*config }) {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
-        unsafe { new_controller(m, cfg, out) }
+        require!(model, config, out);
+        let m = &try_ref!(model).inner;
+        ensure!(m.nq() == 7, TSK_ERR_SIZE_MISMATCH);
+        let cfg = config_from_c(try_ref!(config))?;
+        try_out!(out).write(new_controller(m, cfg)?);
+        Ok(())
     })
 }
 
@@ -394,11 +340,9 @@ pub unsafe extern "C" fn tsk_controller_new(model: *const tsk_model, config: *co
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_config_get(controller: *const tsk_controller, out: *mut tsk_controller_config) -> tsk_status {
     guard(|| {
-        if controller.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *out = config_to_c((*controller).ctrl.config()) };
-        tsk_status::TSK_OK
+        require!(controller, out);
+        try_out!(out).write(config_to_c(try_ref!(controller).ctrl.config()));
+        Ok(())
     })
 }
 
@@ -406,20 +350,8 @@ pub unsafe extern "C" fn tsk_controller_config_get(controller: *const tsk_contro
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_set_damping_ratio(controller: *mut tsk_controller, ratio: *const f64, len: usize) -> tsk_status {
     guard(|| {
-        if controller.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let z = match unsafe { crate::finite_array::<6>(ratio, len) } {
-            Ok(z) => z,
-            Err(e) => return e,
-        };
-        match unsafe { &mut (*controller).ctrl }.set_damping_ratio(z) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => {
-                set_last_error(e.to_string());
-                tsk_status::TSK_ERR_CONFIG
-            }
-        }
+        let c = try_mut!(controller);
+        c.ctrl.set_damping_ratio(try_finite!(ratio, len)).map_err(config_fail)
     })
 }
 
@@ -428,15 +360,10 @@ pub unsafe extern "C" fn tsk_controller_set_damping_ratio(controller: *mut tsk_c
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_set_last_sent(controller: *mut tsk_controller, tau: *const f64, len: usize) -> tsk_status {
     guard(|| {
-        if controller.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let t = match unsafe { crate::finite_array::<7>(tau, len) } {
-            Ok(t) => t,
-            Err(e) => return e,
-        };
-        unsafe { (*controller).ctrl.safety_mut().set_last_sent(&Vector7::from(t)) };
-        tsk_status::TSK_OK
+        let c = try_mut!(controller);
+        let t: [f64; 7] = try_finite!(tau, len);
+        c.ctrl.safety_mut().set_last_sent(&Vector7::from(t));
+        Ok(())
     })
 }
 

@@ -1,7 +1,9 @@
 //! `tsk_dynamics`: the per-cycle dynamics workspace (FK, Jacobians, M, g, C·q̇, Λ, J̄, Nᵀ, μ).
 
 use crate::model::tsk_model;
-use crate::{f64_slice, f64_slice_mut, guard, tsk_status};
+use crate::boundary::{guard, AbiResult, Handle};
+use crate::errors::core_status;
+use crate::tsk_status;
 use nalgebra::{Dim, Dyn, Matrix, RawStorage, U7};
 use teleskill_core::dynamics::{self, DynamicsData};
 
@@ -114,16 +116,17 @@ impl Computed {
     }
 }
 
-/// Runs a computation on the workspace, recording what it leaves readable: `on_success` on
-/// success; unchanged when the arguments were rejected (the core checks sizes and finiteness of
-/// q, q̇, q̈ before writing anything, so the earlier results are intact); nothing otherwise.
-fn record(h: &mut tsk_dynamics, on_success: Computed, status: tsk_status) -> tsk_status {
-    h.computed = match status {
-        tsk_status::TSK_OK => on_success,
-        tsk_status::TSK_ERR_SIZE_MISMATCH | tsk_status::TSK_ERR_NON_FINITE => h.computed,
-        _ => Computed::Nothing,
+/// Records what a computation on the workspace leaves readable: `on_success` on success;
+/// unchanged when the arguments were rejected (the core checks sizes and finiteness of q, q̇, q̈
+/// before writing anything, so the earlier results are intact); nothing otherwise.
+fn record(h: &mut tsk_dynamics, on_success: Computed, r: teleskill_core::Result<()>) -> AbiResult {
+    let r = r.map_err(core_status);
+    h.computed = match r {
+        Ok(()) => on_success,
+        Err(tsk_status::TSK_ERR_SIZE_MISMATCH | tsk_status::TSK_ERR_NON_FINITE) => h.computed,
+        Err(_) => Computed::Nothing,
     };
-    status
+    r
 }
 
 macro_rules! with_data {
@@ -144,65 +147,36 @@ macro_rules! with_data_ref {
     };
 }
 
+impl_handle!(tsk_dynamics);
+
 /// Creates a workspace for `model`; `*out` receives it.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dynamics_new(model: *const tsk_model, out: *mut *mut tsk_dynamics) -> tsk_status {
     guard(|| {
-        if model.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let m = unsafe { &(*model).inner };
+        require!(model, out);
+        let model = try_ref!(model);
+        let m = &model.inner;
         let ws = if m.nq() == 7 {
-            match DynamicsData::<U7>::new(m) {
-                Ok(d) => Workspace::Seven(Box::new(d)),
-                Err(e) => return tsk_status::from(&e),
-            }
+            Workspace::Seven(Box::new(DynamicsData::<U7>::new(m).map_err(core_status)?))
         } else {
-            match DynamicsData::<Dyn>::new(m) {
-                Ok(d) => Workspace::General(Box::new(d)),
-                Err(e) => return tsk_status::from(&e),
-            }
+            Workspace::General(Box::new(DynamicsData::<Dyn>::new(m).map_err(core_status)?))
         };
-        let handle = tsk_dynamics { ws, nq: m.nq(), model_id: unsafe { (*model).id }, computed: Computed::Nothing };
-        unsafe { *out = crate::into_handle(handle) };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_dynamics { ws, nq: m.nq(), model_id: model.id, computed: Computed::Nothing }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a workspace. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dynamics_free(dynamics: *mut tsk_dynamics) {
-    unsafe { crate::free_handle(dynamics) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_dynamics_new).
+    unsafe { tsk_dynamics::free(dynamics) }
 }
 
-unsafe fn handles<'a>(dynamics: *mut tsk_dynamics, model: *const tsk_model) -> Result<(&'a mut tsk_dynamics, &'a teleskill_core::RobotModel), tsk_status> {
-    if dynamics.is_null() || model.is_null() {
-        return Err(tsk_status::TSK_ERR_NULL_POINTER);
-    }
-    let (h, m) = unsafe { (&mut *dynamics, &*model) };
-    if h.model_id != m.id {
-        return Err(tsk_status::TSK_ERR_WRONG_MODEL);
-    }
+/// The workspace and its model's core, refusing a model the workspace was not made for.
+fn same_model<'a, H: std::borrow::Borrow<tsk_dynamics>>(h: H, m: &'a tsk_model) -> AbiResult<(H, &'a teleskill_core::RobotModel)> {
+    ensure!(h.borrow().model_id == m.id, TSK_ERR_WRONG_MODEL);
     Ok((h, &m.inner))
-}
-
-/// Shared-access variant of [`handles`] for the read-only calls.
-unsafe fn handles_ref<'a>(dynamics: *const tsk_dynamics, model: *const tsk_model) -> Result<(&'a tsk_dynamics, &'a teleskill_core::RobotModel), tsk_status> {
-    if dynamics.is_null() || model.is_null() {
-        return Err(tsk_status::TSK_ERR_NULL_POINTER);
-    }
-    let (h, m) = unsafe { (&*dynamics, &*model) };
-    if h.model_id != m.id {
-        return Err(tsk_status::TSK_ERR_WRONG_MODEL);
-    }
-    Ok((h, &m.inner))
-}
-
-fn status_of(r: teleskill_core::Result<()>) -> tsk_status {
-    match r {
-        Ok(()) => tsk_status::TSK_OK,
-        Err(e) => tsk_status::from(&e),
-    }
 }
 
 /// The whole per-cycle computation from (q, q̇), each `nq` doubles: FK, J, J̇q̇, M, g, C·q̇,
@@ -217,16 +191,11 @@ pub unsafe extern "C" fn tsk_dynamics_pipeline(
     ndq: usize,
 ) -> tsk_status {
     guard(|| {
-        let (h, m) = match unsafe { handles(dynamics, model) } {
-            Ok(x) => x,
-            Err(s) => return s,
-        };
-        let (q, dq) = match unsafe { (f64_slice(q, nq), f64_slice(dq, ndq)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        let s = with_data!(h, d => status_of(dynamics::pipeline(m, d, q, dq)));
-        record(h, Computed::Pipeline, s)
+        require!(dynamics, model);
+        let (h, m) = same_model(try_mut!(dynamics), try_ref!(model))?;
+        let (q, dq) = (try_slice!(q, nq), try_slice!(dq, ndq));
+        let r = with_data!(h, d => dynamics::pipeline(m, d, q, dq));
+        record(h, Computed::Pipeline, r)
     })
 }
 
@@ -234,16 +203,11 @@ pub unsafe extern "C" fn tsk_dynamics_pipeline(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dynamics_forward_kinematics(dynamics: *mut tsk_dynamics, model: *const tsk_model, q: *const f64, nq: usize) -> tsk_status {
     guard(|| {
-        let (h, m) = match unsafe { handles(dynamics, model) } {
-            Ok(x) => x,
-            Err(s) => return s,
-        };
-        let q = match unsafe { f64_slice(q, nq) } {
-            Ok(q) => q,
-            Err(e) => return e,
-        };
-        let s = with_data!(h, d => status_of(dynamics::forward_kinematics(m, d, q).map(|_| ())));
-        record(h, Computed::Kinematics, s)
+        require!(dynamics, model);
+        let (h, m) = same_model(try_mut!(dynamics), try_ref!(model))?;
+        let q = try_slice!(q, nq);
+        let r = with_data!(h, d => dynamics::forward_kinematics(m, d, q).map(|_| ()));
+        record(h, Computed::Kinematics, r)
     })
 }
 
@@ -258,16 +222,11 @@ pub unsafe extern "C" fn tsk_dynamics_inverse_dynamics(
     nq: usize,
 ) -> tsk_status {
     guard(|| {
-        let (h, m) = match unsafe { handles(dynamics, model) } {
-            Ok(x) => x,
-            Err(s) => return s,
-        };
-        let (q, dq, ddq) = match unsafe { (f64_slice(q, nq), f64_slice(dq, nq), f64_slice(ddq, nq)) } {
-            (Ok(a), Ok(b), Ok(c)) => (a, b, c),
-            (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => return e,
-        };
-        let s = with_data!(h, d => status_of(dynamics::inverse_dynamics(m, d, q, dq, ddq)));
-        record(h, Computed::KinematicsAndTau, s)
+        require!(dynamics, model);
+        let (h, m) = same_model(try_mut!(dynamics), try_ref!(model))?;
+        let (q, dq, ddq) = (try_slice!(q, nq), try_slice!(dq, nq), try_slice!(ddq, nq));
+        let r = with_data!(h, d => dynamics::inverse_dynamics(m, d, q, dq, ddq));
+        record(h, Computed::KinematicsAndTau, r)
     })
 }
 
@@ -304,20 +263,24 @@ fn shape(q: tsk_quantity, nq: usize) -> (usize, usize) {
     }
 }
 
+fn layout_from(layout: i32) -> AbiResult<tsk_layout> {
+    match layout {
+        0 => Ok(tsk_layout::TSK_ROW_MAJOR),
+        1 => Ok(tsk_layout::TSK_COLUMN_MAJOR),
+        _ => Err(tsk_status::TSK_ERR_INVALID_PARAMETER),
+    }
+}
+
 /// Rows and columns of `quantity` (a `tsk_quantity` value) for this workspace; vectors have 1 column.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dynamics_quantity_shape(dynamics: *const tsk_dynamics, quantity: i32, rows: *mut usize, cols: *mut usize) -> tsk_status {
     guard(|| {
-        if dynamics.is_null() || rows.is_null() || cols.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let Some(q) = quantity_from(quantity) else { return tsk_status::TSK_ERR_INVALID_PARAMETER };
-        let (r, c) = shape(q, unsafe { (*dynamics).nq });
-        unsafe {
-            *rows = r;
-            *cols = c;
-        }
-        tsk_status::TSK_OK
+        require!(dynamics, rows, cols);
+        let q = quantity_from(quantity).ok_or(tsk_status::TSK_ERR_INVALID_PARAMETER)?;
+        let (r, c) = shape(q, try_ref!(dynamics).nq);
+        try_out!(rows).write(r);
+        try_out!(cols).write(c);
+        Ok(())
     })
 }
 
@@ -361,27 +324,14 @@ fn copy_out_rotated<C: Dim, S: RawStorage<f64, nalgebra::U6, C>>(j: &Matrix<f64,
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dynamics_get(dynamics: *const tsk_dynamics, quantity: i32, layout: i32, out: *mut f64, len: usize) -> tsk_status {
     guard(|| {
-        if dynamics.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let Some(q) = quantity_from(quantity) else { return tsk_status::TSK_ERR_INVALID_PARAMETER };
-        let layout = match layout {
-            0 => tsk_layout::TSK_ROW_MAJOR,
-            1 => tsk_layout::TSK_COLUMN_MAJOR,
-            _ => return tsk_status::TSK_ERR_INVALID_PARAMETER,
-        };
-        let h = unsafe { &*dynamics };
+        require!(dynamics, out);
+        let q = quantity_from(quantity).ok_or(tsk_status::TSK_ERR_INVALID_PARAMETER)?;
+        let layout = layout_from(layout)?;
+        let h = try_ref!(dynamics);
         let (r, c) = shape(q, h.nq);
-        if len != r * c {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        if !h.computed.has(q) {
-            return tsk_status::TSK_ERR_NOT_COMPUTED;
-        }
-        let out = match unsafe { f64_slice_mut(out, len) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
+        ensure!(len == r * c, TSK_ERR_SIZE_MISMATCH);
+        ensure!(h.computed.has(q), TSK_ERR_NOT_COMPUTED);
+        let out = try_slice_mut!(out, len);
         use tsk_quantity::*;
         with_data_ref!(h, d => match q {
             TSK_MASS_MATRIX => copy_out(&d.mass_matrix, layout, out),
@@ -398,7 +348,7 @@ pub unsafe extern "C" fn tsk_dynamics_get(dynamics: *const tsk_dynamics, quantit
             TSK_O_T_TIP => copy_out(&d.o_t_tip.to_homogeneous(), layout, out),
             TSK_TAU => copy_out(&d.tau, layout, out),
         });
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -414,49 +364,32 @@ pub unsafe extern "C" fn tsk_dynamics_frame_pose(
     len: usize,
 ) -> tsk_status {
     guard(|| {
-        let (h, m) = match unsafe { handles_ref(dynamics, model) } {
-            Ok(x) => x,
-            Err(s) => return s,
-        };
-        let layout = match layout {
-            0 => tsk_layout::TSK_ROW_MAJOR,
-            1 => tsk_layout::TSK_COLUMN_MAJOR,
-            _ => return tsk_status::TSK_ERR_INVALID_PARAMETER,
-        };
-        if len != 16 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let out = match unsafe { f64_slice_mut(out, len) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
-        if h.computed == Computed::Nothing {
-            return tsk_status::TSK_ERR_NOT_COMPUTED;
-        }
-        let pose = with_data_ref!(h, d => dynamics::frame_pose(m, d, frame));
-        match pose {
-            Ok(p) => {
-                copy_out(&p.to_homogeneous(), layout, out);
-                tsk_status::TSK_OK
-            }
-            Err(e) => tsk_status::from(&e),
-        }
+        require!(dynamics, model);
+        let (h, m) = same_model(try_ref!(dynamics), try_ref!(model))?;
+        let layout = layout_from(layout)?;
+        ensure!(len == 16, TSK_ERR_SIZE_MISMATCH);
+        let out = try_slice_mut!(out, len);
+        ensure!(h.computed != Computed::Nothing, TSK_ERR_NOT_COMPUTED);
+        let pose = with_data_ref!(h, d => dynamics::frame_pose(m, d, frame)).map_err(core_status)?;
+        copy_out(&pose.to_homogeneous(), layout, out);
+        Ok(())
     })
+}
+
+/// The workspace after a pipeline call (TSK_ERR_NOT_COMPUTED otherwise).
+fn after_pipeline(h: &tsk_dynamics) -> AbiResult<&tsk_dynamics> {
+    ensure!(h.computed == Computed::Pipeline, TSK_ERR_NOT_COMPUTED);
+    Ok(h)
 }
 
 /// Conditioning of the last task-space inversion.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dynamics_conditioning(dynamics: *const tsk_dynamics, out: *mut tsk_task_conditioning) -> tsk_status {
     guard(|| {
-        if dynamics.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if unsafe { (*dynamics).computed } != Computed::Pipeline {
-            return tsk_status::TSK_ERR_NOT_COMPUTED;
-        }
-        let c = with_data_ref!(unsafe { &*dynamics }, d => d.conditioning);
-        unsafe { *out = tsk_task_conditioning { min_eigenvalue_estimate: c.min_eigenvalue_estimate, damping: c.damping, damped: c.damped } };
-        tsk_status::TSK_OK
+        require!(dynamics, out);
+        let c = with_data_ref!(after_pipeline(try_ref!(dynamics))?, d => d.conditioning);
+        try_out!(out).write(tsk_task_conditioning { min_eigenvalue_estimate: c.min_eigenvalue_estimate, damping: c.damping, damped: c.damped });
+        Ok(())
     })
 }
 
@@ -464,20 +397,13 @@ pub unsafe extern "C" fn tsk_dynamics_conditioning(dynamics: *const tsk_dynamics
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dynamics_singularity_metrics(dynamics: *const tsk_dynamics, out: *mut tsk_singularity_metrics) -> tsk_status {
     guard(|| {
-        if dynamics.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if unsafe { (*dynamics).computed } != Computed::Pipeline {
-            return tsk_status::TSK_ERR_NOT_COMPUTED;
-        }
-        let s = with_data_ref!(unsafe { &*dynamics }, d => dynamics::singularity_metrics(&**d));
-        unsafe {
-            *out = tsk_singularity_metrics {
-                sigma_min_jacobian: s.sigma_min_jacobian,
-                manipulability: s.manipulability,
-                condition_task_inverse: s.condition_task_inverse,
-            }
-        };
-        tsk_status::TSK_OK
+        require!(dynamics, out);
+        let s = with_data_ref!(after_pipeline(try_ref!(dynamics))?, d => dynamics::singularity_metrics(&**d));
+        try_out!(out).write(tsk_singularity_metrics {
+            sigma_min_jacobian: s.sigma_min_jacobian,
+            manipulability: s.manipulability,
+            condition_task_inverse: s.condition_task_inverse,
+        });
+        Ok(())
     })
 }

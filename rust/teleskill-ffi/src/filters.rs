@@ -5,26 +5,13 @@
 //! configuration, wrench pipeline, tool identification) and `filters_metrics.rs` (study and
 //! perception metrics).
 
-use crate::{f64_slice, f64_slice_mut, guard, set_last_error, tsk_status};
+use crate::boundary::{guard, Handle};
+use crate::errors::filter_error;
+use crate::tsk_status;
 use nalgebra::{SMatrix, SVector};
 use teleskill_filters::kalman::{ft_constant_model, Gate, KalmanFilter, KalmanState};
 use teleskill_filters::lowpass::FrankaLowPass;
 use teleskill_filters::perception::Homography;
-
-/// Maps a filters-crate error to its status and keeps the message for tsk_last_error_message
-/// (construction and offline calls only: the per-sample paths never get here).
-pub(crate) fn filter_error(e: teleskill_filters::Error) -> tsk_status {
-    use teleskill_filters::Error as E;
-    let status = match &e {
-        E::NonFinite { .. } => tsk_status::TSK_ERR_NON_FINITE,
-        E::SizeMismatch { .. } => tsk_status::TSK_ERR_SIZE_MISMATCH,
-        E::Degenerate { .. } | E::TooFew { .. } => tsk_status::TSK_ERR_DEGENERATE,
-        E::NotPositiveDefinite { .. } => tsk_status::TSK_ERR_NOT_POSITIVE_DEFINITE,
-        _ => tsk_status::TSK_ERR_FILTER_CONFIG,
-    };
-    set_last_error(e.to_string());
-    status
-}
 
 /// The two F/T state models behind one handle (which is boxed, so the variants' size
 /// difference costs nothing).
@@ -51,39 +38,25 @@ pub struct tsk_ft_filter {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ft_filter_new(dt: f64, q: *const f64, r: *const f64, p0: f64, gate: f64, out: *mut *mut tsk_ft_filter) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let (q, r) = match unsafe { (f64_slice(q, 6), f64_slice(r, 6)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        if !(p0.is_finite() && p0 > 0.0 && gate.is_finite()) {
-            return tsk_status::TSK_ERR_FILTER_CONFIG;
-        }
-        let (mut qa, mut ra) = ([0.0; 6], [0.0; 6]);
-        qa.copy_from_slice(q);
-        ra.copy_from_slice(r);
-        let model = match ft_constant_model(dt, &qa, &ra) {
-            Ok(m) => m,
-            Err(e) => return filter_error(e),
-        };
+        let out = try_out!(out);
+        let (qa, ra) = (try_array!(q), try_array!(r));
+        ensure!(p0.is_finite() && p0 > 0.0 && gate.is_finite(), TSK_ERR_FILTER_CONFIG);
+        let model = ft_constant_model(dt, &qa, &ra).map_err(filter_error)?;
         let initial = KalmanState { x: SVector::<f64, 6>::zeros(), p: SMatrix::<f64, 6, 6>::identity() * p0 };
         let gate = if gate > 0.0 { Gate::Mahalanobis(gate) } else { Gate::Off };
-        match KalmanFilter::new(model, initial, gate) {
-            Ok(f) => {
-                unsafe { *out = crate::into_handle(tsk_ft_filter { inner: FtKalman::Constant(f) }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        let f = KalmanFilter::new(model, initial, gate).map_err(filter_error)?;
+        out.write(tsk_ft_filter { inner: FtKalman::Constant(f) }.into_raw());
+        Ok(())
     })
 }
+
+impl_handle!(tsk_ft_filter, tsk_lowpass6, tsk_emg);
 
 /// Releases the filter. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ft_filter_free(filter: *mut tsk_ft_filter) {
-    unsafe { crate::free_handle(filter) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_ft_filter_new*).
+    unsafe { tsk_ft_filter::free(filter) }
 }
 
 /// One sample `z` (6 doubles): predict, then update. `estimate` (6 doubles) receives the
@@ -92,37 +65,19 @@ pub unsafe extern "C" fn tsk_ft_filter_free(filter: *mut tsk_ft_filter) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ft_filter_step(filter: *mut tsk_ft_filter, z: *const f64, estimate: *mut f64, sample_status: *mut i32) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if estimate.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // Copied before `estimate` is borrowed, so the two may alias.
-        let z = match unsafe { f64_slice(z, 6) } {
-            Ok(z) => SVector::<f64, 6>::from_column_slice(z),
-            Err(e) => return e,
+        let f = try_mut!(filter);
+        let est = try_out!(estimate as *mut [f64; 6]);
+        // Copied before `estimate` is written, so the two may alias.
+        let z = SVector::<f64, 6>::from(try_array!(z; 6));
+        let (s, x) = match &mut f.inner {
+            FtKalman::Constant(f) => (f.step(&z), f.state().x),
+            FtKalman::ConstantRate(f) => (f.step(&z), f.state().x.fixed_rows::<6>(0).into_owned()),
         };
-        let est = match unsafe { f64_slice_mut(estimate, 6) } {
-            Ok(e) => e,
-            Err(e) => return e,
-        };
-        let s = match unsafe { &mut (*filter).inner } {
-            FtKalman::Constant(f) => {
-                let s = f.step(&z);
-                est.copy_from_slice(f.state().x.as_slice());
-                s
-            }
-            FtKalman::ConstantRate(f) => {
-                let s = f.step(&z);
-                est.copy_from_slice(&f.state().x.as_slice()[..6]);
-                s
-            }
-        };
-        if !sample_status.is_null() {
-            unsafe { *sample_status = s as i32 };
+        est.write(x.into());
+        if let Some(st) = opt_out!(sample_status) {
+            st.write(s as i32);
         }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -137,23 +92,18 @@ pub struct tsk_lowpass6 {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lowpass6_new(sample_time: f64, cutoff_hz: f64, out: *mut *mut tsk_lowpass6) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        match FrankaLowPass::<6>::new(sample_time, cutoff_hz) {
-            Ok(f) => {
-                unsafe { *out = crate::into_handle(tsk_lowpass6 { inner: f }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        let out = try_out!(out);
+        let f = FrankaLowPass::<6>::new(sample_time, cutoff_hz).map_err(filter_error)?;
+        out.write(tsk_lowpass6 { inner: f }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases the filter. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lowpass6_free(filter: *mut tsk_lowpass6) {
-    unsafe { crate::free_handle(filter) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_lowpass6_new).
+    unsafe { tsk_lowpass6::free(filter) }
 }
 
 /// Filters one 6-channel sample into `y`. A non-finite sample is rejected with
@@ -161,29 +111,12 @@ pub unsafe extern "C" fn tsk_lowpass6_free(filter: *mut tsk_lowpass6) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lowpass6_step(filter: *mut tsk_lowpass6, x: *const f64, y: *mut f64) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if y.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let mut xa = [0.0; 6];
-        match unsafe { f64_slice(x, 6) } {
-            Ok(x) => xa.copy_from_slice(x),
-            Err(e) => return e,
-        }
-        let f = unsafe { &mut (*filter).inner };
-        match f.step(&xa) {
-            teleskill_filters::Status::Updated => {
-                // `x` is no longer borrowed: `y` may be the same buffer.
-                match unsafe { f64_slice_mut(y, 6) } {
-                    Ok(y) => y.copy_from_slice(f.output()),
-                    Err(e) => return e,
-                }
-                tsk_status::TSK_OK
-            }
-            _ => tsk_status::TSK_ERR_NON_FINITE,
-        }
+        let f = &mut try_mut!(filter).inner;
+        let y = try_out!(y as *mut [f64; 6]);
+        // `x` is copied: `y` may be the same buffer.
+        ensure!(f.step(&try_array!(x)) == teleskill_filters::Status::Updated, TSK_ERR_NON_FINITE);
+        y.write(*f.output());
+        Ok(())
     })
 }
 
@@ -193,26 +126,16 @@ pub unsafe extern "C" fn tsk_lowpass6_step(filter: *mut tsk_lowpass6, x: *const 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_homography_from_points(src: *const f64, dst: *const f64, h: *mut f64) -> tsk_status {
     guard(|| {
-        let pts = |v: &[f64]| [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
-        let (s, d) = match unsafe { (f64_slice(src, 8), f64_slice(dst, 8)) } {
-            (Ok(a), Ok(b)) => (pts(a), pts(b)),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        let h = match unsafe { f64_slice_mut(h, 9) } {
-            Ok(h) => h,
-            Err(e) => return e,
-        };
-        match Homography::from_points(&s, &d) {
-            Ok(hm) => {
-                for r in 0..3 {
-                    for c in 0..3 {
-                        h[r * 3 + c] = hm.matrix[(r, c)];
-                    }
-                }
-                tsk_status::TSK_OK
+        let (s, d) = (try_points!(src, 4), try_points!(dst, 4));
+        let (s, d) = ([s[0], s[1], s[2], s[3]], [d[0], d[1], d[2], d[3]]);
+        let h = try_slice_mut!(h, 9);
+        let hm = Homography::from_points(&s, &d).map_err(filter_error)?;
+        for r in 0..3 {
+            for c in 0..3 {
+                h[r * 3 + c] = hm.matrix[(r, c)];
             }
-            Err(e) => filter_error(e),
         }
+        Ok(())
     })
 }
 
@@ -247,39 +170,23 @@ pub struct tsk_shape_metrics {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_shape_metrics_of_contour(xy: *const f64, n_points: usize, centre: *const f64, radius: f64, out: *mut tsk_shape_metrics) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let (contour, c) = match unsafe { (crate::filters_metrics::points(xy, n_points), f64_slice(centre, 2)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        if !radius.is_finite() || !c.iter().chain(contour.iter().flatten()).all(|v| v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        let props = match teleskill_filters::perception::contour_properties(contour) {
-            Ok(p) => p,
-            Err(e) => return filter_error(e),
-        };
-        match teleskill_filters::perception::shape_metrics(contour, [c[0], c[1]], radius) {
-            Ok(m) => {
-                unsafe {
-                    *out = tsk_shape_metrics {
-                        x_error: m.x_error,
-                        y_error: m.y_error,
-                        x_over_y: m.x_over_y,
-                        area_ratio: m.area_ratio,
-                        centre_offset: m.centre_offset,
-                        x_extent: m.x_extent,
-                        y_extent: m.y_extent,
-                        area: m.area,
-                        centroid: props.centroid,
-                    }
-                };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        let out = try_out!(out);
+        let (contour, c): (_, [f64; 2]) = (try_points!(xy, n_points), try_array!(centre));
+        ensure!(radius.is_finite() && c.iter().chain(contour.iter().flatten()).all(|v| v.is_finite()), TSK_ERR_NON_FINITE);
+        let props = teleskill_filters::perception::contour_properties(contour).map_err(filter_error)?;
+        let m = teleskill_filters::perception::shape_metrics(contour, c, radius).map_err(filter_error)?;
+        out.write(tsk_shape_metrics {
+            x_error: m.x_error,
+            y_error: m.y_error,
+            x_over_y: m.x_over_y,
+            area_ratio: m.area_ratio,
+            centre_offset: m.centre_offset,
+            x_extent: m.x_extent,
+            y_extent: m.y_extent,
+            area: m.area,
+            centroid: props.centroid,
+        });
+        Ok(())
     })
 }
 
@@ -340,10 +247,8 @@ pub struct tsk_emg {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_emg_new(config: *const tsk_emg_config, out: *mut *mut tsk_emg) -> tsk_status {
     guard(|| {
-        if config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let c = unsafe { &*config };
+        require!(config, out);
+        let c = try_ref!(config);
         let cfg = teleskill_filters::emg::EmgConfig {
             sample_time: c.sample_time,
             envelope_cutoff_hz: c.envelope_cutoff_hz,
@@ -356,20 +261,17 @@ pub unsafe extern "C" fn tsk_emg_new(config: *const tsk_emg_config, out: *mut *m
             min_scale: c.min_scale,
             max_scale: c.max_scale,
         };
-        match teleskill_filters::emg::EmgProcessor::new(cfg) {
-            Ok(p) => {
-                unsafe { *out = crate::into_handle(tsk_emg { inner: p }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        let p = teleskill_filters::emg::EmgProcessor::new(cfg).map_err(filter_error)?;
+        try_out!(out).write(tsk_emg { inner: p }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases the processor. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_emg_free(emg: *mut tsk_emg) {
-    unsafe { crate::free_handle(emg) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_emg_new).
+    unsafe { tsk_emg::free(emg) }
 }
 
 /// Processes one raw sample (8 doubles). A non-finite sample is rejected with
@@ -377,32 +279,19 @@ pub unsafe extern "C" fn tsk_emg_free(emg: *mut tsk_emg) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_emg_step(emg: *mut tsk_emg, raw: *const f64, out: *mut tsk_emg_output) -> tsk_status {
     guard(|| {
-        if emg.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let r = match unsafe { f64_slice(raw, 8) } {
-            Ok(r) => r,
-            Err(e) => return e,
-        };
-        let mut x = [0.0; 8];
-        x.copy_from_slice(r);
-        let p = unsafe { &mut (*emg).inner };
-        match p.step(&x) {
-            teleskill_filters::Status::Updated => {
-                let o = p.output();
-                unsafe {
-                    *out = tsk_emg_output {
-                        envelope: o.envelope,
-                        normalised: o.normalised,
-                        agonist: o.agonist,
-                        antagonist: o.antagonist,
-                        cocontraction: o.cocontraction,
-                        stiffness_scale: o.stiffness_scale,
-                    }
-                };
-                tsk_status::TSK_OK
-            }
-            _ => tsk_status::TSK_ERR_NON_FINITE,
-        }
+        require!(emg, out);
+        let x = try_array!(raw);
+        let p = &mut try_mut!(emg).inner;
+        ensure!(p.step(&x) == teleskill_filters::Status::Updated, TSK_ERR_NON_FINITE);
+        let o = p.output();
+        try_out!(out).write(tsk_emg_output {
+            envelope: o.envelope,
+            normalised: o.normalised,
+            agonist: o.agonist,
+            antagonist: o.antagonist,
+            cocontraction: o.cocontraction,
+            stiffness_scale: o.stiffness_scale,
+        });
+        Ok(())
     })
 }

@@ -10,8 +10,9 @@
 //! result handle with per-row string accessors — a file tool, served by `teleskill metrics tlx`;
 //! C and Python callers compose the same numbers from `tsk_tlx_*` and `tsk_force_statistics_of`.
 
-use crate::filters::filter_error;
-use crate::{f64_slice, guard, set_last_error, tsk_status};
+use crate::boundary::guard;
+use crate::errors::{filter_error, metric_error};
+use crate::tsk_status;
 use teleskill_filters::metrics::{force_statistics, raw_tlx, weighted_tlx};
 use teleskill_filters::perception::{
     contour_properties, mask_properties, thickness_statistics, ultrasound_centre_deviation, Homography, RegionProperties, TableMapping,
@@ -24,38 +25,6 @@ pub const TSK_THESIS_RECTIFIED_PX: f64 = 500.0;
 /// … of a 12.5 cm square between the four markers [m].
 pub const TSK_THESIS_TABLE_SQUARE_M: f64 = 0.125;
 
-/// Borrows `n_points` points stored as 2·n_points doubles (x0, y0, x1, y1, …) as `[x, y]` pairs,
-/// without copying. NULL is allowed only for zero points.
-pub(crate) unsafe fn points<'a>(xy: *const f64, n_points: usize) -> Result<&'a [[f64; 2]], tsk_status> {
-    let len = n_points.checked_mul(2).ok_or(tsk_status::TSK_ERR_SIZE_MISMATCH)?;
-    let flat = unsafe { f64_slice(xy, len) }?;
-    // SAFETY: `[f64; 2]` has the size and alignment of two consecutive f64.
-    Ok(unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const [f64; 2], n_points) })
-}
-
-/// Statistics errors: a value out of range is an invalid argument, too few samples a size error.
-fn metric_error(e: teleskill_filters::Error) -> tsk_status {
-    use teleskill_filters::Error as E;
-    match &e {
-        E::OutOfRange { .. } => {
-            set_last_error(e.to_string());
-            tsk_status::TSK_ERR_INVALID_PARAMETER
-        }
-        E::TooFew { .. } => {
-            set_last_error(e.to_string());
-            tsk_status::TSK_ERR_SIZE_MISMATCH
-        }
-        _ => filter_error(e),
-    }
-}
-
-unsafe fn six(p: *const f64) -> Result<[f64; 6], tsk_status> {
-    let s = unsafe { f64_slice(p, 6) }?;
-    let mut a = [0.0; 6];
-    a.copy_from_slice(s);
-    Ok(a)
-}
-
 /// Raw TLX (RTLX, Hart 2006): the mean of the six ratings MD, PD, TD, PE, EF, FR (`ratings`, 6
 /// doubles, each in [0, scale_max]; the thesis uses TSK_THESIS_TLX_SCALE_MAX = 21), on the rating
 /// scale. A rating out of range or `scale_max` ≤ 0 gives TSK_ERR_INVALID_PARAMETER, NaN
@@ -64,20 +33,9 @@ unsafe fn six(p: *const f64) -> Result<[f64; 6], tsk_status> {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_tlx_raw(ratings: *const f64, scale_max: f64, out: *mut f64) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let r = match unsafe { six(ratings) } {
-            Ok(r) => r,
-            Err(e) => return e,
-        };
-        match raw_tlx(&r, scale_max) {
-            Ok(v) => {
-                unsafe { *out = v };
-                tsk_status::TSK_OK
-            }
-            Err(e) => metric_error(e),
-        }
+        let out = try_out!(out);
+        out.write(raw_tlx(&try_array!(ratings), scale_max).map_err(metric_error)?);
+        Ok(())
     })
 }
 
@@ -88,23 +46,10 @@ pub unsafe extern "C" fn tsk_tlx_raw(ratings: *const f64, scale_max: f64, out: *
 #[no_mangle]
 pub unsafe extern "C" fn tsk_tlx_weighted(ratings: *const f64, weights: *const f64, scale_max: f64, out: *mut f64) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let (r, w) = match unsafe { (six(ratings), six(weights)) } {
-            (Ok(r), Ok(w)) => (r, w),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        if w.iter().any(|v| !v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        match weighted_tlx(&r, &w, scale_max) {
-            Ok(v) => {
-                unsafe { *out = v };
-                tsk_status::TSK_OK
-            }
-            Err(e) => metric_error(e),
-        }
+        let out = try_out!(out);
+        let (r, w) = (try_array!(ratings), try_finite!(weights));
+        out.write(weighted_tlx(&r, &w, scale_max).map_err(metric_error)?);
+        Ok(())
     })
 }
 
@@ -129,24 +74,13 @@ pub struct tsk_force_statistics {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_force_statistics_of(samples: *const f64, n: usize, desired: *const f64, out: *mut tsk_force_statistics) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let s = match unsafe { f64_slice(samples, n) } {
-            Ok(s) => s,
-            Err(e) => return e,
-        };
-        let d = if desired.is_null() { None } else { Some(unsafe { *desired }) };
-        if d.is_some_and(|d| !d.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        match force_statistics(s, d) {
-            Ok(f) => {
-                unsafe { *out = tsk_force_statistics { mean: f.mean, variance: f.variance, mean_abs_error: f.mean_abs_error, samples: f.samples } };
-                tsk_status::TSK_OK
-            }
-            Err(e) => metric_error(e),
-        }
+        let out = try_out!(out);
+        let s = try_slice!(samples, n);
+        let d = if desired.is_null() { None } else { Some(*try_ref!(desired)) };
+        ensure!(!d.is_some_and(|d| !d.is_finite()), TSK_ERR_NON_FINITE);
+        let f = force_statistics(s, d).map_err(metric_error)?;
+        out.write(tsk_force_statistics { mean: f.mean, variance: f.variance, mean_abs_error: f.mean_abs_error, samples: f.samples });
+        Ok(())
     })
 }
 
@@ -213,20 +147,9 @@ fn region_out(p: &RegionProperties) -> tsk_region_properties {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_contour_properties(xy: *const f64, n_points: usize, out: *mut tsk_region_properties) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let pts = match unsafe { points(xy, n_points) } {
-            Ok(p) => p,
-            Err(e) => return e,
-        };
-        match contour_properties(pts) {
-            Ok(p) => {
-                unsafe { *out = region_out(&p) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        let out = try_out!(out);
+        out.write(region_out(&contour_properties(try_points!(xy, n_points)).map_err(filter_error)?));
+        Ok(())
     })
 }
 
@@ -237,22 +160,11 @@ pub unsafe extern "C" fn tsk_contour_properties(xy: *const f64, n_points: usize,
 #[no_mangle]
 pub unsafe extern "C" fn tsk_mask_properties(mask: *const u8, width: usize, height: usize, out: *mut tsk_region_properties) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let Some(len) = width.checked_mul(height) else { return tsk_status::TSK_ERR_SIZE_MISMATCH };
-        // SAFETY: the caller guarantees width·height readable bytes.
-        let m: &[u8] = match unsafe { crate::caller_slice(mask, len) } {
-            Ok(m) => m,
-            Err(e) => return e,
-        };
-        match mask_properties(m, width, height) {
-            Ok(p) => {
-                unsafe { *out = region_out(&p) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        let out = try_out!(out);
+        let len = width.checked_mul(height).ok_or(tsk_status::TSK_ERR_SIZE_MISMATCH)?;
+        let m: &[u8] = try_slice!(mask, len);
+        out.write(region_out(&mask_properties(m, width, height).map_err(filter_error)?));
+        Ok(())
     })
 }
 
@@ -276,26 +188,17 @@ pub struct tsk_table_mapping {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_table_mapping_new(markers_px: *const f64, rectified_px: f64, square_side_m: f64, out: *mut tsk_table_mapping) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let m = match unsafe { points(markers_px, 4) } {
-            Ok(m) => [m[0], m[1], m[2], m[3]],
-            Err(e) => return e,
-        };
-        match TableMapping::new(&m, rectified_px, square_side_m) {
-            Ok(t) => {
-                let mut h = [0.0; 9];
-                for r in 0..3 {
-                    for c in 0..3 {
-                        h[r * 3 + c] = t.image_to_rectified.matrix[(r, c)];
-                    }
-                }
-                unsafe { *out = tsk_table_mapping { image_to_rectified: h, metres_per_px: t.metres_per_px } };
-                tsk_status::TSK_OK
+        let out = try_out!(out);
+        let m = try_points!(markers_px, 4);
+        let t = TableMapping::new(&[m[0], m[1], m[2], m[3]], rectified_px, square_side_m).map_err(filter_error)?;
+        let mut h = [0.0; 9];
+        for r in 0..3 {
+            for c in 0..3 {
+                h[r * 3 + c] = t.image_to_rectified.matrix[(r, c)];
             }
-            Err(e) => filter_error(e),
         }
+        out.write(tsk_table_mapping { image_to_rectified: h, metres_per_px: t.metres_per_px });
+        Ok(())
     })
 }
 
@@ -313,37 +216,25 @@ pub unsafe extern "C" fn tsk_table_mapping_apply(
     table_xy: *mut f64,
 ) -> tsk_status {
     guard(|| {
-        if mapping.is_null() || (n_points > 0 && table_xy.is_null()) {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let t = unsafe { *mapping };
-        if t.image_to_rectified.iter().chain(std::iter::once(&t.metres_per_px)).any(|v| !v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        if t.metres_per_px <= 0.0 {
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
-        }
+        require!(mapping);
+        ensure!(n_points == 0 || !table_xy.is_null(), TSK_ERR_NULL_POINTER);
+        let t = *try_ref!(mapping);
+        ensure!(t.image_to_rectified.iter().chain(std::iter::once(&t.metres_per_px)).all(|v| v.is_finite()), TSK_ERR_NON_FINITE);
+        ensure!(t.metres_per_px > 0.0, TSK_ERR_INVALID_PARAMETER);
         let h = &t.image_to_rectified;
         let map = TableMapping {
             image_to_rectified: Homography { matrix: nalgebra::Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]) },
             metres_per_px: t.metres_per_px,
         };
         // First pass: every pixel must map, so a failure writes nothing.
-        match unsafe { points(pixels, n_points) } {
-            Ok(px) => {
-                if px.iter().flatten().any(|v| !v.is_finite()) {
-                    return tsk_status::TSK_ERR_NON_FINITE;
-                }
-                if px.iter().any(|&p| map.table(p).is_none()) {
-                    return tsk_status::TSK_ERR_DEGENERATE;
-                }
-            }
-            Err(e) => return e,
-        }
+        let px = try_points!(pixels, n_points);
+        ensure!(px.iter().flatten().all(|v| v.is_finite()), TSK_ERR_NON_FINITE);
+        ensure!(px.iter().all(|&p| map.table(p).is_some()), TSK_ERR_DEGENERATE);
         // Second pass through raw pointers: each point is read before it is overwritten, so
         // `table_xy` may alias `pixels`.
         for i in 0..n_points {
-            // SAFETY: 2·n_points readable (pixels) and writable (table_xy) doubles, checked above.
+            // SAFETY: 2·n_points readable (pixels) and writable (table_xy) doubles, checked
+            // above; `px` is not used after this point, so no reference aliases the writes.
             unsafe {
                 let p = [*pixels.add(2 * i), *pixels.add(2 * i + 1)];
                 let q = map.table(p).unwrap_or([f64::NAN; 2]);
@@ -351,7 +242,7 @@ pub unsafe extern "C" fn tsk_table_mapping_apply(
                 *table_xy.add(2 * i + 1) = q[1];
             }
         }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -377,20 +268,10 @@ pub struct tsk_thickness_statistics {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_thickness_statistics_of(heights: *const f64, n: usize, out: *mut tsk_thickness_statistics) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let h = match unsafe { f64_slice(heights, n) } {
-            Ok(h) => h,
-            Err(e) => return e,
-        };
-        match thickness_statistics(h) {
-            Ok(t) => {
-                unsafe { *out = tsk_thickness_statistics { mean: t.mean, variance: t.variance, std_dev: t.std_dev, min: t.min, max: t.max } };
-                tsk_status::TSK_OK
-            }
-            Err(e) => metric_error(e),
-        }
+        let out = try_out!(out);
+        let t = thickness_statistics(try_slice!(heights, n)).map_err(metric_error)?;
+        out.write(tsk_thickness_statistics { mean: t.mean, variance: t.variance, std_dev: t.std_dev, min: t.min, max: t.max });
+        Ok(())
     })
 }
 
@@ -401,15 +282,8 @@ pub unsafe extern "C" fn tsk_thickness_statistics_of(heights: *const f64, n: usi
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ultrasound_centre_deviation(image_width: f64, artery_centre_x: f64, out: *mut f64) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        match ultrasound_centre_deviation(image_width, artery_centre_x) {
-            Ok(v) => {
-                unsafe { *out = v };
-                tsk_status::TSK_OK
-            }
-            Err(e) => metric_error(e),
-        }
+        let out = try_out!(out);
+        out.write(ultrasound_centre_deviation(image_width, artery_centre_x).map_err(metric_error)?);
+        Ok(())
     })
 }

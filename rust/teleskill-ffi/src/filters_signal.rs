@@ -13,8 +13,9 @@
 //! NaN policy (all online filters): a sample with any non-finite channel is rejected with
 //! TSK_ERR_NON_FINITE, the filter state is kept and no output is written.
 
-use crate::filters::filter_error;
-use crate::{f64_slice, f64_slice_mut, guard, set_last_error, tsk_status};
+use crate::boundary::{fail_with, finite, guard, AbiResult, Handle};
+use crate::errors::filter_error;
+use crate::{set_last_error, tsk_status};
 use nalgebra::SVector;
 use teleskill_filters::lowpass::{Biquad, BiquadFilter, BiquadInit, MovingAverage};
 use teleskill_filters::smoothing::{
@@ -36,48 +37,37 @@ pub const TSK_BIQUAD_INIT_FIRST_SAMPLE: i32 = 1;
 
 const LANES: usize = TSK_FILTER_MAX_CHANNELS;
 
-fn check_channels(channels: usize) -> Result<(), tsk_status> {
+fn check_channels(channels: usize) -> AbiResult {
     if channels == 0 || channels > LANES {
-        set_last_error(format!("channels must be 1..={LANES}, got {channels}"));
-        return Err(tsk_status::TSK_ERR_FILTER_CONFIG);
+        return fail_with(tsk_status::TSK_ERR_FILTER_CONFIG, format!("channels must be 1..={LANES}, got {channels}"));
     }
     Ok(())
 }
 
 /// Reads `len` doubles at `x` into zero-padded lanes (the borrow ends here, so an output
 /// buffer may alias `x`: in-place filtering is allowed).
-unsafe fn read_lanes(x: *const f64, len: usize) -> Result<[f64; LANES], tsk_status> {
-    let x = unsafe { f64_slice(x, len) }?;
+/// The first `len` (≤ LANES, checked before) lanes of a caller sample; the rest zero.
+unsafe fn read_lanes(x: *const f64, len: usize) -> AbiResult<[f64; LANES]> {
+    let x = try_slice!(x, len);
     let mut v = [0.0; LANES];
     v[..len].copy_from_slice(x);
     Ok(v)
 }
 
-/// Reads the `initial` state of a reset: NULL → TSK_ERR_NULL_POINTER, `channels` other than the
-/// construction count `expected` → TSK_ERR_SIZE_MISMATCH, a non-finite value → TSK_ERR_NON_FINITE.
-unsafe fn reset_initial(initial: *const f64, channels: usize, expected: usize) -> Result<[f64; LANES], tsk_status> {
-    if initial.is_null() {
-        return Err(tsk_status::TSK_ERR_NULL_POINTER);
-    }
-    if channels != expected {
-        return Err(tsk_status::TSK_ERR_SIZE_MISMATCH);
-    }
-    let x0 = unsafe { read_lanes(initial, channels) }?;
-    if x0.iter().any(|v| !v.is_finite()) {
-        return Err(tsk_status::TSK_ERR_NON_FINITE);
-    }
-    Ok(x0)
+unsafe fn reset_initial(initial: *const f64, channels: usize, expected: usize) -> AbiResult<[f64; LANES]> {
+    require!(initial);
+    ensure!(channels == expected, TSK_ERR_SIZE_MISMATCH);
+    // SAFETY: forwarded contract (`channels` doubles).
+    finite(unsafe { read_lanes(initial, channels) }?)
 }
 
-/// Copies `src` to `dst` (`src.len()` writable doubles; NULL = not wanted).
-unsafe fn copy_to(dst: *mut f64, src: &[f64]) {
-    if !dst.is_null() {
-        // SAFETY: the caller's contract gives `src.len()` writable doubles at `dst`.
-        unsafe { std::ptr::copy(src.as_ptr(), dst, src.len()) };
-    }
+/// Checks a step call's required pointers and channel count, then reads its input sample.
+unsafe fn step_input(required: &[bool], x: *const f64, len: usize, channels: usize) -> AbiResult<[f64; LANES]> {
+    check_step(required, len, channels)?;
+    // SAFETY: forwarded contract (`len` = channels ≤ LANES doubles).
+    unsafe { read_lanes(x, len) }
 }
 
-/// Common checks of a step: required pointers non-NULL and `len` equal to the channel count.
 fn check_step(required: &[bool], len: usize, channels: usize) -> Result<(), tsk_status> {
     if required.iter().any(|&null| null) {
         return Err(tsk_status::TSK_ERR_NULL_POINTER);
@@ -105,25 +95,16 @@ pub struct tsk_biquad {
     channels: usize,
 }
 
-fn new_biquad(coeffs: Result<Biquad, teleskill_filters::Error>, init: i32, channels: usize, out: *mut *mut tsk_biquad) -> tsk_status {
-    if out.is_null() {
-        return tsk_status::TSK_ERR_NULL_POINTER;
-    }
-    let init = match biquad_init(init) {
-        Ok(i) => i,
-        Err(e) => return e,
-    };
-    if let Err(e) = check_channels(channels) {
-        return e;
-    }
-    match coeffs.and_then(|c| BiquadFilter::new(c, init)) {
-        Ok(f) => {
-            unsafe { *out = crate::into_handle(tsk_biquad { inner: f, channels }) };
-            tsk_status::TSK_OK
-        }
-        Err(e) => filter_error(e),
-    }
+fn new_biquad(coeffs: Result<Biquad, teleskill_filters::Error>, init: i32, channels: usize, out: *mut *mut tsk_biquad) -> AbiResult {
+    let out = try_out!(out);
+    let init = biquad_init(init)?;
+    check_channels(channels)?;
+    let f = coeffs.and_then(|c| BiquadFilter::new(c, init)).map_err(filter_error)?;
+    out.write(tsk_biquad { inner: f, channels }.into_raw());
+    Ok(())
 }
+
+impl_handle!(tsk_biquad, tsk_moving_average, tsk_critically_damped, tsk_jerk_limited);
 
 /// Second-order Butterworth low-pass designed by the bilinear transform with prewarping,
 /// `K = tan(π f_c T)`, `H(s) = 1/(s² + √2 s + 1)` — the same coefficients as scipy
@@ -149,11 +130,7 @@ pub unsafe extern "C" fn tsk_biquad_new_butterworth(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_biquad_new(b: *const f64, a: *const f64, init: i32, channels: usize, out: *mut *mut tsk_biquad) -> tsk_status {
     guard(|| {
-        let (b, a) = match unsafe { (f64_slice(b, 3), f64_slice(a, 3)) } {
-            (Ok(b), Ok(a)) => (b, a),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        let coeffs = Biquad { b: [b[0], b[1], b[2]], a: [a[0], a[1], a[2]] };
+        let coeffs = Biquad { b: try_array!(b), a: try_array!(a) };
         new_biquad(Ok(coeffs), init, channels, out)
     })
 }
@@ -161,7 +138,8 @@ pub unsafe extern "C" fn tsk_biquad_new(b: *const f64, a: *const f64, init: i32,
 /// Releases the filter. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_biquad_free(filter: *mut tsk_biquad) {
-    unsafe { crate::free_handle(filter) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_biquad_new*).
+    unsafe { tsk_biquad::free(filter) }
 }
 
 /// Filters one sample: `x` and `y` hold `channels` doubles each (`channels` must equal the
@@ -170,24 +148,12 @@ pub unsafe extern "C" fn tsk_biquad_free(filter: *mut tsk_biquad) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_biquad_step(filter: *mut tsk_biquad, x: *const f64, y: *mut f64, channels: usize) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let f = unsafe { &mut *filter };
-        if let Err(e) = check_step(&[x.is_null(), y.is_null()], channels, f.channels) {
-            return e;
-        }
-        let xl = match unsafe { read_lanes(x, channels) } {
-            Ok(v) => v,
-            Err(e) => return e,
-        };
-        match f.inner.step(&xl) {
-            Status::Updated => {
-                unsafe { copy_to(y, &f.inner.output()[..channels]) };
-                tsk_status::TSK_OK
-            }
-            _ => tsk_status::TSK_ERR_NON_FINITE,
-        }
+        let f = try_mut!(filter);
+        // SAFETY: forwarded ABI contract (`channels` doubles in x and y).
+        let xl = unsafe { step_input(&[x.is_null(), y.is_null()], x, channels, f.channels) }?;
+        ensure!(f.inner.step(&xl) == Status::Updated, TSK_ERR_NON_FINITE);
+        write_to!(y, &f.inner.output()[..channels]);
+        Ok(())
     })
 }
 
@@ -195,11 +161,8 @@ pub unsafe extern "C" fn tsk_biquad_step(filter: *mut tsk_biquad, x: *const f64,
 #[no_mangle]
 pub unsafe extern "C" fn tsk_biquad_reset(filter: *mut tsk_biquad) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { (*filter).inner.reset() };
-        tsk_status::TSK_OK
+        try_mut!(filter).inner.reset();
+        Ok(())
     })
 }
 
@@ -208,19 +171,12 @@ pub unsafe extern "C" fn tsk_biquad_reset(filter: *mut tsk_biquad) -> tsk_status
 #[no_mangle]
 pub unsafe extern "C" fn tsk_biquad_coefficients(filter: *const tsk_biquad, b: *mut f64, a: *mut f64) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if b.is_null() || a.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let c = unsafe { (*filter).inner.coeffs() };
+        let c = try_ref!(filter).inner.coeffs();
         // one output after the other: `b` and `a` may even overlap without two live &mut
-        unsafe {
-            std::ptr::copy_nonoverlapping(c.b.as_ptr(), b, 3);
-            std::ptr::copy_nonoverlapping(c.a.as_ptr(), a, 3);
-        }
-        tsk_status::TSK_OK
+        let (b, a) = (try_out!(b as *mut [f64; 3]), try_out!(a as *mut [f64; 3]));
+        b.write(c.b);
+        a.write(c.a);
+        Ok(())
     })
 }
 
@@ -239,30 +195,22 @@ pub struct tsk_moving_average {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_moving_average_new(window: usize, channels: usize, out: *mut *mut tsk_moving_average) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if let Err(e) = check_channels(channels) {
-            return e;
-        }
+        let out = try_out!(out);
+        check_channels(channels)?;
         if window > TSK_MOVING_AVERAGE_MAX_WINDOW {
-            set_last_error(format!("window must be ≤ {TSK_MOVING_AVERAGE_MAX_WINDOW} samples, got {window}"));
-            return tsk_status::TSK_ERR_FILTER_CONFIG;
+            return fail_with(tsk_status::TSK_ERR_FILTER_CONFIG, format!("window must be ≤ {TSK_MOVING_AVERAGE_MAX_WINDOW} samples, got {window}"));
         }
-        match MovingAverage::<LANES>::new(window) {
-            Ok(f) => {
-                unsafe { *out = crate::into_handle(tsk_moving_average { inner: f, channels }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        let f = MovingAverage::<LANES>::new(window).map_err(filter_error)?;
+        out.write(tsk_moving_average { inner: f, channels }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases the filter. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_moving_average_free(filter: *mut tsk_moving_average) {
-    unsafe { crate::free_handle(filter) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_moving_average_new*).
+    unsafe { tsk_moving_average::free(filter) }
 }
 
 /// Adds one sample (`x`, `channels` doubles) and writes the mean into `y` (`channels` doubles,
@@ -271,24 +219,12 @@ pub unsafe extern "C" fn tsk_moving_average_free(filter: *mut tsk_moving_average
 #[no_mangle]
 pub unsafe extern "C" fn tsk_moving_average_step(filter: *mut tsk_moving_average, x: *const f64, y: *mut f64, channels: usize) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let f = unsafe { &mut *filter };
-        if let Err(e) = check_step(&[x.is_null(), y.is_null()], channels, f.channels) {
-            return e;
-        }
-        let xl = match unsafe { read_lanes(x, channels) } {
-            Ok(v) => v,
-            Err(e) => return e,
-        };
-        match f.inner.step(&xl) {
-            Status::Updated => {
-                unsafe { copy_to(y, &f.inner.output()[..channels]) };
-                tsk_status::TSK_OK
-            }
-            _ => tsk_status::TSK_ERR_NON_FINITE,
-        }
+        let f = try_mut!(filter);
+        // SAFETY: forwarded ABI contract (`channels` doubles in x and y).
+        let xl = unsafe { step_input(&[x.is_null(), y.is_null()], x, channels, f.channels) }?;
+        ensure!(f.inner.step(&xl) == Status::Updated, TSK_ERR_NON_FINITE);
+        write_to!(y, &f.inner.output()[..channels]);
+        Ok(())
     })
 }
 
@@ -296,11 +232,8 @@ pub unsafe extern "C" fn tsk_moving_average_step(filter: *mut tsk_moving_average
 #[no_mangle]
 pub unsafe extern "C" fn tsk_moving_average_reset(filter: *mut tsk_moving_average) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { (*filter).inner.reset() };
-        tsk_status::TSK_OK
+        try_mut!(filter).inner.reset();
+        Ok(())
     })
 }
 
@@ -352,31 +285,22 @@ pub unsafe extern "C" fn tsk_critically_damped_new(
     out: *mut *mut tsk_critically_damped,
 ) -> tsk_status {
     guard(|| {
-        if config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if let Err(e) = check_channels(channels) {
-            return e;
-        }
-        let x0 = match unsafe { read_lanes(initial, channels) } {
-            Ok(v) => v,
-            Err(e) => return e,
-        };
-        let cfg = unsafe { *config }.to_core();
-        match CriticallyDampedFilter::new(cfg, SVector::from(x0)) {
-            Ok(f) => {
-                unsafe { *out = crate::into_handle(tsk_critically_damped { inner: f, config: cfg, channels }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        require!(config, out);
+        check_channels(channels)?;
+        // SAFETY: forwarded ABI contract (`channels` ≤ LANES doubles).
+        let x0 = unsafe { read_lanes(initial, channels) }?;
+        let cfg = try_ref!(config).to_core();
+        let f = CriticallyDampedFilter::new(cfg, SVector::from(x0)).map_err(filter_error)?;
+        try_out!(out).write(tsk_critically_damped { inner: f, config: cfg, channels }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases the filter. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_critically_damped_free(filter: *mut tsk_critically_damped) {
-    unsafe { crate::free_handle(filter) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_critically_damped_new*).
+    unsafe { tsk_critically_damped::free(filter) }
 }
 
 /// Advances one sample towards `target`; `position` (required) and `velocity` (NULL = not
@@ -392,27 +316,13 @@ pub unsafe extern "C" fn tsk_critically_damped_step(
     channels: usize,
 ) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let f = unsafe { &mut *filter };
-        if let Err(e) = check_step(&[target.is_null(), position.is_null()], channels, f.channels) {
-            return e;
-        }
-        let r = match unsafe { read_lanes(target, channels) } {
-            Ok(v) => v,
-            Err(e) => return e,
-        };
-        match f.inner.step(&SVector::from(r)) {
-            Status::Updated => {
-                unsafe {
-                    copy_to(position, &f.inner.position().as_slice()[..channels]);
-                    copy_to(velocity, &f.inner.velocity().as_slice()[..channels]);
-                }
-                tsk_status::TSK_OK
-            }
-            _ => tsk_status::TSK_ERR_NON_FINITE,
-        }
+        let f = try_mut!(filter);
+        // SAFETY: forwarded ABI contract (`channels` doubles in every buffer).
+        let r = unsafe { step_input(&[target.is_null(), position.is_null()], target, channels, f.channels) }?;
+        ensure!(f.inner.step(&SVector::from(r)) == Status::Updated, TSK_ERR_NON_FINITE);
+        write_to!(position, &f.inner.position().as_slice()[..channels]);
+        write_to!(velocity, &f.inner.velocity().as_slice()[..channels]);
+        Ok(())
     })
 }
 
@@ -421,21 +331,11 @@ pub unsafe extern "C" fn tsk_critically_damped_step(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_critically_damped_reset(filter: *mut tsk_critically_damped, initial: *const f64, channels: usize) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let f = unsafe { &mut *filter };
-        let x0 = match unsafe { reset_initial(initial, channels, f.channels) } {
-            Ok(v) => v,
-            Err(e) => return e,
-        };
-        match CriticallyDampedFilter::new(f.config, SVector::from(x0)) {
-            Ok(n) => {
-                f.inner = n;
-                tsk_status::TSK_OK
-            }
-            Err(_) => tsk_status::TSK_ERR_FILTER_CONFIG,
-        }
+        let f = try_mut!(filter);
+        // SAFETY: forwarded ABI contract (`channels` doubles).
+        let x0 = unsafe { reset_initial(initial, channels, f.channels) }?;
+        f.inner = CriticallyDampedFilter::new(f.config, SVector::from(x0)).map_err(|_| tsk_status::TSK_ERR_FILTER_CONFIG)?;
+        Ok(())
     })
 }
 
@@ -488,31 +388,22 @@ pub unsafe extern "C" fn tsk_jerk_limited_new(
     out: *mut *mut tsk_jerk_limited,
 ) -> tsk_status {
     guard(|| {
-        if config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if let Err(e) = check_channels(channels) {
-            return e;
-        }
-        let x0 = match unsafe { read_lanes(initial, channels) } {
-            Ok(v) => v,
-            Err(e) => return e,
-        };
-        let cfg = unsafe { *config }.to_core();
-        match JerkLimitedFilter::new(cfg, SVector::from(x0)) {
-            Ok(f) => {
-                unsafe { *out = crate::into_handle(tsk_jerk_limited { inner: f, config: cfg, channels }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        require!(config, out);
+        check_channels(channels)?;
+        // SAFETY: forwarded ABI contract (`channels` ≤ LANES doubles).
+        let x0 = unsafe { read_lanes(initial, channels) }?;
+        let cfg = try_ref!(config).to_core();
+        let f = JerkLimitedFilter::new(cfg, SVector::from(x0)).map_err(filter_error)?;
+        try_out!(out).write(tsk_jerk_limited { inner: f, config: cfg, channels }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases the filter. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_jerk_limited_free(filter: *mut tsk_jerk_limited) {
-    unsafe { crate::free_handle(filter) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_jerk_limited_new*).
+    unsafe { tsk_jerk_limited::free(filter) }
 }
 
 /// Advances one sample towards `target`; `position`, and `velocity` / `acceleration` (each may
@@ -528,28 +419,14 @@ pub unsafe extern "C" fn tsk_jerk_limited_step(
     channels: usize,
 ) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let f = unsafe { &mut *filter };
-        if let Err(e) = check_step(&[target.is_null(), position.is_null()], channels, f.channels) {
-            return e;
-        }
-        let r = match unsafe { read_lanes(target, channels) } {
-            Ok(v) => v,
-            Err(e) => return e,
-        };
-        match f.inner.step(&SVector::from(r)) {
-            Status::Updated => {
-                unsafe {
-                    copy_to(position, &f.inner.position().as_slice()[..channels]);
-                    copy_to(velocity, &f.inner.velocity().as_slice()[..channels]);
-                    copy_to(acceleration, &f.inner.acceleration().as_slice()[..channels]);
-                }
-                tsk_status::TSK_OK
-            }
-            _ => tsk_status::TSK_ERR_NON_FINITE,
-        }
+        let f = try_mut!(filter);
+        // SAFETY: forwarded ABI contract (`channels` doubles in every buffer).
+        let r = unsafe { step_input(&[target.is_null(), position.is_null()], target, channels, f.channels) }?;
+        ensure!(f.inner.step(&SVector::from(r)) == Status::Updated, TSK_ERR_NON_FINITE);
+        write_to!(position, &f.inner.position().as_slice()[..channels]);
+        write_to!(velocity, &f.inner.velocity().as_slice()[..channels]);
+        write_to!(acceleration, &f.inner.acceleration().as_slice()[..channels]);
+        Ok(())
     })
 }
 
@@ -558,21 +435,11 @@ pub unsafe extern "C" fn tsk_jerk_limited_step(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_jerk_limited_reset(filter: *mut tsk_jerk_limited, initial: *const f64, channels: usize) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let f = unsafe { &mut *filter };
-        let x0 = match unsafe { reset_initial(initial, channels, f.channels) } {
-            Ok(v) => v,
-            Err(e) => return e,
-        };
-        match JerkLimitedFilter::new(f.config, SVector::from(x0)) {
-            Ok(n) => {
-                f.inner = n;
-                tsk_status::TSK_OK
-            }
-            Err(_) => tsk_status::TSK_ERR_FILTER_CONFIG,
-        }
+        let f = try_mut!(filter);
+        // SAFETY: forwarded ABI contract (`channels` doubles).
+        let x0 = unsafe { reset_initial(initial, channels, f.channels) }?;
+        f.inner = JerkLimitedFilter::new(f.config, SVector::from(x0)).map_err(|_| tsk_status::TSK_ERR_FILTER_CONFIG)?;
+        Ok(())
     })
 }
 
@@ -595,26 +462,12 @@ pub unsafe extern "C" fn tsk_savgol_weights(
     len: usize,
 ) -> tsk_status {
     guard(|| {
-        if weights.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if len != window {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        if !eval_at.is_finite() {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        let out = match unsafe { f64_slice_mut(weights, len) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
-        match savgol_weights(window, polyorder, deriv, delta, eval_at) {
-            Ok(w) => {
-                out.copy_from_slice(&w);
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        require!(weights);
+        ensure!(len == window, TSK_ERR_SIZE_MISMATCH);
+        ensure!(eval_at.is_finite(), TSK_ERR_NON_FINITE);
+        let out = try_slice_mut!(weights, len);
+        out.copy_from_slice(&savgol_weights(window, polyorder, deriv, delta, eval_at).map_err(filter_error)?);
+        Ok(())
     })
 }
 
@@ -637,26 +490,17 @@ pub unsafe extern "C" fn tsk_savgol_filter(
     y_len: usize,
 ) -> tsk_status {
     guard(|| {
-        if x.is_null() || y.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if y_len != n {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let xs = match unsafe { f64_slice(x, n) } {
-            Ok(a) => a,
-            Err(e) => return e,
-        };
-        match savgol_filter(xs, window, polyorder, deriv, delta) {
-            Ok(v) => {
-                unsafe { copy_to(y, &v) };
-                tsk_status::TSK_OK
-            }
-            Err(e @ teleskill_filters::Error::TooFew { .. }) => {
+        require!(x, y);
+        ensure!(y_len == n, TSK_ERR_SIZE_MISMATCH);
+        let v = savgol_filter(try_slice!(x, n), window, polyorder, deriv, delta).map_err(|e| match e {
+            e @ teleskill_filters::Error::TooFew { .. } => {
                 set_last_error(e.to_string());
                 tsk_status::TSK_ERR_SIZE_MISMATCH
             }
-            Err(e) => filter_error(e),
-        }
+            e => filter_error(e),
+        })?;
+        // `x` is no longer borrowed: `y` may be the same buffer.
+        write_to!(y, &v);
+        Ok(())
     })
 }

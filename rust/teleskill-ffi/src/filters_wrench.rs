@@ -15,8 +15,10 @@
 //! Wrenches are `[f; τ]` (N, N·m), forces first; 6×6 covariances are column-major (they are
 //! symmetric, so the layout only matters to callers who check it).
 
-use crate::filters::{filter_error, tsk_ft_filter, FtKalman};
-use crate::{f64_slice, f64_slice_mut, guard, set_last_error, tsk_status};
+use crate::boundary::{guard, Handle};
+use crate::errors::filter_error;
+use crate::filters::{tsk_ft_filter, FtKalman};
+use crate::{set_last_error, tsk_status};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector6};
 use teleskill_filters::kalman::{ft_constant_model, ft_constant_rate_model, Gate, KalmanFilter, KalmanState};
 use teleskill_filters::wrench::{
@@ -95,6 +97,8 @@ fn config_error(message: &str) -> tsk_status {
     tsk_status::TSK_ERR_FILTER_CONFIG
 }
 
+impl_handle!(tsk_wrench_pipeline, tsk_franka_wrench_filter);
+
 fn build_kalman(c: &tsk_ft_kalman_config) -> Result<FtKalman, tsk_status> {
     if c.model != TSK_FT_MODEL_CONSTANT && c.model != TSK_FT_MODEL_CONSTANT_RATE {
         return Err(tsk_status::TSK_ERR_INVALID_PARAMETER);
@@ -134,11 +138,8 @@ fn build_kalman(c: &tsk_ft_kalman_config) -> Result<FtKalman, tsk_status> {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ft_kalman_config_default(out: *mut tsk_ft_kalman_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *out = tsk_ft_kalman_config::default() };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_ft_kalman_config::default());
+        Ok(())
     })
 }
 
@@ -149,16 +150,10 @@ pub unsafe extern "C" fn tsk_ft_kalman_config_default(out: *mut tsk_ft_kalman_co
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ft_filter_new_with_config(config: *const tsk_ft_kalman_config, out: *mut *mut tsk_ft_filter) -> tsk_status {
     guard(|| {
-        if config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        match build_kalman(unsafe { &*config }) {
-            Ok(k) => {
-                unsafe { *out = crate::into_handle(tsk_ft_filter { inner: k }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => e,
-        }
+        require!(config, out);
+        let k = build_kalman(try_ref!(config))?;
+        try_out!(out).write(tsk_ft_filter { inner: k }.into_raw());
+        Ok(())
     })
 }
 
@@ -211,11 +206,9 @@ impl FtKalman {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ft_filter_diagnostics(filter: *const tsk_ft_filter, out: *mut tsk_kalman_diagnostics) -> tsk_status {
     guard(|| {
-        if filter.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *out = (*filter).inner.diagnostics() };
-        tsk_status::TSK_OK
+        require!(filter, out);
+        try_out!(out).write(try_ref!(filter).inner.diagnostics());
+        Ok(())
     })
 }
 
@@ -224,18 +217,13 @@ pub unsafe extern "C" fn tsk_ft_filter_diagnostics(filter: *const tsk_ft_filter,
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ft_filter_covariance(filter: *const tsk_ft_filter, cov: *mut f64) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let out = match unsafe { f64_slice_mut(cov, 36) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
-        match unsafe { &(*filter).inner } {
+        let f = try_ref!(filter);
+        let out = try_slice_mut!(cov, 36);
+        match &f.inner {
             FtKalman::Constant(k) => wrench_covariance_of(k, out),
             FtKalman::ConstantRate(k) => wrench_covariance_of(k, out),
         }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -245,18 +233,13 @@ pub unsafe extern "C" fn tsk_ft_filter_covariance(filter: *const tsk_ft_filter, 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_ft_filter_rate(filter: *const tsk_ft_filter, rate: *mut f64) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let out = match unsafe { f64_slice_mut(rate, 6) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
-        match unsafe { &(*filter).inner } {
-            FtKalman::Constant(_) => tsk_status::TSK_ERR_INVALID_PARAMETER,
+        let f = try_ref!(filter);
+        let out = try_slice_mut!(rate, 6);
+        match &f.inner {
+            FtKalman::Constant(_) => Err(tsk_status::TSK_ERR_INVALID_PARAMETER),
             FtKalman::ConstantRate(k) => {
                 out.copy_from_slice(&k.state().x.as_slice()[6..]);
-                tsk_status::TSK_OK
+                Ok(())
             }
         }
     })
@@ -350,11 +333,8 @@ fn pipeline_config(c: &tsk_wrench_config) -> Result<WrenchPipelineConfig, tsk_st
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_config_default(out: *mut tsk_wrench_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *out = tsk_wrench_config::default() };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_wrench_config::default());
+        Ok(())
     })
 }
 
@@ -441,33 +421,24 @@ pub struct tsk_wrench_pipeline {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_pipeline_new(config: *const tsk_wrench_config, out: *mut *mut tsk_wrench_pipeline) -> tsk_status {
     guard(|| {
-        if config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let c = unsafe { &*config };
-        let cfg = match pipeline_config(c) {
-            Ok(v) => v,
-            Err(e) => return e,
+        require!(config, out);
+        let c = try_ref!(config);
+        let cfg = pipeline_config(c)?;
+        let pipe = match build_kalman(&c.kalman)? {
+            FtKalman::Constant(k) => WrenchPipeline::new(cfg, k).map(Pipeline::Constant),
+            FtKalman::ConstantRate(k) => WrenchPipeline::new(cfg, k).map(Pipeline::ConstantRate),
         };
-        let pipe = match build_kalman(&c.kalman) {
-            Ok(FtKalman::Constant(k)) => WrenchPipeline::new(cfg, k).map(Pipeline::Constant),
-            Ok(FtKalman::ConstantRate(k)) => WrenchPipeline::new(cfg, k).map(Pipeline::ConstantRate),
-            Err(e) => return e,
-        };
-        match pipe {
-            Ok(p) => {
-                unsafe { *out = crate::into_handle(tsk_wrench_pipeline { inner: p }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        let p = pipe.map_err(filter_error)?;
+        try_out!(out).write(tsk_wrench_pipeline { inner: p }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases the pipeline. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_pipeline_free(pipeline: *mut tsk_wrench_pipeline) {
-    unsafe { crate::free_handle(pipeline) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_wrench_pipeline_new).
+    unsafe { tsk_wrench_pipeline::free(pipeline) }
 }
 
 /// One cycle: compensates and filters `input->raw_in_sensor` at pose `input->o_t_ee` and writes
@@ -482,21 +453,15 @@ pub unsafe extern "C" fn tsk_wrench_pipeline_step(
     out: *mut tsk_wrench_output,
 ) -> tsk_status {
     guard(|| {
-        if pipeline.is_null() || input.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let i = unsafe { &*input };
-        let o_r_ee = match step_rotation(&i.o_t_ee) {
-            Ok(r) => r,
-            Err(e) => return e,
-        };
-        let w = WrenchInput { raw_in_sensor: Vector6::from(i.raw_in_sensor), o_r_ee };
-        let out = unsafe { &mut *out };
-        with_pipeline!(unsafe { &mut (*pipeline).inner }, p => {
+        require!(pipeline, input, out);
+        let i = try_ref!(input);
+        let w = WrenchInput { raw_in_sensor: Vector6::from(i.raw_in_sensor), o_r_ee: step_rotation(&i.o_t_ee)? };
+        let out = try_mut!(out);
+        with_pipeline!(&mut try_mut!(pipeline).inner, p => {
             let s = p.step(&w);
             write_output(p.output(), s, out);
         });
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -507,22 +472,12 @@ pub unsafe extern "C" fn tsk_wrench_pipeline_step(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_pipeline_tare(pipeline: *mut tsk_wrench_pipeline, input: *const tsk_wrench_input) -> tsk_status {
     guard(|| {
-        if pipeline.is_null() || input.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let i = unsafe { &*input };
-        if i.raw_in_sensor.iter().any(|v| !v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        let pose = match transform_from(&i.o_t_ee, SETUP_ROTATION_TOLERANCE) {
-            Ok(t) => t,
-            Err(e) => return e,
-        };
+        require!(pipeline, input);
+        let i = try_ref!(input);
+        ensure!(i.raw_in_sensor.iter().all(|v| v.is_finite()), TSK_ERR_NON_FINITE);
+        let pose = transform_from(&i.o_t_ee, SETUP_ROTATION_TOLERANCE)?;
         let w = WrenchInput { raw_in_sensor: Vector6::from(i.raw_in_sensor), o_r_ee: pose.rotation };
-        match with_pipeline!(unsafe { &mut (*pipeline).inner }, p => p.tare(&w)) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => filter_error(e),
-        }
+        with_pipeline!(&mut try_mut!(pipeline).inner, p => p.tare(&w)).map_err(filter_error)
     })
 }
 
@@ -531,17 +486,9 @@ pub unsafe extern "C" fn tsk_wrench_pipeline_tare(pipeline: *mut tsk_wrench_pipe
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_pipeline_set_bias(pipeline: *mut tsk_wrench_pipeline, bias: *const f64) -> tsk_status {
     guard(|| {
-        if pipeline.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let b = match unsafe { f64_slice(bias, 6) } {
-            Ok(b) => Vector6::from_column_slice(b),
-            Err(e) => return e,
-        };
-        match with_pipeline!(unsafe { &mut (*pipeline).inner }, p => p.set_bias(b)) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => filter_error(e),
-        }
+        let p = try_mut!(pipeline);
+        let b = Vector6::from(try_array!(bias; 6));
+        with_pipeline!(&mut p.inner, p => p.set_bias(b)).map_err(filter_error)
     })
 }
 
@@ -549,15 +496,10 @@ pub unsafe extern "C" fn tsk_wrench_pipeline_set_bias(pipeline: *mut tsk_wrench_
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_pipeline_bias(pipeline: *const tsk_wrench_pipeline, bias: *mut f64) -> tsk_status {
     guard(|| {
-        if pipeline.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let out = match unsafe { f64_slice_mut(bias, 6) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
-        with_pipeline!(unsafe { &(*pipeline).inner }, p => out.copy_from_slice(p.bias().as_slice()));
-        tsk_status::TSK_OK
+        let p = try_ref!(pipeline);
+        let out = try_out!(bias as *mut [f64; 6]);
+        out.write(with_pipeline!(&p.inner, p => (*p.bias()).into()));
+        Ok(())
     })
 }
 
@@ -565,11 +507,9 @@ pub unsafe extern "C" fn tsk_wrench_pipeline_bias(pipeline: *const tsk_wrench_pi
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_pipeline_diagnostics(pipeline: *const tsk_wrench_pipeline, out: *mut tsk_kalman_diagnostics) -> tsk_status {
     guard(|| {
-        if pipeline.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *out = with_pipeline!(&(*pipeline).inner, p => diagnostics_of(p.kalman())) };
-        tsk_status::TSK_OK
+        require!(pipeline, out);
+        try_out!(out).write(with_pipeline!(&try_ref!(pipeline).inner, p => diagnostics_of(p.kalman())));
+        Ok(())
     })
 }
 
@@ -605,28 +545,22 @@ pub struct tsk_franka_wrench_filter {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_franka_wrench_filter_new(config: *const tsk_ft_kalman_config, out: *mut *mut tsk_franka_wrench_filter) -> tsk_status {
     guard(|| {
-        if config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let f = match build_kalman(unsafe { &*config }) {
-            Ok(FtKalman::Constant(k)) => FrankaWrenchFilter::new(k).map(Franka::Constant),
-            Ok(FtKalman::ConstantRate(k)) => FrankaWrenchFilter::new(k).map(Franka::ConstantRate),
-            Err(e) => return e,
+        require!(config, out);
+        let f = match build_kalman(try_ref!(config))? {
+            FtKalman::Constant(k) => FrankaWrenchFilter::new(k).map(Franka::Constant),
+            FtKalman::ConstantRate(k) => FrankaWrenchFilter::new(k).map(Franka::ConstantRate),
         };
-        match f {
-            Ok(f) => {
-                unsafe { *out = crate::into_handle(tsk_franka_wrench_filter { inner: f }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        let f = f.map_err(filter_error)?;
+        try_out!(out).write(tsk_franka_wrench_filter { inner: f }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases the filter. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_franka_wrench_filter_free(filter: *mut tsk_franka_wrench_filter) {
-    unsafe { crate::free_handle(filter) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_franka_wrench_filter_new).
+    unsafe { tsk_franka_wrench_filter::free(filter) }
 }
 
 /// Records a contact-free `O_F_ext_hat_K` (6 doubles, ideally averaged) as the offset; the
@@ -634,17 +568,9 @@ pub unsafe extern "C" fn tsk_franka_wrench_filter_free(filter: *mut tsk_franka_w
 #[no_mangle]
 pub unsafe extern "C" fn tsk_franka_wrench_filter_tare(filter: *mut tsk_franka_wrench_filter, o_f_ext_hat_k: *const f64) -> tsk_status {
     guard(|| {
-        if filter.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let w = match unsafe { f64_slice(o_f_ext_hat_k, 6) } {
-            Ok(w) => Vector6::from_column_slice(w),
-            Err(e) => return e,
-        };
-        match with_franka!(unsafe { &mut (*filter).inner }, f => f.tare(&w)) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => filter_error(e),
-        }
+        let f = try_mut!(filter);
+        let w = Vector6::from(try_array!(o_f_ext_hat_k; 6));
+        with_franka!(&mut f.inner, f => f.tare(&w)).map_err(filter_error)
     })
 }
 
@@ -661,25 +587,15 @@ pub unsafe extern "C" fn tsk_franka_wrench_filter_step(
     out: *mut tsk_wrench_output,
 ) -> tsk_status {
     guard(|| {
-        if filter.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let (w, pose) = match unsafe { (f64_slice(o_f_ext_hat_k, 6), f64_slice(o_t_ee, 16)) } {
-            (Ok(w), Ok(p)) => (Vector6::from_column_slice(w), p),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        let mut m = [0.0; 16];
-        m.copy_from_slice(pose);
-        let o_r_ee = match step_rotation(&m) {
-            Ok(r) => r,
-            Err(e) => return e,
-        };
-        let out = unsafe { &mut *out };
-        with_franka!(unsafe { &mut (*filter).inner }, f => {
+        require!(filter, out);
+        let (w, m) = (Vector6::from(try_array!(o_f_ext_hat_k; 6)), try_array!(o_t_ee; 16));
+        let o_r_ee = step_rotation(&m)?;
+        let out = try_mut!(out);
+        with_franka!(&mut try_mut!(filter).inner, f => {
             let s = f.step(&w, &o_r_ee);
             write_output(f.output(), s, out);
         });
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -690,11 +606,9 @@ pub unsafe extern "C" fn tsk_franka_wrench_filter_diagnostics(
     out: *mut tsk_kalman_diagnostics,
 ) -> tsk_status {
     guard(|| {
-        if filter.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *out = with_franka!(&(*filter).inner, f => diagnostics_of(f.kalman())) };
-        tsk_status::TSK_OK
+        require!(filter, out);
+        try_out!(out).write(with_franka!(&try_ref!(filter).inner, f => diagnostics_of(f.kalman())));
+        Ok(())
     })
 }
 
@@ -735,47 +649,30 @@ pub unsafe extern "C" fn tsk_identify_tool(
     out: *mut tsk_identified_tool,
 ) -> tsk_status {
     guard(|| {
-        if out.is_null() || raw_in_sensor.is_null() || o_t_ee.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        require!(out, raw_in_sensor, o_t_ee);
         let (Some(n_raw), Some(n_pose)) = (n_samples.checked_mul(6), n_samples.checked_mul(16)) else {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+            return Err(tsk_status::TSK_ERR_SIZE_MISMATCH);
         };
-        let (raw, poses) = match unsafe { (f64_slice(raw_in_sensor, n_raw), f64_slice(o_t_ee, n_pose)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
+        let (raw, poses) = (try_slice!(raw_in_sensor, n_raw), try_slice!(o_t_ee, n_pose));
         let defaults = tsk_wrench_config::default();
-        let m = if mounting.is_null() { &defaults } else { unsafe { &*mounting } };
-        let cfg = match pipeline_config(m) {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
+        let m = if mounting.is_null() { &defaults } else { try_ref!(mounting) };
+        let cfg = pipeline_config(m)?;
         let ee_to_sensor = cfg.flange_t_ee.rotation.transpose() * cfg.flange_t_sensor.rotation;
         let mut readings = Vec::new(); // grows with what is read: no reservation from a caller count
         for (w, pose) in raw.chunks_exact(6).zip(poses.chunks_exact(16)) {
-            let o_t_ee = match transform_from(pose, SETUP_ROTATION_TOLERANCE) {
-                Ok(t) => t,
-                Err(e) => return e,
-            };
+            let o_t_ee = transform_from(pose, SETUP_ROTATION_TOLERANCE)?;
             readings.push(StaticReading { raw_in_sensor: Vector6::from_column_slice(w), o_r_s: o_t_ee.rotation * ee_to_sensor });
         }
-        match identify_tool(&readings, &cfg.gravity_in_base) {
-            Ok(id) => {
-                let com_f = cfg.flange_t_sensor.translation + cfg.flange_t_sensor.rotation * id.com_in_sensor;
-                unsafe {
-                    *out = tsk_identified_tool {
-                        mass: id.mass,
-                        com_in_sensor: id.com_in_sensor.into(),
-                        com_in_flange: com_f.into(),
-                        bias: id.bias.into(),
-                        rms_force_residual: id.rms_force_residual,
-                        rms_torque_residual: id.rms_torque_residual,
-                    }
-                };
-                tsk_status::TSK_OK
-            }
-            Err(e) => filter_error(e),
-        }
+        let id = identify_tool(&readings, &cfg.gravity_in_base).map_err(filter_error)?;
+        let com_f = cfg.flange_t_sensor.translation + cfg.flange_t_sensor.rotation * id.com_in_sensor;
+        try_out!(out).write(tsk_identified_tool {
+            mass: id.mass,
+            com_in_sensor: id.com_in_sensor.into(),
+            com_in_flange: com_f.into(),
+            bias: id.bias.into(),
+            rms_force_residual: id.rms_force_residual,
+            rms_torque_residual: id.rms_torque_residual,
+        });
+        Ok(())
     })
 }

@@ -11,7 +11,9 @@
 
 use crate::control::{tsk_control_input, tsk_control_output, TSK_MODE_HYBRID, TSK_MODE_IMPEDANCE};
 use crate::control_config::{TSK_SAFETY_CONTACT_FORCE, TSK_SAFETY_JOINT_LIMIT, TSK_SAFETY_NON_FINITE, TSK_SAFETY_RATE_LIMITED, TSK_SAFETY_SATURATED, TSK_SAFETY_STALE_TARGET};
-use crate::{c_str, free_handle, guard, into_handle, set_last_error, tsk_status};
+use crate::boundary::{fail_with, guard, AbiResult, Handle};
+use crate::errors::lcm_error;
+use crate::{set_last_error, tsk_status};
 use crossbeam_queue::ArrayQueue;
 use std::cell::UnsafeCell;
 use std::ffi::{c_char, CString};
@@ -98,18 +100,12 @@ fn channel_ok(name: &str) -> Result<(), tsk_status> {
 }
 
 /// Borrows an optional URL (NULL: LCM_DEFAULT_URL or LCM's default).
-unsafe fn opt_url<'a>(url: *const c_char) -> Result<Option<&'a str>, tsk_status> {
-    if url.is_null() {
-        Ok(None)
-    } else {
-        unsafe { c_str(url) }.map(Some)
-    }
+unsafe fn opt_url<'a>(url: *const c_char) -> AbiResult<Option<&'a str>> {
+    Ok(if url.is_null() { None } else { Some(try_str!(url)) })
 }
 
-fn lcm_error(e: teleskill_lcm::LcmError) -> tsk_status {
-    set_last_error(e.to_string());
-    tsk_status::TSK_ERR_LCM
-}
+impl_handle!(tsk_lcm_publisher, tsk_lcm_target_subscriber, tsk_lcm_log);
+
 
 /// Starts liblcm on `url` (NULL: `LCM_DEFAULT_URL`, else LCM's default) and a publisher thread.
 /// Channels are `<channel_prefix>ROBOT_STATE`, `<channel_prefix>CONTROLLER_STATUS` and
@@ -121,36 +117,20 @@ fn lcm_error(e: teleskill_lcm::LcmError) -> tsk_status {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_publisher_new(url: *const c_char, channel_prefix: *const c_char, queue_capacity: usize, out: *mut *mut tsk_lcm_publisher) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let url = match unsafe { opt_url(url) } {
-            Ok(u) => u,
-            Err(s) => return s,
-        };
-        let prefix = match unsafe { c_str(channel_prefix) } {
-            Ok(p) => p,
-            Err(s) => return s,
-        };
+        let out = try_out!(out);
+        // SAFETY: forwarded ABI contract (NULL or a NUL-terminated URL).
+        let url = unsafe { opt_url(url) }?;
+        let prefix = try_str!(channel_prefix);
         if queue_capacity == 0 || queue_capacity > TSK_LCM_MAX_QUEUE {
-            set_last_error(format!("queue_capacity {queue_capacity}: must be 1..={TSK_LCM_MAX_QUEUE}"));
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+            return fail_with(tsk_status::TSK_ERR_SIZE_MISMATCH, format!("queue_capacity {queue_capacity}: must be 1..={TSK_LCM_MAX_QUEUE}"));
         }
         let mut names = Vec::with_capacity(SUFFIXES.len());
         for s in SUFFIXES {
             let name = format!("{prefix}{s}");
-            if let Err(st) = channel_ok(&name) {
-                return st;
-            }
-            match CString::new(name) {
-                Ok(c) => names.push(c),
-                Err(_) => return tsk_status::TSK_ERR_INVALID_PARAMETER,
-            }
+            channel_ok(&name)?;
+            names.push(CString::new(name).map_err(|_| tsk_status::TSK_ERR_INVALID_PARAMETER)?);
         }
-        let lcm = match Lcm::new(url) {
-            Ok(l) => l,
-            Err(e) => return lcm_error(e),
-        };
+        let lcm = Lcm::new(url).map_err(lcm_error)?;
         let free = Arc::new(ArrayQueue::new(queue_capacity));
         for _ in 0..queue_capacity {
             let _ = free.push(Box::new(Slot { channel: 0, len: 0, buf: [0; SLOT_BYTES] }));
@@ -170,13 +150,7 @@ pub unsafe extern "C" fn tsk_lcm_publisher_new(url: *const c_char, channel_prefi
                 None => std::thread::sleep(Duration::from_micros(100)),
             }
         });
-        let thread = match thread {
-            Ok(t) => t,
-            Err(e) => {
-                set_last_error(format!("LCM publisher thread: {e}"));
-                return tsk_status::TSK_ERR_LCM;
-            }
-        };
+        let thread = thread.or_else(|e| fail_with(tsk_status::TSK_ERR_LCM, format!("LCM publisher thread: {e}")))?;
         let wrench = Wrench { frame_id: "base".into(), ..Default::default() };
         let p = tsk_lcm_publisher {
             free,
@@ -192,15 +166,16 @@ pub unsafe extern "C" fn tsk_lcm_publisher_new(url: *const c_char, channel_prefi
                 rate_limited: 0,
             }),
         };
-        unsafe { *out = into_handle(p) };
-        tsk_status::TSK_OK
+        out.write(p.into_raw());
+        Ok(())
     })
 }
 
 /// Publishes what is queued, stops the thread and frees the handle. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_publisher_free(publisher: *mut tsk_lcm_publisher) {
-    unsafe { free_handle(publisher) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_lcm_publisher_new / _open_*).
+    unsafe { tsk_lcm_publisher::free(publisher) }
 }
 
 impl Drop for tsk_lcm_publisher {
@@ -297,11 +272,9 @@ impl tsk_lcm_publisher {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_publisher_push_control(publisher: *mut tsk_lcm_publisher, utime: i64, input: *const tsk_control_input, output: *const tsk_control_output) -> tsk_status {
     guard(|| {
-        if publisher.is_null() || input.is_null() || output.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: valid handle and structs by the caller's contract; inputs are copied out first.
-        let (p, i, o) = unsafe { (&*publisher, *input, *output) };
+        require!(publisher, input, output);
+        // inputs are copied out first
+        let (p, i, o) = (try_ref!(publisher), *try_ref!(input), *try_ref!(output));
         // SAFETY: one pushing thread by contract; nothing else reads the scratch buffers.
         let sc = unsafe { &mut *p.scratch.get() };
         sc.cycles += 1;
@@ -347,11 +320,8 @@ pub unsafe extern "C" fn tsk_lcm_publisher_push_control(publisher: *mut tsk_lcm_
         let a = p.queue(0, &sc.state);
         let b = p.queue(1, &sc.status);
         let c = p.queue(2, &sc.wrench);
-        if a && b && c {
-            tsk_status::TSK_OK
-        } else {
-            tsk_status::TSK_ERR_LCM_QUEUE_FULL
-        }
+        ensure!(a && b && c, TSK_ERR_LCM_QUEUE_FULL);
+        Ok(())
     })
 }
 
@@ -359,18 +329,15 @@ pub unsafe extern "C" fn tsk_lcm_publisher_push_control(publisher: *mut tsk_lcm_
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_publisher_stats(publisher: *const tsk_lcm_publisher, out: *mut tsk_lcm_stats) -> tsk_status {
     guard(|| {
-        if publisher.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let c = unsafe { &(*publisher).counters };
-        let s = tsk_lcm_stats {
+        require!(publisher, out);
+        let c = &try_ref!(publisher).counters;
+        try_out!(out).write(tsk_lcm_stats {
             queued: c.queued.load(Ordering::Acquire),
             published: c.published.load(Ordering::Acquire),
             dropped: c.dropped.load(Ordering::Relaxed),
             failed: c.failed.load(Ordering::Relaxed),
-        };
-        unsafe { *out = s };
-        tsk_status::TSK_OK
+        });
+        Ok(())
     })
 }
 
@@ -380,22 +347,16 @@ pub unsafe extern "C" fn tsk_lcm_publisher_stats(publisher: *const tsk_lcm_publi
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_publisher_flush(publisher: *const tsk_lcm_publisher, timeout_ms: i32) -> tsk_status {
     guard(|| {
-        if publisher.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if !(0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms) {
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
-        }
-        let c = unsafe { &(*publisher).counters };
+        require!(publisher);
+        ensure!((0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms), TSK_ERR_INVALID_PARAMETER);
+        let c = &try_ref!(publisher).counters;
         let deadline = Instant::now() + Duration::from_millis(timeout_ms as u64);
         loop {
             let done = c.published.load(Ordering::Acquire) + c.failed.load(Ordering::Acquire);
             if done >= c.queued.load(Ordering::Acquire) {
-                return tsk_status::TSK_OK;
+                return Ok(());
             }
-            if Instant::now() >= deadline {
-                return tsk_status::TSK_ERR_LCM_TIMEOUT;
-            }
+            ensure!(Instant::now() < deadline, TSK_ERR_LCM_TIMEOUT);
             std::thread::sleep(Duration::from_micros(200));
         }
     })
@@ -446,24 +407,12 @@ pub struct tsk_lcm_target_subscriber {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_target_subscriber_new(url: *const c_char, channel: *const c_char, out: *mut *mut tsk_lcm_target_subscriber) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let url = match unsafe { opt_url(url) } {
-            Ok(u) => u,
-            Err(s) => return s,
-        };
-        let channel = match unsafe { c_str(channel) } {
-            Ok(c) => c,
-            Err(s) => return s,
-        };
-        if let Err(s) = channel_ok(channel) {
-            return s;
-        }
-        let mut lcm = match Lcm::new(url) {
-            Ok(l) => l,
-            Err(e) => return lcm_error(e),
-        };
+        let out = try_out!(out);
+        // SAFETY: forwarded ABI contract (NULL or a NUL-terminated URL).
+        let url = unsafe { opt_url(url) }?;
+        let channel = try_str!(channel);
+        channel_ok(channel)?;
+        let mut lcm = Lcm::new(url).map_err(lcm_error)?;
         let inbox = Arc::new(Mutex::new(Inbox::default()));
         let ib = inbox.clone();
         let sub = lcm.subscribe_message::<CartesianTarget, _>(channel, move |_, msg, _| {
@@ -485,18 +434,17 @@ pub unsafe extern "C" fn tsk_lcm_target_subscriber_new(url: *const c_char, chann
                 }
             }
         });
-        if let Err(e) = sub {
-            return lcm_error(e);
-        }
-        unsafe { *out = into_handle(tsk_lcm_target_subscriber { lcm, inbox, ended: false }) };
-        tsk_status::TSK_OK
+        sub.map_err(lcm_error)?;
+        out.write(tsk_lcm_target_subscriber { lcm, inbox, ended: false }.into_raw());
+        Ok(())
     })
 }
 
 /// Frees the subscriber (NULL is a no-op).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_target_subscriber_free(subscriber: *mut tsk_lcm_target_subscriber) {
-    unsafe { free_handle(subscriber) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_lcm_target_subscriber_new / _open_*).
+    unsafe { tsk_lcm_target_subscriber::free(subscriber) }
 }
 
 fn now_us() -> i64 {
@@ -516,13 +464,9 @@ fn now_us() -> i64 {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_target_subscriber_poll(subscriber: *mut tsk_lcm_target_subscriber, timeout_ms: i32, out: *mut tsk_lcm_target, age_s: *mut f64, rejected: *mut u64) -> tsk_status {
     guard(|| {
-        if subscriber.is_null() || out.is_null() || age_s.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if !(0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms) {
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
-        }
-        let sub = unsafe { &mut *subscriber };
+        require!(subscriber, out, age_s);
+        ensure!((0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms), TSK_ERR_INVALID_PARAMETER);
+        let sub = try_mut!(subscriber);
         let mut wait = timeout_ms;
         for _ in 0..1000 {
             if sub.ended {
@@ -537,20 +481,21 @@ pub unsafe extern "C" fn tsk_lcm_target_subscriber_poll(subscriber: *mut tsk_lcm
         }
         let mut ib = sub.inbox.lock().unwrap_or_else(|p| p.into_inner());
         if sub.ended && ib.latest.is_none() {
-            set_last_error("liblcm stopped handling messages (end of a replayed log, or a transport failure) before any valid target arrived".into());
-            return tsk_status::TSK_ERR_LCM;
+            return fail_with(
+                tsk_status::TSK_ERR_LCM,
+                "liblcm stopped handling messages (end of a replayed log, or a transport failure) before any valid target arrived",
+            );
         }
-        if !rejected.is_null() {
-            unsafe { *rejected = ib.rejected };
+        // written even when no target has arrived yet (the count of refused messages)
+        if let Some(r) = opt_out!(rejected) {
+            r.write(ib.rejected);
         }
         if let Some(e) = ib.last_reject.take() {
             set_last_error(format!("refused an LCM message: {e}"));
         } else if std::mem::take(&mut ib.non_finite) {
             set_last_error("refused a cartesian_target_t holding NaN or infinity".into());
         }
-        let Some(t) = ib.latest.as_ref() else {
-            return tsk_status::TSK_ERR_LCM_NO_MESSAGE;
-        };
+        let t = ib.latest.as_ref().ok_or(tsk_status::TSK_ERR_LCM_NO_MESSAGE)?;
         let c = tsk_lcm_target {
             utime: t.utime,
             position: t.position,
@@ -561,11 +506,9 @@ pub unsafe extern "C" fn tsk_lcm_target_subscriber_poll(subscriber: *mut tsk_lcm
             stiffness: t.stiffness,
         };
         let age = (now_us().saturating_sub(t.utime)) as f64 * 1e-6;
-        unsafe {
-            *out = c;
-            *age_s = age;
-        }
-        tsk_status::TSK_OK
+        try_out!(out).write(c);
+        try_out!(age_s).write(age);
+        Ok(())
     })
 }
 
@@ -579,31 +522,20 @@ pub struct tsk_lcm_log {
     pending: Option<LogEvent>,
 }
 
-unsafe fn open_log(path: *const c_char, write: bool, out: *mut *mut tsk_lcm_log) -> tsk_status {
-    if out.is_null() {
-        return tsk_status::TSK_ERR_NULL_POINTER;
-    }
-    let path = match unsafe { c_str(path) } {
-        Ok(p) => p,
-        Err(s) => return s,
-    };
+unsafe fn open_log(path: *const c_char, write: bool, out: *mut *mut tsk_lcm_log) -> AbiResult {
+    let out = try_out!(out);
+    let path = try_str!(path);
     let log = if write { Log::create(path) } else { Log::open_read(path) };
-    match log {
-        Ok(log) => {
-            unsafe { *out = into_handle(tsk_lcm_log { log, writable: write, pending: None }) };
-            tsk_status::TSK_OK
-        }
-        Err(e) => {
-            set_last_error(e.to_string());
-            tsk_status::TSK_ERR_IO
-        }
-    }
+    let log = log.or_else(|e| fail_with(tsk_status::TSK_ERR_IO, e.to_string()))?;
+    out.write(tsk_lcm_log { log, writable: write, pending: None }.into_raw());
+    Ok(())
 }
 
 /// Creates (truncates) an LCM log at `path` for writing. Errors: TSK_ERR_NULL_POINTER,
 /// TSK_ERR_INVALID_UTF8, TSK_ERR_IO.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_log_open_write(path: *const c_char, out: *mut *mut tsk_lcm_log) -> tsk_status {
+    // SAFETY: forwarded ABI contract.
     guard(|| unsafe { open_log(path, true, out) })
 }
 
@@ -611,13 +543,15 @@ pub unsafe extern "C" fn tsk_lcm_log_open_write(path: *const c_char, out: *mut *
 /// TSK_ERR_IO.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_log_open_read(path: *const c_char, out: *mut *mut tsk_lcm_log) -> tsk_status {
+    // SAFETY: forwarded ABI contract.
     guard(|| unsafe { open_log(path, false, out) })
 }
 
 /// Closes the log (NULL is a no-op).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_log_free(log: *mut tsk_lcm_log) {
-    unsafe { free_handle(log) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_lcm_log_new / _open_*).
+    unsafe { tsk_lcm_log::free(log) }
 }
 
 /// Appends one event: `len` bytes of an encoded LCM message (checked to start with the
@@ -628,41 +562,27 @@ pub unsafe extern "C" fn tsk_lcm_log_free(log: *mut tsk_lcm_log) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_log_write(log: *mut tsk_lcm_log, channel: *const c_char, timestamp_us: i64, data: *const u8, len: usize, any_type: crate::tsk_bool) -> tsk_status {
     guard(|| {
-        if log.is_null() || data.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let channel = match unsafe { c_str(channel) } {
-            Ok(c) => c,
-            Err(s) => return s,
-        };
-        if let Err(s) = channel_ok(channel) {
-            return s;
-        }
+        require!(log, data);
+        let channel = try_str!(channel);
+        channel_ok(channel)?;
         if len == 0 || len > TSK_LCM_MAX_MESSAGE {
-            set_last_error(format!("message length {len}: must be 1..={TSK_LCM_MAX_MESSAGE} bytes"));
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+            return fail_with(tsk_status::TSK_ERR_SIZE_MISMATCH, format!("message length {len}: must be 1..={TSK_LCM_MAX_MESSAGE} bytes"));
         }
-        let l = unsafe { &mut *log };
+        let l = try_mut!(log);
         if !l.writable {
-            set_last_error("tsk_lcm_log_write: the log was opened for reading".into());
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
+            return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, "tsk_lcm_log_write: the log was opened for reading");
         }
-        // SAFETY: `len` readable bytes by the caller's contract (bounded above).
-        let bytes = unsafe { std::slice::from_raw_parts(data, len) };
+        let bytes = try_slice!(data, len);
         if any_type == 0 {
             let known = teleskill_lcm::codec::peek_fingerprint(bytes).ok().and_then(teleskill_lcm::type_name_for_fingerprint);
             if known.is_none() {
-                set_last_error(format!("tsk_lcm_log_write: {len} bytes do not start with the fingerprint of a teleskill type (pass any_type to log other types)"));
-                return tsk_status::TSK_ERR_LCM_DECODE;
+                return fail_with(
+                    tsk_status::TSK_ERR_LCM_DECODE,
+                    format!("tsk_lcm_log_write: {len} bytes do not start with the fingerprint of a teleskill type (pass any_type to log other types)"),
+                );
             }
         }
-        match l.log.write(channel, timestamp_us, bytes) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => {
-                set_last_error(e.to_string());
-                tsk_status::TSK_ERR_IO
-            }
-        }
+        l.log.write(channel, timestamp_us, bytes).or_else(|e| fail_with(tsk_status::TSK_ERR_IO, e.to_string()))
     })
 }
 
@@ -685,24 +605,19 @@ pub unsafe extern "C" fn tsk_lcm_log_read_next(
     data_len: *mut usize,
 ) -> tsk_status {
     guard(|| {
-        if log.is_null() || channel.is_null() || channel_len.is_null() || timestamp_us.is_null() || data_len.is_null() || (data.is_null() && data_cap > 0) {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let l = unsafe { &mut *log };
+        require!(log, channel, channel_len, timestamp_us, data_len);
+        ensure!(!data.is_null() || data_cap == 0, TSK_ERR_NULL_POINTER);
+        let l = try_mut!(log);
         if l.writable {
-            set_last_error("tsk_lcm_log_read_next: the log was opened for writing".into());
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
+            return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, "tsk_lcm_log_read_next: the log was opened for writing");
         }
         if l.pending.is_none() {
             l.pending = l.log.read_next();
         }
-        let Some(ev) = l.pending.as_ref() else {
-            return tsk_status::TSK_ERR_LCM_END_OF_LOG;
-        };
-        unsafe {
-            *channel_len = ev.channel.len();
-            *data_len = ev.data.len();
-        }
+        let ev = l.pending.as_ref().ok_or(tsk_status::TSK_ERR_LCM_END_OF_LOG)?;
+        // the needed sizes are written even when the buffers are too small (documented)
+        try_out!(channel_len).write(ev.channel.len());
+        try_out!(data_len).write(ev.data.len());
         if ev.channel.len() + 1 > channel_cap || ev.data.len() > data_cap {
             set_last_error(format!(
                 "LCM log event on '{}': needs {} bytes for the channel (with NUL) and {} for the data; got {channel_cap} and {data_cap}",
@@ -710,18 +625,16 @@ pub unsafe extern "C" fn tsk_lcm_log_read_next(
                 ev.channel.len() + 1,
                 ev.data.len()
             ));
-            return tsk_status::TSK_ERR_LCM_BUFFER_TOO_SMALL;
+            return Err(tsk_status::TSK_ERR_LCM_BUFFER_TOO_SMALL);
         }
-        // SAFETY: the caller's buffers hold channel_cap and data_cap bytes (checked above).
-        unsafe {
-            std::ptr::copy_nonoverlapping(ev.channel.as_ptr(), channel as *mut u8, ev.channel.len());
-            *channel.add(ev.channel.len()) = 0;
-            if !ev.data.is_empty() {
-                std::ptr::copy_nonoverlapping(ev.data.as_ptr(), data, ev.data.len());
-            }
-            *timestamp_us = ev.timestamp;
+        let name = try_slice_mut!(channel as *mut u8, ev.channel.len() + 1);
+        name[..ev.channel.len()].copy_from_slice(ev.channel.as_bytes());
+        name[ev.channel.len()] = 0;
+        if !ev.data.is_empty() {
+            try_slice_mut!(data, ev.data.len()).copy_from_slice(&ev.data);
         }
+        try_out!(timestamp_us).write(ev.timestamp);
         l.pending = None;
-        tsk_status::TSK_OK
+        Ok(())
     })
 }

@@ -1,6 +1,8 @@
 //! `tsk_model`: an immutable robot model (URDF or built-in Panda) with a run-time payload.
 
-use crate::{c_str, f64_slice, guard, set_last_error, tsk_status};
+use crate::boundary::{fail_with, guard, AbiResult, Handle};
+use crate::errors::core_fail;
+use crate::tsk_status;
 use nalgebra::{Matrix3, Vector3};
 use std::ffi::c_char;
 use teleskill_core::spatial::Inertia;
@@ -19,17 +21,12 @@ pub struct tsk_model {
 
 static NEXT_MODEL_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
-pub(crate) fn store(model: RobotModel, out: *mut *mut tsk_model) -> tsk_status {
-    let id = NEXT_MODEL_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    // SAFETY: `out` was checked non-NULL by the caller.
-    unsafe { *out = crate::into_handle(tsk_model { inner: model, id }) };
-    tsk_status::TSK_OK
-}
+impl_handle!(tsk_model);
 
-fn fail(e: teleskill_core::Error) -> tsk_status {
-    let status = tsk_status::from(&e);
-    set_last_error(e.to_string());
-    status
+/// Wraps `model` as a new handle with a fresh identity.
+pub(crate) fn new_model(model: RobotModel) -> *mut tsk_model {
+    let id = NEXT_MODEL_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    tsk_model { inner: model, id }.into_raw()
 }
 
 /// The built-in Franka Panda (franka_description parameters, flange `panda_link8`, Franka
@@ -37,28 +34,21 @@ fn fail(e: teleskill_core::Error) -> tsk_status {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_model_new_panda(out: *mut *mut tsk_model) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        store(teleskill_core::panda::panda(), out)
+        try_out!(out).write(new_model(teleskill_core::panda::panda()));
+        Ok(())
     })
 }
 
-unsafe fn locks_from(names: *const *const c_char, values: *const f64, n: usize) -> Result<Vec<(String, f64)>, tsk_status> {
+unsafe fn locks_from(names: *const *const c_char, values: *const f64, n: usize) -> AbiResult<Vec<(String, f64)>> {
     if n == 0 {
         return Ok(Vec::new());
     }
-    if names.is_null() || values.is_null() {
-        return Err(tsk_status::TSK_ERR_NULL_POINTER);
-    }
+    let (names, values) = (try_slice!(names, n), try_slice!(values, n));
     let mut locks = Vec::new(); // grows with what is read: no reservation from a caller count
-    for i in 0..n {
-        // SAFETY: the caller guarantees `n` entries in both arrays.
-        let name = unsafe { c_str(*names.add(i)) }?;
-        let value = unsafe { *values.add(i) };
+    for (&name, &value) in names.iter().zip(values) {
+        let name = try_str!(name);
         if !value.is_finite() {
-            set_last_error(format!("lock value of joint '{name}' is not finite"));
-            return Err(tsk_status::TSK_ERR_NON_FINITE);
+            return fail_with(tsk_status::TSK_ERR_NON_FINITE, format!("lock value of joint '{name}' is not finite"));
         }
         locks.push((name.to_string(), value));
     }
@@ -79,21 +69,13 @@ pub unsafe extern "C" fn tsk_model_new_from_urdf_string(
     out: *mut *mut tsk_model,
 ) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let (text, tip) = match unsafe { (c_str(urdf), c_str(tip)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        let locks = match unsafe { locks_from(lock_names, lock_values, n_locks) } {
-            Ok(l) => l,
-            Err(e) => return e,
-        };
-        match load_chain(text, &ChainOptions { tip: tip.to_string(), locks, gravity: None }) {
-            Ok(m) => store(m, out),
-            Err(e) => fail(e),
-        }
+        let out = try_out!(out);
+        let (text, tip) = (try_str!(urdf), try_str!(tip));
+        // SAFETY: forwarded ABI contract (n_locks entries in both arrays).
+        let locks = unsafe { locks_from(lock_names, lock_values, n_locks) }?;
+        let m = load_chain(text, &ChainOptions { tip: tip.to_string(), locks, gravity: None }).map_err(core_fail)?;
+        out.write(new_model(m));
+        Ok(())
     })
 }
 
@@ -108,43 +90,30 @@ pub unsafe extern "C" fn tsk_model_new_from_urdf_file(
     out: *mut *mut tsk_model,
 ) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let path = match unsafe { c_str(path) } {
-            Ok(p) => p,
-            Err(e) => return e,
-        };
-        let text = match teleskill_core::urdf::read_text_limited(std::path::Path::new(path), teleskill_core::urdf::MAX_URDF_BYTES) {
-            Ok(t) => t,
-            Err(e) => {
-                set_last_error(format!("cannot read {path}: {e}"));
-                return tsk_status::TSK_ERR_IO;
-            }
-        };
-        let Ok(c) = std::ffi::CString::new(text) else {
-            set_last_error(format!("{path} contains a NUL byte"));
-            return tsk_status::TSK_ERR_URDF;
-        };
-        unsafe { tsk_model_new_from_urdf_string(c.as_ptr(), tip, lock_names, lock_values, n_locks, out) }
+        require!(out);
+        let path = try_str!(path);
+        let text = teleskill_core::urdf::read_text_limited(std::path::Path::new(path), teleskill_core::urdf::MAX_URDF_BYTES)
+            .or_else(|e| fail_with(tsk_status::TSK_ERR_IO, format!("cannot read {path}: {e}")))?;
+        let c = std::ffi::CString::new(text).or_else(|_| fail_with(tsk_status::TSK_ERR_URDF, format!("{path} contains a NUL byte")))?;
+        // SAFETY: `c` is NUL-terminated and outlives the call; the rest is the caller's contract.
+        unsafe { tsk_model_new_from_urdf_string(c.as_ptr(), tip, lock_names, lock_values, n_locks, out) }.ok()
     })
 }
 
 /// Releases a model. NULL is a no-op. Dynamics workspaces made for it must not be used with it afterwards.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_model_free(model: *mut tsk_model) {
-    unsafe { crate::free_handle(model) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_model_new_*).
+    unsafe { tsk_model::free(model) }
 }
 
 /// Number of generalised coordinates (length of q, q̇, τ).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_model_nq(model: *const tsk_model, out: *mut usize) -> tsk_status {
     guard(|| {
-        if model.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *out = (*model).inner.nq() };
-        tsk_status::TSK_OK
+        require!(model, out);
+        try_out!(out).write(try_ref!(model).inner.nq());
+        Ok(())
     })
 }
 
@@ -153,20 +122,15 @@ pub unsafe extern "C" fn tsk_model_nq(model: *const tsk_model, out: *mut usize) 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_model_position_limits(model: *const tsk_model, lower: *mut f64, upper: *mut f64, n: usize) -> tsk_status {
     guard(|| {
-        if model.is_null() || lower.is_null() || upper.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let m = unsafe { &(*model).inner };
-        if n != m.nq() {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
+        require!(model, lower, upper);
+        let m = &try_ref!(model).inner;
+        ensure!(n == m.nq(), TSK_ERR_SIZE_MISMATCH);
+        let (lower, upper) = (try_slice_mut!(lower, n), try_slice_mut!(upper, n));
         for (i, (lo, hi)) in m.position_limits().enumerate() {
-            unsafe {
-                *lower.add(i) = lo;
-                *upper.add(i) = hi;
-            }
+            lower[i] = lo;
+            upper[i] = hi;
         }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -174,33 +138,21 @@ pub unsafe extern "C" fn tsk_model_position_limits(model: *const tsk_model, lowe
 #[no_mangle]
 pub unsafe extern "C" fn tsk_model_frame_index(model: *const tsk_model, name: *const c_char, out: *mut usize) -> tsk_status {
     guard(|| {
-        if model.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let name = match unsafe { c_str(name) } {
-            Ok(n) => n,
-            Err(e) => return e,
-        };
-        match unsafe { &(*model).inner }.frame_index(name) {
-            Some(i) => {
-                unsafe { *out = i };
-                tsk_status::TSK_OK
-            }
-            None => {
-                set_last_error(format!("no frame named {name}"));
-                tsk_status::TSK_ERR_MODEL
-            }
-        }
+        require!(model, out);
+        let name = try_str!(name);
+        let i = try_ref!(model).inner.frame_index(name).map_or_else(|| fail_with(tsk_status::TSK_ERR_MODEL, format!("no frame named {name}")), Ok)?;
+        try_out!(out).write(i);
+        Ok(())
     })
 }
 
-unsafe fn payload_from(mass: f64, com: *const f64, inertia: *const f64) -> Result<Inertia, tsk_status> {
-    let com = unsafe { f64_slice(com, 3) }?;
-    let i = unsafe { f64_slice(inertia, 9) }?;
+unsafe fn payload_from(mass: f64, com: *const f64, inertia: *const f64) -> AbiResult<Inertia> {
+    let com: [f64; 3] = try_array!(com);
+    let i: [f64; 9] = try_array!(inertia);
     if !mass.is_finite() || !com.iter().chain(i.iter()).all(|v| v.is_finite()) {
         return Err(tsk_status::TSK_ERR_NON_FINITE);
     }
-    Ok(Inertia::new(mass, Vector3::from_column_slice(com), Matrix3::from_column_slice(i)))
+    Ok(Inertia::new(mass, Vector3::from(com), Matrix3::from_column_slice(&i)))
 }
 
 /// Sets the end-effector payload like libfranka's `m_ee`, `F_x_Cee` (`com`, 3 doubles, tip
@@ -208,14 +160,22 @@ unsafe fn payload_from(mass: f64, com: *const f64, inertia: *const f64) -> Resul
 /// [kg·m²]). mass = 0 with zero inertia removes it. The model is unchanged on error.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_model_set_end_effector(model: *mut tsk_model, mass: f64, com: *const f64, inertia: *const f64) -> tsk_status {
-    unsafe { set_payload(model, mass, com, inertia, RobotModel::set_end_effector) }
+    guard(|| {
+        let m = try_mut!(model);
+        // SAFETY: forwarded ABI contract (3 and 9 doubles).
+        unsafe { apply_payload(mass, com, inertia, |p| m.inner.set_end_effector(p)) }
+    })
 }
 
 /// Sets the load payload like libfranka's `m_load`, `F_x_Cload`, `I_load` (same layout as
 /// [`tsk_model_set_end_effector`]); mass = 0 with zero inertia clears it.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_model_set_load(model: *mut tsk_model, mass: f64, com: *const f64, inertia: *const f64) -> tsk_status {
-    unsafe { set_payload(model, mass, com, inertia, RobotModel::set_load) }
+    guard(|| {
+        let m = try_mut!(model);
+        // SAFETY: forwarded ABI contract (3 and 9 doubles).
+        unsafe { apply_payload(mass, com, inertia, |p| m.inner.set_load(p)) }
+    })
 }
 
 /// Reads a payload (mass, `com` 3 doubles, `inertia` 9 doubles column-major) and hands it to
@@ -226,27 +186,8 @@ pub(crate) unsafe fn apply_payload(
     com: *const f64,
     inertia: *const f64,
     apply: impl FnOnce(Inertia) -> teleskill_core::Result<()>,
-) -> tsk_status {
-    match unsafe { payload_from(mass, com, inertia) } {
-        Ok(p) => match apply(p) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => fail(e),
-        },
-        Err(s) => s,
-    }
-}
-
-unsafe fn set_payload(
-    model: *mut tsk_model,
-    mass: f64,
-    com: *const f64,
-    inertia: *const f64,
-    setter: fn(&mut RobotModel, Inertia) -> teleskill_core::Result<()>,
-) -> tsk_status {
-    guard(|| {
-        if model.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { apply_payload(mass, com, inertia, |p| setter(&mut (*model).inner, p)) }
-    })
+) -> AbiResult {
+    // SAFETY: forwarded contract.
+    let p = unsafe { payload_from(mass, com, inertia) }?;
+    apply(p).map_err(core_fail)
 }

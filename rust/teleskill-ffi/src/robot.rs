@@ -6,7 +6,9 @@
 use crate::control_config::{config_from_c, tsk_controller_config};
 use crate::model::tsk_model;
 use crate::skills::tsk_skill;
-use crate::{guard, set_last_error, tsk_bool, tsk_status};
+use crate::boundary::{fail_with, guard, Handle};
+use crate::errors::loop_error;
+use crate::{tsk_bool, tsk_status};
 use teleskill_control::ControllerConfig;
 use teleskill_robot::{ControlledFrame, GravityConvention, LoopConfig, LoopError, LoopOutput, RobotLoop, RobotState};
 
@@ -115,27 +117,6 @@ pub struct tsk_robot {
     out: LoopOutput,
 }
 
-fn loop_error(e: &LoopError) -> tsk_status {
-    let status = match e {
-        LoopError::Config(_) => tsk_status::TSK_ERR_CONFIG,
-        LoopError::Frame(teleskill_robot::FrameError::Transform(_)) => tsk_status::TSK_ERR_NOT_A_TRANSFORM,
-        LoopError::Frame(_) | LoopError::Model(_) => tsk_status::TSK_ERR_MODEL,
-        LoopError::WrongPhase(_) => tsk_status::TSK_ERR_ROBOT_PHASE,
-        LoopError::InvalidInput(_) => tsk_status::TSK_ERR_INVALID_PARAMETER,
-        LoopError::NoSkill => tsk_status::TSK_ERR_ROBOT_NO_SKILL,
-        LoopError::Skill(_) => tsk_status::TSK_ERR_SKILL_CONFIG,
-    };
-    set_last_error(e.to_string());
-    status
-}
-
-fn result(r: Result<(), LoopError>) -> tsk_status {
-    match r {
-        Ok(()) => tsk_status::TSK_OK,
-        Err(e) => loop_error(&e),
-    }
-}
-
 fn state_from_c(s: &tsk_robot_state) -> RobotState {
     RobotState { time: s.time, q: s.q, dq: s.dq, tau_j: s.tau_J, tau_j_d: s.tau_J_d, o_t_ee: s.O_T_EE, o_f_ext_hat_k: s.O_F_ext_hat_K }
 }
@@ -145,11 +126,17 @@ fn state_from_c(s: &tsk_robot_state) -> RobotState {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_model_new_fr3(out: *mut *mut tsk_model) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        crate::model::store(teleskill_core::fr3::fr3(), out)
+        try_out!(out).write(crate::model::new_model(teleskill_core::fr3::fr3()));
+        Ok(())
     })
+}
+
+fn options_default() -> tsk_robot_options {
+    let mut f = [0.0; 16];
+    for i in 0..4 {
+        f[5 * i] = 1.0;
+    }
+    tsk_robot_options { gravity: TSK_GRAVITY_ROBOT_ADDS, use_F_T_EE: 0, F_T_EE: f, max_state_gap: 0.1, max_repeated_states: 20, hold_posture: 1 }
 }
 
 /// Fills `out` with the defaults: the robot adds gravity, the flange is controlled, a 0.1 s
@@ -157,26 +144,12 @@ pub unsafe extern "C" fn tsk_model_new_fr3(out: *mut *mut tsk_model) -> tsk_stat
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_options_default(out: *mut tsk_robot_options) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let mut f = [0.0; 16];
-        for i in 0..4 {
-            f[5 * i] = 1.0;
-        }
-        unsafe {
-            *out = tsk_robot_options {
-                gravity: TSK_GRAVITY_ROBOT_ADDS,
-                use_F_T_EE: 0,
-                F_T_EE: f,
-                max_state_gap: 0.1,
-                max_repeated_states: 20,
-                hold_posture: 1,
-            }
-        };
-        tsk_status::TSK_OK
+        try_out!(out).write(options_default());
+        Ok(())
     })
 }
+
+impl_handle!(tsk_robot);
 
 /// A loop core for the 7-DoF `model` (e.g. tsk_model_new_fr3 for an FR3, whose joint limits
 /// then feed the safety layer and the null space). `config` NULL = the controller defaults for
@@ -192,35 +165,15 @@ pub unsafe extern "C" fn tsk_robot_new(
     out: *mut *mut tsk_robot,
 ) -> tsk_status {
     guard(|| {
-        if model.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let m = unsafe { &(*model).inner };
-        if m.nq() != 7 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let controller = if config.is_null() {
-            ControllerConfig::panda(m)
-        } else {
-            match config_from_c(unsafe { &*config }) {
-                Ok(c) => c,
-                Err(e) => return e,
-            }
-        };
-        let mut opts = std::mem::MaybeUninit::<tsk_robot_options>::uninit();
-        let opts = if options.is_null() {
-            unsafe { tsk_robot_options_default(opts.as_mut_ptr()) };
-            unsafe { opts.assume_init() }
-        } else {
-            unsafe { *options }
-        };
+        require!(model, out);
+        let m = &try_ref!(model).inner;
+        ensure!(m.nq() == 7, TSK_ERR_SIZE_MISMATCH);
+        let controller = if config.is_null() { ControllerConfig::panda(m) } else { config_from_c(try_ref!(config))? };
+        let opts = if options.is_null() { options_default() } else { *try_ref!(options) };
         let gravity = match opts.gravity {
             TSK_GRAVITY_ROBOT_ADDS => GravityConvention::RobotAddsGravity,
             TSK_GRAVITY_IN_COMMAND => GravityConvention::CommandIncludesGravity,
-            g => {
-                set_last_error(format!("options.gravity: unknown value {g}"));
-                return tsk_status::TSK_ERR_INVALID_PARAMETER;
-            }
+            g => return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("options.gravity: unknown value {g}")),
         };
         let cfg = LoopConfig {
             controller,
@@ -231,62 +184,18 @@ pub unsafe extern "C" fn tsk_robot_new(
             hold_posture: opts.hold_posture != 0,
             ..LoopConfig::franka(m)
         };
-        match RobotLoop::new(m, cfg) {
-            Ok(inner) => {
-                let state = RobotState::at_rest(0.0, [0.0; 7]);
-                unsafe { *out = crate::into_handle(tsk_robot { inner, state, out: LoopOutput::default() }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => loop_error(&e),
-        }
+        let inner = RobotLoop::new(m, cfg).map_err(loop_error)?;
+        let state = RobotState::at_rest(0.0, [0.0; 7]);
+        try_out!(out).write(tsk_robot { inner, state, out: LoopOutput::default() }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a loop core; NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_free(robot: *mut tsk_robot) {
-    unsafe { crate::free_handle(robot) }
-}
-
-macro_rules! robot_mut {
-    ($p:expr) => {{
-        if $p.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: a live handle from tsk_robot_new (caller contract), used by one thread.
-        unsafe { &mut *$p }
-    }};
-}
-
-/// Copies `N` doubles from a caller array (NULL → TSK_ERR_NULL_POINTER); finiteness is the
-/// loop core's check (TSK_ERR_INVALID_PARAMETER).
-unsafe fn fixed<const N: usize>(p: *const f64) -> Result<[f64; N], tsk_status> {
-    if p.is_null() {
-        return Err(tsk_status::TSK_ERR_NULL_POINTER);
-    }
-    let mut out = [0.0; N];
-    // SAFETY: the caller guarantees N readable doubles.
-    unsafe { std::ptr::copy_nonoverlapping(p, out.as_mut_ptr(), N) };
-    Ok(out)
-}
-
-macro_rules! fixed {
-    ($p:expr) => {
-        match unsafe { fixed($p) } {
-            Ok(a) => a,
-            Err(e) => return e,
-        }
-    };
-}
-
-macro_rules! read {
-    ($p:expr) => {{
-        if $p.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: the caller guarantees a readable fixed-size array / struct.
-        unsafe { &*$p }
-    }};
+    // SAFETY: forwarded contract (NULL or a handle from tsk_robot_new).
+    unsafe { tsk_robot::free(robot) }
 }
 
 /// Starts from `state` (idle only; else TSK_ERR_ROBOT_PHASE): seeds the torque-rate limiter
@@ -295,9 +204,8 @@ macro_rules! read {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_start(robot: *mut tsk_robot, state: *const tsk_robot_state) -> tsk_status {
     guard(|| {
-        let r = robot_mut!(robot);
-        let s = state_from_c(read!(state));
-        result(r.inner.start(&s))
+        let r = try_mut!(robot);
+        r.inner.start(&state_from_c(try_ref!(state))).map_err(loop_error)
     })
 }
 
@@ -306,9 +214,8 @@ pub unsafe extern "C" fn tsk_robot_start(robot: *mut tsk_robot, state: *const ts
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_recover(robot: *mut tsk_robot, state: *const tsk_robot_state) -> tsk_status {
     guard(|| {
-        let r = robot_mut!(robot);
-        let s = state_from_c(read!(state));
-        result(r.inner.recover(&s))
+        let r = try_mut!(robot);
+        r.inner.recover(&state_from_c(try_ref!(state))).map_err(loop_error)
     })
 }
 
@@ -316,8 +223,8 @@ pub unsafe extern "C" fn tsk_robot_recover(robot: *mut tsk_robot, state: *const 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_shutdown(robot: *mut tsk_robot) -> tsk_status {
     guard(|| {
-        robot_mut!(robot).inner.shutdown();
-        tsk_status::TSK_OK
+        try_mut!(robot).inner.shutdown();
+        Ok(())
     })
 }
 
@@ -327,42 +234,38 @@ pub unsafe extern "C" fn tsk_robot_shutdown(robot: *mut tsk_robot) -> tsk_status
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_step(robot: *mut tsk_robot, state: *const tsk_robot_state, out: *mut tsk_robot_output) -> tsk_status {
     guard(|| {
-        let r = robot_mut!(robot);
-        let s = read!(state);
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        let r = try_mut!(robot);
+        let s = try_ref!(state);
+        let out = try_out!(out);
         r.state = state_from_c(s);
         let phase = r.inner.step(&r.state, &mut r.out);
         let o = &r.out;
         let q = o.control.orientation.quaternion();
         let qr = o.reference_orientation.quaternion();
-        unsafe {
-            *out = tsk_robot_output {
-                tau: o.tau,
-                phase: phase as i32,
-                mode: o.mode as i32,
-                stop_reason: o.stop_reason as i32,
-                controller_status: o.controller_status.map_or(-1, |s| s as i32),
-                position: [o.control.position.x, o.control.position.y, o.control.position.z],
-                orientation: [q.w, q.i, q.j, q.k],
-                reference_position: [o.reference_position.x, o.reference_position.y, o.reference_position.z],
-                reference_orientation: [qr.w, qr.i, qr.j, qr.k],
-                tracking_error: o.tracking_error,
-                skill_time: o.skill_time,
-                ramp: o.control.ramp,
-                safety_flags: o.control.safety_flags,
-                compute_ns: o.compute_ns,
-            }
-        };
-        tsk_status::TSK_OK
+        out.write(tsk_robot_output {
+            tau: o.tau,
+            phase: phase as i32,
+            mode: o.mode as i32,
+            stop_reason: o.stop_reason as i32,
+            controller_status: o.controller_status.map_or(-1, |s| s as i32),
+            position: o.control.position.into(),
+            orientation: [q.w, q.i, q.j, q.k],
+            reference_position: o.reference_position.into(),
+            reference_orientation: [qr.w, qr.i, qr.j, qr.k],
+            tracking_error: o.tracking_error,
+            skill_time: o.skill_time,
+            ramp: o.control.ramp,
+            safety_flags: o.control.safety_flags,
+            compute_ns: o.compute_ns,
+        });
+        Ok(())
     })
 }
 
 /// Hold the current measured pose (running or recovered; else TSK_ERR_ROBOT_PHASE).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_set_hold(robot: *mut tsk_robot) -> tsk_status {
-    guard(|| result(robot_mut!(robot).inner.set_hold()))
+    guard(|| try_mut!(robot).inner.set_hold().map_err(loop_error))
 }
 
 /// Impedance to `position` (3 doubles, m, base) / `orientation` (4 doubles w x y z) through the
@@ -370,8 +273,8 @@ pub unsafe extern "C" fn tsk_robot_set_hold(robot: *mut tsk_robot) -> tsk_status
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_set_impedance_target(robot: *mut tsk_robot, position: *const f64, orientation: *const f64) -> tsk_status {
     guard(|| {
-        let r = robot_mut!(robot);
-        result(r.inner.set_impedance_target(&fixed!(position), &fixed!(orientation)))
+        let r = try_mut!(robot);
+        r.inner.set_impedance_target(&try_array!(position), &try_array!(orientation)).map_err(loop_error)
     })
 }
 
@@ -385,8 +288,8 @@ pub unsafe extern "C" fn tsk_robot_set_hybrid(
     desired_wrench: *const f64,
 ) -> tsk_status {
     guard(|| {
-        let r = robot_mut!(robot);
-        result(r.inner.set_hybrid(&fixed!(position), &fixed!(orientation), &fixed!(desired_wrench)))
+        let r = try_mut!(robot);
+        r.inner.set_hybrid(&try_array!(position), &try_array!(orientation), &try_array!(desired_wrench)).map_err(loop_error)
     })
 }
 
@@ -394,8 +297,8 @@ pub unsafe extern "C" fn tsk_robot_set_hybrid(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_set_follow_target(robot: *mut tsk_robot, position: *const f64, orientation: *const f64, time: f64) -> tsk_status {
     guard(|| {
-        let r = robot_mut!(robot);
-        result(r.inner.set_follow_target(&fixed!(position), &fixed!(orientation), time))
+        let r = try_mut!(robot);
+        r.inner.set_follow_target(&try_array!(position), &try_array!(orientation), time).map_err(loop_error)
     })
 }
 
@@ -404,9 +307,9 @@ pub unsafe extern "C" fn tsk_robot_set_follow_target(robot: *mut tsk_robot, posi
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_load_skill(robot: *mut tsk_robot, skill: *const tsk_skill) -> tsk_status {
     guard(|| {
-        let r = robot_mut!(robot);
-        let s = read!(skill);
-        result(r.inner.load_skill(s.inner.model.clone()))
+        let r = try_mut!(robot);
+        let s = try_ref!(skill);
+        r.inner.load_skill(s.inner.model.clone()).map_err(loop_error)
     })
 }
 
@@ -416,13 +319,13 @@ pub unsafe extern "C" fn tsk_robot_load_skill(robot: *mut tsk_robot, skill: *con
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_set_skill(robot: *mut tsk_robot, goal_position: *const f64, goal_orientation: *const f64) -> tsk_status {
     guard(|| {
-        let r = robot_mut!(robot);
-        let goal = match (goal_position.is_null(), goal_orientation.is_null()) {
+        let r = try_mut!(robot);
+        let goal: Option<([f64; 3], [f64; 4])> = match (goal_position.is_null(), goal_orientation.is_null()) {
             (true, true) => None,
-            (false, false) => Some((fixed!(goal_position), fixed!(goal_orientation))),
-            _ => return tsk_status::TSK_ERR_NULL_POINTER,
+            (false, false) => Some((try_array!(goal_position), try_array!(goal_orientation))),
+            _ => return Err(tsk_status::TSK_ERR_NULL_POINTER),
         };
-        result(r.inner.set_skill(goal.as_ref().map(|(p, o)| (p, o))))
+        r.inner.set_skill(goal.as_ref().map(|(p, o)| (p, o))).map_err(loop_error)
     })
 }
 
@@ -430,8 +333,8 @@ pub unsafe extern "C" fn tsk_robot_set_skill(robot: *mut tsk_robot, goal_positio
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_request_stop(robot: *mut tsk_robot) -> tsk_status {
     guard(|| {
-        robot_mut!(robot).inner.request_stop();
-        tsk_status::TSK_OK
+        try_mut!(robot).inner.request_stop();
+        Ok(())
     })
 }
 
@@ -439,8 +342,8 @@ pub unsafe extern "C" fn tsk_robot_request_stop(robot: *mut tsk_robot) -> tsk_st
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_report_error(robot: *mut tsk_robot) -> tsk_status {
     guard(|| {
-        robot_mut!(robot).inner.report_error();
-        tsk_status::TSK_OK
+        try_mut!(robot).inner.report_error();
+        Ok(())
     })
 }
 
@@ -449,20 +352,13 @@ pub unsafe extern "C" fn tsk_robot_report_error(robot: *mut tsk_robot) -> tsk_st
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_controlled_pose(robot: *mut tsk_robot, q: *const f64, o_t_ee: *mut f64) -> tsk_status {
     guard(|| {
-        let r = robot_mut!(robot);
-        let q = fixed!(q);
-        if o_t_ee.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        match r.inner.controlled_pose(&q) {
-            Ok((p, o)) => {
-                let pose = teleskill_core::spatial::Pose::new(o.to_rotation_matrix().into_inner(), p);
-                let m = teleskill_robot::pose_to_column_major(&pose);
-                unsafe { std::ptr::copy_nonoverlapping(m.as_ptr(), o_t_ee, 16) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => loop_error(&e),
-        }
+        let r = try_mut!(robot);
+        let q = try_array!(q);
+        let out = try_out!(o_t_ee as *mut [f64; 16]);
+        let (p, o) = r.inner.controlled_pose(&q).map_err(loop_error)?;
+        let pose = teleskill_core::spatial::Pose::new(o.to_rotation_matrix().into_inner(), p);
+        out.write(teleskill_robot::pose_to_column_major(&pose));
+        Ok(())
     })
 }
 
@@ -471,11 +367,8 @@ pub unsafe extern "C" fn tsk_robot_controlled_pose(robot: *mut tsk_robot, q: *co
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_start_frame_mismatch(robot: *const tsk_robot, out: *mut f64) -> tsk_status {
     guard(|| {
-        let r = read!(robot);
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *out = r.inner.start_frame_mismatch() };
-        tsk_status::TSK_OK
+        let r = try_ref!(robot);
+        try_out!(out).write(r.inner.start_frame_mismatch());
+        Ok(())
     })
 }

@@ -7,7 +7,9 @@
 //! `skills_force` (force DMPs), `skills_library` (named skills in one file) and
 //! `skills_coverage` (layup strips, §7.5.4).
 
-use crate::{c_str, f64_slice, guard, set_last_error, tsk_status};
+use crate::boundary::{copy_str, guard, AbiResult, Handle};
+use crate::errors::{fail, skill_error};
+use crate::tsk_status;
 use nalgebra::{Quaternion, Vector3, Vector6};
 use std::ffi::c_char;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -16,26 +18,6 @@ use teleskill_skills::demo::Demo;
 use teleskill_skills::learn::{fit_cartesian, EndVelocity, LearnConfig};
 use teleskill_skills::library::{Metadata, Skill};
 use teleskill_skills::ScalingMode;
-
-pub(crate) fn skill_error(e: teleskill_skills::Error) -> tsk_status {
-    use teleskill_skills::Error as E;
-    let status = match &e {
-        E::SkillFile { .. } | E::UnsupportedVersion { .. } => tsk_status::TSK_ERR_SKILL_FILE,
-        E::Io { .. } => tsk_status::TSK_ERR_IO,
-        E::NonFinite { .. } => tsk_status::TSK_ERR_NON_FINITE,
-        E::SizeMismatch { .. } => tsk_status::TSK_ERR_SIZE_MISMATCH,
-        E::Geometry { .. } => tsk_status::TSK_ERR_SKILL_GEOMETRY,
-        _ => tsk_status::TSK_ERR_SKILL_CONFIG,
-    };
-    set_last_error(e.to_string());
-    status
-}
-
-/// Records `message` for tsk_last_error_message and returns `status` (slow paths only).
-pub(crate) fn fail(status: tsk_status, message: impl Into<String>) -> tsk_status {
-    set_last_error(message.into());
-    status
-}
 
 pub(crate) fn pose_from(v: &[f64]) -> Pose {
     Pose::new(Vector3::new(v[0], v[1], v[2]), [v[3], v[4], v[5], v[6]])
@@ -54,12 +36,8 @@ pub(crate) fn checked_pose(what: &str, v: &[f64]) -> Result<Pose, tsk_status> {
 }
 
 /// Three optional doubles (NULL = zero).
-pub(crate) unsafe fn vec3_or_zero(p: *const f64) -> Result<Vector3<f64>, tsk_status> {
-    if p.is_null() {
-        return Ok(Vector3::zeros());
-    }
-    let v = unsafe { f64_slice(p, 3) }?;
-    Ok(Vector3::new(v[0], v[1], v[2]))
+pub(crate) unsafe fn vec3_or_zero(p: *const f64) -> AbiResult<Vector3<f64>> {
+    Ok(if p.is_null() { Vector3::zeros() } else { Vector3::from(try_array!(p; 3)) })
 }
 
 /// Reads an enum-typed (`repr(C)`, C `int`) field of a caller-owned struct as its raw value: C may have
@@ -67,33 +45,9 @@ pub(crate) unsafe fn vec3_or_zero(p: *const f64) -> Result<Vector3<f64>, tsk_sta
 /// undefined behaviour, so such structs are only ever read field by field through raw pointers.
 pub(crate) unsafe fn raw_i32<T>(field: *const T) -> i32 {
     const { assert!(std::mem::size_of::<T>() == 4) };
+    // SAFETY: `field` points to a readable 4-byte field (caller contract; size asserted above),
+    // read as i32 without materialising a possibly invalid `T`.
     unsafe { field.cast::<i32>().read() }
-}
-
-/// Copies `s` into `buf` (NUL-terminated, truncated to `len` bytes); `*written` (may be NULL)
-/// receives the full length without the NUL. `buf` NULL with `len` 0 is a length query: only
-/// `*written` is stored (then `written` must not be NULL). A non-NULL `buf` with `len` 0 (no room
-/// for the NUL) gives TSK_ERR_SIZE_MISMATCH, as tsk_last_error_message does.
-pub(crate) unsafe fn copy_str(s: &str, buf: *mut c_char, len: usize, written: *mut usize) -> tsk_status {
-    let query = buf.is_null() && len == 0;
-    if (buf.is_null() && !query) || (query && written.is_null()) {
-        return tsk_status::TSK_ERR_NULL_POINTER;
-    }
-    if !query && len == 0 {
-        return tsk_status::TSK_ERR_SIZE_MISMATCH;
-    }
-    // SAFETY: the caller guarantees `buf` holds `len` bytes and `written` one usize.
-    unsafe {
-        if !query {
-            let n = s.len().min(len - 1);
-            std::ptr::copy_nonoverlapping(s.as_ptr(), buf as *mut u8, n);
-            *buf.add(n) = 0;
-        }
-        if !written.is_null() {
-            *written = s.len();
-        }
-    }
-    tsk_status::TSK_OK
 }
 
 /// Spatial scaling of the forcing term for a new start/goal (see teleskill-skills `transform`).
@@ -164,27 +118,24 @@ pub struct tsk_learn_config {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_learn_config_default(out: *mut tsk_learn_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
         let d = LearnConfig::default();
-        unsafe {
-            *out = tsk_learn_config {
-                n_basis: d.n_basis,
-                alpha_z: d.gains.alpha_z,
-                alpha_x: d.gains.alpha_x,
-                scaling: scaling_to(d.gains.scaling),
-                cutoff_hz: -1.0,
-                ridge: d.ridge,
-                end_velocity: tsk_end_velocity::TSK_END_VELOCITY_AUTO,
-            }
-        };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_learn_config {
+            n_basis: d.n_basis,
+            alpha_z: d.gains.alpha_z,
+            alpha_x: d.gains.alpha_x,
+            scaling: scaling_to(d.gains.scaling),
+            cutoff_hz: -1.0,
+            ridge: d.ridge,
+            end_velocity: tsk_end_velocity::TSK_END_VELOCITY_AUTO,
+        });
+        Ok(())
     })
 }
 
 unsafe fn learn_config_from(c: *const tsk_learn_config) -> Result<LearnConfig, tsk_status> {
     use std::ptr::addr_of;
+    // SAFETY: `c` is a readable tsk_learn_config (checked non-NULL by the caller); the plain
+    // fields are read one by one, the enum fields as raw integers (any value C stored is valid).
     let (n_basis, alpha_z, alpha_x, cutoff, ridge) = unsafe {
         (
             addr_of!((*c).n_basis).read(),
@@ -194,6 +145,7 @@ unsafe fn learn_config_from(c: *const tsk_learn_config) -> Result<LearnConfig, t
             addr_of!((*c).ridge).read(),
         )
     };
+    // SAFETY: as above.
     let (scaling, end) = unsafe { (raw_i32(addr_of!((*c).scaling)), raw_i32(addr_of!((*c).end_velocity))) };
     if ![alpha_z, alpha_x, cutoff, ridge].iter().all(|v| v.is_finite()) {
         return Err(fail(tsk_status::TSK_ERR_NON_FINITE, "learn config: non-finite gain, cutoff or ridge"));
@@ -232,10 +184,12 @@ pub struct tsk_skill {
 
 static NEXT_SKILL_ID: AtomicU64 = AtomicU64::new(1);
 
+impl_handle!(tsk_skill, tsk_dmp);
+
 /// Every tsk_skill is made here, with a new identity.
 pub(crate) fn new_skill(skill: Skill) -> *mut tsk_skill {
     let id = NEXT_SKILL_ID.fetch_add(1, Ordering::Relaxed);
-    crate::into_handle(tsk_skill { inner: skill, id })
+    tsk_skill { inner: skill, id }.into_raw()
 }
 
 /// Loads a skill file. Corrupt, truncated or future-version files give TSK_ERR_SKILL_FILE with
@@ -243,54 +197,27 @@ pub(crate) fn new_skill(skill: Skill) -> *mut tsk_skill {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_skill_load(path: *const c_char, out: *mut *mut tsk_skill) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let path = match unsafe { c_str(path) } {
-            Ok(p) => p,
-            Err(e) => return e,
-        };
-        match Skill::load(std::path::Path::new(path)) {
-            Ok(s) => {
-                unsafe { *out = new_skill(s) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => skill_error(e),
-        }
+        let out = try_out!(out);
+        let path = try_str!(path);
+        out.write(new_skill(Skill::load(std::path::Path::new(path)).map_err(skill_error)?));
+        Ok(())
     })
 }
 
-unsafe fn fit_skill(samples: *const f64, n_samples: usize, n_columns: usize, cfg: &LearnConfig, name: *const c_char, out: *mut *mut tsk_skill) -> tsk_status {
-    if out.is_null() {
-        return tsk_status::TSK_ERR_NULL_POINTER;
-    }
-    if n_columns != 4 && n_columns != 8 {
-        return tsk_status::TSK_ERR_SIZE_MISMATCH;
-    }
-    let name = match unsafe { c_str(name) } {
-        Ok(n) => n.to_string(),
-        Err(e) => return e,
-    };
-    let data = match n_samples.checked_mul(n_columns).ok_or(tsk_status::TSK_ERR_SIZE_MISMATCH).and_then(|n| unsafe { f64_slice(samples, n) }) {
-        Ok(d) => d,
-        Err(e) => return e,
-    };
+unsafe fn fit_skill(samples: *const f64, n_samples: usize, n_columns: usize, cfg: &LearnConfig, name: *const c_char, out: *mut *mut tsk_skill) -> AbiResult {
+    let out = try_out!(out);
+    ensure!(n_columns == 4 || n_columns == 8, TSK_ERR_SIZE_MISMATCH);
+    let name = try_str!(name).to_string();
+    let data = try_slice!(samples, n_samples.checked_mul(n_columns).ok_or(tsk_status::TSK_ERR_SIZE_MISMATCH)?);
     let rows = data.chunks_exact(n_columns);
     let t: Vec<f64> = rows.clone().map(|r| r[0]).collect();
     let position: Vec<Vector3<f64>> = rows.clone().map(|r| Vector3::new(r[1], r[2], r[3])).collect();
     let orientation = (n_columns == 8).then(|| rows.map(|r| teleskill_skills::quat::from_wxyz(&r[4..8])).collect());
-    let demo = match Demo::new(t, position, orientation) {
-        Ok(d) => d,
-        Err(e) => return skill_error(e),
-    };
-    match fit_cartesian(&demo, cfg) {
-        Ok(model) => {
-            let skill = Skill { name, metadata: Metadata::new("C ABI (tsk_skill_fit)", demo.len()), model };
-            unsafe { *out = new_skill(skill) };
-            tsk_status::TSK_OK
-        }
-        Err(e) => skill_error(e),
-    }
+    let demo = Demo::new(t, position, orientation).map_err(skill_error)?;
+    let model = fit_cartesian(&demo, cfg).map_err(skill_error)?;
+    let skill = Skill { name, metadata: Metadata::new("C ABI (tsk_skill_fit)", demo.len()), model };
+    out.write(new_skill(skill));
+    Ok(())
 }
 
 /// Learns a skill from a demonstration held in memory: `samples` holds `n_samples` rows of
@@ -306,6 +233,7 @@ pub unsafe extern "C" fn tsk_skill_fit(samples: *const f64, n_samples: usize, n_
         if n_basis > 0 {
             cfg.n_basis = n_basis;
         }
+        // SAFETY: forwarded ABI contract.
         unsafe { fit_skill(samples, n_samples, n_columns, &cfg, name, out) }
     })
 }
@@ -323,13 +251,10 @@ pub unsafe extern "C" fn tsk_skill_fit_with_config(
     out: *mut *mut tsk_skill,
 ) -> tsk_status {
     guard(|| {
-        if config.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let cfg = match unsafe { learn_config_from(config) } {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
+        require!(config);
+        // SAFETY: `config` is non-NULL and readable (ABI contract).
+        let cfg = unsafe { learn_config_from(config) }?;
+        // SAFETY: forwarded ABI contract.
         unsafe { fit_skill(samples, n_samples, n_columns, &cfg, name, out) }
     })
 }
@@ -339,24 +264,17 @@ pub unsafe extern "C" fn tsk_skill_fit_with_config(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_skill_save(skill: *const tsk_skill, path: *const c_char) -> tsk_status {
     guard(|| {
-        if skill.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let path = match unsafe { c_str(path) } {
-            Ok(p) => p,
-            Err(e) => return e,
-        };
-        match unsafe { &(*skill).inner }.save(std::path::Path::new(path)) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => skill_error(e),
-        }
+        let s = try_ref!(skill);
+        let path = try_str!(path);
+        s.inner.save(std::path::Path::new(path)).map_err(skill_error)
     })
 }
 
 /// Releases a skill. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_skill_free(skill: *mut tsk_skill) {
-    unsafe { crate::free_handle(skill) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_skill_*).
+    unsafe { tsk_skill::free(skill) }
 }
 
 /// What a skill learned (read-only summary). Poses are x, y, z [m], qw, qx, qy, qz (base frame).
@@ -390,25 +308,21 @@ fn pose7(p: &Pose) -> [f64; 7] {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_skill_get_info(skill: *const tsk_skill, out: *mut tsk_skill_info) -> tsk_status {
     guard(|| {
-        if skill.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let m = unsafe { &(*skill).inner.model };
+        require!(skill, out);
+        let m = &try_ref!(skill).inner.model;
         let v = m.demo_goal_velocity;
-        unsafe {
-            *out = tsk_skill_info {
-                n_basis: m.basis.len(),
-                duration: m.demo_duration,
-                alpha_z: m.gains.alpha_z,
-                alpha_x: m.gains.alpha_x,
-                scaling: scaling_to(m.gains.scaling),
-                has_orientation: m.has_orientation,
-                demo_start: pose7(&m.demo_start),
-                demo_goal: pose7(&m.demo_goal),
-                demo_goal_velocity: [v.x, v.y, v.z],
-            }
-        };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_skill_info {
+            n_basis: m.basis.len(),
+            duration: m.demo_duration,
+            alpha_z: m.gains.alpha_z,
+            alpha_x: m.gains.alpha_x,
+            scaling: scaling_to(m.gains.scaling),
+            has_orientation: m.has_orientation,
+            demo_start: pose7(&m.demo_start),
+            demo_goal: pose7(&m.demo_goal),
+            demo_goal_velocity: [v.x, v.y, v.z],
+        });
+        Ok(())
     })
 }
 
@@ -420,10 +334,9 @@ pub unsafe extern "C" fn tsk_skill_get_info(skill: *const tsk_skill, out: *mut t
 #[no_mangle]
 pub unsafe extern "C" fn tsk_skill_name(skill: *const tsk_skill, buf: *mut c_char, len: usize, written: *mut usize) -> tsk_status {
     guard(|| {
-        if skill.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { copy_str(&(*skill).inner.name, buf, len, written) }
+        let s = try_ref!(skill);
+        // SAFETY: forwarded ABI contract (`buf` holds `len` bytes, `written` one size_t).
+        unsafe { copy_str(&s.inner.name, buf, len, written) }
     })
 }
 
@@ -459,15 +372,10 @@ pub(crate) fn dmp_status(s: Status) -> i32 {
 
 /// A rollout and the skill passed with it, checked to belong together (allocation-free: a
 /// mismatch is reported by its status alone).
-unsafe fn dmp_with_skill<'a>(dmp: *mut tsk_dmp, skill: *const tsk_skill) -> Result<(&'a mut tsk_dmp, &'a CartesianModel), tsk_status> {
-    if dmp.is_null() || skill.is_null() {
-        return Err(tsk_status::TSK_ERR_NULL_POINTER);
-    }
-    // SAFETY: both are live handles by the caller's contract.
-    let (h, s) = unsafe { (&mut *dmp, &*skill) };
-    if h.skill_id != s.id {
-        return Err(tsk_status::TSK_ERR_WRONG_MODEL);
-    }
+unsafe fn dmp_with_skill<'a>(dmp: *mut tsk_dmp, skill: *const tsk_skill) -> AbiResult<(&'a mut tsk_dmp, &'a CartesianModel)> {
+    require!(dmp, skill);
+    let (h, s) = (try_mut!(dmp), try_ref!(skill));
+    ensure!(h.skill_id == s.id, TSK_ERR_WRONG_MODEL);
     Ok((h, &s.inner.model))
 }
 
@@ -492,23 +400,15 @@ pub struct tsk_dmp_config {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_config_default(out: *mut tsk_dmp_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
         let d = DmpConfig::default();
-        unsafe {
-            *out = tsk_dmp_config { dt: d.dt, duration: 0.0, phase_stop_gain: d.phase_stop_gain, temporal_coupling_gain: d.temporal_coupling_gain }
-        };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_dmp_config { dt: d.dt, duration: 0.0, phase_stop_gain: d.phase_stop_gain, temporal_coupling_gain: d.temporal_coupling_gain });
+        Ok(())
     })
 }
 
 /// Converts and validates a rollout configuration.
 pub(crate) unsafe fn dmp_config_from(c: *const tsk_dmp_config) -> Result<DmpConfig, tsk_status> {
-    if c.is_null() {
-        return Err(tsk_status::TSK_ERR_NULL_POINTER);
-    }
-    let c = unsafe { *c };
+    let c = *try_ref!(c);
     if ![c.dt, c.duration, c.phase_stop_gain, c.temporal_coupling_gain].iter().all(|v| v.is_finite()) {
         return Err(fail(tsk_status::TSK_ERR_NON_FINITE, "dmp config: non-finite value"));
     }
@@ -533,26 +433,16 @@ fn rollout_duration(duration: f64) -> Result<Option<f64>, tsk_status> {
     }
 }
 
-unsafe fn new_dmp(skill: *const tsk_skill, cfg: &DmpConfig, start: *const f64, goal: *const f64, out: *mut *mut tsk_dmp) -> tsk_status {
-    if skill.is_null() || out.is_null() {
-        return tsk_status::TSK_ERR_NULL_POINTER;
-    }
-    let (s, g) = match unsafe { (f64_slice(start, 7), f64_slice(goal, 7)) } {
-        (Ok(a), Ok(b)) => (a, b),
-        (Err(e), _) | (_, Err(e)) => return e,
-    };
-    let skill_id = unsafe { (*skill).id };
-    let model = unsafe { &(*skill).inner.model };
-    let mut dmp = match CartesianDmp::new(model, cfg) {
-        Ok(d) => d,
-        Err(e) => return skill_error(e),
-    };
-    if let Err(e) = dmp.reset(model, &pose_from(s), &Vector3::zeros(), &Vector3::zeros(), &pose_from(g)) {
-        return skill_error(e);
-    }
+unsafe fn new_dmp(skill: *const tsk_skill, cfg: &DmpConfig, start: *const f64, goal: *const f64, out: *mut *mut tsk_dmp) -> AbiResult {
+    require!(skill, out);
+    let (s, g): ([f64; 7], [f64; 7]) = (try_array!(start), try_array!(goal));
+    let skill = try_ref!(skill);
+    let model = &skill.inner.model;
+    let mut dmp = CartesianDmp::new(model, cfg).map_err(skill_error)?;
+    dmp.reset(model, &pose_from(&s), &Vector3::zeros(), &Vector3::zeros(), &pose_from(&g)).map_err(skill_error)?;
     let output = dmp.output();
-    unsafe { *out = crate::into_handle(tsk_dmp { dmp, output, skill_id }) };
-    tsk_status::TSK_OK
+    try_out!(out).write(tsk_dmp { dmp, output, skill_id: skill.id }.into_raw());
+    Ok(())
 }
 
 /// A rollout at control period `dt` [s] (≤ the duration) and duration `duration` [s] (0: the
@@ -562,14 +452,9 @@ unsafe fn new_dmp(skill: *const tsk_skill, cfg: &DmpConfig, start: *const f64, g
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_new(skill: *const tsk_skill, dt: f64, duration: f64, start: *const f64, goal: *const f64, out: *mut *mut tsk_dmp) -> tsk_status {
     guard(|| {
-        if !duration.is_finite() {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        let duration = match rollout_duration(duration) {
-            Ok(d) => d,
-            Err(e) => return e,
-        };
-        let cfg = DmpConfig { dt, duration, ..DmpConfig::default() };
+        ensure!(duration.is_finite(), TSK_ERR_NON_FINITE);
+        let cfg = DmpConfig { dt, duration: rollout_duration(duration)?, ..DmpConfig::default() };
+        // SAFETY: forwarded ABI contract.
         unsafe { new_dmp(skill, &cfg, start, goal, out) }
     })
 }
@@ -580,10 +465,9 @@ pub unsafe extern "C" fn tsk_dmp_new(skill: *const tsk_skill, dt: f64, duration:
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_new_with_config(skill: *const tsk_skill, config: *const tsk_dmp_config, start: *const f64, goal: *const f64, out: *mut *mut tsk_dmp) -> tsk_status {
     guard(|| {
-        let cfg = match unsafe { dmp_config_from(config) } {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
+        // SAFETY: forwarded ABI contract.
+        let cfg = unsafe { dmp_config_from(config) }?;
+        // SAFETY: forwarded ABI contract.
         unsafe { new_dmp(skill, &cfg, start, goal, out) }
     })
 }
@@ -591,7 +475,8 @@ pub unsafe extern "C" fn tsk_dmp_new_with_config(skill: *const tsk_skill, config
 /// Releases a rollout. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_free(dmp: *mut tsk_dmp) {
-    unsafe { crate::free_handle(dmp) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_dmp_new*).
+    unsafe { tsk_dmp::free(dmp) }
 }
 
 /// Restarts the rollout (phase 1, canonical time 0) at `start` aimed at `goal` (7 doubles each,
@@ -611,28 +496,15 @@ pub unsafe extern "C" fn tsk_dmp_reset(
     goal: *const f64,
 ) -> tsk_status {
     guard(|| {
-        if dmp.is_null() || skill.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let (s, g) = match unsafe { (f64_slice(start, 7), f64_slice(goal, 7)) } {
-            (Ok(a), Ok(b)) => (pose_from(a), pose_from(b)),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        let (v, w) = match unsafe { (vec3_or_zero(velocity), vec3_or_zero(angular_velocity)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        let (h, model) = match unsafe { dmp_with_skill(dmp, skill) } {
-            Ok(p) => p,
-            Err(e) => return e,
-        };
-        match h.dmp.reset(model, &s, &v, &w, &g) {
-            Ok(()) => {
-                h.output = h.dmp.output();
-                tsk_status::TSK_OK
-            }
-            Err(e) => skill_error(e),
-        }
+        require!(dmp, skill);
+        let (s, g) = (pose_from(&try_array!(start; 7)), pose_from(&try_array!(goal; 7)));
+        // SAFETY: forwarded ABI contract (NULL or 3 doubles each).
+        let (v, w) = unsafe { (vec3_or_zero(velocity)?, vec3_or_zero(angular_velocity)?) };
+        // SAFETY: forwarded ABI contract (live handles).
+        let (h, model) = unsafe { dmp_with_skill(dmp, skill) }?;
+        h.dmp.reset(model, &s, &v, &w, &g).map_err(skill_error)?;
+        h.output = h.dmp.output();
+        Ok(())
     })
 }
 
@@ -655,23 +527,14 @@ pub unsafe extern "C" fn tsk_dmp_step(
     status: *mut i32,
 ) -> tsk_status {
     guard(|| {
-        if dmp.is_null() || skill.is_null() || goal.is_null() || pose.is_null() || twist.is_null() || status.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        require!(dmp, skill, goal, pose, twist, status);
         // Inputs are copied into locals first; the outputs are written at the end through raw
         // pointers (no Rust reference to caller memory is alive then), so they may alias inputs.
-        let goal_pose = match unsafe { f64_slice(goal, 7) } {
-            Ok(g) => pose_from(g),
-            Err(e) => return e,
-        };
-        let gv = match unsafe { vec3_or_zero(goal_velocity) } {
-            Ok(v) => v,
-            Err(e) => return e,
-        };
-        let (h, model) = match unsafe { dmp_with_skill(dmp, skill) } {
-            Ok(p) => p,
-            Err(e) => return e,
-        };
+        let goal_pose = pose_from(&try_array!(goal; 7));
+        // SAFETY: forwarded ABI contract (NULL or 3 doubles).
+        let gv = unsafe { vec3_or_zero(goal_velocity) }?;
+        // SAFETY: forwarded ABI contract (live handles).
+        let (h, model) = unsafe { dmp_with_skill(dmp, skill) }?;
         let input = CartesianInput {
             goal_position: goal_pose.position,
             goal_velocity: gv,
@@ -681,15 +544,12 @@ pub unsafe extern "C" fn tsk_dmp_step(
         };
         let s = h.dmp.step(model, &input, &mut h.output);
         let o = output_from(&h.output);
-        // SAFETY: the caller guarantees 7 and 6 writable doubles and one int32_t.
-        unsafe {
-            *status = dmp_status(s);
-            if s != Status::NonFinite {
-                std::ptr::copy_nonoverlapping(o.pose.as_ptr(), pose, 7);
-                std::ptr::copy_nonoverlapping(o.twist.as_ptr(), twist, 6);
-            }
+        try_out!(status).write(dmp_status(s));
+        if s != Status::NonFinite {
+            try_out!(pose as *mut [f64; 7]).write(o.pose);
+            try_out!(twist as *mut [f64; 6]).write(o.twist);
         }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -752,10 +612,8 @@ pub(crate) fn output_from(o: &CartesianOutput) -> tsk_dmp_output {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_step_input(dmp: *mut tsk_dmp, skill: *const tsk_skill, input: *const tsk_dmp_input, output: *mut tsk_dmp_output, status: *mut i32) -> tsk_status {
     guard(|| {
-        if dmp.is_null() || skill.is_null() || input.is_null() || output.is_null() || status.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let i = unsafe { input.read() }; // copied before any output is written
+        require!(dmp, skill, input, output, status);
+        let i = *try_ref!(input); // copied before any output is written
         let g = &i.goal;
         let input = CartesianInput {
             goal_position: Vector3::new(g[0], g[1], g[2]),
@@ -764,19 +622,15 @@ pub unsafe extern "C" fn tsk_dmp_step_input(dmp: *mut tsk_dmp, skill: *const tsk
             tracking_error: i.tracking_error,
             coupling: Vector6::from(i.coupling),
         };
-        let (h, model) = match unsafe { dmp_with_skill(dmp, skill) } {
-            Ok(p) => p,
-            Err(e) => return e,
-        };
+        // SAFETY: forwarded ABI contract (live handles).
+        let (h, model) = unsafe { dmp_with_skill(dmp, skill) }?;
         let s = h.dmp.step(model, &input, &mut h.output);
         let o = output_from(&h.output);
-        unsafe {
-            *status = dmp_status(s);
-            if s != Status::NonFinite {
-                output.write(o);
-            }
+        try_out!(status).write(dmp_status(s));
+        if s != Status::NonFinite {
+            try_out!(output).write(o);
         }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -788,20 +642,12 @@ pub unsafe extern "C" fn tsk_dmp_step_input(dmp: *mut tsk_dmp, skill: *const tsk
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_set_duration(dmp: *mut tsk_dmp, duration: f64) -> tsk_status {
     guard(|| {
-        if dmp.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if !duration.is_finite() {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        let h = unsafe { &mut *dmp };
-        match h.dmp.set_duration(duration) {
-            Ok(()) => {
-                h.output.tau = h.dmp.tau();
-                tsk_status::TSK_OK
-            }
-            Err(e) => skill_error(e),
-        }
+        require!(dmp);
+        ensure!(duration.is_finite(), TSK_ERR_NON_FINITE);
+        let h = try_mut!(dmp);
+        h.dmp.set_duration(duration).map_err(skill_error)?;
+        h.output.tau = h.dmp.tau();
+        Ok(())
     })
 }
 
@@ -810,10 +656,8 @@ pub unsafe extern "C" fn tsk_dmp_set_duration(dmp: *mut tsk_dmp, duration: f64) 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_get_output(dmp: *const tsk_dmp, output: *mut tsk_dmp_output) -> tsk_status {
     guard(|| {
-        if dmp.is_null() || output.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *output = output_from(&(*dmp).output) };
-        tsk_status::TSK_OK
+        require!(dmp, output);
+        try_out!(output).write(output_from(&try_ref!(dmp).output));
+        Ok(())
     })
 }

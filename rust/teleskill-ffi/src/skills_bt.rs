@@ -2,8 +2,12 @@
 //! Saveriano & Piater 2020, thesis §6.3.2 and its Algorithm 1): the tree is described by a flat
 //! node array, built once, and ticked with the leaves answered by a C callback.
 
-use crate::skills::{fail, raw_i32};
-use crate::{guard, set_last_error, tsk_status};
+use crate::boundary::{fail_with, guard, Handle};
+use crate::errors::fail;
+use crate::skills::raw_i32;
+use crate::tsk_status;
+
+impl_handle!(tsk_bt);
 use std::ffi::c_void;
 use teleskill_skills::bt::{BehaviorTree, Leaves, NodeId, NodeStatus, TreeBuilder};
 
@@ -82,11 +86,13 @@ impl Description<'_> {
     }
 
     fn leaf_id(&self, k: usize) -> u16 {
+        // SAFETY: k < n_nodes, which the caller guarantees readable.
         unsafe { std::ptr::addr_of!((*self.nodes.add(k)).leaf_id).read() }
     }
 
     /// (first_child, n_children) of node k.
     fn span(&self, k: usize) -> (usize, usize) {
+        // SAFETY: k < n_nodes, which the caller guarantees readable.
         unsafe { (std::ptr::addr_of!((*self.nodes.add(k)).first_child).read(), std::ptr::addr_of!((*self.nodes.add(k)).n_children).read()) }
     }
 
@@ -186,46 +192,36 @@ impl Description<'_> {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bt_new(nodes: *const tsk_bt_node, n_nodes: usize, children: *const usize, n_children: usize, root: usize, out: *mut *mut tsk_bt) -> tsk_status {
     guard(|| {
-        if nodes.is_null() || out.is_null() || (children.is_null() && n_children > 0) {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        require!(nodes, out);
+        ensure!(!children.is_null() || n_children == 0, TSK_ERR_NULL_POINTER);
         if n_nodes == 0 || n_nodes >= u16::MAX as usize {
-            return fail(tsk_status::TSK_ERR_SIZE_MISMATCH, format!("a tree has 1 … {} nodes, got {n_nodes}", u16::MAX - 1));
+            return fail_with(tsk_status::TSK_ERR_SIZE_MISMATCH, format!("a tree has 1 … {} nodes, got {n_nodes}", u16::MAX - 1));
         }
         if root >= n_nodes {
-            return fail(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("root {root} but {n_nodes} nodes"));
+            return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("root {root} but {n_nodes} nodes"));
         }
-        // SAFETY: the caller guarantees the element counts.
-        let children = match unsafe { crate::caller_slice(children, n_children) } {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
+        let children = try_slice!(children, n_children);
         let d = Description { nodes, n_nodes, children };
-        match d.validate().and_then(|()| d.build(root)) {
-            Ok(tree) => {
-                unsafe { *out = crate::into_handle(tsk_bt { inner: tree, n_nodes }) };
-                tsk_status::TSK_OK
-            }
-            Err((status, message)) => fail(status, message),
-        }
+        let tree = d.validate().and_then(|()| d.build(root)).map_err(|(status, message)| fail(status, message))?;
+        try_out!(out).write(tsk_bt { inner: tree, n_nodes }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a tree. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bt_free(tree: *mut tsk_bt) {
-    unsafe { crate::free_handle(tree) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_bt_new).
+    unsafe { tsk_bt::free(tree) }
 }
 
 /// Number of nodes in the tree.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bt_node_count(tree: *const tsk_bt, count: *mut usize) -> tsk_status {
     guard(|| {
-        if tree.is_null() || count.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *count = (*tree).n_nodes };
-        tsk_status::TSK_OK
+        require!(tree, count);
+        try_out!(count).write(try_ref!(tree).n_nodes);
+        Ok(())
     })
 }
 
@@ -242,6 +238,7 @@ impl Leaves for CallbackLeaves {
         if self.bad.is_some() {
             return false;
         }
+        // SAFETY: the caller's callback with the caller's `user` pointer (tsk_bt_tick's contract).
         match unsafe { (self.f)(self.user, id, tsk_bt_node_kind::TSK_BT_CONDITION) } {
             0 => true,
             1 => false,
@@ -256,6 +253,7 @@ impl Leaves for CallbackLeaves {
         if self.bad.is_some() {
             return NodeStatus::Failure;
         }
+        // SAFETY: the caller's callback with the caller's `user` pointer (tsk_bt_tick's contract).
         match unsafe { (self.f)(self.user, id, tsk_bt_node_kind::TSK_BT_ACTION) } {
             0 => NodeStatus::Success,
             1 => NodeStatus::Failure,
@@ -283,14 +281,9 @@ impl Leaves for CallbackLeaves {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bt_tick(tree: *mut tsk_bt, leaf: tsk_bt_leaf_fn, user: *mut c_void, result: *mut tsk_bt_status) -> tsk_status {
     guard(|| {
-        let f = match leaf {
-            Some(f) => f,
-            None => return tsk_status::TSK_ERR_NULL_POINTER,
-        };
-        if tree.is_null() || result.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let tree = unsafe { &mut (*tree).inner };
+        let f = leaf.ok_or(tsk_status::TSK_ERR_NULL_POINTER)?;
+        require!(tree, result);
+        let tree = &mut try_mut!(tree).inner;
         let mut leaves = CallbackLeaves { f, user, bad: None };
         let ticked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tree.tick(&mut leaves)));
         match (ticked, leaves.bad) {
@@ -300,19 +293,17 @@ pub unsafe extern "C" fn tsk_bt_tick(tree: *mut tsk_bt, leaf: tsk_bt_leaf_fn, us
                     NodeStatus::Failure => tsk_bt_status::TSK_BT_FAILURE,
                     NodeStatus::Running => tsk_bt_status::TSK_BT_RUNNING,
                 };
-                unsafe { *result = s };
-                tsk_status::TSK_OK
+                try_out!(result).write(s);
+                Ok(())
             }
             (Ok(_), Some((id, kind, value))) => {
                 tree.reset();
                 let what = if kind == tsk_bt_node_kind::TSK_BT_CONDITION { "condition" } else { "action" };
-                set_last_error(format!("{what} leaf {id} answered {value}, not a tsk_bt_status for its kind; the tree was reset"));
-                tsk_status::TSK_ERR_BT_LEAF
+                fail_with(tsk_status::TSK_ERR_BT_LEAF, format!("{what} leaf {id} answered {value}, not a tsk_bt_status for its kind; the tree was reset"))
             }
             (Err(_), _) => {
                 tree.reset();
-                set_last_error("a leaf callback unwound (panicked) during the tick; the tree was reset".into());
-                tsk_status::TSK_ERR_BT_LEAF
+                fail_with(tsk_status::TSK_ERR_BT_LEAF, "a leaf callback unwound (panicked) during the tick; the tree was reset")
             }
         }
     })
@@ -322,10 +313,7 @@ pub unsafe extern "C" fn tsk_bt_tick(tree: *mut tsk_bt, leaf: tsk_bt_leaf_fn, us
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bt_reset(tree: *mut tsk_bt) -> tsk_status {
     guard(|| {
-        if tree.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { (*tree).inner.reset() };
-        tsk_status::TSK_OK
+        try_mut!(tree).inner.reset();
+        Ok(())
     })
 }

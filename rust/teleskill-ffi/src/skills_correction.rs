@@ -2,8 +2,12 @@
 //! the operator's input drives the correction dynamics, the interaction term H(·) is learned
 //! online from the corrections it produced, and the learned term is folded into a new skill.
 
-use crate::skills::{fail, new_skill, skill_error, tsk_dmp, tsk_skill};
-use crate::{c_str, f64_slice, f64_slice_mut, guard, tsk_status};
+use crate::boundary::{fail_with, guard, Handle};
+use crate::errors::skill_error;
+use crate::skills::{new_skill, tsk_dmp, tsk_skill};
+use crate::tsk_status;
+
+impl_handle!(tsk_correction);
 use nalgebra::{Matrix3, Vector6};
 use std::ffi::c_char;
 use teleskill_skills::correction::{CorrectionDynamics, CorrectionTerm, Mode};
@@ -38,11 +42,8 @@ pub struct tsk_correction_config {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_correction_config_default(out: *mut tsk_correction_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *out = tsk_correction_config { dof_mask: 0x3F, forgetting: 0.999, p0: 1e3, stiffness: 100.0, damping: 20.0 } };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_correction_config { dof_mask: 0x3F, forgetting: 0.999, p0: 1e3, stiffness: 100.0, damping: 20.0 });
+        Ok(())
     })
 }
 
@@ -75,36 +76,29 @@ pub struct tsk_correction {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_correction_new(skill: *const tsk_skill, config: *const tsk_correction_config, out: *mut *mut tsk_correction) -> tsk_status {
     guard(|| {
-        if skill.is_null() || config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let c = unsafe { *config };
+        require!(skill, config, out);
+        let c = *try_ref!(config);
         if c.dof_mask & !0x3F != 0 {
-            return fail(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("dof_mask {:#x} has bits above 5", c.dof_mask));
+            return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("dof_mask {:#x} has bits above 5", c.dof_mask));
         }
         if ![c.forgetting, c.p0, c.stiffness, c.damping].iter().all(|v| v.is_finite()) {
-            return fail(tsk_status::TSK_ERR_NON_FINITE, "correction config: non-finite value");
+            return fail_with(tsk_status::TSK_ERR_NON_FINITE, "correction config: non-finite value");
         }
-        let skill_id = unsafe { (*skill).id };
-        let skill = unsafe { (*skill).inner.clone() };
+        let s = try_ref!(skill);
+        let (skill_id, skill) = (s.id, s.inner.clone());
         let mask = std::array::from_fn(|k| c.dof_mask & (1 << k) != 0);
-        let term = match CorrectionTerm::new(&skill.model.basis, mask, c.forgetting, c.p0) {
-            Ok(t) => t,
-            Err(e) => return skill_error(e),
-        };
-        let dynamics = match CorrectionDynamics::new(c.stiffness, c.damping) {
-            Ok(d) => d,
-            Err(e) => return skill_error(e),
-        };
-        unsafe { *out = crate::into_handle(tsk_correction { skill, skill_id, term, dynamics }) };
-        tsk_status::TSK_OK
+        let term = CorrectionTerm::new(&skill.model.basis, mask, c.forgetting, c.p0).map_err(skill_error)?;
+        let dynamics = CorrectionDynamics::new(c.stiffness, c.damping).map_err(skill_error)?;
+        try_out!(out).write(tsk_correction { skill, skill_id, term, dynamics }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a correction. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_correction_free(correction: *mut tsk_correction) {
-    unsafe { crate::free_handle(correction) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_correction_new).
+    unsafe { tsk_correction::free(correction) }
 }
 
 /// Switches between autonomous mode (H = 0, updates ignored) and correction mode (eq. 5.11);
@@ -113,16 +107,13 @@ pub unsafe extern "C" fn tsk_correction_free(correction: *mut tsk_correction) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_correction_set_mode(correction: *mut tsk_correction, mode: i32) -> tsk_status {
     guard(|| {
-        if correction.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let m = match mode {
+        let c = try_mut!(correction);
+        c.term.mode = match mode {
             0 => Mode::Autonomous,
             1 => Mode::Correction,
-            _ => return tsk_status::TSK_ERR_INVALID_PARAMETER,
+            _ => return Err(tsk_status::TSK_ERR_INVALID_PARAMETER),
         };
-        unsafe { (*correction).term.mode = m };
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -130,21 +121,16 @@ pub unsafe extern "C" fn tsk_correction_set_mode(correction: *mut tsk_correction
 #[no_mangle]
 pub unsafe extern "C" fn tsk_correction_get_mode(correction: *const tsk_correction, mode: *mut tsk_correction_mode) -> tsk_status {
     guard(|| {
-        if correction.is_null() || mode.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let m = match unsafe { (*correction).term.mode } {
+        require!(correction, mode);
+        let m = match try_ref!(correction).term.mode {
             Mode::Autonomous => tsk_correction_mode::TSK_CORRECTION_AUTONOMOUS,
             Mode::Correction => tsk_correction_mode::TSK_CORRECTION_ACTIVE,
         };
-        unsafe { *mode = m };
-        tsk_status::TSK_OK
+        try_out!(mode).write(m);
+        Ok(())
     })
 }
 
-fn vec6(v: &[f64]) -> Vector6<f64> {
-    Vector6::from_column_slice(v)
-}
 
 /// One semi-implicit Euler step of the correction dynamics `δÿ + b_c δẏ + k_c δy = u` (eq. 5.22)
 /// over `dt` [s] (> 0) with the operator's input `u` (6 doubles, e.g. the haptic device's output);
@@ -153,27 +139,16 @@ fn vec6(v: &[f64]) -> Vector6<f64> {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_correction_input(correction: *mut tsk_correction, u: *const f64, dt: f64, state: *mut tsk_correction_state) -> tsk_status {
     guard(|| {
-        if correction.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let u = match unsafe { f64_slice(u, 6) } {
-            Ok(u) => vec6(u), // copied before `*state` is written
-            Err(e) => return e,
-        };
-        if !dt.is_finite() || !u.iter().all(|v| v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        if dt <= 0.0 {
-            return tsk_status::TSK_ERR_SKILL_CONFIG;
-        }
-        let d = unsafe { &mut (*correction).dynamics };
+        let c = try_mut!(correction);
+        let u = Vector6::from(try_array!(u; 6)); // copied before `*state` is written
+        ensure!(dt.is_finite() && u.iter().all(|v| v.is_finite()), TSK_ERR_NON_FINITE);
+        ensure!(dt > 0.0, TSK_ERR_SKILL_CONFIG);
+        let d = &mut c.dynamics;
         d.step(&u, dt);
-        if !state.is_null() {
-            unsafe {
-                *state = tsk_correction_state { offset: d.offset.into(), rate: d.rate.into(), accel: d.accel.into() };
-            }
+        if let Some(state) = opt_out!(state) {
+            state.write(tsk_correction_state { offset: d.offset.into(), rate: d.rate.into(), accel: d.accel.into() });
         }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -198,24 +173,16 @@ fn check_phase(phase: f64) -> Result<(), tsk_status> {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_correction_update(correction: *mut tsk_correction, phase: f64, tau: f64, sample: *const tsk_correction_state) -> tsk_status {
     guard(|| {
-        if correction.is_null() || sample.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if let Err(e) = check_phase(phase) {
-            return e;
-        }
-        let s = unsafe { *sample };
-        if !tau.is_finite() || !s.offset.iter().chain(&s.rate).chain(&s.accel).all(|v| v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        if tau <= 0.0 {
-            return tsk_status::TSK_ERR_SKILL_CONFIG;
-        }
-        let c = unsafe { &mut *correction };
+        require!(correction, sample);
+        check_phase(phase)?;
+        let s = *try_ref!(sample);
+        ensure!(tau.is_finite() && s.offset.iter().chain(&s.rate).chain(&s.accel).all(|v| v.is_finite()), TSK_ERR_NON_FINITE);
+        ensure!(tau > 0.0, TSK_ERR_SKILL_CONFIG);
+        let c = try_mut!(correction);
         let model = &c.skill.model;
-        let target = CorrectionTerm::target(&vec6(&s.offset), &vec6(&s.rate), &vec6(&s.accel), tau, model.gains.alpha_z);
+        let target = CorrectionTerm::target(&Vector6::from(s.offset), &Vector6::from(s.rate), &Vector6::from(s.accel), tau, model.gains.alpha_z);
         c.term.update(&model.basis, phase, &target);
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -225,19 +192,11 @@ pub unsafe extern "C" fn tsk_correction_update(correction: *mut tsk_correction, 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_correction_eval(correction: *const tsk_correction, phase: f64, h: *mut f64) -> tsk_status {
     guard(|| {
-        if correction.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let out = match unsafe { f64_slice_mut(h, 6) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
-        if let Err(e) = check_phase(phase) {
-            return e;
-        }
-        let c = unsafe { &*correction };
-        out.copy_from_slice(c.term.eval(&c.skill.model.basis, phase).as_slice());
-        tsk_status::TSK_OK
+        let c = try_ref!(correction);
+        let out = try_out!(h as *mut [f64; 6]);
+        check_phase(phase)?;
+        out.write(c.term.eval(&c.skill.model.basis, phase).into());
+        Ok(())
     })
 }
 
@@ -251,31 +210,22 @@ pub unsafe extern "C" fn tsk_correction_eval(correction: *const tsk_correction, 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_correction_fold(correction: *const tsk_correction, dmp: *const tsk_dmp, name: *const c_char, out: *mut *mut tsk_skill) -> tsk_status {
     guard(|| {
-        if correction.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let name = match unsafe { c_str(name) } {
-            Ok(n) => n,
-            Err(e) => return e,
-        };
-        let c = unsafe { &*correction };
+        require!(correction, out);
+        let name = try_str!(name);
+        let c = try_ref!(correction);
         let (sp, so) = if dmp.is_null() {
             (Matrix3::identity(), Matrix3::identity())
         } else {
-            let d = unsafe { &*dmp };
+            let d = try_ref!(dmp);
             if d.skill_id != c.skill_id {
-                return fail(tsk_status::TSK_ERR_WRONG_MODEL, "tsk_correction_fold: the rollout was made from another skill handle than the correction");
+                return fail_with(tsk_status::TSK_ERR_WRONG_MODEL, "tsk_correction_fold: the rollout was made from another skill handle than the correction");
             }
             (*d.dmp.position_scaling(), *d.dmp.orientation_scaling())
         };
-        match c.term.fold_into(&c.skill.model, &sp, &so) {
-            Ok(model) => {
-                let mut metadata = c.skill.metadata.clone();
-                metadata.notes = format!("corrected from `{}` by the learned interaction term H (thesis eq. 5.10)", c.skill.name);
-                unsafe { *out = new_skill(Skill { name: name.to_string(), metadata, model }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => skill_error(e),
-        }
+        let model = c.term.fold_into(&c.skill.model, &sp, &so).map_err(skill_error)?;
+        let mut metadata = c.skill.metadata.clone();
+        metadata.notes = format!("corrected from `{}` by the learned interaction term H (thesis eq. 5.10)", c.skill.name);
+        try_out!(out).write(new_skill(Skill { name: name.to_string(), metadata, model }));
+        Ok(())
     })
 }

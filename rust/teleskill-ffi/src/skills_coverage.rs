@@ -1,8 +1,9 @@
 //! The layup coverage planner over the C ABI (thesis §7.5.4–7.5.5): the strips a roller of a
 //! given width must roll to cover a planar (possibly inclined) quadrilateral part.
 
-use crate::skills::skill_error;
-use crate::{f64_slice, guard, tsk_status};
+use crate::boundary::guard;
+use crate::errors::skill_error;
+use crate::tsk_status;
 use nalgebra::Vector3;
 use teleskill_skills::cartesian::Pose;
 use teleskill_skills::coverage;
@@ -46,40 +47,25 @@ pub unsafe extern "C" fn tsk_coverage_plan(
     n_strips: *mut usize,
 ) -> tsk_status {
     guard(|| {
-        if n_strips.is_null() || (strips.is_null() && strips_len > 0) {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        require!(n_strips);
+        ensure!(!strips.is_null() || strips_len == 0, TSK_ERR_NULL_POINTER);
         // The corners are copied before any output is written.
-        let v: [f64; 12] = match unsafe { f64_slice(vertices, 12) } {
-            Ok(v) => v.try_into().expect("12 doubles"),
-            Err(e) => return e,
-        };
-        if !v.iter().chain(&[roller_width, clearance, planarity_tolerance]).all(|x| x.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
+        let v: [f64; 12] = try_array!(vertices);
+        ensure!(v.iter().chain(&[roller_width, clearance, planarity_tolerance]).all(|x| x.is_finite()), TSK_ERR_NON_FINITE);
         let corners = std::array::from_fn(|k| Vector3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]));
-        let (n, plane_normal) = match coverage::strip_count(&corners, roller_width, clearance, planarity_tolerance) {
-            Ok(c) => c,
-            Err(e) => return skill_error(e),
-        };
+        let (n, plane_normal) = coverage::strip_count(&corners, roller_width, clearance, planarity_tolerance).map_err(skill_error)?;
         let query = strips.is_null();
-        if !query && (strips_len < 14 * n || (!transitions.is_null() && transitions_len < 21 * (n - 1))) {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
+        ensure!(query || (strips_len >= 14 * n && (transitions.is_null() || transitions_len >= 21 * (n - 1))), TSK_ERR_SIZE_MISMATCH);
         if !query {
-            let plan = match coverage::plan(&corners, roller_width, clearance, planarity_tolerance) {
-                Ok(p) => p,
-                Err(e) => return skill_error(e),
-            };
+            let plan = coverage::plan(&corners, roller_width, clearance, planarity_tolerance).map_err(skill_error)?;
             debug_assert_eq!(plan.strips.len(), n);
-            // SAFETY: the caller guarantees the buffer lengths.
-            let out = unsafe { std::slice::from_raw_parts_mut(strips, 14 * n) };
+            let out = try_slice_mut!(strips, 14 * n);
             for (s, chunk) in plan.strips.iter().zip(out.chunks_exact_mut(14)) {
                 write_pose(&s.start, &mut chunk[..7]);
                 write_pose(&s.goal, &mut chunk[7..]);
             }
             if !transitions.is_null() {
-                let out = unsafe { std::slice::from_raw_parts_mut(transitions, 21 * (n - 1)) };
+                let out = try_slice_mut!(transitions, 21 * (n - 1));
                 for (t, chunk) in plan.transitions.iter().zip(out.chunks_exact_mut(21)) {
                     for (w, pose) in t.waypoints.iter().zip(chunk.chunks_exact_mut(7)) {
                         write_pose(w, pose);
@@ -87,10 +73,10 @@ pub unsafe extern "C" fn tsk_coverage_plan(
                 }
             }
         }
-        if !normal.is_null() {
-            unsafe { std::ptr::copy_nonoverlapping(plane_normal.as_ptr(), normal, 3) };
+        if let Some(normal) = opt_out!(normal as *mut [f64; 3]) {
+            normal.write(plane_normal.into());
         }
-        unsafe { *n_strips = n };
-        tsk_status::TSK_OK
+        try_out!(n_strips).write(n);
+        Ok(())
     })
 }

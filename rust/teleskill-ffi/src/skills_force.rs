@@ -9,8 +9,12 @@
 //! (one shared Gram matrix), so a D-component fit gives exactly the weights of `fit_force::<D>`,
 //! and a zero component stays zero in the rollout.
 
-use crate::skills::{fail, scaling_from, scaling_to, skill_error, tsk_scaling};
-use crate::{f64_slice, f64_slice_mut, guard, tsk_status};
+use crate::boundary::{fail_with, guard, Handle};
+use crate::errors::skill_error;
+use crate::skills::{scaling_from, scaling_to, tsk_scaling};
+use crate::tsk_status;
+
+impl_handle!(tsk_force_skill, tsk_force_dmp);
 use nalgebra::Vector6;
 use std::sync::Arc;
 use teleskill_skills::force::{fit_force, ForceDmp, ForceModel};
@@ -66,61 +70,44 @@ pub unsafe extern "C" fn tsk_force_skill_fit(
     out: *mut *mut tsk_force_skill,
 ) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        let out = try_out!(out);
         if !(1..=6).contains(&dims) {
-            return fail(tsk_status::TSK_ERR_SIZE_MISMATCH, format!("a force profile has 1 … 6 components, got {dims}"));
+            return fail_with(tsk_status::TSK_ERR_SIZE_MISMATCH, format!("a force profile has 1 … 6 components, got {dims}"));
         }
-        let mode = match scaling_from(scaling) {
-            Some(m) => m,
-            None => return tsk_status::TSK_ERR_INVALID_PARAMETER,
-        };
-        let data = match n_samples.checked_mul(dims).ok_or(tsk_status::TSK_ERR_SIZE_MISMATCH).and_then(|n| unsafe { f64_slice(samples, n) }) {
-            Ok(d) => d,
-            Err(e) => return e,
-        };
-        if !dt.is_finite() {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
+        let mode = scaling_from(scaling).ok_or(tsk_status::TSK_ERR_INVALID_PARAMETER)?;
+        let data = try_slice!(samples, n_samples.checked_mul(dims).ok_or(tsk_status::TSK_ERR_SIZE_MISMATCH)?);
+        ensure!(dt.is_finite(), TSK_ERR_NON_FINITE);
         let rows: Vec<Vector6<f64>> = data.chunks_exact(dims).map(pad).collect();
         let n_basis = if n_basis == 0 { teleskill_skills::learn::DEFAULT_BASIS } else { n_basis };
-        match fit_force(&rows, dt, n_basis, mode) {
-            Ok(m) => {
-                unsafe { *out = crate::into_handle(tsk_force_skill { model: Arc::new(m), dims }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => skill_error(e),
-        }
+        let m = fit_force(&rows, dt, n_basis, mode).map_err(skill_error)?;
+        out.write(tsk_force_skill { model: Arc::new(m), dims }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a force skill (rollouts made from it stay valid). NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_force_skill_free(skill: *mut tsk_force_skill) {
-    unsafe { crate::free_handle(skill) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_force_skill_*).
+    unsafe { tsk_force_skill::free(skill) }
 }
 
 /// Fills `*out` with the force skill's summary.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_force_skill_get_info(skill: *const tsk_force_skill, out: *mut tsk_force_skill_info) -> tsk_status {
     guard(|| {
-        if skill.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let s = unsafe { &*skill };
+        require!(skill, out);
+        let s = try_ref!(skill);
         let m = &s.model;
-        unsafe {
-            *out = tsk_force_skill_info {
-                dims: s.dims,
-                n_basis: m.basis.len(),
-                duration: m.demo_duration,
-                scaling: scaling_to(m.scaling),
-                demo_start: m.demo_start.into(),
-                demo_goal: m.demo_goal.into(),
-            }
-        };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_force_skill_info {
+            dims: s.dims,
+            n_basis: m.basis.len(),
+            duration: m.demo_duration,
+            scaling: scaling_to(m.scaling),
+            demo_start: m.demo_start.into(),
+            demo_goal: m.demo_goal.into(),
+        });
+        Ok(())
     })
 }
 
@@ -138,27 +125,20 @@ pub struct tsk_force_dmp {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_force_dmp_new(skill: *const tsk_force_skill, dt: f64, duration: f64, out: *mut *mut tsk_force_dmp) -> tsk_status {
     guard(|| {
-        if skill.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if !dt.is_finite() || !duration.is_finite() {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        let s = unsafe { &*skill };
-        match ForceDmp::new(&s.model, dt, (duration > 0.0).then_some(duration)) {
-            Ok(d) => {
-                unsafe { *out = crate::into_handle(tsk_force_dmp { model: Arc::clone(&s.model), dims: s.dims, inner: d }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => skill_error(e),
-        }
+        require!(skill, out);
+        ensure!(dt.is_finite() && duration.is_finite(), TSK_ERR_NON_FINITE);
+        let s = try_ref!(skill);
+        let d = ForceDmp::new(&s.model, dt, (duration > 0.0).then_some(duration)).map_err(skill_error)?;
+        try_out!(out).write(tsk_force_dmp { model: Arc::clone(&s.model), dims: s.dims, inner: d }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a force rollout. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_force_dmp_free(dmp: *mut tsk_force_dmp) {
-    unsafe { crate::free_handle(dmp) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_force_dmp_*).
+    unsafe { tsk_force_dmp::free(dmp) }
 }
 
 /// Restarts from `start` (at rest) towards the level `goal` (`dims` doubles each, the skill's
@@ -168,24 +148,11 @@ pub unsafe extern "C" fn tsk_force_dmp_free(dmp: *mut tsk_force_dmp) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_force_dmp_reset(dmp: *mut tsk_force_dmp, start: *const f64, goal: *const f64, dims: usize) -> tsk_status {
     guard(|| {
-        if dmp.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let d = unsafe { &mut *dmp };
-        if dims != d.dims {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let (s, g) = match unsafe { (f64_slice(start, dims), f64_slice(goal, dims)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        if !s.iter().chain(g).all(|v| v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        match d.inner.reset(&d.model, &pad(s), &pad(g)) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => skill_error(e),
-        }
+        let d = try_mut!(dmp);
+        ensure!(dims == d.dims, TSK_ERR_SIZE_MISMATCH);
+        let (s, g) = (try_slice!(start, dims), try_slice!(goal, dims));
+        ensure!(s.iter().chain(g).all(|v| v.is_finite()), TSK_ERR_NON_FINITE);
+        d.inner.reset(&d.model, &pad(s), &pad(g)).map_err(skill_error)
     })
 }
 
@@ -195,22 +162,14 @@ pub unsafe extern "C" fn tsk_force_dmp_reset(dmp: *mut tsk_force_dmp, start: *co
 #[no_mangle]
 pub unsafe extern "C" fn tsk_force_dmp_step(dmp: *mut tsk_force_dmp, wrench: *mut f64, dims: usize, canonical_time: *mut f64) -> tsk_status {
     guard(|| {
-        if dmp.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let d = unsafe { &mut *dmp };
-        if dims != d.dims {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        let out = match unsafe { f64_slice_mut(wrench, dims) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
+        let d = try_mut!(dmp);
+        ensure!(dims == d.dims, TSK_ERR_SIZE_MISMATCH);
+        let out = try_slice_mut!(wrench, dims);
         let v = d.inner.step(&d.model);
         out.copy_from_slice(&v.as_slice()[..dims]);
-        if !canonical_time.is_null() {
-            unsafe { *canonical_time = d.inner.canonical_time() };
+        if let Some(t) = opt_out!(canonical_time) {
+            t.write(d.inner.canonical_time());
         }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }

@@ -1,8 +1,12 @@
 //! The skill library over the C ABI: many named skills in one versioned JSON file
 //! (`teleskill-skill-library`, version 1; see teleskill-skills `library`).
 
-use crate::skills::{copy_str, fail, new_skill, skill_error, tsk_skill};
-use crate::{c_str, guard, set_last_error, tsk_status};
+use crate::boundary::{copy_str, fail_with, guard, Handle};
+use crate::errors::skill_error;
+use crate::skills::{new_skill, tsk_skill};
+use crate::{set_last_error, tsk_status};
+
+impl_handle!(tsk_library);
 use std::ffi::c_char;
 use std::path::Path;
 use teleskill_skills::library::SkillLibrary;
@@ -18,18 +22,15 @@ pub struct tsk_library {
 }
 
 fn boxed(inner: SkillLibrary) -> *mut tsk_library {
-    crate::into_handle(tsk_library { inner })
+    tsk_library { inner }.into_raw()
 }
 
 /// An empty library.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_library_new(out: *mut *mut tsk_library) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *out = boxed(SkillLibrary::default()) };
-        tsk_status::TSK_OK
+        try_out!(out).write(boxed(SkillLibrary::default()));
+        Ok(())
     })
 }
 
@@ -39,26 +40,17 @@ pub unsafe extern "C" fn tsk_library_new(out: *mut *mut tsk_library) -> tsk_stat
 #[no_mangle]
 pub unsafe extern "C" fn tsk_library_load(path: *const c_char, out: *mut *mut tsk_library) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let path = match unsafe { c_str(path) } {
-            Ok(p) => p,
-            Err(e) => return e,
-        };
-        match SkillLibrary::load(Path::new(path)) {
-            Ok(lib) => {
-                unsafe { *out = boxed(lib) };
-                tsk_status::TSK_OK
+        let out = try_out!(out);
+        let path = try_str!(path);
+        let lib = SkillLibrary::load(Path::new(path)).map_err(|e| {
+            let status = skill_error(e.clone());
+            if status == tsk_status::TSK_ERR_SKILL_FILE {
+                set_last_error(format!("{path}: {e}"));
             }
-            Err(e) => {
-                let status = skill_error(e.clone());
-                if status == tsk_status::TSK_ERR_SKILL_FILE {
-                    set_last_error(format!("{path}: {e}"));
-                }
-                status
-            }
-        }
+            status
+        })?;
+        out.write(boxed(lib));
+        Ok(())
     })
 }
 
@@ -67,35 +59,26 @@ pub unsafe extern "C" fn tsk_library_load(path: *const c_char, out: *mut *mut ts
 #[no_mangle]
 pub unsafe extern "C" fn tsk_library_save(library: *const tsk_library, path: *const c_char) -> tsk_status {
     guard(|| {
-        if library.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let path = match unsafe { c_str(path) } {
-            Ok(p) => p,
-            Err(e) => return e,
-        };
-        match unsafe { &(*library).inner }.save(Path::new(path)) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => skill_error(e),
-        }
+        let l = try_ref!(library);
+        let path = try_str!(path);
+        l.inner.save(Path::new(path)).map_err(skill_error)
     })
 }
 
 /// Releases a library. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_library_free(library: *mut tsk_library) {
-    unsafe { crate::free_handle(library) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_library_new / _load).
+    unsafe { tsk_library::free(library) }
 }
 
 /// Number of skills.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_library_count(library: *const tsk_library, count: *mut usize) -> tsk_status {
     guard(|| {
-        if library.is_null() || count.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *count = (*library).inner.skills.len() };
-        tsk_status::TSK_OK
+        require!(library, count);
+        try_out!(count).write(try_ref!(library).inner.skills.len());
+        Ok(())
     })
 }
 
@@ -107,13 +90,9 @@ pub unsafe extern "C" fn tsk_library_count(library: *const tsk_library, count: *
 #[no_mangle]
 pub unsafe extern "C" fn tsk_library_name(library: *const tsk_library, index: usize, buf: *mut c_char, len: usize, written: *mut usize) -> tsk_status {
     guard(|| {
-        if library.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        match unsafe { &(*library).inner }.skills.keys().nth(index) {
-            Some(name) => unsafe { copy_str(name, buf, len, written) },
-            None => tsk_status::TSK_ERR_INVALID_PARAMETER,
-        }
+        let name = try_ref!(library).inner.skills.keys().nth(index).ok_or(tsk_status::TSK_ERR_INVALID_PARAMETER)?;
+        // SAFETY: forwarded ABI contract (`buf` holds `len` bytes, `written` one size_t).
+        unsafe { copy_str(name, buf, len, written) }
     })
 }
 
@@ -122,20 +101,11 @@ pub unsafe extern "C" fn tsk_library_name(library: *const tsk_library, index: us
 #[no_mangle]
 pub unsafe extern "C" fn tsk_library_get(library: *const tsk_library, name: *const c_char, out: *mut *mut tsk_skill) -> tsk_status {
     guard(|| {
-        if library.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let name = match unsafe { c_str(name) } {
-            Ok(n) => n,
-            Err(e) => return e,
-        };
-        match unsafe { &(*library).inner }.get(name) {
-            Some(s) => {
-                unsafe { *out = new_skill(s.clone()) };
-                tsk_status::TSK_OK
-            }
-            None => fail(tsk_status::TSK_ERR_SKILL_NOT_FOUND, format!("no skill named `{name}` in the library")),
-        }
+        require!(library, out);
+        let name = try_str!(name);
+        let s = try_ref!(library).inner.get(name).map_or_else(|| fail_with(tsk_status::TSK_ERR_SKILL_NOT_FOUND, format!("no skill named `{name}` in the library")), Ok)?;
+        try_out!(out).write(new_skill(s.clone()));
+        Ok(())
     })
 }
 
@@ -144,21 +114,16 @@ pub unsafe extern "C" fn tsk_library_get(library: *const tsk_library, name: *con
 #[no_mangle]
 pub unsafe extern "C" fn tsk_library_insert(library: *mut tsk_library, skill: *const tsk_skill, name: *const c_char) -> tsk_status {
     guard(|| {
-        if library.is_null() || skill.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let mut s = unsafe { (*skill).inner.clone() };
+        require!(library, skill);
+        let mut s = try_ref!(skill).inner.clone();
         if !name.is_null() {
-            match unsafe { c_str(name) } {
-                Ok(n) => s.name = n.to_string(),
-                Err(e) => return e,
-            }
+            s.name = try_str!(name).to_string();
         }
         if s.name.is_empty() {
-            return fail(tsk_status::TSK_ERR_INVALID_PARAMETER, "a library skill needs a non-empty name");
+            return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, "a library skill needs a non-empty name");
         }
-        unsafe { (*library).inner.insert(s) };
-        tsk_status::TSK_OK
+        try_mut!(library).inner.insert(s);
+        Ok(())
     })
 }
 
@@ -166,16 +131,11 @@ pub unsafe extern "C" fn tsk_library_insert(library: *mut tsk_library, skill: *c
 #[no_mangle]
 pub unsafe extern "C" fn tsk_library_remove(library: *mut tsk_library, name: *const c_char) -> tsk_status {
     guard(|| {
-        if library.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let name = match unsafe { c_str(name) } {
-            Ok(n) => n,
-            Err(e) => return e,
-        };
-        match unsafe { (*library).inner.skills.remove(name) } {
-            Some(_) => tsk_status::TSK_OK,
-            None => fail(tsk_status::TSK_ERR_SKILL_NOT_FOUND, format!("no skill named `{name}` in the library")),
+        let l = try_mut!(library);
+        let name = try_str!(name);
+        match l.inner.skills.remove(name) {
+            Some(_) => Ok(()),
+            None => fail_with(tsk_status::TSK_ERR_SKILL_NOT_FOUND, format!("no skill named `{name}` in the library")),
         }
     })
 }

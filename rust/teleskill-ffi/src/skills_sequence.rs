@@ -2,8 +2,12 @@
 //! first merging method): primitives run one after the other, each starting at the previous
 //! one's pose, velocity and angular velocity.
 
-use crate::skills::{checked_pose, dmp_config_from, fail, output_from, skill_error, tsk_dmp_config, tsk_dmp_output, tsk_skill};
-use crate::{f64_slice, guard, tsk_status};
+use crate::boundary::{fail_with, guard, Handle};
+use crate::errors::skill_error;
+use crate::skills::{checked_pose, dmp_config_from, output_from, tsk_dmp_config, tsk_dmp_output, tsk_skill};
+use crate::tsk_status;
+
+impl_handle!(tsk_sequence);
 use teleskill_skills::cartesian::{CartesianModel, CartesianOutput, DmpConfig, Pose};
 use teleskill_skills::sequence::{Sequence, SequenceItem, SequenceStatus};
 
@@ -66,55 +70,39 @@ pub unsafe extern "C" fn tsk_sequence_new(
     out: *mut *mut tsk_sequence,
 ) -> tsk_status {
     guard(|| {
-        if skills.is_null() || items.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        require!(skills, items, out);
         if n_skills == 0 || n_items == 0 {
-            return fail(tsk_status::TSK_ERR_SIZE_MISMATCH, "a sequence needs at least one skill and one item");
+            return fail_with(tsk_status::TSK_ERR_SIZE_MISMATCH, "a sequence needs at least one skill and one item");
         }
-        let mut config = match unsafe { dmp_config_from(config) } {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
+        // SAFETY: forwarded ABI contract (NULL or a readable tsk_dmp_config).
+        let mut config = unsafe { dmp_config_from(config) }?;
         config.duration = None;
-        let start = match unsafe { f64_slice(start, 7) }.and_then(|s| checked_pose("start", s)) {
-            Ok(p) => p,
-            Err(e) => return e,
-        };
-        // SAFETY: the caller guarantees `n_skills` pointers and `n_items` items.
-        let (skill_ptrs, c_items) = match unsafe { (crate::caller_slice(skills, n_skills), crate::caller_slice(items, n_items)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        if skill_ptrs.iter().any(|p| p.is_null()) {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        let start = checked_pose("start", &try_array!(start; 7))?;
+        let (skill_ptrs, c_items) = (try_slice!(skills, n_skills), try_slice!(items, n_items));
+        ensure!(skill_ptrs.iter().all(|p| !p.is_null()), TSK_ERR_NULL_POINTER);
         let mut seq_items = Vec::new(); // grows with what is read: no reservation from a caller count
         for (k, it) in c_items.iter().enumerate() {
             if it.skill >= n_skills {
-                return fail(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("item {k}: skill index {} but {n_skills} skills", it.skill));
+                return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("item {k}: skill index {} but {n_skills} skills", it.skill));
             }
-            match checked_pose(&format!("item {k} goal"), &it.goal) {
-                Ok(goal) => seq_items.push(SequenceItem { model: it.skill, goal }),
-                Err(e) => return e,
-            }
+            seq_items.push(SequenceItem { model: it.skill, goal: checked_pose(&format!("item {k} goal"), &it.goal)? });
         }
-        let models: Vec<CartesianModel> = skill_ptrs.iter().map(|p| unsafe { (**p).inner.model.clone() }).collect();
-        match Sequence::new(&models, &seq_items, &start, &config) {
-            Ok(inner) => {
-                let h = tsk_sequence { models, items: seq_items, config, inner, output: start_output(&start) };
-                unsafe { *out = crate::into_handle(h) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => skill_error(e),
+        let mut models: Vec<CartesianModel> = Vec::new();
+        for &p in skill_ptrs {
+            models.push(try_ref!(p).inner.model.clone());
         }
+        let inner = Sequence::new(&models, &seq_items, &start, &config).map_err(skill_error)?;
+        let h = tsk_sequence { models, items: seq_items, config, inner, output: start_output(&start) };
+        try_out!(out).write(h.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a sequence. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_sequence_free(sequence: *mut tsk_sequence) {
-    unsafe { crate::free_handle(sequence) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_sequence_new).
+    unsafe { tsk_sequence::free(sequence) }
 }
 
 /// Advances the running item one control period; when it reaches its demonstrated end the next
@@ -126,21 +114,19 @@ pub unsafe extern "C" fn tsk_sequence_free(sequence: *mut tsk_sequence) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_sequence_step(sequence: *mut tsk_sequence, output: *mut tsk_dmp_output, status: *mut i32, current: *mut usize) -> tsk_status {
     guard(|| {
-        if sequence.is_null() || output.is_null() || status.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let h = unsafe { &mut *sequence };
+        require!(sequence, output, status);
+        let h = try_mut!(sequence);
         let mut o = h.output;
         let s = h.inner.step(&h.models, &mut o);
-        unsafe { *status = sequence_status(s) };
+        try_out!(status).write(sequence_status(s));
         if s != SequenceStatus::NonFinite {
             h.output = o;
-            unsafe { *output = output_from(&o) };
+            try_out!(output).write(output_from(&o));
         }
-        if !current.is_null() {
-            unsafe { *current = h.inner.current() };
+        if let Some(c) = opt_out!(current) {
+            c.write(h.inner.current());
         }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -148,11 +134,9 @@ pub unsafe extern "C" fn tsk_sequence_step(sequence: *mut tsk_sequence, output: 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_sequence_current(sequence: *const tsk_sequence, current: *mut usize) -> tsk_status {
     guard(|| {
-        if sequence.is_null() || current.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *current = (*sequence).inner.current() };
-        tsk_status::TSK_OK
+        require!(sequence, current);
+        try_out!(current).write(try_ref!(sequence).inner.current());
+        Ok(())
     })
 }
 
@@ -162,21 +146,11 @@ pub unsafe extern "C" fn tsk_sequence_current(sequence: *const tsk_sequence, cur
 #[no_mangle]
 pub unsafe extern "C" fn tsk_sequence_restart(sequence: *mut tsk_sequence, start: *const f64) -> tsk_status {
     guard(|| {
-        if sequence.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let start = match unsafe { f64_slice(start, 7) }.and_then(|s| checked_pose("start", s)) {
-            Ok(p) => p,
-            Err(e) => return e,
-        };
-        let h = unsafe { &mut *sequence };
-        match Sequence::new(&h.models, &h.items, &start, &h.config) {
-            Ok(inner) => {
-                h.inner = inner;
-                h.output = start_output(&start);
-                tsk_status::TSK_OK
-            }
-            Err(e) => skill_error(e),
-        }
+        require!(sequence);
+        let start = checked_pose("start", &try_array!(start; 7))?;
+        let h = try_mut!(sequence);
+        h.inner = Sequence::new(&h.models, &h.items, &start, &h.config).map_err(skill_error)?;
+        h.output = start_output(&start);
+        Ok(())
     })
 }

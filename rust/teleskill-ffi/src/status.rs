@@ -77,20 +77,6 @@ pub enum tsk_status {
     TSK_ERR_LCM_TIMEOUT = 806,
 }
 
-impl From<&teleskill_core::Error> for tsk_status {
-    fn from(e: &teleskill_core::Error) -> Self {
-        use teleskill_core::Error as E;
-        match e {
-            E::SizeMismatch { .. } => tsk_status::TSK_ERR_SIZE_MISMATCH,
-            E::NonFinite { .. } => tsk_status::TSK_ERR_NON_FINITE,
-            E::Urdf { .. } => tsk_status::TSK_ERR_URDF,
-            E::Model { .. } => tsk_status::TSK_ERR_MODEL,
-            E::NotPositiveDefinite { .. } => tsk_status::TSK_ERR_NOT_POSITIVE_DEFINITE,
-            E::InvalidParameter { .. } => tsk_status::TSK_ERR_INVALID_PARAMETER,
-        }
-    }
-}
-
 /// A static, NUL-terminated description of `status` ("unknown status" for unassigned numbers).
 #[no_mangle]
 pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {

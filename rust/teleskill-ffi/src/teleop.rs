@@ -4,63 +4,45 @@
 //! Poses cross as position (3 doubles, x y z [m]) and unit quaternion (4 doubles, w x y z);
 //! rotations as 3×3 column-major; 6-vectors linear then angular.
 
-use crate::{f64_slice, f64_slice_mut, finite_array, guard, set_last_error, tsk_status};
+use crate::boundary::{fail_with, finite, guard, AbiResult, Handle, Out};
+use crate::errors::config_fail;
+use crate::tsk_status;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use teleskill_control::bridge::{BridgeConfig, TargetBridge};
 use teleskill_control::teleop::{follower_force, leader_feedback, SpaceMouseIntegrator, TeleopMapping};
 use teleskill_control::Vector6;
 
-/// Reads a position (3 doubles, finite).
-pub(crate) unsafe fn position_in(p: *const f64) -> Result<Vector3<f64>, tsk_status> {
-    Ok(Vector3::from(unsafe { finite_array::<3>(p, 3) }?))
+/// A finite position (3 doubles).
+pub(crate) unsafe fn position_in(p: *const f64) -> AbiResult<Vector3<f64>> {
+    Ok(Vector3::from(try_finite!(p; 3)))
 }
 
-/// Reads a quaternion (4 doubles w, x, y, z, finite, non-zero; normalised here).
-pub(crate) unsafe fn quaternion_in(q: *const f64) -> Result<UnitQuaternion<f64>, tsk_status> {
-    let s = unsafe { finite_array::<4>(q, 4) }?;
+/// A finite, non-zero quaternion w, x, y, z (4 doubles), normalised.
+pub(crate) unsafe fn quaternion_in(q: *const f64) -> AbiResult<UnitQuaternion<f64>> {
+    let s: [f64; 4] = try_finite!(q);
     let quat = Quaternion::new(s[0], s[1], s[2], s[3]);
-    if quat.norm() < 1e-9 {
-        return Err(tsk_status::TSK_ERR_INVALID_PARAMETER);
-    }
+    ensure!(quat.norm() >= 1e-9, TSK_ERR_INVALID_PARAMETER);
     Ok(UnitQuaternion::from_quaternion(quat))
 }
 
-pub(crate) unsafe fn vector6_in(v: *const f64) -> Result<Vector6, tsk_status> {
-    Ok(Vector6::from(unsafe { finite_array::<6>(v, 6) }?))
+/// A finite 6-vector.
+pub(crate) unsafe fn vector6_in(v: *const f64) -> AbiResult<Vector6> {
+    Ok(Vector6::from(try_finite!(v; 6)))
 }
 
-/// Reads a rotation (9 doubles, column-major, orthonormal with determinant +1 to 1e-6).
-unsafe fn rotation_in(r: *const f64) -> Result<Matrix3<f64>, tsk_status> {
-    let m = Matrix3::from_column_slice(&unsafe { finite_array::<9>(r, 9) }?);
+/// A proper rotation (9 doubles, column-major, orthonormal with det +1 to 1e-6).
+fn rotation_in(r: [f64; 9]) -> AbiResult<Matrix3<f64>> {
+    let m = Matrix3::from_column_slice(&finite(r)?);
     if (m.transpose() * m - Matrix3::identity()).amax() > 1e-6 || (m.determinant() - 1.0).abs() > 1e-6 {
-        set_last_error("rotation matrix is not orthonormal with determinant +1".into());
-        return Err(tsk_status::TSK_ERR_INVALID_PARAMETER);
+        return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, "rotation matrix is not orthonormal with determinant +1");
     }
     Ok(m)
 }
 
-/// Writes a pose to two caller buffers one after the other (they may overlap the inputs,
-/// which were read before; no two mutable slices are alive at once).
-unsafe fn pose_out(p: &Vector3<f64>, q: &UnitQuaternion<f64>, position: *mut f64, orientation: *mut f64) -> Result<(), tsk_status> {
-    if position.is_null() || orientation.is_null() {
-        return Err(tsk_status::TSK_ERR_NULL_POINTER);
-    }
-    let wxyz = [q.w, q.i, q.j, q.k];
-    // SAFETY: the caller guarantees 3 and 4 writable doubles; the sources are locals.
-    unsafe {
-        std::ptr::copy_nonoverlapping(p.as_ptr(), position, 3);
-        std::ptr::copy_nonoverlapping(wxyz.as_ptr(), orientation, 4);
-    }
-    Ok(())
-}
-
-macro_rules! tri {
-    ($e:expr) => {
-        match $e {
-            Ok(v) => v,
-            Err(s) => return s,
-        }
-    };
+/// Writes a pose to the caller's position (3 doubles) and orientation (4 doubles w x y z).
+fn pose_out(p: &Vector3<f64>, q: &UnitQuaternion<f64>, position: Out<[f64; 3]>, orientation: Out<[f64; 4]>) {
+    position.write((*p).into());
+    orientation.write([q.w, q.i, q.j, q.k]);
 }
 
 /// Limits of the target bridge; index 0 is translation, 1 rotation.
@@ -96,25 +78,14 @@ pub struct tsk_reference {
     pub acceleration: [f64; 6],
 }
 
+mirror_fields!(BridgeConfig <=> tsk_bridge_config { gain, velocity_gain, max_velocity, max_acceleration, max_jerk, input_timeout });
+
 /// The defaults: 0.5 m/s, 2 m/s², 40 m/s³ and 1 rad/s, 4 rad/s², 80 rad/s³.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bridge_config_default(out: *mut tsk_bridge_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let d = BridgeConfig::default();
-        unsafe {
-            *out = tsk_bridge_config {
-                gain: d.gain,
-                velocity_gain: d.velocity_gain,
-                max_velocity: d.max_velocity,
-                max_acceleration: d.max_acceleration,
-                max_jerk: d.max_jerk,
-                input_timeout: d.input_timeout,
-            }
-        };
-        tsk_status::TSK_OK
+        try_out!(out).write((&BridgeConfig::default()).into());
+        Ok(())
     })
 }
 
@@ -131,37 +102,21 @@ pub struct tsk_bridge {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bridge_new(config: *const tsk_bridge_config, position: *const f64, orientation: *const f64, out: *mut *mut tsk_bridge) -> tsk_status {
     guard(|| {
-        if config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let p = tri!(unsafe { position_in(position) });
-        let q = tri!(unsafe { quaternion_in(orientation) });
-        let c = unsafe { &*config };
-        let cfg = BridgeConfig {
-            gain: c.gain,
-            velocity_gain: c.velocity_gain,
-            max_velocity: c.max_velocity,
-            max_acceleration: c.max_acceleration,
-            max_jerk: c.max_jerk,
-            input_timeout: c.input_timeout,
-        };
-        match TargetBridge::new(cfg, p, q) {
-            Ok(b) => {
-                unsafe { *out = crate::into_handle(tsk_bridge { inner: b }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => {
-                set_last_error(e.to_string());
-                tsk_status::TSK_ERR_CONFIG
-            }
-        }
+        require!(config, out);
+        // SAFETY: forwarded ABI contract (3 and 4 doubles).
+        let (p, q) = unsafe { (position_in(position)?, quaternion_in(orientation)?) };
+        let cfg = BridgeConfig::from(try_ref!(config));
+        let b = TargetBridge::new(cfg, p, q).map_err(config_fail)?;
+        try_out!(out).write(tsk_bridge { inner: b }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a bridge. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bridge_free(bridge: *mut tsk_bridge) {
-    unsafe { crate::free_handle(bridge) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_bridge_new).
+    unsafe { tsk_bridge::free(bridge) }
 }
 
 /// A new target pose. A non-finite one is refused with TSK_ERR_NON_FINITE (and counted, see
@@ -169,19 +124,13 @@ pub unsafe extern "C" fn tsk_bridge_free(bridge: *mut tsk_bridge) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bridge_set_target(bridge: *mut tsk_bridge, position: *const f64, orientation: *const f64) -> tsk_status {
     guard(|| {
-        if bridge.is_null() || position.is_null() || orientation.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let b = unsafe { &mut (*bridge).inner };
-        let (p, q) = match unsafe { (position_in(position), quaternion_in(orientation)) } {
-            (Ok(p), Ok(q)) => (p, q),
-            (Err(e), _) | (_, Err(e)) => {
-                b.rejected += 1;
-                return e;
-            }
-        };
+        require!(bridge, position, orientation);
+        let b = &mut try_mut!(bridge).inner;
+        // SAFETY: forwarded ABI contract (3 and 4 doubles).
+        let pq = unsafe { position_in(position).and_then(|p| Ok((p, quaternion_in(orientation)?))) };
+        let (p, q) = pq.inspect_err(|_| b.rejected += 1)?;
         b.set_target(p, q);
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -189,26 +138,18 @@ pub unsafe extern "C" fn tsk_bridge_set_target(bridge: *mut tsk_bridge, position
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bridge_step(bridge: *mut tsk_bridge, dt: f64, out: *mut tsk_reference) -> tsk_status {
     guard(|| {
-        if bridge.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if !dt.is_finite() {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        if dt <= 0.0 {
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
-        }
-        let r = unsafe { &mut (*bridge).inner }.step(dt);
+        require!(bridge, out);
+        ensure!(dt.is_finite(), TSK_ERR_NON_FINITE);
+        ensure!(dt > 0.0, TSK_ERR_INVALID_PARAMETER);
+        let r = try_mut!(bridge).inner.step(dt);
         let q = r.orientation.quaternion();
-        let mut o = tsk_reference {
+        try_out!(out).write(tsk_reference {
             position: r.position.into(),
             orientation: [q.w, q.i, q.j, q.k],
-            ..Default::default()
-        };
-        o.velocity.copy_from_slice(r.velocity.as_slice());
-        o.acceleration.copy_from_slice(r.acceleration.as_slice());
-        unsafe { *out = o };
-        tsk_status::TSK_OK
+            velocity: r.velocity.into(),
+            acceleration: r.acceleration.into(),
+        });
+        Ok(())
     })
 }
 
@@ -216,11 +157,9 @@ pub unsafe extern "C" fn tsk_bridge_step(bridge: *mut tsk_bridge, dt: f64, out: 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_bridge_rejected(bridge: *const tsk_bridge, count: *mut u64) -> tsk_status {
     guard(|| {
-        if bridge.is_null() || count.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *count = (*bridge).inner.rejected };
-        tsk_status::TSK_OK
+        require!(bridge, count);
+        try_out!(count).write(try_ref!(bridge).inner.rejected);
+        Ok(())
     })
 }
 
@@ -238,14 +177,11 @@ pub unsafe extern "C" fn tsk_teleop_follower_force(
     f_r: *mut f64,
 ) -> tsk_status {
     guard(|| {
-        if !scale.is_finite() {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        let (k, d) = (tri!(unsafe { vector6_in(k_r) }), tri!(unsafe { vector6_in(d_r) }));
-        let (xm, xr, vr) = (tri!(unsafe { vector6_in(x_m) }), tri!(unsafe { vector6_in(x_r) }), tri!(unsafe { vector6_in(xdot_r) }));
-        let out = tri!(unsafe { f64_slice_mut(f_r, 6) });
-        out.copy_from_slice(follower_force(&k, &d, scale, &xm, &xr, &vr).as_slice());
-        tsk_status::TSK_OK
+        ensure!(scale.is_finite(), TSK_ERR_NON_FINITE);
+        // SAFETY: forwarded ABI contract (6 doubles each).
+        let (k, d, xm, xr, vr) = unsafe { (vector6_in(k_r)?, vector6_in(d_r)?, vector6_in(x_m)?, vector6_in(x_r)?, vector6_in(xdot_r)?) };
+        try_out!(f_r as *mut [f64; 6]).write(follower_force(&k, &d, scale, &xm, &xr, &vr).into());
+        Ok(())
     })
 }
 
@@ -257,11 +193,10 @@ pub unsafe extern "C" fn tsk_teleop_follower_force(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_leader_feedback(k_m: *const f64, d_m: *const f64, f_e: *const f64, xdot_m: *const f64, u_m: *mut f64) -> tsk_status {
     guard(|| {
-        let (k, d) = (tri!(unsafe { vector6_in(k_m) }), tri!(unsafe { vector6_in(d_m) }));
-        let (f, v) = (tri!(unsafe { vector6_in(f_e) }), tri!(unsafe { vector6_in(xdot_m) }));
-        let out = tri!(unsafe { f64_slice_mut(u_m, 6) });
-        out.copy_from_slice(leader_feedback(&k, &d, &f, &v).as_slice());
-        tsk_status::TSK_OK
+        // SAFETY: forwarded ABI contract (6 doubles each).
+        let (k, d, f, v) = unsafe { (vector6_in(k_m)?, vector6_in(d_m)?, vector6_in(f_e)?, vector6_in(xdot_m)?) };
+        try_out!(u_m as *mut [f64; 6]).write(leader_feedback(&k, &d, &f, &v).into());
+        Ok(())
     })
 }
 
@@ -273,6 +208,8 @@ pub unsafe extern "C" fn tsk_teleop_leader_feedback(k_m: *const f64, d_m: *const
 pub struct tsk_teleop_mapping {
     inner: TeleopMapping,
 }
+
+impl_handle!(tsk_bridge, tsk_teleop_mapping, tsk_spacemouse);
 
 impl tsk_teleop_mapping {
     pub(crate) fn inner(&self) -> &TeleopMapping {
@@ -293,28 +230,22 @@ pub unsafe extern "C" fn tsk_teleop_mapping_new(
     out: *mut *mut tsk_teleop_mapping,
 ) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let r = tri!(unsafe { rotation_in(base_rotation) });
-        let p = tri!(unsafe { position_in(robot_position) });
-        let q = tri!(unsafe { quaternion_in(robot_orientation) });
-        if !(position_scale.is_finite() && orientation_scale.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        if position_scale <= 0.0 {
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
-        }
-        let m = TeleopMapping::new(r, position_scale, orientation_scale, p, q);
-        unsafe { *out = crate::into_handle(tsk_teleop_mapping { inner: m }) };
-        tsk_status::TSK_OK
+        let out = try_out!(out);
+        let r = rotation_in(try_array!(base_rotation))?;
+        // SAFETY: forwarded ABI contract (3 and 4 doubles).
+        let (p, q) = unsafe { (position_in(robot_position)?, quaternion_in(robot_orientation)?) };
+        ensure!(position_scale.is_finite() && orientation_scale.is_finite(), TSK_ERR_NON_FINITE);
+        ensure!(position_scale > 0.0, TSK_ERR_INVALID_PARAMETER);
+        out.write(tsk_teleop_mapping { inner: TeleopMapping::new(r, position_scale, orientation_scale, p, q) }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a mapping. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_mapping_free(mapping: *mut tsk_teleop_mapping) {
-    unsafe { crate::free_handle(mapping) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_teleop_mapping_new).
+    unsafe { tsk_teleop_mapping::free(mapping) }
 }
 
 /// One leader sample (pose in the leader base) with the clutch state (non-zero = engaged);
@@ -330,14 +261,12 @@ pub unsafe extern "C" fn tsk_teleop_mapping_update(
     target_orientation: *mut f64,
 ) -> tsk_status {
     guard(|| {
-        if mapping.is_null() || target_position.is_null() || target_orientation.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let p = tri!(unsafe { position_in(leader_position) });
-        let q = tri!(unsafe { quaternion_in(leader_orientation) });
-        let (tp, tq) = unsafe { &mut (*mapping).inner }.update(&p, &q, clutch_engaged != 0);
-        tri!(unsafe { pose_out(&tp, &tq, target_position, target_orientation) });
-        tsk_status::TSK_OK
+        require!(mapping, target_position, target_orientation);
+        // SAFETY: forwarded ABI contract (3 and 4 doubles), copied before the outputs are written.
+        let (p, q) = unsafe { (position_in(leader_position)?, quaternion_in(leader_orientation)?) };
+        let (tp, tq) = try_mut!(mapping).inner.update(&p, &q, clutch_engaged != 0);
+        pose_out(&tp, &tq, try_out!(target_position as *mut [f64; 3]), try_out!(target_orientation as *mut [f64; 4]));
+        Ok(())
     })
 }
 
@@ -345,11 +274,9 @@ pub unsafe extern "C" fn tsk_teleop_mapping_update(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_mapping_engaged(mapping: *const tsk_teleop_mapping, engaged: *mut bool) -> tsk_status {
     guard(|| {
-        if mapping.is_null() || engaged.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        unsafe { *engaged = (*mapping).inner.engaged() };
-        tsk_status::TSK_OK
+        require!(mapping, engaged);
+        try_out!(engaged).write(try_ref!(mapping).inner.engaged());
+        Ok(())
     })
 }
 
@@ -372,14 +299,12 @@ pub struct tsk_spacemouse_config {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_spacemouse_config_default(out: *mut tsk_spacemouse_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        let out = try_out!(out);
         let d = SpaceMouseIntegrator::new(Vector3::zeros(), UnitQuaternion::identity());
         let mut rot = [0.0; 9];
         rot.copy_from_slice(d.device_rotation.as_slice());
-        unsafe { *out = tsk_spacemouse_config { dead_band: d.dead_band, linear_scale: d.linear_scale, angular_scale: d.angular_scale, device_rotation: rot } };
-        tsk_status::TSK_OK
+        out.write(tsk_spacemouse_config { dead_band: d.dead_band, linear_scale: d.linear_scale, angular_scale: d.angular_scale, device_rotation: rot });
+        Ok(())
     })
 }
 
@@ -395,31 +320,29 @@ pub struct tsk_spacemouse {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_spacemouse_new(config: *const tsk_spacemouse_config, position: *const f64, orientation: *const f64, out: *mut *mut tsk_spacemouse) -> tsk_status {
     guard(|| {
-        if config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let c = unsafe { &*config };
+        require!(config, out);
+        let c = try_ref!(config);
         if [c.dead_band, c.linear_scale, c.angular_scale].iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-            set_last_error("spacemouse config: dead_band and scales must be finite and ≥ 0".into());
-            return tsk_status::TSK_ERR_CONFIG;
+            return fail_with(tsk_status::TSK_ERR_CONFIG, "spacemouse config: dead_band and scales must be finite and ≥ 0");
         }
-        let r = tri!(unsafe { rotation_in(c.device_rotation.as_ptr()) });
-        let p = tri!(unsafe { position_in(position) });
-        let q = tri!(unsafe { quaternion_in(orientation) });
+        let r = rotation_in(c.device_rotation)?;
+        // SAFETY: forwarded ABI contract (3 and 4 doubles).
+        let (p, q) = unsafe { (position_in(position)?, quaternion_in(orientation)?) };
         let mut s = SpaceMouseIntegrator::new(p, q);
         s.dead_band = c.dead_band;
         s.linear_scale = c.linear_scale;
         s.angular_scale = c.angular_scale;
         s.device_rotation = r;
-        unsafe { *out = crate::into_handle(tsk_spacemouse { inner: s }) };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_spacemouse { inner: s }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases an integrator. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_spacemouse_free(mouse: *mut tsk_spacemouse) {
-    unsafe { crate::free_handle(mouse) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_spacemouse_new).
+    unsafe { tsk_spacemouse::free(mouse) }
 }
 
 /// Integrates one reading `twist` (6 normalised axes, linear then angular; a non-finite axis
@@ -427,18 +350,12 @@ pub unsafe extern "C" fn tsk_spacemouse_free(mouse: *mut tsk_spacemouse) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_spacemouse_update(mouse: *mut tsk_spacemouse, twist: *const f64, dt: f64, position: *mut f64, orientation: *mut f64) -> tsk_status {
     guard(|| {
-        if mouse.is_null() || position.is_null() || orientation.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if !dt.is_finite() {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        if dt < 0.0 {
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
-        }
-        let t = tri!(unsafe { f64_slice(twist, 6) });
-        let (p, q) = unsafe { &mut (*mouse).inner }.update(&Vector6::from_column_slice(t), dt);
-        tri!(unsafe { pose_out(&p, &q, position, orientation) });
-        tsk_status::TSK_OK
+        require!(mouse, position, orientation);
+        ensure!(dt.is_finite(), TSK_ERR_NON_FINITE);
+        ensure!(dt >= 0.0, TSK_ERR_INVALID_PARAMETER);
+        let t = Vector6::from(try_array!(twist; 6));
+        let (p, q) = try_mut!(mouse).inner.update(&t, dt);
+        pose_out(&p, &q, try_out!(position as *mut [f64; 3]), try_out!(orientation as *mut [f64; 4]));
+        Ok(())
     })
 }

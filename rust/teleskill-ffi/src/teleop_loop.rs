@@ -4,23 +4,18 @@
 //! passivity layer of `teleskill-teleop`, over simulated delayed, jittered, lossy links).
 
 use crate::teleop::{position_in, quaternion_in, vector6_in};
-use crate::{f64_slice_mut, finite_array, guard, set_last_error, tsk_bool, tsk_status};
+use crate::boundary::{fail_with, guard, AbiResult, Handle};
+use crate::{tsk_bool, tsk_status};
 use nalgebra::{Vector3, Vector6};
 use teleskill_control::teleop::{leader_feedback, pose_from_wxyz, pose_to_wxyz};
 use teleskill_teleop::rig::{BilateralRig, RigConfig, RigSample};
 use teleskill_teleop::PassivityConfig;
 
-macro_rules! tri {
-    ($e:expr) => {
-        match $e {
-            Ok(v) => v,
-            Err(s) => return s,
-        }
-    };
-}
+impl_handle!(tsk_teleop_rig);
 
-unsafe fn vector3_in(p: *const f64) -> Result<Vector3<f64>, tsk_status> {
-    Ok(Vector3::from(unsafe { finite_array::<3>(p, 3) }?))
+/// A finite 3-vector (3 doubles).
+unsafe fn vector3_in(p: *const f64) -> AbiResult<Vector3<f64>> {
+    Ok(Vector3::from(try_finite!(p; 3)))
 }
 
 /// Leader force feedback for a 3-axis device (Touch / Touch X): u_m = K_m·f_ext − D_m·ẋ_m
@@ -30,11 +25,10 @@ unsafe fn vector3_in(p: *const f64) -> Result<Vector3<f64>, tsk_status> {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_leader_feedback3(k_m: *const f64, d_m: *const f64, f_ext: *const f64, xdot_m: *const f64, u_m: *mut f64) -> tsk_status {
     guard(|| {
-        let (k, d) = (tri!(unsafe { vector3_in(k_m) }), tri!(unsafe { vector3_in(d_m) }));
-        let (f, v) = (tri!(unsafe { vector3_in(f_ext) }), tri!(unsafe { vector3_in(xdot_m) }));
-        let out = tri!(unsafe { f64_slice_mut(u_m, 3) });
-        out.copy_from_slice(leader_feedback(&k, &d, &f, &v).as_slice());
-        tsk_status::TSK_OK
+        // SAFETY: forwarded ABI contract (3 doubles each).
+        let (k, d, f, v) = unsafe { (vector3_in(k_m)?, vector3_in(d_m)?, vector3_in(f_ext)?, vector3_in(xdot_m)?) };
+        try_out!(u_m as *mut [f64; 3]).write(leader_feedback(&k, &d, &f, &v).into());
+        Ok(())
     })
 }
 
@@ -43,13 +37,12 @@ pub unsafe extern "C" fn tsk_teleop_leader_feedback3(k_m: *const f64, d_m: *cons
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_mapping_twist(mapping: *const crate::teleop::tsk_teleop_mapping, leader_twist: *const f64, robot_twist: *mut f64) -> tsk_status {
     guard(|| {
-        if mapping.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let t = tri!(unsafe { vector6_in(leader_twist) });
-        let out = tri!(unsafe { f64_slice_mut(robot_twist, 6) });
-        out.copy_from_slice(unsafe { &*mapping }.inner().twist_to_robot(&t).as_slice());
-        tsk_status::TSK_OK
+        let m = try_ref!(mapping);
+        // SAFETY: forwarded ABI contract (6 doubles).
+        let t = unsafe { vector6_in(leader_twist) }?;
+        let out = try_out!(robot_twist as *mut [f64; 6]);
+        out.write(m.inner().twist_to_robot(&t).into());
+        Ok(())
     })
 }
 
@@ -58,13 +51,12 @@ pub unsafe extern "C" fn tsk_teleop_mapping_twist(mapping: *const crate::teleop:
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_mapping_wrench_to_device(mapping: *const crate::teleop::tsk_teleop_mapping, wrench_robot: *const f64, wrench_device: *mut f64) -> tsk_status {
     guard(|| {
-        if mapping.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let w: Vector6<f64> = tri!(unsafe { vector6_in(wrench_robot) });
-        let out = tri!(unsafe { f64_slice_mut(wrench_device, 6) });
-        out.copy_from_slice(unsafe { &*mapping }.inner().wrench_to_device(&w).as_slice());
-        tsk_status::TSK_OK
+        let m = try_ref!(mapping);
+        // SAFETY: forwarded ABI contract (6 doubles).
+        let w: Vector6<f64> = unsafe { vector6_in(wrench_robot) }?;
+        let out = try_out!(wrench_device as *mut [f64; 6]);
+        out.write(m.inner().wrench_to_device(&w).into());
+        Ok(())
     })
 }
 
@@ -75,19 +67,14 @@ pub unsafe extern "C" fn tsk_teleop_mapping_wrench_to_device(mapping: *const cra
 #[no_mangle]
 pub unsafe extern "C" fn tsk_pose_to_wxyz(transform: *const f64, position: *mut f64, orientation: *mut f64) -> tsk_status {
     guard(|| {
-        let t = tri!(unsafe { finite_array::<16>(transform, 16) });
-        if position.is_null() || orientation.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        let t: [f64; 16] = try_finite!(transform);
+        require!(position, orientation);
         let Some((p, q)) = pose_to_wxyz(&t) else {
-            set_last_error("pose: not a rigid transform (last row 0 0 0 1, rotation orthonormal with det +1)".into());
-            return tsk_status::TSK_ERR_NOT_A_TRANSFORM;
+            return fail_with(tsk_status::TSK_ERR_NOT_A_TRANSFORM, "pose: not a rigid transform (last row 0 0 0 1, rotation orthonormal with det +1)");
         };
-        unsafe {
-            std::ptr::copy_nonoverlapping(p.as_ptr(), position, 3);
-            std::ptr::copy_nonoverlapping(q.as_ptr(), orientation, 4);
-        }
-        tsk_status::TSK_OK
+        try_out!(position as *mut [f64; 3]).write(p);
+        try_out!(orientation as *mut [f64; 4]).write(q);
+        Ok(())
     })
 }
 
@@ -96,11 +83,10 @@ pub unsafe extern "C" fn tsk_pose_to_wxyz(transform: *const f64, position: *mut 
 #[no_mangle]
 pub unsafe extern "C" fn tsk_pose_from_wxyz(position: *const f64, orientation: *const f64, transform: *mut f64) -> tsk_status {
     guard(|| {
-        let p = tri!(unsafe { position_in(position) });
-        let q = tri!(unsafe { quaternion_in(orientation) });
-        let out = tri!(unsafe { f64_slice_mut(transform, 16) });
-        out.copy_from_slice(&pose_from_wxyz(&p, &q));
-        tsk_status::TSK_OK
+        // SAFETY: forwarded ABI contract (3 and 4 doubles).
+        let (p, q) = unsafe { (position_in(position)?, quaternion_in(orientation)?) };
+        try_out!(transform as *mut [f64; 16]).write(pose_from_wxyz(&p, &q));
+        Ok(())
     })
 }
 
@@ -158,30 +144,25 @@ pub struct tsk_teleop_sample {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_rig_config_default(out: *mut tsk_teleop_rig_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
         let d = RigConfig::default();
-        unsafe {
-            *out = tsk_teleop_rig_config {
-                stylus_mass: d.stylus_mass,
-                max_force: d.max_force,
-                hand_stiffness: d.hand_stiffness,
-                hand_damping: d.hand_damping,
-                force_scale: d.force_scale,
-                position_scale: d.position_scale,
-                wall_depth: d.wall_depth,
-                wall_stiffness: d.wall_stiffness,
-                wall_damping: d.wall_damping,
-                round_trip: d.round_trip,
-                jitter: d.jitter,
-                loss: d.loss,
-                seed: d.seed,
-                passivity: d.passivity.enabled as tsk_bool,
-                initial_energy: d.passivity.initial_energy,
-            }
-        };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_teleop_rig_config {
+            stylus_mass: d.stylus_mass,
+            max_force: d.max_force,
+            hand_stiffness: d.hand_stiffness,
+            hand_damping: d.hand_damping,
+            force_scale: d.force_scale,
+            position_scale: d.position_scale,
+            wall_depth: d.wall_depth,
+            wall_stiffness: d.wall_stiffness,
+            wall_damping: d.wall_damping,
+            round_trip: d.round_trip,
+            jitter: d.jitter,
+            loss: d.loss,
+            seed: d.seed,
+            passivity: d.passivity.enabled as tsk_bool,
+            initial_energy: d.passivity.initial_energy,
+        });
+        Ok(())
     })
 }
 
@@ -198,10 +179,8 @@ pub struct tsk_teleop_rig {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_rig_new(config: *const tsk_teleop_rig_config, out: *mut *mut tsk_teleop_rig) -> tsk_status {
     guard(|| {
-        if config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let c = unsafe { *config };
+        require!(config, out);
+        let c = *try_ref!(config);
         let pos = [c.stylus_mass, c.max_force, c.hand_stiffness, c.force_scale, c.position_scale, c.wall_stiffness];
         let nonneg = [c.hand_damping, c.wall_depth, c.wall_damping, c.round_trip, c.initial_energy];
         let ok = pos.iter().all(|v| v.is_finite() && *v > 0.0)
@@ -210,8 +189,7 @@ pub unsafe extern "C" fn tsk_teleop_rig_new(config: *const tsk_teleop_rig_config
             && (0.0..1.0).contains(&c.jitter)
             && (0.0..=1.0).contains(&c.loss);
         if !ok {
-            set_last_error("teleop rig config: a value is non-finite or out of range".into());
-            return tsk_status::TSK_ERR_CONFIG;
+            return fail_with(tsk_status::TSK_ERR_CONFIG, "teleop rig config: a value is non-finite or out of range");
         }
         let cfg = RigConfig {
             stylus_mass: c.stylus_mass,
@@ -229,23 +207,17 @@ pub unsafe extern "C" fn tsk_teleop_rig_new(config: *const tsk_teleop_rig_config
             seed: c.seed,
             passivity: PassivityConfig { enabled: c.passivity != 0, initial_energy: c.initial_energy, ..PassivityConfig::default() },
         };
-        match BilateralRig::new(cfg) {
-            Ok(r) => {
-                unsafe { *out = crate::into_handle(tsk_teleop_rig { inner: Box::new(r) }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => {
-                set_last_error(e);
-                tsk_status::TSK_ERR_CONFIG
-            }
-        }
+        let r = BilateralRig::new(cfg).or_else(|e| fail_with(tsk_status::TSK_ERR_CONFIG, e))?;
+        try_out!(out).write(tsk_teleop_rig { inner: Box::new(r) }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a rig. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_rig_free(rig: *mut tsk_teleop_rig) {
-    unsafe { crate::free_handle(rig) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_teleop_rig_new).
+    unsafe { tsk_teleop_rig::free(rig) }
 }
 
 /// One 1 kHz tick with the operator's hand at `hand` moving at `hand_velocity` (3 doubles
@@ -254,29 +226,25 @@ pub unsafe extern "C" fn tsk_teleop_rig_free(rig: *mut tsk_teleop_rig) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_rig_step(rig: *mut tsk_teleop_rig, hand: *const f64, hand_velocity: *const f64, clutch: tsk_bool, sample: *mut tsk_teleop_sample) -> tsk_status {
     guard(|| {
-        if rig.is_null() || sample.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        let h = tri!(unsafe { vector3_in(hand) });
-        let hv = tri!(unsafe { vector3_in(hand_velocity) });
+        require!(rig, sample);
+        // SAFETY: forwarded ABI contract (3 doubles each).
+        let (h, hv) = unsafe { (vector3_in(hand)?, vector3_in(hand_velocity)?) };
         let mut s = RigSample::default();
-        unsafe { &mut (*rig).inner }.step(&h, &hv, clutch != 0, &mut s);
+        try_mut!(rig).inner.step(&h, &hv, clutch != 0, &mut s);
         let q = s.follower_orientation;
-        let mut o = tsk_teleop_sample {
+        try_out!(sample).write(tsk_teleop_sample {
             time: s.time,
             stylus: s.stylus.into(),
             stylus_velocity: s.stylus_velocity.into(),
             device_force: s.device_force.into(),
             follower_position: s.follower.into(),
             follower_orientation: [q.w, q.i, q.j, q.k],
+            follower_twist: s.follower_twist.into(),
+            wrench: s.wrench.into(),
             energy: s.energy,
             follower_status: s.follower_status.map_or(-1, |f| f as i32),
             controller_status: s.controller_status.map_or(-1, |c| c as i32),
-            ..Default::default()
-        };
-        o.follower_twist.copy_from_slice(s.follower_twist.as_slice());
-        o.wrench.copy_from_slice(s.wrench.as_slice());
-        unsafe { *sample = o };
-        tsk_status::TSK_OK
+        });
+        Ok(())
     })
 }
