@@ -10,7 +10,7 @@
 //! or NULL for `LCM_DEFAULT_URL` (else LCM's default).
 
 use crate::control::{tsk_control_input, tsk_control_output, TSK_MODE_HYBRID, TSK_MODE_IMPEDANCE};
-use crate::control_config::{TSK_SAFETY_CONTACT_FORCE, TSK_SAFETY_JOINT_LIMIT, TSK_SAFETY_NON_FINITE, TSK_SAFETY_RATE_LIMITED, TSK_SAFETY_SATURATED, TSK_SAFETY_STALE_TARGET};
+use crate::control::{TSK_SAFETY_CONTACT_FORCE, TSK_SAFETY_JOINT_LIMIT, TSK_SAFETY_NON_FINITE, TSK_SAFETY_RATE_LIMITED, TSK_SAFETY_SATURATED, TSK_SAFETY_STALE_TARGET};
 use crate::boundary::{fail_with, guard, AbiResult, Handle};
 use crate::errors::lcm_error;
 use crate::{set_last_error, tsk_status};
@@ -105,7 +105,6 @@ unsafe fn opt_url<'a>(url: *const c_char) -> AbiResult<Option<&'a str>> {
 }
 
 impl_handle!(tsk_lcm_publisher, tsk_lcm_target_subscriber, tsk_lcm_log);
-
 
 /// Starts liblcm on `url` (NULL: `LCM_DEFAULT_URL`, else LCM's default) and a publisher thread.
 /// Channels are `<channel_prefix>ROBOT_STATE`, `<channel_prefix>CONTROLLER_STATUS` and

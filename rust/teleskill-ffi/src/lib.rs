@@ -27,48 +27,26 @@
 #[macro_use]
 pub(crate) mod boundary;
 mod control;
-mod control_config;
 mod dynamics;
 mod errors;
 mod filters;
-mod filters_metrics;
-mod filters_signal;
-mod filters_wrench;
 mod lcm;
 mod mirrors;
 mod model;
 mod robot;
 mod skills;
-mod skills_bt;
-mod skills_correction;
-mod skills_coverage;
-mod skills_force;
-mod skills_library;
-mod skills_sequence;
 mod status;
 mod teleop;
-mod teleop_loop;
 
 pub use control::*;
-pub use control_config::*;
 pub use dynamics::*;
 pub use filters::*;
-pub use filters_metrics::*;
-pub use filters_signal::*;
-pub use filters_wrench::*;
 pub use lcm::*;
 pub use model::*;
 pub use robot::*;
 pub use skills::*;
-pub use skills_bt::*;
-pub use skills_correction::*;
-pub use skills_coverage::*;
-pub use skills_force::*;
-pub use skills_library::*;
-pub use skills_sequence::*;
 pub use status::*;
 pub use teleop::*;
-pub use teleop_loop::*;
 
 use std::cell::RefCell;
 use std::ffi::{c_char, CStr};

@@ -2,13 +2,7 @@
 //! the header keeps plain numbers (cbindgen cannot follow a path into another crate), and a
 //! core change that renumbers a flag, status or mode stops the build here instead of drifting.
 
-use crate::control::*;
-use crate::control_config::*;
-use crate::filters_wrench::*;
-use crate::robot::*;
-use crate::skills::*;
-use crate::skills_sequence::*;
-use crate::tsk_status;
+use crate::*;
 use teleskill_control::controller::Status as CtrlStatus;
 use teleskill_control::safety::flags;
 use teleskill_control::Mode;

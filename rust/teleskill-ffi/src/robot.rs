@@ -3,7 +3,7 @@
 //! Field names keep libfranka's spelling (`tau_J_d`, `O_T_EE`) so a driver copies them by name.
 #![allow(non_snake_case)]
 
-use crate::control_config::{config_from_c, tsk_controller_config};
+use crate::control::{config_from_c, tsk_controller_config};
 use crate::model::tsk_model;
 use crate::skills::tsk_skill;
 use crate::boundary::{fail_with, guard, Handle};

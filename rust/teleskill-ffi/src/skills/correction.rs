@@ -4,7 +4,8 @@
 
 use crate::boundary::{fail_with, guard, Handle};
 use crate::errors::skill_error;
-use crate::skills::{new_skill, tsk_dmp, tsk_skill};
+use super::dmp::tsk_dmp;
+use super::skill::{new_skill, tsk_skill};
 use crate::tsk_status;
 
 impl_handle!(tsk_correction);
@@ -130,7 +131,6 @@ pub unsafe extern "C" fn tsk_correction_get_mode(correction: *const tsk_correcti
         Ok(())
     })
 }
-
 
 /// One semi-implicit Euler step of the correction dynamics `δÿ + b_c δẏ + k_c δy = u` (eq. 5.22)
 /// over `dt` [s] (> 0) with the operator's input `u` (6 doubles, e.g. the haptic device's output);

@@ -4,7 +4,7 @@
 //! [`tsk_controller_new`]. The mirrors are separate types so the ABI layout does not follow the
 //! crate's internals; conversions are total in one direction (Rust → C) and checked in the other.
 
-use crate::control::{new_controller, tsk_controller};
+use super::controller::{new_controller, tsk_controller};
 use crate::model::tsk_model;
 use crate::boundary::{fail_with, guard};
 use crate::errors::config_fail;

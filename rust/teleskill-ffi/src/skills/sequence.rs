@@ -4,7 +4,8 @@
 
 use crate::boundary::{fail_with, guard, Handle};
 use crate::errors::skill_error;
-use crate::skills::{checked_pose, dmp_config_from, output_from, tsk_dmp_config, tsk_dmp_output, tsk_skill};
+use super::dmp::{dmp_config_from, output_from, tsk_dmp_config, tsk_dmp_output};
+use super::skill::{checked_pose, tsk_skill};
 use crate::tsk_status;
 
 impl_handle!(tsk_sequence);

@@ -11,7 +11,7 @@
 
 use crate::boundary::{fail_with, guard, Handle};
 use crate::errors::skill_error;
-use crate::skills::{scaling_from, scaling_to, tsk_scaling};
+use super::skill::{scaling_from, scaling_to, tsk_scaling};
 use crate::tsk_status;
 
 impl_handle!(tsk_force_skill, tsk_force_dmp);

@@ -4,7 +4,7 @@
 
 use crate::boundary::{fail_with, guard, Handle};
 use crate::errors::fail;
-use crate::skills::raw_i32;
+use super::skill::raw_i32;
 use crate::tsk_status;
 
 impl_handle!(tsk_bt);

@@ -17,7 +17,7 @@
 
 use crate::boundary::{guard, Handle};
 use crate::errors::filter_error;
-use crate::filters::{tsk_ft_filter, FtKalman};
+use super::kalman::{tsk_ft_filter, FtKalman};
 use crate::{set_last_error, tsk_status};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector6};
 use teleskill_filters::kalman::{ft_constant_model, ft_constant_rate_model, Gate, KalmanFilter, KalmanState};

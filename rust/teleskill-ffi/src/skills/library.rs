@@ -3,7 +3,7 @@
 
 use crate::boundary::{copy_str, fail_with, guard, Handle};
 use crate::errors::skill_error;
-use crate::skills::{new_skill, tsk_skill};
+use super::skill::{new_skill, tsk_skill};
 use crate::{set_last_error, tsk_status};
 
 impl_handle!(tsk_library);
