@@ -101,7 +101,9 @@ pub const VELOCITY_BOUND_AIM: f64 = 0.9;
 pub const PANDA_JOINT_VELOCITY_MAX: [f64; DOF] = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61];
 
 /// Limits and gains of the safety layer. Build with [`SafetyConfig::panda`] and adjust.
+/// C layout: the C ABI's `tsk_safety_config` has these fields in this order (asserted there).
 #[derive(Debug, Clone, PartialEq)]
+#[repr(C)]
 pub struct SafetyConfig {
     /// Joint-torque limits [N·m] (Panda: 87 ×4, 12 ×3).
     pub tau_max: [f64; DOF],

@@ -347,17 +347,35 @@ macro_rules! write_to {
 /// One field list for a C mirror of a core struct: generates `From<&Core> for Mirror` and
 /// `From<&Mirror> for Core`. Both are struct literals without `..`, so a field added to either
 /// side and not to the list stops the build. A field marked `bool` is a C `tsk_bool` (any
-/// non-zero value is true) on the mirror side, `bools` an array of them; the mirror's own
+/// non-zero value is true) on the mirror side, `bools` an array of them, `into` a nested mirror
+/// (converted by its own `From`); the mirror's own
 /// definition stays written out because cbindgen reads it (and its docs) for the header.
 ///
-/// `mirror_fields!(CoreType <=> tsk_mirror { a, b: bool, c: bools });`
+/// `mirror_fields!(CoreType <=> tsk_mirror { a, b: bool, c: bools });` — both directions;
+/// `CoreType => tsk_mirror` only Rust → C (results). `#[same_layout]` before it also asserts at
+/// compile time that both are `repr(C)` twins (size, alignment and every field's offset), for
+/// core structs that are themselves `#[repr(C)]`.
 macro_rules! mirror_fields {
-    ($core:ty <=> $c:ty { $($f:ident $(: $kind:ident)?),+ $(,)? }) => {
+    (#[same_layout] $core:ident $($dir:tt)+) => {
+        $crate::boundary::mirror_fields!(@layout $core $($dir)+);
+        $crate::boundary::mirror_fields!($core $($dir)+);
+    };
+    (@layout $core:ident $(<=>)? $(=>)? $c:ident { $($f:ident $(: $kind:ident)?),+ $(,)? }) => {
+        const _: () = {
+            assert!(std::mem::size_of::<$c>() == std::mem::size_of::<$core>());
+            assert!(std::mem::align_of::<$c>() == std::mem::align_of::<$core>());
+            $(assert!(std::mem::offset_of!($c, $f) == std::mem::offset_of!($core, $f));)+
+        };
+    };
+    ($core:ident => $c:ident { $($f:ident $(: $kind:ident)?),+ $(,)? }) => {
         impl From<&$core> for $c {
             fn from(s: &$core) -> Self {
                 Self { $($f: $crate::boundary::mirror_fields!(@to $($kind)? s.$f)),+ }
             }
         }
+    };
+    ($core:ident <=> $c:ident { $($f:ident $(: $kind:ident)?),+ $(,)? }) => {
+        $crate::boundary::mirror_fields!($core => $c { $($f $(: $kind)?),+ });
         impl From<&$c> for $core {
             fn from(s: &$c) -> Self {
                 Self { $($f: $crate::boundary::mirror_fields!(@from $($kind)? s.$f)),+ }
@@ -366,9 +384,11 @@ macro_rules! mirror_fields {
     };
     (@to bool $e:expr) => { $e as $crate::tsk_bool };
     (@to bools $e:expr) => { $e.map(|b| b as $crate::tsk_bool) };
+    (@to into $e:expr) => { (&$e).into() };
     (@to $e:expr) => { $e };
     (@from bool $e:expr) => { $e != 0 };
     (@from bools $e:expr) => { $e.map(|b| b != 0) };
+    (@from into $e:expr) => { (&$e).into() };
     (@from $e:expr) => { $e };
 }
 

@@ -62,8 +62,9 @@ pub fn weighted_tlx(ratings: &[f64; 6], weights: &[f64; 6], scale_max: f64) -> R
     Ok(ratings.iter().zip(weights).map(|(r, w)| r * w).sum::<f64>() / TLX_PAIRWISE_COMPARISONS as f64)
 }
 
-/// Contact-force statistics of one trial.
+/// Contact-force statistics of one trial. C layout: `tsk_force_statistics`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct ForceStatistics {
     pub mean: f64,
     /// Unbiased sample variance \[N²\].

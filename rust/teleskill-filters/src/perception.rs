@@ -169,8 +169,10 @@ impl TableMapping {
     }
 }
 
-/// Raw and central moments up to second order (OpenCV `Moments` naming).
+/// Raw and central moments up to second order (OpenCV `Moments` naming). C layout: the C
+/// ABI's `tsk_moments` has these fields in this order (asserted there).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct Moments {
     pub m00: f64,
     pub m10: f64,
@@ -183,8 +185,9 @@ pub struct Moments {
     pub mu02: f64,
 }
 
-/// Area, centroid and principal axes of a region.
+/// Area, centroid and principal axes of a region. C layout: `tsk_region_properties`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct RegionProperties {
     pub moments: Moments,
     pub area: f64,
@@ -334,8 +337,9 @@ pub fn shape_metrics(contour: &[[f64; 2]], desired_centre: [f64; 2], desired_rad
 }
 
 /// Thickness (height) statistics of a flattened object (thesis Table 6.2: the hybrid
-/// controller holds `F_z = 0` and records z).
+/// controller holds `F_z = 0` and records z). C layout: `tsk_thickness_statistics`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct ThicknessStatistics {
     pub mean: f64,
     /// Unbiased sample variance (n − 1).

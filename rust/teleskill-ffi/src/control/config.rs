@@ -197,7 +197,7 @@ mirror_fields!(NullspaceConfig <=> tsk_nullspace_config {
     joint_lower,
     joint_upper,
 });
-mirror_fields!(SafetyConfig <=> tsk_safety_config {
+mirror_fields!(#[same_layout] SafetyConfig <=> tsk_safety_config {
     tau_max,
     tau_rate_max,
     joint_lower,

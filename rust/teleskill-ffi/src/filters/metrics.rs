@@ -13,9 +13,10 @@
 use crate::boundary::guard;
 use crate::errors::{filter_error, metric_error};
 use crate::tsk_status;
-use teleskill_filters::metrics::{force_statistics, raw_tlx, weighted_tlx};
+use teleskill_filters::metrics::{force_statistics, raw_tlx, weighted_tlx, ForceStatistics};
 use teleskill_filters::perception::{
-    contour_properties, mask_properties, thickness_statistics, ultrasound_centre_deviation, Homography, RegionProperties, TableMapping,
+    contour_properties, mask_properties, thickness_statistics, ultrasound_centre_deviation, Homography, Moments, RegionProperties, TableMapping,
+    ThicknessStatistics,
 };
 
 /// Rating scale maximum of the thesis' NASA-TLX questionnaires (0–21).
@@ -79,7 +80,7 @@ pub unsafe extern "C" fn tsk_force_statistics_of(samples: *const f64, n: usize, 
         let d = if desired.is_null() { None } else { Some(*try_ref!(desired)) };
         ensure!(!d.is_some_and(|d| !d.is_finite()), TSK_ERR_NON_FINITE);
         let f = force_statistics(s, d).map_err(metric_error)?;
-        out.write(tsk_force_statistics { mean: f.mean, variance: f.variance, mean_abs_error: f.mean_abs_error, samples: f.samples });
+        out.write((&f).into());
         Ok(())
     })
 }
@@ -126,17 +127,10 @@ pub struct tsk_region_properties {
     pub minor_axis: f64,
 }
 
-fn region_out(p: &RegionProperties) -> tsk_region_properties {
-    let m = &p.moments;
-    tsk_region_properties {
-        moments: tsk_moments { m00: m.m00, m10: m.m10, m01: m.m01, m20: m.m20, m11: m.m11, m02: m.m02, mu20: m.mu20, mu11: m.mu11, mu02: m.mu02 },
-        area: p.area,
-        centroid: p.centroid,
-        orientation: p.orientation,
-        major_axis: p.major_axis,
-        minor_axis: p.minor_axis,
-    }
-}
+mirror_fields!(#[same_layout] Moments => tsk_moments { m00, m10, m01, m20, m11, m02, mu20, mu11, mu02 });
+mirror_fields!(#[same_layout] RegionProperties => tsk_region_properties { moments: into, area, centroid, orientation, major_axis, minor_axis });
+mirror_fields!(#[same_layout] ForceStatistics => tsk_force_statistics { mean, variance, mean_abs_error, samples });
+mirror_fields!(#[same_layout] ThicknessStatistics => tsk_thickness_statistics { mean, variance, std_dev, min, max });
 
 /// Properties of the polygon bounded by the closed contour `xy` (`n_points` points, 2·n_points
 /// doubles x0, y0, x1, y1, …; the last point joins the first), by Green's theorem (Steger 1996)
@@ -148,7 +142,7 @@ fn region_out(p: &RegionProperties) -> tsk_region_properties {
 pub unsafe extern "C" fn tsk_contour_properties(xy: *const f64, n_points: usize, out: *mut tsk_region_properties) -> tsk_status {
     guard(|| {
         let out = try_out!(out);
-        out.write(region_out(&contour_properties(try_points!(xy, n_points)).map_err(filter_error)?));
+        out.write((&contour_properties(try_points!(xy, n_points)).map_err(filter_error)?).into());
         Ok(())
     })
 }
@@ -163,7 +157,7 @@ pub unsafe extern "C" fn tsk_mask_properties(mask: *const u8, width: usize, heig
         let out = try_out!(out);
         let len = width.checked_mul(height).ok_or(tsk_status::TSK_ERR_SIZE_MISMATCH)?;
         let m: &[u8] = try_slice!(mask, len);
-        out.write(region_out(&mask_properties(m, width, height).map_err(filter_error)?));
+        out.write((&mask_properties(m, width, height).map_err(filter_error)?).into());
         Ok(())
     })
 }
@@ -270,7 +264,7 @@ pub unsafe extern "C" fn tsk_thickness_statistics_of(heights: *const f64, n: usi
     guard(|| {
         let out = try_out!(out);
         let t = thickness_statistics(try_slice!(heights, n)).map_err(metric_error)?;
-        out.write(tsk_thickness_statistics { mean: t.mean, variance: t.variance, std_dev: t.std_dev, min: t.min, max: t.max });
+        out.write((&t).into());
         Ok(())
     })
 }
