@@ -194,7 +194,11 @@ pub unsafe extern "C" fn tsk_dynamics_pipeline(
         require!(dynamics, model);
         let (h, m) = same_model(try_mut!(dynamics), try_ref!(model))?;
         let (q, dq) = (try_slice!(q, nq), try_slice!(dq, ndq));
-        let r = with_data!(h, d => dynamics::pipeline(m, d, q, dq));
+        // the 7-DoF workspace takes the typed entry: the lengths are then in the types
+        let r = match (&mut h.ws, <&[f64; 7]>::try_from(q), <&[f64; 7]>::try_from(dq)) {
+            (Workspace::Seven(d), Ok(q), Ok(dq)) => dynamics::pipeline7(m, d, q, dq),
+            _ => with_data!(h, d => dynamics::pipeline(m, d, q, dq)),
+        };
         record(h, Computed::Pipeline, r)
     })
 }

@@ -38,6 +38,15 @@ mod skills;
 mod status;
 mod teleop;
 
+// The module paths of the layout before issue 17, for branches written against it (new code
+// uses the paths above; the lead may drop these after the merge).
+#[allow(unused_imports)]
+pub(crate) use self::{
+    control as control_config, filters as filters_metrics, filters as filters_signal, filters as filters_wrench, skills as skills_bt,
+    skills as skills_correction, skills as skills_coverage, skills as skills_force, skills as skills_library, skills as skills_sequence,
+    teleop as teleop_loop,
+};
+
 pub use control::*;
 pub use dynamics::*;
 pub use filters::*;

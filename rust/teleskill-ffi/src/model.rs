@@ -23,6 +23,14 @@ static NEXT_MODEL_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU6
 
 impl_handle!(tsk_model);
 
+/// Stores a new handle for `model` in `*out` (checked non-NULL by the caller); see [`new_model`].
+#[allow(dead_code)]
+pub(crate) fn store(model: RobotModel, out: *mut *mut tsk_model) -> tsk_status {
+    // SAFETY: `out` was checked non-NULL by the caller and is writable (ABI contract).
+    unsafe { out.write(new_model(model)) };
+    tsk_status::TSK_OK
+}
+
 /// Wraps `model` as a new handle with a fresh identity.
 pub(crate) fn new_model(model: RobotModel) -> *mut tsk_model {
     let id = NEXT_MODEL_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed);

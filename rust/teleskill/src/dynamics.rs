@@ -733,6 +733,24 @@ where
     check_data(model, data)?;
     check_vec(model, "q", q)?;
     check_vec(model, "dq", dq)?;
+    pipeline_unchecked(model, data, q, dq)
+}
+
+/// [`pipeline`] on the fixed-size 7-DoF workspace from typed joint vectors: the lengths are in
+/// the types, so only the workspace/model match and finiteness are checked at run time (the
+/// entry for a 1 kHz caller that already holds `[f64; 7]`, e.g. a C struct's arrays).
+pub fn pipeline7(model: &RobotModel, data: &mut DynamicsData7, q: &[f64; 7], dq: &[f64; 7]) -> Result<()> {
+    check_data(model, data)?;
+    check_finite("q", q)?;
+    check_finite("dq", dq)?;
+    pipeline_unchecked(model, data, q, dq)
+}
+
+/// The pipeline's stages on checked inputs (lengths equal to nq, finite).
+fn pipeline_unchecked<D: Dim>(model: &RobotModel, data: &mut DynamicsData<D>, q: &[f64], dq: &[f64]) -> Result<()>
+where
+    DefaultAllocator: Allocator<D> + Allocator<D, D> + Allocator<U6, D> + Allocator<D, U6>,
+{
     kinematics_unchecked(model, data, q);
     jacobian_unchecked(model, data);
     inertias_unchecked(model, data);
@@ -791,6 +809,21 @@ mod tests {
         assert_eq!(d7.mass_matrix.as_slice(), dn.mass_matrix.as_slice());
         assert_eq!(d7.nullspace_t.as_slice(), dn.nullspace_t.as_slice());
         assert_eq!(d7.task_inertia, dn.task_inertia);
+    }
+
+    #[test]
+    fn typed_entry_equals_the_slice_pipeline() {
+        let model = panda();
+        let (mut a, mut b) = (DynamicsData7::new(&model).unwrap(), DynamicsData7::new(&model).unwrap());
+        let dq = [0.1, -0.2, 0.3, 0.1, -0.5, 0.2, 0.7];
+        pipeline(&model, &mut a, &Q_READY, &dq).unwrap();
+        pipeline7(&model, &mut b, &Q_READY, &dq).unwrap();
+        assert_eq!(a.nullspace_t, b.nullspace_t);
+        assert_eq!(a.task_coriolis, b.task_coriolis);
+        assert_eq!(a.jbar, b.jbar);
+        let mut q = Q_READY;
+        q[1] = f64::NAN;
+        assert_eq!(pipeline7(&model, &mut b, &q, &dq), Err(Error::NonFinite { field: "q" }));
     }
 
     #[test]

@@ -21,6 +21,7 @@ fn pipeline_allocates_nothing() {
         q[0] = 0.001 * k as f64;
         dynamics::pipeline(&model, &mut d7, &q, &dq).unwrap();
         dynamics::pipeline(&model, &mut dn, &q, &dq).unwrap();
+        dynamics::pipeline7(&model, &mut d7, &q, &dq).unwrap();
         let _ = dynamics::singularity_metrics(&d7);
         checksum += d7.task_inertia[(0, 0)] + dn.nullspace_t[(0, 0)];
         // error paths too: a NaN input is rejected without allocating

@@ -13,6 +13,9 @@ mod biquad;
 mod smoothing;
 mod wrench;
 
+#[allow(unused_imports)]
+pub(crate) use crate::errors::filter_error;
+
 pub use biquad::*;
 pub use emg::*;
 pub use kalman::*;

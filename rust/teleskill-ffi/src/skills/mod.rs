@@ -12,6 +12,9 @@ mod force;
 mod library;
 mod sequence;
 
+#[allow(unused_imports)]
+pub(crate) use crate::{boundary::copy_str, errors::fail, errors::skill_error};
+
 pub use bt::*;
 pub use correction::*;
 pub use coverage::*;

@@ -12,6 +12,9 @@ mod spacemouse;
 mod frames;
 mod rig;
 
+#[allow(unused_imports)]
+pub(crate) use inputs::{position_in, quaternion_in, vector6_in};
+
 pub use bridge::*;
 pub use frames::*;
 pub use laws::*;
