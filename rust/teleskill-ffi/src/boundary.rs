@@ -168,11 +168,6 @@ impl<T> Out<T> {
         // ABI contract, valid for writing one `T` for the duration of the call.
         unsafe { self.0.write(value) }
     }
-
-    /// The slot as a raw pointer, for a status-returning helper that writes it itself.
-    pub(crate) fn as_ptr(&self) -> *mut T {
-        self.0
-    }
 }
 
 /// Borrows a caller's `*const T` / `*mut T` as `&T`; NULL → `Err(TSK_ERR_NULL_POINTER)`.
@@ -510,4 +505,6 @@ macro_rules! impl_handle {
     };
 }
 
+// Path access (`crate::boundary::try_ref!`) besides the textual scope of `#[macro_use]`.
+#[allow(unused_imports)]
 pub(crate) use {ensure, impl_handle, mirror_fields, opt_out, require, try_array, try_finite, try_mut, try_out, try_points, try_ref, try_slice, try_slice_mut, try_str, write_to};

@@ -58,7 +58,7 @@ pub use status::*;
 pub use teleop::*;
 
 use std::cell::RefCell;
-use std::ffi::{c_char, CStr};
+use std::ffi::c_char;
 
 thread_local! {
     static LAST_ERROR: RefCell<String> = const { RefCell::new(String::new()) };
@@ -86,6 +86,8 @@ fn clear_last_error() {
     });
 }
 
+/// The helpers new export files use (`crate::guard`, `crate::into_handle`, `crate::free_handle`).
+#[allow(unused_imports)]
 pub(crate) use boundary::{free_handle, guard, into_handle};
 
 /// Library version as a NUL-terminated string ("0.1.0"), static storage; equals
@@ -111,18 +113,21 @@ pub unsafe extern "C" fn tsk_last_error_message(buf: *mut c_char, len: usize, wr
 }
 
 /// Borrows a C string as UTF-8 (for files not yet on the `try_str!` macro).
+#[allow(dead_code)] // kept for new export files written against the older helpers
 pub(crate) unsafe fn c_str<'a>(p: *const c_char) -> Result<&'a str, tsk_status> {
     // SAFETY: forwarded contract.
     unsafe { boundary::str_from(p) }
 }
 
 /// Borrows `len` doubles at `p` (NULL is allowed only when `len == 0`); see `try_slice!`.
+#[allow(dead_code)] // kept for new export files written against the older helpers
 pub(crate) unsafe fn f64_slice<'a>(p: *const f64, len: usize) -> Result<&'a [f64], tsk_status> {
     // SAFETY: forwarded contract.
     unsafe { boundary::slice_from(p, len) }
 }
 
 /// Borrows `len` elements of any type at `p` from a caller; see `try_slice!`.
+#[allow(dead_code)] // kept for new export files written against the older helpers
 pub(crate) unsafe fn caller_slice<'a, T>(p: *const T, len: usize) -> Result<&'a [T], tsk_status> {
     // SAFETY: forwarded contract.
     unsafe { boundary::slice_from(p, len) }
@@ -130,12 +135,14 @@ pub(crate) unsafe fn caller_slice<'a, T>(p: *const T, len: usize) -> Result<&'a 
 
 /// Copies exactly `N` finite doubles from a caller buffer of `len` elements: TSK_ERR_SIZE_MISMATCH
 /// unless `len == N`, TSK_ERR_NULL_POINTER, TSK_ERR_NON_FINITE for NaN or infinity; see `try_finite!`.
+#[allow(dead_code)] // kept for new export files written against the older helpers
 pub(crate) unsafe fn finite_array<const N: usize>(p: *const f64, len: usize) -> Result<[f64; N], tsk_status> {
     // SAFETY: forwarded contract.
     boundary::finite(unsafe { boundary::array_sized(p, len) }?)
 }
 
 /// Mutable variant of [`f64_slice`]; see `try_slice_mut!`.
+#[allow(dead_code)] // kept for new export files written against the older helpers
 pub(crate) unsafe fn f64_slice_mut<'a>(p: *mut f64, len: usize) -> Result<&'a mut [f64], tsk_status> {
     // SAFETY: forwarded contract.
     unsafe { boundary::slice_mut_from(p, len) }

@@ -10,7 +10,7 @@ use crate::boundary::{fail_with, guard, Handle};
 use crate::errors::loop_error;
 use crate::{tsk_bool, tsk_status};
 use teleskill_control::ControllerConfig;
-use teleskill_robot::{ControlledFrame, GravityConvention, LoopConfig, LoopError, LoopOutput, RobotLoop, RobotState};
+use teleskill_robot::{ControlledFrame, GravityConvention, LoopConfig, LoopOutput, RobotLoop, RobotState};
 
 /// `tsk_robot_options.gravity`: the robot adds g(q) itself (Franka); the torque sent excludes it.
 pub const TSK_GRAVITY_ROBOT_ADDS: i32 = 0;

@@ -2,12 +2,12 @@
 //! the safety layer) and `tsk_simulator` (1 kHz forward dynamics with plane contact), 7-DoF.
 
 use crate::model::tsk_model;
-use crate::boundary::{fail_with, guard, AbiResult, Handle};
-use crate::errors::{config_fail, core_status};
+use crate::boundary::{guard, AbiResult, Handle};
+use crate::errors::config_fail;
 use crate::model::apply_payload;
 use crate::tsk_status;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, PlaneContact, SimConfig, Simulator, TaskController, Vector6, Vector7};
+use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, TaskController, Vector6, Vector7};
 
 /// `tsk_control_input.mode`: Cartesian impedance on all six axes.
 pub const TSK_MODE_IMPEDANCE: i32 = 0;

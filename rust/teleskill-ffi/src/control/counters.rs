@@ -1,13 +1,8 @@
 //! `tsk_controller_counters`: the controller's cumulative safety and loop-health counters.
 
-use crate::model::tsk_model;
-use crate::boundary::{fail_with, guard, AbiResult, Handle};
-use crate::errors::{config_fail, core_status};
-use crate::model::apply_payload;
+use crate::boundary::guard;
 use crate::tsk_status;
 use super::controller::tsk_controller;
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, PlaneContact, SimConfig, Simulator, TaskController, Vector6, Vector7};
 
 /// Cumulative safety triggers and loop health since the controller was created — the "why"
 /// behind `tsk_control_output.status`, for logging and publishing.

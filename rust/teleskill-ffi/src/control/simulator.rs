@@ -3,11 +3,11 @@
 
 use crate::model::tsk_model;
 use crate::boundary::{fail_with, guard, AbiResult, Handle};
-use crate::errors::{config_fail, core_status};
+use crate::errors::core_status;
 use crate::model::apply_payload;
 use crate::tsk_status;
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, PlaneContact, SimConfig, Simulator, TaskController, Vector6, Vector7};
+use nalgebra::Vector3;
+use teleskill_control::{PlaneContact, SimConfig, Simulator, Vector6, Vector7};
 
 impl_handle!(tsk_simulator);
 

@@ -15,12 +15,8 @@
 
 use crate::boundary::{fail_with, finite, guard, AbiResult, Handle};
 use crate::errors::filter_error;
-use crate::{set_last_error, tsk_status};
-use nalgebra::SVector;
+use crate::tsk_status;
 use teleskill_filters::lowpass::{Biquad, BiquadFilter, BiquadInit, MovingAverage};
-use teleskill_filters::smoothing::{
-    savgol_filter, savgol_weights, CriticallyDampedConfig, CriticallyDampedFilter, JerkLimitedConfig, JerkLimitedFilter,
-};
 use teleskill_filters::Status;
 
 /// Largest channel count of the runtime-sized filters (8: the Myo EMG armband; 6 for a wrench,

@@ -3,10 +3,6 @@
 use crate::boundary::{guard, Handle};
 use crate::errors::filter_error;
 use crate::tsk_status;
-use nalgebra::{SMatrix, SVector};
-use teleskill_filters::kalman::{ft_constant_model, Gate, KalmanFilter, KalmanState};
-use teleskill_filters::lowpass::FrankaLowPass;
-use teleskill_filters::perception::Homography;
 
 impl_handle!(tsk_emg);
 

@@ -6,8 +6,6 @@ use crate::errors::filter_error;
 use crate::tsk_status;
 use nalgebra::{SMatrix, SVector};
 use teleskill_filters::kalman::{ft_constant_model, Gate, KalmanFilter, KalmanState};
-use teleskill_filters::lowpass::FrankaLowPass;
-use teleskill_filters::perception::Homography;
 
 /// The two F/T state models behind one handle (which is boxed, so the variants' size
 /// difference costs nothing).

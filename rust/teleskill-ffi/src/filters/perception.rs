@@ -1,12 +1,9 @@
 //! Perception geometry (filters crate `perception`): the 4-point homography and Table 6.1 shape
 //! metrics; region moments and table mapping are in `metrics.rs`.
 
-use crate::boundary::{guard, Handle};
+use crate::boundary::guard;
 use crate::errors::filter_error;
 use crate::tsk_status;
-use nalgebra::{SMatrix, SVector};
-use teleskill_filters::kalman::{ft_constant_model, Gate, KalmanFilter, KalmanState};
-use teleskill_filters::lowpass::FrankaLowPass;
 use teleskill_filters::perception::Homography;
 
 /// Homography from 4 point correspondences by normalised DLT (thesis eqs 6.1–6.5): `src` and

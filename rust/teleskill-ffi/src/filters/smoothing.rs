@@ -2,12 +2,11 @@
 //! second/third-order filters and Savitzky–Golay weights and filtering. Shares the lane layout
 //! and step checks of `biquad.rs`.
 
-use crate::boundary::{fail_with, finite, guard, AbiResult, Handle};
+use crate::boundary::{guard, Handle};
 use crate::errors::filter_error;
 use crate::{set_last_error, tsk_status};
 use super::biquad::{check_channels, read_lanes, reset_initial, step_input, LANES};
 use nalgebra::SVector;
-use teleskill_filters::lowpass::{Biquad, BiquadFilter, BiquadInit, MovingAverage};
 use teleskill_filters::smoothing::{
     savgol_filter, savgol_weights, CriticallyDampedConfig, CriticallyDampedFilter, JerkLimitedConfig, JerkLimitedFilter,
 };

@@ -1,19 +1,13 @@
 //! `tsk_dmp`: the rollout of a skill's Cartesian DMP (skills crate `cartesian`).
 
-use crate::boundary::{copy_str, guard, AbiResult, Handle};
+use crate::boundary::{guard, AbiResult, Handle};
 use crate::errors::{fail, skill_error};
 use crate::tsk_status;
 use super::skill::{pose_from, tsk_skill, vec3_or_zero};
 
 impl_handle!(tsk_dmp);
 use nalgebra::{Quaternion, Vector3, Vector6};
-use std::ffi::c_char;
-use std::sync::atomic::{AtomicU64, Ordering};
-use teleskill_skills::cartesian::{CartesianDmp, CartesianInput, CartesianModel, CartesianOutput, DmpConfig, DmpGains, Pose, Status};
-use teleskill_skills::demo::Demo;
-use teleskill_skills::learn::{fit_cartesian, EndVelocity, LearnConfig};
-use teleskill_skills::library::{Metadata, Skill};
-use teleskill_skills::ScalingMode;
+use teleskill_skills::cartesian::{CartesianDmp, CartesianInput, CartesianModel, CartesianOutput, DmpConfig, Status};
 
 /// Rollout state of a skill's composite Cartesian DMP (one canonical system for position and
 /// orientation). Thread safety: not thread-safe (one thread steps it; several rollouts of one

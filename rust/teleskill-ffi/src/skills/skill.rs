@@ -10,10 +10,10 @@
 use crate::boundary::{copy_str, guard, AbiResult, Handle};
 use crate::errors::{fail, skill_error};
 use crate::tsk_status;
-use nalgebra::{Quaternion, Vector3, Vector6};
+use nalgebra::Vector3;
 use std::ffi::c_char;
 use std::sync::atomic::{AtomicU64, Ordering};
-use teleskill_skills::cartesian::{CartesianDmp, CartesianInput, CartesianModel, CartesianOutput, DmpConfig, DmpGains, Pose, Status};
+use teleskill_skills::cartesian::{DmpGains, Pose};
 use teleskill_skills::demo::Demo;
 use teleskill_skills::learn::{fit_cartesian, EndVelocity, LearnConfig};
 use teleskill_skills::library::{Metadata, Skill};

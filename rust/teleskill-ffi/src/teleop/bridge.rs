@@ -1,12 +1,9 @@
 //! `tsk_bridge`: the jerk-limited target bridge (control crate `bridge`).
 
-use crate::boundary::{fail_with, finite, guard, AbiResult, Handle, Out};
+use crate::boundary::{guard, Handle};
 use crate::errors::config_fail;
 use crate::tsk_status;
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use teleskill_control::bridge::{BridgeConfig, TargetBridge};
-use teleskill_control::teleop::{follower_force, leader_feedback, SpaceMouseIntegrator, TeleopMapping};
-use teleskill_control::Vector6;
 use super::inputs::*;
 
 impl_handle!(tsk_bridge);

@@ -3,12 +3,10 @@
 
 use super::inputs::{position_in, quaternion_in, vector3_in, vector6_in};
 use super::mapping::tsk_teleop_mapping;
-use crate::boundary::{fail_with, guard, AbiResult, Handle};
-use crate::{tsk_bool, tsk_status};
-use nalgebra::{Vector3, Vector6};
+use crate::boundary::{fail_with, guard};
+use crate::tsk_status;
+use nalgebra::Vector6;
 use teleskill_control::teleop::{leader_feedback, pose_from_wxyz, pose_to_wxyz};
-use teleskill_teleop::rig::{BilateralRig, RigConfig, RigSample};
-use teleskill_teleop::PassivityConfig;
 
 /// Leader force feedback for a 3-axis device (Touch / Touch X): u_m = K_m·f_ext − D_m·ẋ_m
 /// (thesis eq 3.19 with f_e = −f_ext; restoring), 3 doubles each: `k_m`, `d_m` diagonal gains,
@@ -64,7 +62,7 @@ pub unsafe extern "C" fn tsk_pose_to_wxyz(transform: *const f64, position: *mut 
         let Some((p, q)) = pose_to_wxyz(&t) else {
             return fail_with(tsk_status::TSK_ERR_NOT_A_TRANSFORM, "pose: not a rigid transform (last row 0 0 0 1, rotation orthonormal with det +1)");
         };
-        try_out!(position as *mut [f64; 3]).write(p);
+        try_out!(position as *mut [f64; 3]).write(p.into());
         try_out!(orientation as *mut [f64; 4]).write(q);
         Ok(())
     })

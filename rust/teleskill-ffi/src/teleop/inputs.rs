@@ -1,12 +1,9 @@
 //! The readers every teleoperation export shares: positions, quaternions (w x y z), 6- and
 //! 3-vectors and rotations from caller arrays, checked finite; poses written back.
 
-use crate::boundary::{fail_with, finite, guard, AbiResult, Handle, Out};
-use crate::errors::config_fail;
+use crate::boundary::{fail_with, finite, AbiResult, Out};
 use crate::tsk_status;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
-use teleskill_control::bridge::{BridgeConfig, TargetBridge};
-use teleskill_control::teleop::{follower_force, leader_feedback, SpaceMouseIntegrator, TeleopMapping};
 use teleskill_control::Vector6;
 
 /// A finite position (3 doubles).

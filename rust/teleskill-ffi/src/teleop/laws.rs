@@ -1,12 +1,8 @@
 //! The bilateral force laws of thesis eqs 3.18–3.19 (control crate `teleop`).
 
-use crate::boundary::{fail_with, finite, guard, AbiResult, Handle, Out};
-use crate::errors::config_fail;
+use crate::boundary::guard;
 use crate::tsk_status;
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
-use teleskill_control::bridge::{BridgeConfig, TargetBridge};
-use teleskill_control::teleop::{follower_force, leader_feedback, SpaceMouseIntegrator, TeleopMapping};
-use teleskill_control::Vector6;
+use teleskill_control::teleop::{follower_force, leader_feedback};
 use super::inputs::*;
 
 /// Follower command f_r = K_r·(s·x_m − x_r) − D_r·ẋ_r (thesis eq 3.18), per axis: `k_r`, `d_r`

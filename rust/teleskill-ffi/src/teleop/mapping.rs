@@ -1,12 +1,8 @@
 //! `tsk_teleop_mapping`: leader → robot mapping with scaling and clutch (control crate `teleop`).
 
-use crate::boundary::{fail_with, finite, guard, AbiResult, Handle, Out};
-use crate::errors::config_fail;
+use crate::boundary::{guard, Handle};
 use crate::tsk_status;
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
-use teleskill_control::bridge::{BridgeConfig, TargetBridge};
-use teleskill_control::teleop::{follower_force, leader_feedback, SpaceMouseIntegrator, TeleopMapping};
-use teleskill_control::Vector6;
+use teleskill_control::teleop::TeleopMapping;
 use super::inputs::*;
 
 /// Leader-base → robot-base mapping with position and orientation scaling and a clutch

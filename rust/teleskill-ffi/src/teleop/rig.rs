@@ -1,10 +1,8 @@
 //! `tsk_teleop_rig`: the simulated bilateral rig (teleop crate `rig`).
 
-use crate::boundary::{fail_with, guard, AbiResult, Handle};
+use crate::boundary::{fail_with, guard, Handle};
 use crate::{tsk_bool, tsk_status};
 use super::inputs::vector3_in;
-use nalgebra::{Vector3, Vector6};
-use teleskill_control::teleop::{leader_feedback, pose_from_wxyz, pose_to_wxyz};
 use teleskill_teleop::rig::{BilateralRig, RigConfig, RigSample};
 use teleskill_teleop::PassivityConfig;
 

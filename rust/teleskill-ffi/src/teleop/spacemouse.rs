@@ -1,11 +1,9 @@
 //! `tsk_spacemouse`: SpaceMouse twist integration (control crate `teleop`).
 
-use crate::boundary::{fail_with, finite, guard, AbiResult, Handle, Out};
-use crate::errors::config_fail;
+use crate::boundary::{fail_with, guard, Handle};
 use crate::tsk_status;
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
-use teleskill_control::bridge::{BridgeConfig, TargetBridge};
-use teleskill_control::teleop::{follower_force, leader_feedback, SpaceMouseIntegrator, TeleopMapping};
+use nalgebra::{UnitQuaternion, Vector3};
+use teleskill_control::teleop::SpaceMouseIntegrator;
 use teleskill_control::Vector6;
 use super::inputs::*;
 
