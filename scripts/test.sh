@@ -13,8 +13,9 @@ echo "== cargo build (release)"
 cargo build --release --workspace --locked
 
 echo "== clippy on the C ABI crate (every unsafe block carries its SAFETY argument)"
-# lib.rs denies unsafe_op_in_unsafe_fn and clippy::undocumented_unsafe_blocks; other lints warn.
-cargo clippy --release -p teleskill-ffi --locked --all-targets -- -D clippy::undocumented_unsafe_blocks -D unsafe_op_in_unsafe_fn
+# teleskill-ffi's lib.rs denies unsafe_op_in_unsafe_fn and clippy::undocumented_unsafe_blocks (the
+# lints are set there, not here, so the path dependencies are not held to them); other lints warn.
+cargo clippy --release -p teleskill-ffi --locked --lib
 
 echo "== cargo test"
 cargo test --release --workspace --locked
