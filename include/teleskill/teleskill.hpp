@@ -1230,6 +1230,115 @@ class SpaceMouse {
   detail::Handle<tsk_spacemouse, tsk_spacemouse_free> h_;
 };
 
+// ---- robot loop core (tsk_robot_*): what a 1 kHz robot driver decides ----
+
+/// The built-in Franka Research 3 (franka_description inertials and joint limits, flange
+/// fr3_link8, Franka Hand payload). Its joint limits feed the safety layer and the null space.
+inline tsk_status fr3_model(Model& out) noexcept {
+  tsk_model* h = nullptr;
+  const tsk_status s = tsk_model_new_fr3(&h);
+  if (s == TSK_OK) out = Model(h);
+  return s;
+}
+inline Model fr3_model_or_throw() {
+  Model m;
+  check(fr3_model(m));
+  return m;
+}
+
+/// The loop core's defaults: the robot adds gravity (Franka), the flange is controlled, a 0.1 s
+/// clock gap or 20 repeated states are stale, the posture at start is held.
+inline tsk_robot_options robot_options_default() noexcept {
+  tsk_robot_options o{};
+  tsk_robot_options_default(&o);
+  return o;
+}
+
+/// A robot state in libfranka's field conventions from Eigen values: `o_t_ee` is copied in
+/// Eigen's (and libfranka's) column-major order; tau_J and O_F_ext_hat_K are zero.
+inline tsk_robot_state robot_state(double time, const Eigen::Matrix<double, 7, 1>& q, const Eigen::Matrix<double, 7, 1>& dq,
+                                   const Eigen::Matrix<double, 7, 1>& tau_J_d, const Eigen::Matrix4d& o_t_ee) noexcept {
+  tsk_robot_state s{};
+  s.time = time;
+  std::copy(q.data(), q.data() + 7, s.q);
+  std::copy(dq.data(), dq.data() + 7, s.dq);
+  std::copy(tau_J_d.data(), tau_J_d.data() + 7, s.tau_J_d);
+  std::copy(o_t_ee.data(), o_t_ee.data() + 16, s.O_T_EE);
+  return s;
+}
+
+/// The robot loop core: state (libfranka fields) in, 7 torques out, through the selected mode
+/// (hold, impedance, hybrid, skill, follower), the one controller and its safety layer; owns
+/// the phase machine idle → running → compliant stop / error → recovered. `step` and the mode
+/// calls never allocate or throw (the libfranka callback uses them); `load_skill` allocates
+/// (call it before control starts). Not thread-safe: one driver thread.
+class RobotLoop {
+ public:
+  using Vector3 = Eigen::Vector3d;
+  using Vector4 = Eigen::Matrix<double, 4, 1>;  // w, x, y, z
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+  using Vector7 = Eigen::Matrix<double, 7, 1>;
+
+  /// `config` nullptr = the controller defaults for `model` (its gravity_compensation is
+  /// replaced by `options.gravity`).
+  static tsk_status create(const Model& model, const tsk_controller_config* config, const tsk_robot_options& options, RobotLoop& out) noexcept {
+    return tsk_robot_new(model.get(), config, &options, out.h_.out());
+  }
+  static RobotLoop create_or_throw(const Model& model, const tsk_robot_options& options = robot_options_default()) {
+    RobotLoop r;
+    check(create(model, nullptr, options, r));
+    return r;
+  }
+  static RobotLoop create_or_throw(const Model& model, const tsk_controller_config& config, const tsk_robot_options& options = robot_options_default()) {
+    RobotLoop r;
+    check(create(model, &config, options, r));
+    return r;
+  }
+
+  /// Idle → running (hold): seeds the torque-rate limiter from `state.tau_J_d`, target = the pose at `state.q`.
+  tsk_status start(const tsk_robot_state& state) noexcept { return tsk_robot_start(h_.get(), &state); }
+  /// Compliant stop / error → recovered: re-seeds as start does and holds the current pose.
+  tsk_status recover(const tsk_robot_state& state) noexcept { return tsk_robot_recover(h_.get(), &state); }
+  /// Back to idle (the driver's control loop ended).
+  tsk_status shutdown() noexcept { return tsk_robot_shutdown(h_.get()); }
+  /// One cycle: `out.tau` is the torque to send (finite, saturated, rate-limited).
+  tsk_status step(const tsk_robot_state& state, tsk_robot_output& out) noexcept { return tsk_robot_step(h_.get(), &state, &out); }
+
+  tsk_status set_hold() noexcept { return tsk_robot_set_hold(h_.get()); }
+  tsk_status set_impedance_target(const Vector3& position, const Vector4& orientation) noexcept {
+    return tsk_robot_set_impedance_target(h_.get(), position.data(), orientation.data());
+  }
+  tsk_status set_hybrid(const Vector3& position, const Vector4& orientation, const Vector6& desired_wrench) noexcept {
+    return tsk_robot_set_hybrid(h_.get(), position.data(), orientation.data(), desired_wrench.data());
+  }
+  /// A follower target stamped `time` on the robot clock [s].
+  tsk_status set_follow_target(const Vector3& position, const Vector4& orientation, double time) noexcept {
+    return tsk_robot_set_follow_target(h_.get(), position.data(), orientation.data(), time);
+  }
+  /// Copies `skill` for playback (allocates).
+  tsk_status load_skill(const Skill& skill) noexcept { return tsk_robot_load_skill(h_.get(), skill.get()); }
+  /// Plays the loaded skill from the current pose to `goal_position` / `goal_orientation`.
+  tsk_status set_skill(const Vector3& goal_position, const Vector4& goal_orientation) noexcept {
+    return tsk_robot_set_skill(h_.get(), goal_position.data(), goal_orientation.data());
+  }
+  /// Plays the loaded skill to its demonstrated goal.
+  tsk_status play_skill() noexcept { return tsk_robot_set_skill(h_.get(), nullptr, nullptr); }
+  tsk_status request_stop() noexcept { return tsk_robot_request_stop(h_.get()); }
+  /// The driver saw a robot error (a libfranka ControlException).
+  tsk_status report_error() noexcept { return tsk_robot_report_error(h_.get()); }
+
+  /// Pose of the controlled frame at `q` (4×4; Eigen's column-major layout is libfranka's).
+  tsk_status controlled_pose(const Vector7& q, Eigen::Matrix4d& o_t_ee) noexcept { return tsk_robot_controlled_pose(h_.get(), q.data(), o_t_ee.data()); }
+  /// |p_model − p(O_T_EE)| at the last start / recovery [m] (NaN when O_T_EE was no transform).
+  tsk_status start_frame_mismatch(double& out) const noexcept { return tsk_robot_start_frame_mismatch(h_.get(), &out); }
+
+  /// The torque of an output as an Eigen vector (a view, no copy).
+  static Eigen::Map<const Vector7> torque(const tsk_robot_output& out) noexcept { return Eigen::Map<const Vector7>(out.tau); }
+  tsk_robot* get() const noexcept { return h_.get(); }
+
+ private:
+  detail::Handle<tsk_robot, tsk_robot_free> h_;
+};
 
 }  // namespace teleskill
 

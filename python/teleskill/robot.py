@@ -20,7 +20,7 @@ from __future__ import annotations
 from ._core import _check, constants, ffi, lib
 from .dynamics import Model
 
-__all__ = ["RobotLoop", "fr3_model", "PHASES", "MODES", "STOP_REASONS"]
+__all__ = ["RobotLoop", "fr3_model", "friction_preset_config", "FRICTION_PRESET", "PHASES", "MODES", "STOP_REASONS"]
 
 PHASES = {0: "idle", 1: "running", 2: "compliant_stop", 3: "error", 4: "recovered"}
 MODES = {0: "hold", 1: "impedance", 2: "hybrid", 3: "skill", 4: "follow"}
@@ -34,6 +34,35 @@ def fr3_model() -> Model:
     out = ffi.new("tsk_model **")
     _check(lib.tsk_model_new_fr3(out))
     return Model(out[0])
+
+
+#: The one documented gain preset the Franka checks run with (tests/python/test_franka_sim.py
+#: against franky-sim, tests/python/test_franka_sim_reflexes.py against franka-sim; the same
+#: values as cpp/franka/README.md's `preset.conf`): the controller defaults for the model, the
+#: stiffness pinned at 2000 N/m / 150 N·m/rad, plus the impedance law's integral term (eqs
+#: 7.29–7.30) with its anti-windup bound. Both simulators model joint friction (MJCF
+#: `frictionloss` up to 1.14 N·m), which a pure impedance law leaves as a steady-state error
+#: (a 5 cm / 20° step ends mm off). The integral gains are aggressive for a real arm in contact:
+#: lower them there.
+FRICTION_PRESET = {
+    "stiffness": (2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0),  # N/m ×3, N·m/rad ×3
+    "integral_gain": (10000.0, 10000.0, 10000.0, 300.0, 300.0, 300.0),  # N/(m·s) ×3, N·m/(rad·s) ×3
+    "integral_limit": (15.0, 15.0, 15.0, 3.0, 3.0, 3.0),  # |I·∫e| bound, N ×3, N·m ×3
+}
+
+
+def friction_preset_config(model: Model, preset=None):
+    """A tsk_controller_config* (cffi cdata, for RobotLoop(config=…)): the defaults for `model`
+    with FRICTION_PRESET (or `preset`, a dict of the same keys) applied."""
+    preset = FRICTION_PRESET if preset is None else preset
+    unknown = set(preset) - set(FRICTION_PRESET)
+    if unknown:
+        raise ValueError(f"unknown preset keys {sorted(unknown)}; accepted: {sorted(FRICTION_PRESET)}")
+    cfg = ffi.new("tsk_controller_config *")
+    _check(lib.tsk_controller_config_default(model._h, cfg))
+    for key, values in preset.items():
+        setattr(cfg.impedance, key, list(_fixed(values, 6, key)))
+    return cfg
 
 
 def _fixed(values, n: int, name: str):

@@ -39,3 +39,14 @@ foreach(area control filters skills)
     add_test(NAME cpp_wrapper_${area}_valgrind COMMAND ${VALGRIND} --error-exitcode=3 --leak-check=full --errors-for-leak-kinds=definite $<TARGET_FILE:test_wrapper_${area}>)
   endif()
 endforeach()
+
+# The robot loop core through its C++ wrapper (teleskill::RobotLoop over tsk_robot_*), on the
+# built-in simulator; with a valgrind run.
+add_executable(test_robot_core test_robot_core.cpp)
+target_compile_features(test_robot_core PRIVATE cxx_std_17)
+target_include_directories(test_robot_core PRIVATE ${PROJECT_SOURCE_DIR}/tests/common)
+target_link_libraries(test_robot_core PRIVATE teleskill::teleskill Eigen3::Eigen)
+add_test(NAME cpp_robot_core COMMAND test_robot_core)
+if(VALGRIND)
+  add_test(NAME cpp_robot_core_valgrind COMMAND ${VALGRIND} --error-exitcode=3 --leak-check=full --errors-for-leak-kinds=definite $<TARGET_FILE:test_robot_core>)
+endif()

@@ -10,12 +10,15 @@ the torque down without a jump. The simulator is a subprocess bound to loopback 
 module starts and always stops. The loop core runs the built-in FR3 model (the plant is an
 FR3) and controls libfranka's end-effector frame (F_T_EE from the robot state).
 
-Gains: the library defaults, plus the documented preset ROBOT_PRESET below (see
-cpp/franka/README.md): franky-sim models joint friction (MJCF `frictionloss` up to 1.14 N·m),
-which a pure impedance law leaves as a steady-state error; the preset adds the impedance law's
-integral term (eqs 7.29–7.30). Without it the 5 cm / 20° step ends several mm off.
+Gains: the library defaults with the one documented preset `teleskill.FRICTION_PRESET`
+(`teleskill.friction_preset_config`, cpp/franka/README.md's preset.conf; a test checks the two
+agree): franky-sim models joint friction (MJCF `frictionloss` up to 1.14 N·m), which a pure
+impedance law leaves as a steady-state error; the preset adds the impedance law's integral term
+(eqs 7.29–7.30). Without it the 5 cm / 20° step ends several mm off. The same runs against
+franka-sim with its reflexes on are in test_franka_sim_reflexes.py.
 """
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -25,30 +28,14 @@ import numpy as np
 import pytest
 
 import teleskill
-from conftest import run_teleskill
+from conftest import REPO, run_teleskill
+from franka_loop import (JOINT_LIMIT_BIT, SATURATED_BIT, TAU_RATE_LIMIT, min_jerk_demo_skill, quat_angle, quat_mul,
+                         rot_z, torque_rate)
+from franka_loop import run as run_session
 
 pylibfranka = pytest.importorskip("pylibfranka") if not os.environ.get("CI") else __import__("pylibfranka")
 
 HOST = "127.0.0.1"
-TAU_RATE_LIMIT = 1000.0  # N·m/s, Franka's limit (frankaemika docs control-parameters)
-JOINT_LIMIT_BIT = 1 << 1  # TSK_SAFETY_JOINT_LIMIT
-SATURATED_BIT = 1 << 2  # TSK_SAFETY_SATURATED
-
-# the one preset the checks run with (defaults otherwise); see the module docstring
-ROBOT_PRESET = {
-    "stiffness": [2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0],
-    "integral_gain": [10000.0, 10000.0, 10000.0, 300.0, 300.0, 300.0],
-    "integral_limit": [15.0, 15.0, 15.0, 3.0, 3.0, 3.0],
-}
-
-
-def _config(model):
-    cfg = teleskill.ffi.new("tsk_controller_config *")
-    teleskill._core._check(teleskill.lib.tsk_controller_config_default(model._h, cfg))
-    cfg.impedance.stiffness = ROBOT_PRESET["stiffness"]
-    cfg.impedance.integral_gain = ROBOT_PRESET["integral_gain"]
-    cfg.impedance.integral_limit = ROBOT_PRESET["integral_limit"]
-    return cfg
 
 
 @pytest.fixture(scope="module")
@@ -88,71 +75,13 @@ def franky_sim():
 def core(franky_sim):
     model = teleskill.fr3_model()
     state = franky_sim.read_once()
-    c = teleskill.RobotLoop(model, f_t_ee=list(state.F_T_EE), config=_config(model))
-    return c
-
-
-class Log:
-    def __init__(self, n):
-        self.t = np.zeros(n)
-        self.p = np.zeros((n, 3))
-        self.o = np.zeros((n, 4))
-        self.p_ref = np.zeros((n, 3))
-        self.o_ref = np.zeros((n, 4))
-        self.tau = np.zeros((n, 7))
-        self.flags = np.zeros(n, dtype=np.int64)
-        self.phase = np.zeros(n, dtype=np.int64)
-        self.ramp = np.zeros(n)
-        self.track = np.zeros(n)
-        self.period = np.zeros(n)
-        self.n = 0
+    return teleskill.RobotLoop(model, f_t_ee=list(state.F_T_EE), config=teleskill.friction_preset_config(model))
 
 
 def run(robot, core, cycles, on_cycle=None):
-    """One torque-control session: start the core on the first state, then `cycles` cycles.
-    The first command is seeded from tau_J_d, so the session starts without a jump."""
-    log = Log(cycles)
-    ctrl = robot.start_torque_control()
-    state, _ = ctrl.readOnce()
-    core.shutdown()
-    core.start(state)
-    tau0 = np.array(state.tau_J_d)
-    out = core.output
-    try:
-        for k in range(cycles):
-            state, period = ctrl.readOnce()
-            if on_cycle is not None:
-                on_cycle(k, core, state)
-            tau = core.step(state)
-            cmd = pylibfranka.Torques(list(tau))
-            if k == cycles - 1:
-                cmd.motion_finished = True
-            ctrl.writeOnce(cmd)
-            log.t[k] = state.time.to_sec()
-            log.period[k] = period.to_sec()
-            log.p[k] = list(out.position)
-            log.o[k] = list(out.orientation)
-            log.p_ref[k] = list(out.reference_position)
-            log.o_ref[k] = list(out.reference_orientation)
-            log.tau[k] = list(tau)
-            log.flags[k] = out.safety_flags
-            log.phase[k] = out.phase
-            log.ramp[k] = out.ramp
-            log.track[k] = out.tracking_error
-            log.n = k + 1
-    finally:
-        core.shutdown()
-    log.tau_prev0 = tau0
+    log = run_session(pylibfranka, robot, core, cycles, on_cycle)
+    assert log.error is None, f"libfranka aborted the motion: {log.error}"
     return log
-
-
-def torque_rate(log):
-    """max |Δτ|/Δt over the session [N·m/s], Δt from the robot clock (≥ 1 ms), including the
-    step from the robot's last command (tau_J_d) to the first one."""
-    tau = np.vstack([log.tau_prev0, log.tau[: log.n]])
-    dt = np.diff(np.concatenate([[log.t[0] - 1e-3], log.t[: log.n]]))
-    dt = np.maximum(dt, 1e-3)
-    return float((np.abs(np.diff(tau, axis=0)).max(axis=1) / dt).max())
 
 
 def pose_of(state):
@@ -164,15 +93,16 @@ def pose_of(state):
     return pose[:3, 3], np.array([w, x, y, z])
 
 
-def quat_angle(a, b):
-    return 2.0 * np.arccos(np.clip(np.abs(np.sum(a * b, axis=-1)), 0.0, 1.0))
-
-
-def quat_mul(a, b):
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+def test_preset_is_the_documented_one():
+    """The preset the checks run with is the one cpp/franka/README.md's preset.conf documents."""
+    text = (REPO / "cpp" / "franka" / "README.md").read_text()
+    block = text.split("# preset.conf", 1)[1].split("```", 1)[0]
+    doc = {k: tuple(float(v) for v in vals.split()) for k, vals in re.findall(r"^(\w+) = ([-\d. ]+)$", block, re.M)}
+    assert doc == teleskill.FRICTION_PRESET
+    cfg = teleskill.friction_preset_config(teleskill.fr3_model())
+    assert tuple(cfg.impedance.integral_gain) == teleskill.FRICTION_PRESET["integral_gain"]
+    with pytest.raises(ValueError, match="accepted"):
+        teleskill.friction_preset_config(teleskill.fr3_model(), {"integral_gains": [0] * 6})
 
 
 def test_hold_pose_10s(franky_sim, core):
@@ -191,9 +121,8 @@ def test_impedance_step_5cm_20deg(franky_sim, core):
     def command(k, c, state):
         if k == 0:
             p0, q0 = pose_of(state)
-            rz = np.array([np.cos(np.radians(10)), 0.0, 0.0, np.sin(np.radians(10))])  # 20° about base z
             goal["p"] = p0 + np.array([0.05, 0.0, 0.0])
-            goal["o"] = quat_mul(rz, q0)
+            goal["o"] = quat_mul(rot_z(20), q0)
             goal["o0"] = q0
             c.set_impedance_target(goal["p"], goal["o"])
 
@@ -212,17 +141,7 @@ def test_impedance_step_5cm_20deg(franky_sim, core):
 
 
 def test_dmp_playback(franky_sim, core, workdir):
-    # a demonstration (min-jerk, 10 cm, 4 s) fitted by the CLI
-    t = np.arange(0, 4.0005, 1e-3)
-    s = t / 4.0
-    mj = 10 * s**3 - 15 * s**4 + 6 * s**5
-    demo = np.column_stack([t, 0.3 + 0.0 * mj, 0.10 * mj, 0.5 + 0.0 * mj,
-                            np.ones_like(t), 0 * t, 0 * t, 0 * t])
-    csv = workdir / "franka_sim_demo.csv"
-    np.savetxt(csv, demo, delimiter=",", header="t,x,y,z,qw,qx,qy,qz", comments="")
-    skill_path = workdir / "franka_sim_skill.json"
-    run_teleskill("dmp", "fit", "--demo", csv, "--out", skill_path)
-    skill = teleskill.Skill(skill_path)
+    skill = min_jerk_demo_skill(workdir, run_teleskill, "franky_sim")
     core.load_skill(skill)
     goal = {}
 
