@@ -3,15 +3,20 @@
 1. Compute time: tsk_robot_step (the loop core: supervision + reference + controller + safety)
    side by side with tsk_controller_step (the plain controller) on the same states, in a tight
    C-call loop from Python, with the core's own compute_ns; prints the ratio.
-2. End to end at 1 kHz through libfranka 0.21 (pip pylibfranka) against franky-sim: for
-   `--seconds` of robot time (≥ 60), with a CPU-burning process on the other core, records per
-   cycle the loop core's compute time, the Python-side step time, the wall period between two
-   readOnce returns and libfranka's reported period; prints median, p99, p99.9 and max.
+2. End to end at 1 kHz through libfranka 0.21 (pip pylibfranka) against franky-sim (default)
+   or franka-sim with its reflexes on (`--sim franka-sim`: a run of 20 lost cycles aborts with
+   communication_constraints_violation, as on the robot): for `--seconds` (≥ 60), with a
+   CPU-burning process the benchmark starts, records per cycle the loop core's compute time,
+   the Python-side step time, the wall period between two readOnce returns, libfranka's
+   reported period and the robot-clock step (> 1 ms = cycles the client missed); prints
+   median, p99, p99.9 and max.
 
-    PYTHONPATH=python python3 bench/robot_loop_franky_sim.py [--seconds 60] [--no-burner]
+    PYTHONPATH=python python3 bench/robot_loop_franky_sim.py [--seconds 60] [--no-burner] [--sim franka-sim]
 
-Needs pip pylibfranka, franky-sim; the teleskill library copied into python/teleskill (see
-README). Starts and always stops its own simulator and burner.
+Needs pip pylibfranka, franky-sim (and for franka-sim its venv, made by
+tests/python/franka_sim_env.py); the teleskill library copied into python/teleskill (see
+README). Starts and always stops its own simulator and burner. The C++ harness with
+SCHED_FIFO is cpp/franka/bench/robot_loop_rt.cpp (CMake target bench_robot_loop_rt).
 """
 import argparse
 import os
@@ -76,11 +81,34 @@ def compute_bench(n=20000):
     print(f"ratio loop core / plain controller (medians, Python call): {np.median(t_core) / np.median(t_ctrl):.2f}")
 
 
-def loop_bench(seconds, burner):
+def start_sim(which):
+    """(process, stop function) of the simulator on 127.0.0.1."""
+    if which == "franky-sim":
+        proc = subprocess.Popen([shutil.which("franky-sim"), "-s", "mujoco", "--hostname", "127.0.0.1"], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
+
+        def stop():
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGTERM)
+                try:
+                    proc.wait(10)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+        return stop
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "python"))
+    from franka_sim_env import FrankaSim, ensure_venv
+    import pathlib
+    import tempfile
+
+    python, _ = ensure_venv()
+    sim = FrankaSim(python, pathlib.Path(tempfile.mkdtemp(prefix="teleskill-bench-")))
+    return sim.stop
+
+
+def loop_bench(seconds, burner, which):
     import pylibfranka
 
-    sim = subprocess.Popen([shutil.which("franky-sim"), "-s", "mujoco", "--hostname", "127.0.0.1"], stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL, start_new_session=True)
+    stop_sim = start_sim(which)
     burn = None
     try:
         robot = None
@@ -101,43 +129,61 @@ def loop_bench(seconds, burner):
         step_wall = np.zeros(n)
         period_wall = np.zeros(n)
         period_lib = np.zeros(n)
+        clock_step = np.zeros(n)
+        success = np.ones(n)
+        error = None
         ctrl = robot.start_torque_control()
         state, _ = ctrl.readOnce()
         core.start(state)
         out = core.output
         last = time.perf_counter_ns()
-        t0 = state.time.to_sec()
-        for k in range(n):
-            state, dur = ctrl.readOnce()
-            now = time.perf_counter_ns()
-            tau = core.step(state)
-            after = time.perf_counter_ns()
-            cmd = pylibfranka.Torques(list(tau))
-            if k == n - 1:
-                cmd.motion_finished = True
-            ctrl.writeOnce(cmd)
-            compute[k] = out.compute_ns / 1e3
-            step_wall[k] = (after - now) / 1e3
-            period_wall[k] = (now - last) / 1e3
-            period_lib[k] = dur.to_sec() * 1e6
-            last = now
-        robot_time = state.time.to_sec() - t0
-        print(f"\n### 1 kHz loop through pylibfranka against franky-sim, {robot_time:.1f} s robot time, "
-              f"{'with' if burner else 'without'} a CPU burner, load average {os.getloadavg()[0]:.1f}")
+        t0 = prev_t = state.time.to_sec()
+        wall0 = time.monotonic()
+        k = 0
+        try:
+            for k in range(n):
+                state, dur = ctrl.readOnce()
+                now = time.perf_counter_ns()
+                tau = core.step(state)
+                after = time.perf_counter_ns()
+                cmd = pylibfranka.Torques(tau)
+                if k == n - 1:
+                    cmd.motion_finished = True
+                ctrl.writeOnce(cmd)
+                compute[k] = out.compute_ns / 1e3
+                step_wall[k] = (after - now) / 1e3
+                period_wall[k] = (now - last) / 1e3
+                period_lib[k] = dur.to_sec() * 1e6
+                t = state.time.to_sec()
+                clock_step[k] = (t - prev_t) * 1e3
+                prev_t = t
+                success[k] = state.control_command_success_rate
+                last = now
+        except pylibfranka.ControlException as e:
+            error = str(e)
+        del ctrl
+        n = k + 1 if error is None else k
+        compute, step_wall, period_wall, period_lib, clock_step, success = (
+            a[:n] for a in (compute, step_wall, period_wall, period_lib, clock_step, success))
+        robot_time = prev_t - t0
+        print(f"\n### 1 kHz loop through pylibfranka against {which}, {robot_time:.1f} s robot time in "
+              f"{time.monotonic() - wall0:.1f} s wall, {'with' if burner else 'without'} a CPU burner, "
+              f"load average {os.getloadavg()[0]:.1f}")
+        if error is not None:
+            print(f"ABORTED after {n} cycles: {error}")
         print("| quantity [µs] | median | p99 | p99.9 | max | n |\n|---|---|---|---|---|---|")
         stats("loop core compute (compute_ns)", compute)
         stats("Python step (state copy + tsk_robot_step)", step_wall)
         stats("wall period between readOnce returns", period_wall[1:])
         stats("libfranka-reported period", period_lib[1:])
-        print(f"cycles with wall period > 2 ms: {(period_wall[1:] > 2000).sum()}; final phase {core.phase}")
+        print(f"cycles with wall period > 2 ms: {(period_wall[1:] > 2000).sum()}; robot-clock steps > 1 ms (missed cycles): "
+              f"{(clock_step[1:] > 1.5).sum()}, largest {clock_step[1:].max():.0f} ms; lowest control_command_success_rate "
+              f"{success.min():.2f}; final phase {core.phase}")
     finally:
-        for p in (burn, sim):
-            if p is not None and p.poll() is None:
-                os.killpg(p.pid, signal.SIGTERM)
-                try:
-                    p.wait(10)
-                except subprocess.TimeoutExpired:
-                    os.killpg(p.pid, signal.SIGKILL)
+        if burn is not None and burn.poll() is None:
+            os.killpg(burn.pid, signal.SIGKILL)
+            burn.wait(10)
+        stop_sim()
 
 
 if __name__ == "__main__":
@@ -147,7 +193,8 @@ if __name__ == "__main__":
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--no-burner", action="store_true")
     ap.add_argument("--compute-only", action="store_true")
+    ap.add_argument("--sim", choices=["franky-sim", "franka-sim"], default="franky-sim")
     a = ap.parse_args()
     compute_bench()
     if not a.compute_only:
-        loop_bench(a.seconds, not a.no_burner)
+        loop_bench(a.seconds, not a.no_burner, a.sim)

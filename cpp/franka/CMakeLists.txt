@@ -1,6 +1,8 @@
 # libfranka adapter and the teleskill-franka app: built only when libfranka's CMake package is
 # found (no registry ships libfranka's headers, so CI cannot build this directory; every
 # decision lives in the loop core, tsk_robot_*, which CI tests).
+# The loop core's timing harness needs no libfranka: always built.
+add_subdirectory(bench)
 find_package(Franka QUIET)
 if(NOT Franka_FOUND)
   message(STATUS "teleskill: libfranka (find_package(Franka)) not found; cpp/franka is not built")
