@@ -11,6 +11,9 @@ in `Log.error` instead of raising, so a test can decide what is expected.
 import time
 
 import numpy as np
+# imported here, not on first use: a first import inside the 1 kHz loop costs ~0.25 s, which
+# franka-sim (like the robot) sees as 250 lost cycles
+from scipy.spatial.transform import Rotation
 
 import teleskill
 
@@ -117,8 +120,6 @@ def controlled_pose(core, state):
 
 
 def rotation_to_wxyz(r):
-    from scipy.spatial.transform import Rotation
-
     x, y, z, w = Rotation.from_matrix(r).as_quat()
     return np.array([w, x, y, z])
 

@@ -30,7 +30,7 @@ import pytest
 import teleskill
 from conftest import REPO, run_teleskill
 from franka_loop import (JOINT_LIMIT_BIT, SATURATED_BIT, TAU_RATE_LIMIT, min_jerk_demo_skill, quat_angle, quat_mul,
-                         rot_z, torque_rate)
+                         rot_z, rotation_to_wxyz, torque_rate)
 from franka_loop import run as run_session
 
 pylibfranka = pytest.importorskip("pylibfranka") if not os.environ.get("CI") else __import__("pylibfranka")
@@ -86,11 +86,8 @@ def run(robot, core, cycles, on_cycle=None):
 
 def pose_of(state):
     """Position and quaternion (w, x, y, z) of libfranka's O_T_EE (column-major)."""
-    from scipy.spatial.transform import Rotation
-
     pose = np.array(state.O_T_EE).reshape(4, 4, order="F")
-    x, y, z, w = Rotation.from_matrix(pose[:3, :3]).as_quat()
-    return pose[:3, 3], np.array([w, x, y, z])
+    return pose[:3, 3], rotation_to_wxyz(pose[:3, :3])
 
 
 def test_preset_is_the_documented_one():

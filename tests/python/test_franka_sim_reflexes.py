@@ -30,7 +30,7 @@ import pytest
 
 import teleskill
 from conftest import run_teleskill
-from franka_loop import (JOINT_LIMIT_BIT, PHASE_RECOVERED, PHASE_RUNNING, PHASE_STOP, SATURATED_BIT,
+from franka_loop import (JOINT_LIMIT_BIT, PHASE_ERROR, PHASE_RECOVERED, PHASE_RUNNING, PHASE_STOP, SATURATED_BIT,
                          TAU_RATE_LIMIT, controlled_pose, max_torque_step, min_jerk_demo_skill, quat_angle, quat_mul,
                          rot_z, run, torque_rate)
 from franka_sim_env import FrankaSim, ensure_venv
@@ -74,17 +74,6 @@ def checked(log, sim):
     return log
 
 
-def test_hold_pose_10s(franka_sim, core):
-    robot, sim = franka_sim
-    log = checked(run(pylibfranka, robot, core, 10_000), sim)
-    drift = np.linalg.norm(log.p - log.p[0], axis=1).max()
-    print(f"franka-sim hold: drift {drift * 1e3:.3f} mm over {log.t[-1] - log.t[0]:.1f} s robot time, "
-          f"largest command step {max_torque_step(log):.3f} N·m")
-    assert log.t[-1] - log.t[0] > 9.9
-    assert drift < 1e-3, f"drift {drift * 1e3:.3f} mm"
-    assert (log.phase == PHASE_RUNNING).all()
-
-
 def test_impedance_step_5cm_20deg(franka_sim, core):
     robot, sim = franka_sim
     goal = {}
@@ -104,6 +93,18 @@ def test_impedance_step_5cm_20deg(franka_sim, core):
     assert e_o < 0.01, f"orientation error {e_o:.4f} rad"
     assert np.linalg.norm(log.p[-500:] - goal["p"], axis=1).max() < 2e-3
     assert not (log.flags & (JOINT_LIMIT_BIT | SATURATED_BIT)).any(), "a joint or torque limit was hit"
+
+
+def test_hold_pose_10s(franka_sim, core):
+    """After the step (a pose away from the start-up pose, the integral term loaded)."""
+    robot, sim = franka_sim
+    log = checked(run(pylibfranka, robot, core, 10_000), sim)
+    drift = np.linalg.norm(log.p - log.p[0], axis=1).max()
+    print(f"franka-sim hold: drift {drift * 1e3:.3f} mm over {log.t[-1] - log.t[0]:.1f} s robot time, "
+          f"largest command step {max_torque_step(log):.3f} N·m")
+    assert log.t[-1] - log.t[0] > 9.9
+    assert drift < 1e-3, f"drift {drift * 1e3:.3f} mm"
+    assert (log.phase == PHASE_RUNNING).all()
 
 
 def test_dmp_playback(franka_sim, core, workdir):
@@ -182,16 +183,22 @@ def test_stall_15ms_is_survived(franka_sim, core):
 def test_stall_30ms_is_recovered(franka_sim, core):
     robot, sim = franka_sim
     log, _ = _moving_with_stall(robot, core, 0.030)
-    print(f"franka-sim 30 ms stall: {log.error!r} after {log.n} cycles; core phase {core.phase}")
+    print(f"franka-sim 30 ms stall: {log.error!r} after {log.n} cycles")
     # 30 lost cycles ≥ 20: the robot's communication reflex, as on a real FR3 — not a torque jump
     assert log.error is not None and "communication_constraints_violation" in log.error, log.error
     assert "discontinuity" not in log.error
     assert 590 <= log.n <= 602
     assert max_torque_step(log) < DISCONTINUITY_STEP
-    assert core.phase == "error"
     robot.automatic_error_recovery()
     state = robot.read_once()
-    assert list(state.current_errors) == []
+    assert not state.current_errors.communication_constraints_violation
+    assert state.last_motion_errors.communication_constraints_violation
+    assert not state.last_motion_errors.controller_torque_discontinuity
+    # the driver reported the error: the core is latched in phase error (a mode is refused)
+    core.step(state)
+    assert (core.output.phase, core.output.stop_reason) == (PHASE_ERROR, 6)
+    with pytest.raises(teleskill.TeleskillError):
+        core.set_hold()
     # a new session from a fresh state: the core recovers (holds where the arm is), no jump;
     # after 1.5 s a mode command makes it running again: a 2 cm move
     p_start, q_start = controlled_pose(core, state)
