@@ -33,3 +33,7 @@ CBINDGEN_VERSION=0.29.0
 if ! command -v cbindgen >/dev/null 2>&1 || [ "$(cbindgen --version)" != "cbindgen $CBINDGEN_VERSION" ]; then
   cargo install --quiet --locked cbindgen --version "$CBINDGEN_VERSION"
 fi
+
+# franka-sim (issue 11 reflex tests) in its own venv: it pins numpy 1.26.4 and mujoco < 3.3.
+# Idempotent (kept when the pinned version is there); ≈15–20 s when created.
+"$PYTHON" tests/python/franka_sim_env.py
