@@ -31,6 +31,7 @@
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/resource.h>
+#include <sys/utsname.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -92,6 +93,16 @@ int main(int argc, char** argv) {
   std::vector<double> compute(cycles), compute_core(cycles), plant(cycles), period(cycles), latency(cycles);
 
   // ---- the real-time set-up libfranka's kEnforce would need, reported as it goes
+  // (libfranka's kEnforce checks for a PREEMPT_RT kernel: /sys/kernel/realtime = 1)
+  utsname un{};
+  uname(&un);
+  bool rt_kernel = false;
+  if (FILE* f = std::fopen("/sys/kernel/realtime", "r")) {
+    rt_kernel = std::fgetc(f) == '1';
+    std::fclose(f);
+  }
+  std::printf("kernel %s %s: %s\n", un.release, un.version,
+              rt_kernel ? "PREEMPT_RT (/sys/kernel/realtime = 1)" : "not PREEMPT_RT (no /sys/kernel/realtime = 1): libfranka's RealtimeConfig::kEnforce would refuse it");
   const bool locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
   const int mlock_errno = locked ? 0 : errno;
   std::string sched = "SCHED_OTHER";
@@ -187,8 +198,9 @@ int main(int argc, char** argv) {
     kill(burn, SIGKILL);
     waitpid(burn, nullptr, 0);
   }
-  std::printf("\n### C++ 1 kHz harness (cpp/franka/bench/robot_loop_rt.cpp): %.0f s, %s, mlockall %s, pinned to CPU %d of %ld, %s\n", seconds,
-              sched.c_str(), locked ? "ok" : "refused", pinned, ncpu, burner ? "CPU burner on the other core(s)" : "no burner");
+  std::printf("\n### C++ 1 kHz harness (cpp/franka/bench/robot_loop_rt.cpp): %.0f s, %s kernel, %s, mlockall %s, pinned to CPU %d of %ld, %s\n",
+              seconds, rt_kernel ? "PREEMPT_RT" : "non-RT", sched.c_str(), locked ? "ok" : "refused", pinned, ncpu,
+              burner ? "CPU burner on the other core(s)" : "no burner");
   std::printf("| quantity [µs] | median | p99 | p99.9 | max | n |\n|---|---|---|---|---|---|\n");
   row("tsk_robot_step (wall, around the call)", compute);
   row("tsk_robot_step (the core's compute_ns)", compute_core);
