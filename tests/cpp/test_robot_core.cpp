@@ -6,6 +6,7 @@
 // - start-up without a jump: the first command is rate-limited from tau_J_d, never from tau_J;
 // - every mode transition, and every refused one;
 // - a NaN state and a stale state (repeated clock, clock gap) → compliant stop with a ramp;
+// - a 15 ms driver stall is survived: no torque or reference jump on resume;
 // - the same torques as tsk_controller_step on the same input (bit for bit while holding, to
 //   rounding while the bridge moves the target).
 #include <teleskill/teleskill.hpp>
@@ -271,6 +272,53 @@ static void stale_state_stops() {
   bad_state_stops("clock gap", 3, [](tsk_robot_state& s, const tsk_robot_state&, int) { s.time += 0.2; }, 1);
 }
 
+// A 15 ms stall of the driver mid-motion: the robot re-applies the last torque for 15 cycles
+// (the FCI's rule for a lost controller packet), then the core sees the clock jump by 16 ms.
+// Documented policy (cpp/franka/README.md): a gap under max_state_gap is no stale state; the
+// rate limiter compares with the last command (what the robot applied), so the first command
+// after the stall moves ≤ 0.9 N·m; the bridge advances one period per cycle, not by the gap,
+// so the reference does not jump.
+static void stall_is_survived_without_a_jump() {
+  Model model = Model::panda_or_throw();
+  Simulator sim = Simulator::create_or_throw(model, kReady);
+  RobotLoop core = RobotLoop::create_or_throw(model);
+  tsk_robot_output out{};
+  Vector7 last = Vector7::Zero();
+  CHECK(core.start(state_of(sim)) == TSK_OK);
+  Eigen::Matrix4d t;
+  sim.tip_pose(t);
+  const Eigen::Vector3d goal = t.block<3, 1>(0, 3) + Eigen::Vector3d(0.0, 0.08, 0.0);
+  CHECK(core.set_impedance_target(goal, wxyz(t.block<3, 3>(0, 0))) == TSK_OK);
+  Eigen::Vector3d ref_prev = Eigen::Vector3d::Zero();
+  double ref_step_before = 0.0, ref_step_resume = 0.0, tau_step_resume = 0.0, max_step = 0.0;
+  bool running = true;
+  for (int k = 0; k < 3000; ++k) {
+    if (k == 400) {
+      for (int i = 0; i < 15; ++i) sim.step(last);  // the stall: no command, the robot holds the last torque
+    }
+    core.step(state_of(sim, last), out);
+    const Eigen::Vector3d ref = Eigen::Map<const Eigen::Vector3d>(out.reference_position);
+    const double step = (RobotLoop::torque(out) - last).cwiseAbs().maxCoeff();
+    max_step = std::fmax(max_step, step);
+    if (k == 399) ref_step_before = (ref - ref_prev).norm();
+    if (k == 400) {
+      ref_step_resume = (ref - ref_prev).norm();
+      tau_step_resume = step;
+    }
+    running &= out.phase == TSK_ROBOT_RUNNING;
+    ref_prev = ref;
+    last = RobotLoop::torque(out);
+    sim.step(last);
+  }
+  sim.tip_pose(t);
+  std::printf("15 ms stall: reference step before %.4f mm, on resume %.4f mm; command step on resume %.4f N·m (largest %.4f); final error %.3f mm\n",
+              ref_step_before * 1e3, ref_step_resume * 1e3, tau_step_resume, max_step, (t.block<3, 1>(0, 3) - goal).norm() * 1e3);
+  CHECK(running);
+  CHECK(ref_step_before > 0.0 && ref_step_resume <= 1.05 * ref_step_before);
+  CHECK(max_step <= kRate + 1e-12);
+  CHECK((t.block<3, 1>(0, 3) - goal).norm() < 1e-3);
+}
+
 static void identical_to_the_plain_controller() {
   Model model = Model::panda_or_throw();
   Simulator sim = Simulator::create_or_throw(model, kReady);
@@ -346,6 +394,7 @@ int main() {
   every_mode_transition();
   nan_state_stops();
   stale_state_stops();
+  stall_is_survived_without_a_jump();
   identical_to_the_plain_controller();
   return tsk_check_summary();
 }
