@@ -35,5 +35,5 @@ if ! command -v cbindgen >/dev/null 2>&1 || [ "$(cbindgen --version)" != "cbindg
 fi
 
 # franka-sim (issue 11 reflex tests) in its own venv: it pins numpy 1.26.4 and mujoco < 3.3.
-# Idempotent (kept when the pinned version is there); ≈15–20 s when created.
+# Idempotent (kept when the pinned version is there); 14–18 s when created (measured).
 "$PYTHON" tests/python/franka_sim_env.py

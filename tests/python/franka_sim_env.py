@@ -5,7 +5,7 @@ franka-sim pins numpy 1.26.4 and mujoco < 3.3, which clash with the test environ
 mujoco 4), so it gets a virtual environment of its own, created once and reused (idempotent:
 an existing environment with the pinned version is kept). `scripts/install-deps.sh` runs this
 file to create it ahead of the tests; the test fixture creates it too when it is missing.
-Measured on the 2-core machine: venv + pip install ≈ 14–21 s.
+Measured on the 2-core machine: venv + pip install 13.6 s and 18.3 s (pip cache warm).
 
     python3 tests/python/franka_sim_env.py        # create / check the environment, print the time
 
