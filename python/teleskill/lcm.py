@@ -181,3 +181,102 @@ class LcmLog:
     def __exit__(self, *exc):
         self.close()
 
+
+
+# ---------------------------------------------------------------- teleoperation and the robot loop
+
+__all__ += ["LcmTeleopSubscriber", "LcmRobotPublisher"]
+
+
+class LcmTeleopSubscriber:
+    """tsk_lcm_teleop_subscriber: teleop_state_t (a leader device's pose, twist, buttons, clutch,
+    force feedback, mode) on `channel` (an LCM regular expression). `url` None: LCM_DEFAULT_URL;
+    `file:///x.lcmlog?speed=0` replays a log.
+
+        sub = teleskill.LcmTeleopSubscriber(None, "TSK_TELEOP")
+        got = sub.poll(timeout_ms=2)   # None, or (state dict, age dict, rejected count)
+        state, age, rejected = got
+        if age["since_received"] > 0.05: ...   # stale: hold
+
+    age["since_sent"] is now − utime by the wall clock (the sender's clock); age["since_received"]
+    is the time since it arrived by this machine's monotonic clock (no clock offset)."""
+
+    def __init__(self, url: str | None, channel: str):
+        out = ffi.new("tsk_lcm_teleop_subscriber **")
+        _check(lib.tsk_lcm_teleop_subscriber_new(_cstr(url, "url"), _cstr(channel, "channel"), out))
+        self._h = ffi.gc(out[0], lib.tsk_lcm_teleop_subscriber_free)
+        self._t = ffi.new("tsk_lcm_teleop_state *")
+        self._age = ffi.new("tsk_lcm_message_age *")
+        self._rej = ffi.new("uint64_t *")
+
+    def poll(self, timeout_ms: int = 0):
+        """Waits up to `timeout_ms` for messages; None while no valid state has arrived, else
+        (state dict, {"since_sent", "since_received"} [s], messages refused so far)."""
+        s = lib.tsk_lcm_teleop_subscriber_poll(self._h, int(timeout_ms), self._t, self._age, self._rej)
+        if s == lib.TSK_ERR_LCM_NO_MESSAGE:
+            return None
+        _check(s)
+        t = self._t
+        state = {
+            "utime": t.utime,
+            "leader_position": list(t.leader_position),
+            "leader_orientation": list(t.leader_orientation),
+            "leader_twist": list(t.leader_twist),
+            "buttons": t.buttons,
+            "clutch_engaged": bool(t.clutch_engaged),
+            "force_feedback": list(t.force_feedback),
+            "mode": t.mode,
+        }
+        return state, {"since_sent": self._age.since_sent, "since_received": self._age.since_received}, self._rej[0]
+
+    def close(self) -> None:
+        if self._h is not None:
+            h, self._h = self._h, None
+            ffi.release(h)  # runs lib.tsk_lcm_teleop_subscriber_free now
+
+
+class LcmRobotPublisher:
+    """tsk_lcm_robot_publisher: the robot loop core's per-cycle messages (robot_state_t,
+    controller_status_t with the step's measured compute time, wrench_t) on
+    <prefix>ROBOT_STATE / CONTROLLER_STATUS / WRENCH.
+
+        pub = teleskill.LcmRobotPublisher(None, prefix="TSK_", period=1e-3)
+        tau = core.step(state)        # a RobotLoop
+        pub.push(core)                # its last state and output; never blocks or allocates
+    """
+
+    def __init__(self, url: str | None, prefix: str = "TSK_", queue_capacity: int = 4096, period: float = 1e-3):
+        out = ffi.new("tsk_lcm_robot_publisher **")
+        _check(lib.tsk_lcm_robot_publisher_new(_cstr(url, "url"), _cstr(prefix, "prefix"), int(queue_capacity), float(period), out))
+        self._h = ffi.gc(out[0], lib.tsk_lcm_robot_publisher_free)
+        self._stats = ffi.new("tsk_lcm_stats *")
+        self._push = lib.tsk_lcm_robot_publisher_push
+
+    def push(self, robot, utime: int = 0) -> bool:
+        """Queues the cycle `robot` (a RobotLoop) last stepped: its tsk_robot_state and
+        tsk_robot_output. `utime` [µs since the Unix epoch], 0: the wall clock. False when
+        messages were dropped (queue full; counted in stats)."""
+        s = self._push(self._h, int(utime), robot.c_state, robot.output)
+        if s == lib.TSK_ERR_LCM_QUEUE_FULL:
+            return False
+        _check(s)
+        return True
+
+    def stats(self) -> dict:
+        _check(lib.tsk_lcm_robot_publisher_stats(self._h, self._stats))
+        s = self._stats
+        return {"queued": s.queued, "published": s.published, "dropped": s.dropped, "failed": s.failed}
+
+    def flush(self, timeout_ms: int = 5000) -> None:
+        _check(lib.tsk_lcm_robot_publisher_flush(self._h, int(timeout_ms)))
+
+    def close(self) -> None:
+        if self._h is not None:
+            h, self._h = self._h, None
+            ffi.release(h)  # runs lib.tsk_lcm_robot_publisher_free now
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -12,6 +12,9 @@ use teleskill_skills::{quat, ScalingMode};
 const USAGE: &str = "usage:
   teleskill dmp fit --demo DEMO.csv --out SKILL.json [--basis N] [--name NAME]
                     [--scaling rotation_scale|diagonal|identity] [--cutoff HZ]
+  teleskill dmp fit --log LOG.lcmlog --channel C [--from S] [--to S] --out SKILL.json [...]
+    (demonstration_sample_t or robot_state_t events on C of an LCM log; --from/--to [s] on the
+     demonstration clock, as `teleskill lcm log-to-csv` reads them)
   teleskill dmp rollout --skill SKILL.json [--start x,y,z[,qw,qx,qy,qz]] [--goal x,y,z[,qw,qx,qy,qz]]
                         [--duration S] [--dt S] [--hold S] --out TRAJ.csv
   teleskill dmp sequence --skill A.json --skill B.json ... [--start POSE] [--goal POSE ...]
@@ -32,10 +35,10 @@ pub fn run(argv: &[String]) -> Result<(), String> {
 }
 
 fn fit(argv: &[String]) -> Result<(), String> {
-    let a = Args::parse(argv, &["demo", "out", "basis", "name", "scaling", "cutoff"])?;
-    let demo_path = a.require("demo")?;
+    let a = Args::parse(argv, &["demo", "out", "basis", "name", "scaling", "cutoff", "log", "channel", "from", "to"])?;
+    let (demo_path, text) = fit_source(&a)?;
+    let demo_path = demo_path.as_str();
     let out = a.require("out")?;
-    let text = std::fs::read_to_string(demo_path).map_err(|e| format!("{demo_path}: {e}"))?;
     let demo = Demo::parse_csv(&text).map_err(|e| format!("{demo_path}: {e}"))?;
     let mut cfg = LearnConfig::default();
     if let Some(b) = a.get("basis") {
@@ -58,6 +61,28 @@ fn fit(argv: &[String]) -> Result<(), String> {
     });
     let skill = Skill { name, metadata: Metadata::new(demo_path, demo.len()), model };
     skill.save(Path::new(out)).map_err(|e| e.to_string())
+}
+
+/// The demonstration text and its name: `--demo CSV`, or `--log LOG --channel C [--from] [--to]`.
+fn fit_source(a: &Args) -> Result<(String, String), String> {
+    match (a.get("demo"), a.get("log")) {
+        (Some(_), Some(_)) => Err("give --demo or --log, not both".into()),
+        (Some(p), None) => {
+            if ["channel", "from", "to"].iter().any(|f| a.get(f).is_some()) {
+                return Err("--channel/--from/--to go with --log".into());
+            }
+            Ok((p.to_string(), std::fs::read_to_string(p).map_err(|e| format!("{p}: {e}"))?))
+        }
+        (None, Some(log)) => {
+            let channel = a.get("channel").ok_or("--log needs --channel C (the LCM channel of the demonstration)")?;
+            let secs = |f: &str| -> Result<Option<f64>, String> {
+                a.get(f).map(|v| v.parse::<f64>().map_err(|_| format!("--{f}: '{v}' is not a number of seconds"))).transpose()
+            };
+            let csv = crate::lcm_cmd::demo_csv_from_log(log, channel, secs("from")?, secs("to")?)?;
+            Ok((log.to_string(), csv))
+        }
+        (None, None) => Err(format!("dmp fit needs --demo DEMO.csv or --log LOG --channel C\n{USAGE}")),
+    }
 }
 
 fn parse_pose(flag: &str, text: &str, default: &Pose) -> Result<Pose, String> {

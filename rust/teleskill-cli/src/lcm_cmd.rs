@@ -115,10 +115,7 @@ fn log_to_csv(argv: &[String]) -> Result<(), String> {
             return Err(format!("--from {f} is after --to {t}"));
         }
     }
-    if !Path::new(log).is_file() {
-        return Err(format!("{log}: no such log file"));
-    }
-    let events: Vec<_> = Log::open_read(log).map_err(|e| e.to_string())?.collect();
+    let events = read_log(log)?;
     let format = o.get("format").unwrap_or("auto");
     let demo_type = |data: &[u8]| {
         matches!(AnyMessage::decode(data), Ok(AnyMessage::DemonstrationSample(_)) | Ok(AnyMessage::RobotState(_)))
@@ -140,6 +137,32 @@ fn log_to_csv(argv: &[String]) -> Result<(), String> {
             Ok(())
         }
     }
+}
+
+fn read_log(log: &str) -> Result<Vec<teleskill_lcm::LogEvent>, String> {
+    if !Path::new(log).is_file() {
+        return Err(format!("{log}: no such log file"));
+    }
+    Ok(Log::open_read(log).map_err(|e| e.to_string())?.collect())
+}
+
+/// The demonstration CSV (`t,x,y,z,qw,qx,qy,qz`) of the `demonstration_sample_t` or `robot_state_t`
+/// events on `channel` of the LCM log `log`, inside `[from, to]` [s] — what `lcm log-to-csv
+/// --format demo` writes, for `dmp fit --log`. Errors name the log, the channel and the problem
+/// (no such file, no events on the channel, another type on it, nothing inside the window).
+pub fn demo_csv_from_log(log: &str, channel: &str, from: Option<f64>, to: Option<f64>) -> Result<String, String> {
+    for (flag, v) in [("from", from), ("to", to)] {
+        if v.is_some_and(|x| !x.is_finite()) {
+            return Err(format!("--{flag}: not a finite number of seconds"));
+        }
+    }
+    if let (Some(f), Some(t)) = (from, to) {
+        if f > t {
+            return Err(format!("--from {f} is after --to {t}"));
+        }
+    }
+    let events = read_log(log)?;
+    demo_csv(events, channel, Window { from, to }).map_err(|e| format!("{log}: {e}"))
 }
 
 // ---------------------------------------------------------------- doctor

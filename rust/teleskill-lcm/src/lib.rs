@@ -10,11 +10,13 @@ pub mod sys;
 pub mod transport;
 pub mod publisher;
 pub mod convert;
+pub mod slots;
 
 include!(concat!(env!("OUT_DIR"), "/lcm_types.rs"));
 
 pub use transport::{Lcm, LcmError, Log, LogEvent};
 pub use publisher::{Publisher, PublisherStats};
+pub use slots::{ComputeTimes, SlotPublisher, SlotStats};
 pub use codec::{DecodeError, DecodeErrorKind, EncodeError, FieldValue, FieldVisitor, LcmMessage, LcmStruct};
 pub use types::teleskill::*;
 

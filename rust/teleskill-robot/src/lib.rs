@@ -34,6 +34,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod frame;
+pub mod lcm_out;
 pub mod state;
 
 pub use frame::{model_with_controlled_frame, ControlledFrame, FrameError};
@@ -265,6 +266,8 @@ pub struct RobotLoop {
     fresh_after_seed: bool,
     /// Frame mismatch at the last start / recovery: |p_model − p(O_T_EE)| [m].
     start_frame_mismatch: f64,
+    /// Per-cycle LCM messages, when configured ([`lcm_out`]).
+    lcm_out: Option<lcm_out::LcmOutput>,
 }
 
 fn at_rest(position: Vector3<f64>, orientation: UnitQuaternion<f64>) -> Reference {
@@ -335,6 +338,7 @@ impl RobotLoop {
             pending_stop: None,
             fresh_after_seed: false,
             start_frame_mismatch: 0.0,
+            lcm_out: None,
             cfg,
         })
     }
@@ -630,7 +634,15 @@ impl RobotLoop {
     /// and returns the phase. Never panics, allocates nothing; the torque is finite, within
     /// the torque limits and within the rate limit of the last command (seeded from
     /// `tau_J_d` at start-up). In [`Phase::Idle`] it writes zero torque and changes nothing.
+    /// With an LCM output configured ([`Self::set_lcm_output`]) the cycle's messages are queued
+    /// after the step (allocation-free; not part of `out.compute_ns`).
     pub fn step(&mut self, state: &RobotState, out: &mut LoopOutput) -> Phase {
+        let phase = self.step_core(state, out);
+        self.publish_cycle(state, out);
+        phase
+    }
+
+    fn step_core(&mut self, state: &RobotState, out: &mut LoopOutput) -> Phase {
         let started = std::time::Instant::now();
         if self.phase == Phase::Idle {
             out.tau = [0.0; DOF];
