@@ -81,6 +81,9 @@ add_dependencies(teleskill_static teleskill_cargo)
 add_library(teleskill::teleskill ALIAS teleskill)
 add_library(teleskill::teleskill_static ALIAS teleskill_static)
 
+# lcm-gen's C/C++ types of lcm_types/ (lcm_wrap_types from LCM's CMake package), installed with the package
+include(cmake/teleskill_lcm_types.cmake)
+
 # ---- install ---------------------------------------------------------------------------
 install(FILES "${_so_real}" "${_lib_dir}/${_so_abi}" "${_lib_dir}/libteleskill.so" "${_a}"
         DESTINATION ${CMAKE_INSTALL_LIBDIR})

@@ -21,7 +21,8 @@ void copy_state(const franka::RobotState& in, tsk_robot_state* out) {
   for (int i = 0; i < 6; ++i) out->O_F_ext_hat_K[i] = in.O_F_ext_hat_K[i];
 }
 
-SessionResult run_session(franka::Robot& robot, tsk_robot* core, double duration, const CycleHook& hook, bool recover) {
+SessionResult run_session(franka::Robot& robot, tsk_robot* core, double duration, const CycleHook& hook, bool recover,
+                          const AfterStep& after) {
   SessionResult result;
   // everything the callback touches exists before control() starts: no allocation inside it
   tsk_robot_state state{};
@@ -40,6 +41,7 @@ SessionResult run_session(franka::Robot& robot, tsk_robot* core, double duration
     const double t = state.time - t0;
     if (hook) hook(core, state, t);
     tsk_robot_step(core, &state, &out);  // never fails on a valid handle; the torque is always safe
+    if (after) after(state, out);
     for (int i = 0; i < 7; ++i) {
       const double step = std::fabs(out.tau[i] - (result.cycles == 0 ? state.tau_J_d[i] : tau[i]));
       result.max_torque_step = std::fmax(result.max_torque_step, step);

@@ -48,7 +48,11 @@ struct SessionResult {
 // the session ends after `duration` or once a compliant stop has ramped to zero. A
 // franka::ControlException becomes tsk_robot_report_error (and, with `recover`,
 // Robot::automaticErrorRecovery + tsk_robot_recover on a fresh state).
-SessionResult run_session(franka::Robot& robot, tsk_robot* core, double duration, const CycleHook& hook, bool recover);
+// `after`, when set, is called every cycle after the core stepped, with the state and the output (e.g. to queue the
+// cycle's LCM messages with the allocation-free tsk_lcm_robot_publisher_push); it must not block.
+using AfterStep = std::function<void(const tsk_robot_state& state, const tsk_robot_output& out)>;
+SessionResult run_session(franka::Robot& robot, tsk_robot* core, double duration, const CycleHook& hook, bool recover,
+                          const AfterStep& after = {});
 
 }  // namespace franka_adapter
 }  // namespace teleskill

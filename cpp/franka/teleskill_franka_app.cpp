@@ -1,8 +1,15 @@
 // teleskill-franka: runs a teleskill mode on a Franka (Panda or FR3) through libfranka.
 //
-//   teleskill-franka --robot IP [--arm fr3|panda] [--mode hold|impedance|skill] [--config FILE]
+//   teleskill-franka --robot IP [--arm fr3|panda] [--mode hold|impedance|skill|lcm] [--config FILE]
 //                    [--target dx,dy,dz[,angle_z_deg]] [--skill SKILL.json] [--duration S]
 //                    [--realtime enforce|ignore] [--recover] [--tcp]
+//                    [--lcm-url URL] [--lcm-targets CHANNEL] [--lcm-prefix PREFIX]
+//
+// --mode lcm follows cartesian_target_t messages (absolute poses in the base frame) received on
+// --lcm-targets (default TSK_TARGET) as a teleoperation follower: the core's watchdog holds the pose
+// when targets stop. --lcm-prefix publishes every cycle's robot_state_t, controller_status_t and
+// wrench_t on <PREFIX>ROBOT_STATE / CONTROLLER_STATUS / WRENCH. --lcm-url: liblcm's URL (default
+// LCM_DEFAULT_URL, else LCM's default).
 //
 // --target is relative to the start pose (base axes [m], a rotation about base z [deg]);
 // --skill plays a file written by `teleskill dmp fit` from the current pose by the skill's
@@ -13,6 +20,7 @@
 #include <franka/exception.h>
 #include <franka/robot.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -20,14 +28,40 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace {
 
+// The newest LCM target, handed from the receiving thread to the control callback without locks
+// (a sequence lock: odd while being written). The callback never blocks on it.
+struct TargetSlot {
+  std::atomic<uint64_t> seq{0};
+  double position[3] = {0, 0, 0};
+  double orientation[4] = {1, 0, 0, 0};
+  void store(const tsk_lcm_target& t) {
+    seq.fetch_add(1, std::memory_order_acq_rel);
+    for (int i = 0; i < 3; ++i) position[i] = t.position[i];
+    for (int i = 0; i < 4; ++i) orientation[i] = t.orientation[i];
+    seq.fetch_add(1, std::memory_order_release);
+  }
+  // Copies the target when one newer than `seen` is complete; false otherwise.
+  bool load(uint64_t& seen, double* p, double* q) const {
+    const uint64_t a = seq.load(std::memory_order_acquire);
+    if ((a & 1) || a == seen) return false;
+    for (int i = 0; i < 3; ++i) p[i] = position[i];
+    for (int i = 0; i < 4; ++i) q[i] = orientation[i];
+    std::atomic_thread_fence(std::memory_order_acquire);
+    if (seq.load(std::memory_order_relaxed) != a) return false;
+    seen = a;
+    return true;
+  }
+};
+
 int usage(const char* why) {
   std::fprintf(stderr, "teleskill-franka: %s\nusage: teleskill-franka --robot IP [--arm fr3|panda] [--mode hold|impedance|skill] "
                "[--config FILE] [--target dx,dy,dz[,deg_z]] [--skill FILE] [--duration S] [--realtime enforce|ignore] "
-               "[--recover] [--tcp]\n", why);
+               "[--recover] [--tcp] [--lcm-url URL] [--lcm-targets CHANNEL] [--lcm-prefix PREFIX]\n", why);
   return 2;
 }
 
@@ -102,6 +136,7 @@ void quat_from_column_major(const double* m, double* q) {
 
 int main(int argc, char** argv) {
   std::string ip, arm = "fr3", mode = "hold", config, skill_path, realtime = "enforce";
+  std::string lcm_url, lcm_targets = "TSK_TARGET", lcm_prefix;
   std::vector<double> target;
   double duration = 10.0;
   bool recover = false, tcp = false;
@@ -118,11 +153,14 @@ int main(int argc, char** argv) {
     else if (a == "--realtime") realtime = value();
     else if (a == "--recover") recover = true;
     else if (a == "--tcp") tcp = true;
+    else if (a == "--lcm-url") lcm_url = value();
+    else if (a == "--lcm-targets") lcm_targets = value();
+    else if (a == "--lcm-prefix") lcm_prefix = value();
     else return usage(("unknown argument " + a).c_str());
   }
   if (ip.empty()) return usage("--robot IP is required");
   if (!(duration > 0 && duration < 3600)) return usage("--duration must be in (0, 3600) s");
-  if (mode != "hold" && mode != "impedance" && mode != "skill") return usage("--mode must be hold, impedance or skill");
+  if (mode != "hold" && mode != "impedance" && mode != "skill" && mode != "lcm") return usage("--mode must be hold, impedance, skill or lcm");
   if (mode == "impedance" && target.size() != 3 && target.size() != 4) return usage("--mode impedance needs --target dx,dy,dz[,deg_z]");
   if (mode == "skill" && skill_path.empty()) return usage("--mode skill needs --skill FILE");
   if (realtime != "enforce" && realtime != "ignore") return usage("--realtime must be enforce or ignore");
@@ -159,10 +197,62 @@ int main(int argc, char** argv) {
       return 2;
     }
     if (skill) tsk_robot_load_skill(core, skill);
+    const char* url = lcm_url.empty() ? nullptr : lcm_url.c_str();
+    auto lcm_fail = [&](const char* what) {
+      char msg[512];
+      tsk_last_error_message(msg, sizeof msg, nullptr);
+      std::fprintf(stderr, "teleskill-franka: %s: %s\n", what, msg);
+      tsk_robot_free(core);
+      return 2;
+    };
+    // LCM targets: a receiving thread (not real-time) keeps the newest valid one in `slot`
+    TargetSlot slot;
+    std::atomic<bool> receiving{mode == "lcm"};
+    tsk_lcm_target_subscriber* sub = nullptr;
+    if (mode == "lcm" && tsk_lcm_target_subscriber_new(url, lcm_targets.c_str(), &sub) != TSK_OK) return lcm_fail("LCM target subscriber");
+    std::thread receiver;
+    if (sub) {
+      receiver = std::thread([&] {
+        tsk_lcm_target t;
+        double age = 0.0;
+        uint64_t rejected = 0, last = 0;
+        while (receiving.load(std::memory_order_relaxed)) {
+          const tsk_status st = tsk_lcm_target_subscriber_poll(sub, 50, &t, &age, &rejected);
+          if (st == TSK_OK && t.utime != static_cast<int64_t>(last)) {
+            last = static_cast<uint64_t>(t.utime);
+            slot.store(t);
+          }
+        }
+      });
+    }
+    // stops and joins the receiving thread on every way out of this block (also an exception)
+    struct Joiner {
+      std::atomic<bool>& flag;
+      std::thread& thread;
+      ~Joiner() {
+        flag = false;
+        if (thread.joinable()) thread.join();
+      }
+    } joiner{receiving, receiver};
+    // per-cycle LCM messages
+    tsk_lcm_robot_publisher* pub = nullptr;
+    if (!lcm_prefix.empty() && tsk_lcm_robot_publisher_new(url, lcm_prefix.c_str(), 4096, 1e-3, &pub) != TSK_OK) {
+      receiving = false;
+      if (receiver.joinable()) receiver.join();
+      tsk_lcm_target_subscriber_free(sub);
+      return lcm_fail("LCM publisher");
+    }
+    uint64_t seen = 0;
     // mode command on the first cycle, from the pose the core latched at start
     bool sent = false;
     double goal_p[3], goal_q[4];
     auto hook = [&](tsk_robot* r, const tsk_robot_state& st, double) {
+      if (mode == "lcm") {
+        // a new LCM target: the follower takes it, stamped with its arrival on the robot clock
+        double p[3], q[4];
+        if (slot.load(seen, p, q)) tsk_robot_set_follow_target(r, p, q, st.time);
+        return;
+      }
       if (sent) return;
       sent = true;
       if (mode == "hold") return;
@@ -184,7 +274,20 @@ int main(int argc, char** argv) {
       for (int i = 0; i < 3; ++i) goal_p[i] = pose[12 + i] + target[i];
       tsk_robot_set_impedance_target(r, goal_p, goal_q);
     };
-    auto result = teleskill::franka_adapter::run_session(robot, core, duration, hook, recover);
+    teleskill::franka_adapter::AfterStep after;
+    if (pub) after = [&](const tsk_robot_state& st, const tsk_robot_output& out) { tsk_lcm_robot_publisher_push(pub, 0, &st, &out); };
+    auto result = teleskill::franka_adapter::run_session(robot, core, duration, hook, recover, after);
+    receiving = false;
+    if (receiver.joinable()) receiver.join();
+    tsk_lcm_target_subscriber_free(sub);
+    if (pub) {
+      tsk_lcm_stats ls{};
+      tsk_lcm_robot_publisher_flush(pub, 2000);
+      tsk_lcm_robot_publisher_stats(pub, &ls);
+      std::printf("teleskill-franka: LCM published %llu messages, dropped %llu\n", static_cast<unsigned long long>(ls.published),
+                  static_cast<unsigned long long>(ls.dropped));
+      tsk_lcm_robot_publisher_free(pub);
+    }
     std::printf("teleskill-franka: session %s after %ld cycles, phase %d, max |dtau| %.3f N·m, position %.5f %.5f %.5f, "
                 "reference %.5f %.5f %.5f%s%s\n", result.completed ? "completed" : "ended by a robot error", result.cycles, result.phase,
                 result.max_torque_step, result.final_position[0], result.final_position[1], result.final_position[2],

@@ -760,10 +760,24 @@ typedef struct tsk_lcm_log tsk_lcm_log;
 typedef struct tsk_lcm_publisher tsk_lcm_publisher;
 
 /**
+ * Publishes the robot loop core's per-cycle messages. Ownership: tsk_lcm_robot_publisher_new,
+ * then tsk_lcm_robot_publisher_free (which publishes what is still queued).
+ * tsk_lcm_robot_publisher_push is for one thread (the control loop); stats and flush may be
+ * called from any thread.
+ */
+typedef struct tsk_lcm_robot_publisher tsk_lcm_robot_publisher;
+
+/**
  * Receives `cartesian_target_t` on one channel. Ownership: tsk_lcm_target_subscriber_new,
  * then tsk_lcm_target_subscriber_free. Not thread-safe.
  */
 typedef struct tsk_lcm_target_subscriber tsk_lcm_target_subscriber;
+
+/**
+ * Receives `teleop_state_t` on one channel. Ownership: tsk_lcm_teleop_subscriber_new, then
+ * tsk_lcm_teleop_subscriber_free. Not thread-safe.
+ */
+typedef struct tsk_lcm_teleop_subscriber tsk_lcm_teleop_subscriber;
 
 /**
  * Named skills, sorted by name (byte order). Thread safety: reading (count, name, get, save)
@@ -1943,32 +1957,57 @@ typedef struct {
 } tsk_lcm_target;
 
 /**
- * Options of the loop core (fill with tsk_robot_options_default).
+ * A leader-device state received over LCM (`teleop_state_t`; fields as in lcm_types/).
  */
 typedef struct {
   /**
-   * TSK_GRAVITY_ROBOT_ADDS or TSK_GRAVITY_IN_COMMAND.
+   * Time the device was sampled, since the Unix epoch [µs].
    */
-  int32_t gravity;
+  int64_t utime;
   /**
-   * Non-zero: control the frame `F_T_EE` (libfranka's flange → end-effector transform,
-   * 4×4 column-major) instead of the model's flange.
+   * Leader tool position in the leader's base frame [m].
    */
-  tsk_bool use_F_T_EE;
-  double F_T_EE[16];
+  double leader_position[3];
   /**
-   * A robot-clock gap longer than this is a stale state → compliant stop [s] (default 0.1).
+   * Leader tool orientation, quaternion w, x, y, z [-].
    */
-  double max_state_gap;
+  double leader_orientation[4];
   /**
-   * This many consecutive states whose time did not advance → compliant stop (default 20).
+   * Leader twist: linear then angular [m/s, rad/s].
    */
-  uint32_t max_repeated_states;
+  double leader_twist[6];
   /**
-   * Non-zero: the null-space posture target is the posture at start / recovery.
+   * Bitwise OR of teleop_state_t's BUTTON_* bits held down.
    */
-  tsk_bool hold_posture;
-} tsk_robot_options;
+  int32_t buttons;
+  /**
+   * 1 while the clutch is engaged.
+   */
+  tsk_bool clutch_engaged;
+  /**
+   * Force rendered on the leader [N].
+   */
+  double force_feedback[3];
+  /**
+   * teleop_state_t's MODE_*: 0 disabled, 1 position, 2 rate.
+   */
+  int32_t mode;
+} tsk_lcm_teleop_state;
+
+/**
+ * How stale the newest teleop state is.
+ */
+typedef struct {
+  /**
+   * now − utime by the wall clock [s] (the sender's clock: includes any offset between the
+   * two computers' clocks).
+   */
+  double since_sent;
+  /**
+   * Time since it was received, by this machine's monotonic clock [s] (no clock offset).
+   */
+  double since_received;
+} tsk_lcm_message_age;
 
 /**
  * One robot state sample, libfranka's `franka::RobotState` fields and layouts (copy them, no
@@ -2043,6 +2082,34 @@ typedef struct {
    */
   uint64_t compute_ns;
 } tsk_robot_output;
+
+/**
+ * Options of the loop core (fill with tsk_robot_options_default).
+ */
+typedef struct {
+  /**
+   * TSK_GRAVITY_ROBOT_ADDS or TSK_GRAVITY_IN_COMMAND.
+   */
+  int32_t gravity;
+  /**
+   * Non-zero: control the frame `F_T_EE` (libfranka's flange → end-effector transform,
+   * 4×4 column-major) instead of the model's flange.
+   */
+  tsk_bool use_F_T_EE;
+  double F_T_EE[16];
+  /**
+   * A robot-clock gap longer than this is a stale state → compliant stop [s] (default 0.1).
+   */
+  double max_state_gap;
+  /**
+   * This many consecutive states whose time did not advance → compliant stop (default 20).
+   */
+  uint32_t max_repeated_states;
+  /**
+   * Non-zero: the null-space posture target is the posture at start / recovery.
+   */
+  tsk_bool hold_posture;
+} tsk_robot_options;
 
 /**
  * Learning settings for tsk_skill_fit_with_config; start from tsk_learn_config_default. The
@@ -3330,6 +3397,93 @@ tsk_status tsk_lcm_log_read_next(tsk_lcm_log *log,
                                  uint8_t *data,
                                  size_t data_cap,
                                  size_t *data_len);
+
+/**
+ * Starts liblcm on `url` (NULL: LCM_DEFAULT_URL, else LCM's default; `file:///x.lcmlog?speed=0`
+ * replays a log) and subscribes to `channel` (an exact name or an LCM regular expression, at
+ * most TSK_LCM_MAX_CHANNEL bytes). Errors: TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_UTF8,
+ * TSK_ERR_SIZE_MISMATCH (channel length), TSK_ERR_LCM.
+ */
+tsk_status tsk_lcm_teleop_subscriber_new(const char *url,
+                                         const char *channel,
+                                         tsk_lcm_teleop_subscriber **out);
+
+/**
+ * Frees the subscriber (NULL is a no-op).
+ */
+void tsk_lcm_teleop_subscriber_free(tsk_lcm_teleop_subscriber *subscriber);
+
+/**
+ * Waits up to `timeout_ms` (0..=TSK_LCM_MAX_TIMEOUT_MS) for a message, handles what else is
+ * pending (at most 1000 messages), then writes the newest valid teleop state to `*out` and how
+ * stale it is to `*age` (a caller compares it with its own limit, e.g. the controller's
+ * watchdog). Messages that fail to decode (another type, truncated), hold NaN/infinity or an
+ * unknown mode are refused and counted (`*rejected` when not NULL; the last reason in
+ * tsk_last_error_message) and never replace the newest valid state. Errors:
+ * TSK_ERR_NULL_POINTER (subscriber, out, age), TSK_ERR_INVALID_PARAMETER (timeout),
+ * TSK_ERR_LCM_NO_MESSAGE (no valid state yet: nothing written), TSK_ERR_LCM (liblcm stopped —
+ * the end of a replayed log, or a broken transport — before any valid state arrived). After
+ * liblcm stopped, polls return at once with the newest state, its age growing.
+ */
+tsk_status tsk_lcm_teleop_subscriber_poll(tsk_lcm_teleop_subscriber *subscriber,
+                                          int32_t timeout_ms,
+                                          tsk_lcm_teleop_state *out,
+                                          tsk_lcm_message_age *age,
+                                          uint64_t *rejected);
+
+/**
+ * Starts liblcm on `url` (NULL: LCM_DEFAULT_URL, else LCM's default) and a publisher thread for
+ * `<channel_prefix>ROBOT_STATE`, `<channel_prefix>CONTROLLER_STATUS` and `<channel_prefix>WRENCH`
+ * (prefix may be "" but not NULL; each name at most TSK_LCM_MAX_CHANNEL bytes), with
+ * `queue_capacity` message slots (1..=TSK_LCM_MAX_QUEUE; three per cycle) allocated now.
+ * `period` is the controller period [s] (> 0): a step whose compute time exceeds it is a late
+ * cycle, a robot-clock gap of Δt adds round(Δt / period) − 1 missed cycles. Errors:
+ * TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_UTF8, TSK_ERR_SIZE_MISMATCH (capacity, channel length),
+ * TSK_ERR_INVALID_PARAMETER (period), TSK_ERR_LCM.
+ */
+tsk_status tsk_lcm_robot_publisher_new(const char *url,
+                                       const char *channel_prefix,
+                                       size_t queue_capacity,
+                                       double period,
+                                       tsk_lcm_robot_publisher **out);
+
+/**
+ * Publishes what is queued, stops the thread and frees the handle. NULL is a no-op.
+ */
+void tsk_lcm_robot_publisher_free(tsk_lcm_robot_publisher *publisher);
+
+/**
+ * Queues one cycle: `state` as given to tsk_robot_step and the `output` it wrote. Messages:
+ * - `robot_state_t`: q, dq, tau_J, O_T_EE, O_F_ext_hat_K from `state`; tau_j_d = `output->tau`
+ *   (the torque sent); q_d and tau_ext_hat NaN (not known to the loop core); controller_mode
+ *   from phase and mode; status_code = `output->controller_status`; safety bits mapped;
+ * - `controller_status_t`: cycles, late and missed cycles, saturated / rate-limited cycles,
+ *   dropped messages, compute_time_last/max = `output->compute_ns` (the step's monotonic-clock
+ *   compute time) [s];
+ * - `wrench_t` (frame "base"): raw = filtered = O_F_ext_hat_K, covariance NaN.
+ *
+ * `utime` [µs since the Unix epoch] stamps all three; 0 takes the wall clock. Never blocks,
+ * never allocates. Returns TSK_OK, TSK_ERR_LCM_QUEUE_FULL (some dropped, counted),
+ * TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_PARAMETER (phase or mode not a TSK_ROBOT_* value).
+ */
+tsk_status tsk_lcm_robot_publisher_push(tsk_lcm_robot_publisher *publisher,
+                                        int64_t utime,
+                                        const tsk_robot_state *state,
+                                        const tsk_robot_output *output);
+
+/**
+ * Copies the publisher's counters (messages) into `*out`. Thread-safe, allocation-free.
+ */
+tsk_status tsk_lcm_robot_publisher_stats(const tsk_lcm_robot_publisher *publisher,
+                                         tsk_lcm_stats *out);
+
+/**
+ * Waits until every queued message was handed to liblcm, at most `timeout_ms`
+ * (0..=TSK_LCM_MAX_TIMEOUT_MS). Not for the control loop. Errors: TSK_ERR_NULL_POINTER,
+ * TSK_ERR_INVALID_PARAMETER, TSK_ERR_LCM_TIMEOUT.
+ */
+tsk_status tsk_lcm_robot_publisher_flush(const tsk_lcm_robot_publisher *publisher,
+                                         int32_t timeout_ms);
 
 /**
  * The built-in Franka Panda (franka_description parameters, flange `panda_link8`, Franka

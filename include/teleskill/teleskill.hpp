@@ -1231,6 +1231,184 @@ class SpaceMouse {
 };
 
 
+
+// ---- LCM: publishers, subscribers, log files (liblcm inside the library) ----
+//
+// Two ways to put teleskill's messages on LCM from C++:
+//  - teleskill's transport: LcmPublisher (a controller step) and LcmRobotPublisher (a robot-loop
+//    cycle) encode into preallocated slots and publish from a thread of their own — push() never
+//    blocks, allocates or throws (the 1 kHz path);
+//  - liblcm directly: the lcm-gen C++ types of lcm_types/ are installed with the package
+//    (#include <teleskill/robot_state_t.hpp>, target teleskill::lcmtypes_cpp), so lab code publishes
+//    them with its own lcm::LCM, and LcmLog::write_message / LcmLog::read_message take any lcm-gen type.
+// Either way the bytes are LCM's (one codec, checked against lcm-gen), so any LCM peer reads them.
+
+/// Counters of a publisher (messages, not cycles).
+using LcmStats = tsk_lcm_stats;
+
+/// tsk_lcm_publisher: one controller step → robot_state_t, controller_status_t, wrench_t on
+/// <prefix>ROBOT_STATE / CONTROLLER_STATUS / WRENCH. `url` empty: LCM_DEFAULT_URL, else LCM's default.
+class LcmPublisher {
+ public:
+  static tsk_status create(const std::string& url, const std::string& prefix, size_t queue_capacity, LcmPublisher& out) noexcept {
+    return tsk_lcm_publisher_new(url.empty() ? nullptr : url.c_str(), prefix.c_str(), queue_capacity, out.h_.out());
+  }
+  static LcmPublisher create_or_throw(const std::string& url, const std::string& prefix = "TSK_", size_t queue_capacity = 4096) {
+    LcmPublisher p;
+    check(create(url, prefix, queue_capacity, p));
+    return p;
+  }
+  /// Queues one step (`utime` [µs since the Unix epoch]); TSK_ERR_LCM_QUEUE_FULL when dropped (counted).
+  tsk_status push_control(int64_t utime, const tsk_control_input& in, const tsk_control_output& out) noexcept {
+    return tsk_lcm_publisher_push_control(h_.get(), utime, &in, &out);
+  }
+  tsk_status stats(LcmStats& out) const noexcept { return tsk_lcm_publisher_stats(h_.get(), &out); }
+  tsk_status flush(int32_t timeout_ms) const noexcept { return tsk_lcm_publisher_flush(h_.get(), timeout_ms); }
+  void flush_or_throw(int32_t timeout_ms = 5000) const { check(flush(timeout_ms)); }
+  explicit operator bool() const noexcept { return static_cast<bool>(h_); }
+
+ private:
+  detail::Handle<tsk_lcm_publisher, tsk_lcm_publisher_free> h_;
+};
+
+/// tsk_lcm_robot_publisher: one robot-loop cycle (the tsk_robot_state given to tsk_robot_step and
+/// the tsk_robot_output it wrote) → robot_state_t, controller_status_t (with the step's measured
+/// compute time), wrench_t. `period` [s]: late / missed cycles.
+class LcmRobotPublisher {
+ public:
+  static tsk_status create(const std::string& url, const std::string& prefix, size_t queue_capacity, double period,
+                           LcmRobotPublisher& out) noexcept {
+    return tsk_lcm_robot_publisher_new(url.empty() ? nullptr : url.c_str(), prefix.c_str(), queue_capacity, period, out.h_.out());
+  }
+  static LcmRobotPublisher create_or_throw(const std::string& url, const std::string& prefix = "TSK_", size_t queue_capacity = 4096,
+                                           double period = 1e-3) {
+    LcmRobotPublisher p;
+    check(create(url, prefix, queue_capacity, period, p));
+    return p;
+  }
+  /// Queues one cycle (`utime` 0: the wall clock). Never blocks, allocates or throws.
+  tsk_status push(int64_t utime, const tsk_robot_state& state, const tsk_robot_output& output) noexcept {
+    return tsk_lcm_robot_publisher_push(h_.get(), utime, &state, &output);
+  }
+  tsk_status stats(LcmStats& out) const noexcept { return tsk_lcm_robot_publisher_stats(h_.get(), &out); }
+  tsk_status flush(int32_t timeout_ms) const noexcept { return tsk_lcm_robot_publisher_flush(h_.get(), timeout_ms); }
+  void flush_or_throw(int32_t timeout_ms = 5000) const { check(flush(timeout_ms)); }
+  explicit operator bool() const noexcept { return static_cast<bool>(h_); }
+
+ private:
+  detail::Handle<tsk_lcm_robot_publisher, tsk_lcm_robot_publisher_free> h_;
+};
+
+/// tsk_lcm_target_subscriber: the newest valid cartesian_target_t on `channel` and its age.
+/// poll() returns TSK_ERR_LCM_NO_MESSAGE until a valid target arrived.
+class LcmTargetSubscriber {
+ public:
+  static tsk_status create(const std::string& url, const std::string& channel, LcmTargetSubscriber& out) noexcept {
+    return tsk_lcm_target_subscriber_new(url.empty() ? nullptr : url.c_str(), channel.c_str(), out.h_.out());
+  }
+  static LcmTargetSubscriber create_or_throw(const std::string& url, const std::string& channel) {
+    LcmTargetSubscriber s;
+    check(create(url, channel, s));
+    return s;
+  }
+  /// Waits up to `timeout_ms`; `age_s` = now − utime [s]; `rejected` counts refused messages.
+  tsk_status poll(int32_t timeout_ms, tsk_lcm_target& out, double& age_s, uint64_t& rejected) noexcept {
+    return tsk_lcm_target_subscriber_poll(h_.get(), timeout_ms, &out, &age_s, &rejected);
+  }
+
+ private:
+  detail::Handle<tsk_lcm_target_subscriber, tsk_lcm_target_subscriber_free> h_;
+};
+
+/// tsk_lcm_teleop_subscriber: the newest valid teleop_state_t on `channel`, with its age by the
+/// sender's clock and by this machine's monotonic clock since arrival.
+class LcmTeleopSubscriber {
+ public:
+  static tsk_status create(const std::string& url, const std::string& channel, LcmTeleopSubscriber& out) noexcept {
+    return tsk_lcm_teleop_subscriber_new(url.empty() ? nullptr : url.c_str(), channel.c_str(), out.h_.out());
+  }
+  static LcmTeleopSubscriber create_or_throw(const std::string& url, const std::string& channel) {
+    LcmTeleopSubscriber s;
+    check(create(url, channel, s));
+    return s;
+  }
+  tsk_status poll(int32_t timeout_ms, tsk_lcm_teleop_state& out, tsk_lcm_message_age& age, uint64_t& rejected) noexcept {
+    return tsk_lcm_teleop_subscriber_poll(h_.get(), timeout_ms, &out, &age, &rejected);
+  }
+
+ private:
+  detail::Handle<tsk_lcm_teleop_subscriber, tsk_lcm_teleop_subscriber_free> h_;
+};
+
+/// One event of an LCM log.
+struct LcmEvent {
+  std::string channel;
+  int64_t timestamp_us = 0;
+  std::vector<uint8_t> data;
+};
+
+/// tsk_lcm_log: an LCM log file through liblcm's eventlog (read by lcm-logplayer, lcm-spy,
+/// lcm::LogFile, Python lcm.EventLog). Not for the 1 kHz path (reading allocates).
+class LcmLog {
+ public:
+  static tsk_status open_write(const std::string& path, LcmLog& out) noexcept { return tsk_lcm_log_open_write(path.c_str(), out.h_.out()); }
+  static tsk_status open_read(const std::string& path, LcmLog& out) noexcept { return tsk_lcm_log_open_read(path.c_str(), out.h_.out()); }
+  static LcmLog open_write_or_throw(const std::string& path) {
+    LcmLog l;
+    check(open_write(path, l));
+    return l;
+  }
+  static LcmLog open_read_or_throw(const std::string& path) {
+    LcmLog l;
+    check(open_read(path, l));
+    return l;
+  }
+  /// Appends encoded bytes (a teleskill type unless `any_type`).
+  tsk_status write(const std::string& channel, int64_t timestamp_us, const uint8_t* data, size_t len, bool any_type = false) noexcept {
+    return tsk_lcm_log_write(h_.get(), channel.c_str(), timestamp_us, data, len, any_type ? 1 : 0);
+  }
+  /// Appends an lcm-gen C++ message (anything with getEncodedSize() and encode(buf, offset, max)).
+  template <class Msg>
+  tsk_status write_message(const std::string& channel, int64_t timestamp_us, const Msg& msg) {
+    const int n = msg.getEncodedSize();
+    if (n <= 0) return TSK_ERR_LCM_DECODE;
+    std::vector<uint8_t> buf(static_cast<size_t>(n));
+    if (msg.encode(buf.data(), 0, n) != n) return TSK_ERR_LCM_DECODE;
+    return write(channel, timestamp_us, buf.data(), buf.size());
+  }
+  /// The next event (TSK_ERR_LCM_END_OF_LOG at the end); buffers grow to the event's size.
+  tsk_status read_next(LcmEvent& out) {
+    if (chan_.empty()) chan_.resize(64);
+    if (data_.empty()) data_.resize(4096);
+    for (;;) {
+      size_t cl = 0, dl = 0;
+      int64_t ts = 0;
+      tsk_status s = tsk_lcm_log_read_next(h_.get(), chan_.data(), chan_.size(), &cl, &ts, data_.data(), data_.size(), &dl);
+      if (s == TSK_ERR_LCM_BUFFER_TOO_SMALL) {
+        chan_.resize(std::max(chan_.size(), cl + 1));
+        data_.resize(std::max(data_.size(), dl));
+        continue;
+      }
+      if (s != TSK_OK) return s;
+      out.channel.assign(chan_.data(), cl);
+      out.timestamp_us = ts;
+      out.data.assign(data_.begin(), data_.begin() + static_cast<std::ptrdiff_t>(dl));
+      return TSK_OK;
+    }
+  }
+  /// Decodes an event's bytes as an lcm-gen C++ type (TSK_ERR_LCM_DECODE: another type, or truncated).
+  template <class Msg>
+  static tsk_status read_message(const LcmEvent& event, Msg& out) {
+    const int n = static_cast<int>(event.data.size());
+    return out.decode(event.data.data(), 0, n) == n ? TSK_OK : TSK_ERR_LCM_DECODE;
+  }
+
+ private:
+  detail::Handle<tsk_lcm_log, tsk_lcm_log_free> h_;
+  std::vector<char> chan_;
+  std::vector<uint8_t> data_;
+};
+
 }  // namespace teleskill
 
 #endif  // TELESKILL_HPP

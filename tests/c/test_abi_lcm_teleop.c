@@ -3,6 +3,7 @@
  * refusals and end of replay; the robot-loop publisher writing tsk_robot_step cycles through
  * liblcm's file:// provider, checked by an independent big-endian decode of controller_status_t and
  * robot_state_t. Bad inputs: NULL, bounds, bad phase/mode values. */
+#define _POSIX_C_SOURCE 200809L
 #include <teleskill/teleskill.h>
 
 #include <math.h>
@@ -11,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/time.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "tsk_check.h"
@@ -121,7 +123,8 @@ static void teleop_subscriber(void) {
   CHECK(st.force_feedback[0] == 0.5 && st.force_feedback[1] == -1.5 && st.force_feedback[2] == 2.0);
   CHECK(age.since_sent >= 2.0 && age.since_sent < 60.0);
   CHECK(age.since_received >= 0.0 && age.since_received < 10.0);
-  usleep(100000);
+  struct timespec pause = {0, 100000000};
+  nanosleep(&pause, NULL);
   tsk_lcm_message_age later;
   CHECK(tsk_lcm_teleop_subscriber_poll(sub, 1000, &st, &later, NULL) == TSK_OK); /* the replay ended: at once */
   CHECK(later.since_received >= age.since_received + 0.1);

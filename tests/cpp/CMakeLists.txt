@@ -39,3 +39,18 @@ foreach(area control filters skills)
     add_test(NAME cpp_wrapper_${area}_valgrind COMMAND ${VALGRIND} --error-exitcode=3 --leak-check=full --errors-for-leak-kinds=definite $<TARGET_FILE:test_wrapper_${area}>)
   endif()
 endforeach()
+
+# The LCM wrapper against liblcm's own C++ API (lcm::LogFile, lcm::LCM) and lcm-gen's C++ types of
+# lcm_types/ (generated at build time by cmake/teleskill_lcm_types.cmake).
+if(TARGET teleskill_lcmtypes_cpp AND TARGET lcm)
+  add_executable(test_wrapper_lcm test_wrapper_lcm.cpp)
+  target_compile_features(test_wrapper_lcm PRIVATE cxx_std_17)
+  target_include_directories(test_wrapper_lcm PRIVATE ${PROJECT_SOURCE_DIR}/tests/common)
+  target_link_libraries(test_wrapper_lcm PRIVATE teleskill::teleskill teleskill::lcmtypes_cpp lcm Eigen3::Eigen)
+  add_test(NAME cpp_wrapper_lcm COMMAND test_wrapper_lcm)
+  if(VALGRIND)
+    add_test(NAME cpp_wrapper_lcm_valgrind COMMAND ${VALGRIND} --error-exitcode=3 --leak-check=full --errors-for-leak-kinds=definite $<TARGET_FILE:test_wrapper_lcm>)
+  endif()
+else()
+  teleskill_optional_missing("LCM's CMake package (targets lcm, lcm-gen): the C++ LCM wrapper test cannot be built")
+endif()
