@@ -11,12 +11,14 @@ pub mod transport;
 pub mod publisher;
 pub mod convert;
 pub mod slots;
+pub mod observer;
 
 include!(concat!(env!("OUT_DIR"), "/lcm_types.rs"));
 
 pub use transport::{Lcm, LcmError, Log, LogEvent};
 pub use publisher::{Publisher, PublisherStats};
 pub use slots::{ComputeTimes, SlotPublisher, SlotStats};
+pub use observer::{FragmentObserver, ObserverStats};
 pub use codec::{DecodeError, DecodeErrorKind, EncodeError, FieldValue, FieldVisitor, LcmMessage, LcmStruct};
 pub use types::teleskill::*;
 

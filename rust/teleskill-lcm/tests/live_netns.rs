@@ -190,6 +190,8 @@ fn liblcm_reassembles_fragments_and_drops_only_a_message_missing_one() {
     let expect = if std::env::var("TSK_FRAG_SCENARIOS").is_err() { 4 } else { scenarios.len() };
     let (sub, subscribed) = rust_subscriber(&ns, expect, Duration::from_secs(30));
     subscribed.recv().unwrap();
+    // the passive observer beside liblcm counts what liblcm drops silently
+    let observer = ns.run_inside(|| FragmentObserver::start(URL, Duration::from_millis(300)).unwrap()).join().unwrap();
     let mut child = ns
         .command(&python())
         .arg(peer_script())
@@ -217,5 +219,12 @@ fn liblcm_reassembles_fragments_and_drops_only_a_message_missing_one() {
     }
     if std::env::var("TSK_FRAG_SCENARIOS").is_err() {
         assert_eq!(got, ["F_INORDER", "F_REORDERED", "F_FIRST_LATE", "F_AFTER_LOSS"], "only the message missing a fragment may be dropped");
+        // the observer counted that loss, on its channel, and nothing else
+        std::thread::sleep(Duration::from_millis(500));
+        let stats = observer.stats();
+        eprintln!("observer: {stats:?}");
+        assert_eq!(stats.lost_fragmented, [("F_LOST".to_string(), 1)].into_iter().collect());
+        assert_eq!(stats.reassembled, 4);
+        assert_eq!(stats.sequence_gaps, 0);
     }
 }
