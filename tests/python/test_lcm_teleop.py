@@ -207,11 +207,12 @@ def test_robot_publisher_cycles_decoded_by_lcmgen(gen, tmp_path):
     path = tmp_path / "robot.lcmlog"
     pub = teleskill.LcmRobotPublisher(f"file://{path}?mode=w", prefix="RB_", queue_capacity=1024, period=1e-3)
     core.start(State(sim, 0))
-    pos = core.output.position
-    core.set_impedance_target([pos[0], pos[1] + 0.02, pos[2]], list(core.output.orientation))
     fed, sent, compute, phases = [], [], [], []
     n = 200
     for k in range(n):
+        if k == 5:  # a 2 cm step from the pose the core reports
+            pos = list(core.output.position)
+            core.set_impedance_target([pos[0], pos[1] + 0.02, pos[2]], list(core.output.orientation))
         s = State(sim, k)
         if k >= 100:
             s.time += 0.003  # three robot periods without a state (from cycle 100 on)

@@ -408,6 +408,9 @@ fn emit_struct(out: &mut String, schema: &Schema, s: &Struct) {
     let _ = writeln!(out, "        const TYPE_NAME: &'static str = \"{full}\";");
     let _ = writeln!(out, "        const FINGERPRINT: u64 = 0x{fp:016x};");
     let _ = writeln!(out, "        const MIN_BODY_SIZE: usize = {};", schema.min_body_size(s));
+    // inlined into the caller's encode: with a fixed layout the size is a constant there, so the
+    // writer's bounds checks fold away (robot_state_t encode: see BENCHMARKS.md)
+    let _ = writeln!(out, "        #[inline]");
     let _ = writeln!(out, "        #[allow(unused_mut, clippy::let_unit_value)]");
     let _ = writeln!(out, "        fn body_size(&self) -> ::core::result::Result<usize, crate::codec::EncodeError> {{");
     let _ = writeln!(out, "        let mut size = 0usize;");
@@ -415,6 +418,7 @@ fn emit_struct(out: &mut String, schema: &Schema, s: &Struct) {
         emit_size(out, s, m);
     }
     let _ = writeln!(out, "        Ok(size)\n        }}");
+    let _ = writeln!(out, "        #[inline]");
     let _ = writeln!(out, "        #[allow(unused_variables)]");
     let _ = writeln!(out, "        fn encode_body(&self, w: &mut crate::codec::Writer<'_>) {{");
     for m in &s.members {

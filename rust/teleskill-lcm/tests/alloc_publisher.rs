@@ -59,3 +59,44 @@ fn a_full_queue_drops_and_counts_instead_of_blocking() {
     assert_eq!(stats.queued + stats.dropped, 20_001);
     assert_eq!(stats.published, stats.queued);
 }
+
+/// The slot publisher encodes on the caller's thread into preallocated slots: a type with a string
+/// (wrench_t.frame_id) is pushed without cloning or allocating; what was pushed is what the log holds.
+#[test]
+fn slot_push_allocates_nothing_even_for_types_with_strings() {
+    let (url, path) = file_url("alloc-slots");
+    let publisher = SlotPublisher::spawn(Some(&url), &["S_STATE", "S_WRENCH"], 512).unwrap();
+    let mut state = RobotState::default();
+    let mut wrench = Wrench { frame_id: "sensor ü".into(), ..Default::default() };
+    let mut accepted = 0u64;
+    let n = teleskill_testkit::allocations_during(|| {
+        for i in 0..200 {
+            state.utime = i;
+            wrench.utime = i;
+            wrench.raw[0] = i as f64 * 0.5;
+            accepted += publisher.push(0, &state) as u64;
+            accepted += publisher.push(1, &wrench) as u64;
+        }
+        // an unknown channel is refused and counted, not a panic
+        assert!(!publisher.push(2, &state));
+    });
+    assert_eq!(n, 0, "slot push allocated");
+    assert!(publisher.flush(std::time::Duration::from_secs(10)));
+    let stats = publisher.stats();
+    assert_eq!((stats.queued, stats.published, stats.failed), (accepted, accepted, 0));
+    assert_eq!(stats.dropped, 400 - accepted + 1);
+    drop(publisher);
+    let events: Vec<LogEvent> = Log::open_read(path.to_str().unwrap()).unwrap().collect();
+    let wrenches: Vec<Wrench> = events.iter().filter(|e| e.channel == "S_WRENCH").map(|e| Wrench::decode(&e.data).unwrap()).collect();
+    assert!(!wrenches.is_empty());
+    for w in &wrenches {
+        assert_eq!(w.frame_id, "sensor ü");
+        assert_eq!(w.raw[0], w.utime as f64 * 0.5);
+    }
+    // a message larger than a slot fails (counted), it is not truncated
+    let big = DemonstrationSample { num_joints: 200, q: vec![0.0; 200], ..Default::default() };
+    let p2 = SlotPublisher::spawn(Some(&file_url("alloc-slots-big").0), &["BIG"], 4).unwrap();
+    assert!(!p2.push(0, &big));
+    assert_eq!(p2.stats().failed, 1);
+    assert!(SlotPublisher::spawn(Some(&url), &["X"], 0).is_err());
+}

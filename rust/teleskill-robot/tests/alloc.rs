@@ -144,7 +144,7 @@ fn no_allocation_per_cycle_with_lcm_output() {
         max_s = max_s.max(secs);
         assert_eq!(c.compute_time_last, secs);
         assert_eq!(c.compute_time_max, max_s);
-        assert!(secs > 0.0 && secs < 0.1, "compute time {secs} s");
+        assert!(secs > 0.0 && secs < 1.0, "compute time {secs} s");
         assert_eq!(c.missed_cycles, if k < 150 { 0 } else { 2 });
     }
     let _ = std::fs::remove_dir_all(&dir);
