@@ -12,7 +12,13 @@
 //! - [`bridge`]: jerk-limited bridge from low-rate targets to a 1 kHz reference;
 //! - [`teleop`]: follower/leader laws (eqs 3.18–3.19), frame mapping and scaling, clutch,
 //!   SpaceMouse twist integration (eq 7.32);
-//! - [`sim`]: semi-implicit forward-dynamics simulator with plane contact and external wrench.
+//! - [`sim`]: semi-implicit forward-dynamics simulator with plane contact and external wrench,
+//!   optional joint friction and armature;
+//! - [`plant`]: the realistic plant — model mismatch, friction, quantised encoders, filtered
+//!   velocity, noisy F/T through the wrench pipeline, actuation delay;
+//! - [`friction`]: smooth Stribeck joint friction, identification from a slow sweep, compensation;
+//! - [`observer`]: momentum-based joint disturbance observer (De Luca et al. 2006);
+//! - [`estimator`]: 7-channel joint velocity estimator from quantised positions.
 //!
 //! Conventions (as in `teleskill`): SI units, base frame `O`, 6-vectors linear then angular,
 //! quaternions Hamilton (w, x, y, z). Wrenches named `*_ext` are what the environment applies
@@ -24,15 +30,20 @@
 
 pub mod bridge;
 pub mod controller;
+pub mod estimator;
+pub mod friction;
 pub mod health;
 pub mod nullspace;
+pub mod observer;
 pub mod orientation;
+pub mod plant;
 pub mod safety;
 pub mod sim;
 pub mod teleop;
 
 pub use controller::{ControlInput, ControlOutput, ControllerConfig, Mode, Status, TaskController};
 pub use safety::{SafetyConfig, SafetyCounters, SafetyLayer};
+pub use plant::{PlantConfig, RealisticPlant};
 pub use sim::{PlaneContact, SimConfig, Simulator, SimulatorN};
 
 /// Degrees of freedom of the fixed-size fast path (Franka Panda).

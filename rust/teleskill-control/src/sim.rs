@@ -8,10 +8,23 @@
 //!
 //! [`Simulator`] is the fixed-size 7-DoF fast path; [`SimulatorN`] runs any model size on the
 //! same code (`DynamicsData<Dyn>`). Both allocate nothing per step.
+//!
+//! Optional joint friction ([`crate::friction::JointFriction`], smooth Stribeck + viscous,
+//! [`GenericSimulator::set_joint_friction`]) and rotor armature (reflected motor inertia added to
+//! the diagonal of M, [`GenericSimulator::set_armature`]). Friction with a small regularisation
+//! velocity is a stiff damper near zero speed (slope F_c/v_ε ≈ 50 N·m·s/rad against a wrist
+//! inertia of ≈ 0.01 kg·m²), which explicit Euler at 1 ms cannot integrate; it is integrated
+//! linearly implicitly (Rosenbrock–Euler, Hairer & Wanner, *Solving ODEs II*, §IV.7):
+//! (M + A + dt·∂τ_f/∂q̇)·q̈ = rhs(q, q̇), so the friction torque used is
+//! τ_f(q̇) + ∂τ_f/∂q̇·(q̇⁺ − q̇), its value at the end-of-step velocity to first order.
+//! [`GenericSimulator::friction_torque`] returns that torque (what friction did in the step).
+//! Without friction and armature the step is exactly the one above. The realistic plant
+//! (model mismatch, sensing, delay) is built on this simulator in [`crate::plant`].
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, Dyn, Matrix3, OVector, Vector3, Vector6, U6, U7};
+use crate::friction::JointFriction;
 use teleskill::dynamics::{pipeline, DynamicsData};
-use teleskill::linalg::cholesky_solve_in_place;
+use teleskill::linalg::{cholesky_in_place, cholesky_solve_in_place};
 use teleskill::RobotModel;
 
 /// A plane the tool point can press on.
@@ -81,6 +94,14 @@ where
     pub external_wrench: Vector6<f64>,
     contact_wrench: Vector6<f64>,
     acc: OVector<f64, D>,
+    /// Per-coordinate friction (empty: none).
+    friction: Vec<JointFriction>,
+    /// Reflected rotor inertia per coordinate [kg·m²] (zeros: none).
+    armature: OVector<f64, D>,
+    /// Friction torque of the last step [N·m].
+    friction_torque: OVector<f64, D>,
+    /// Workspace of the implicit step: M + A + dt·∂τ_f/∂q̇, then its Cholesky factor.
+    implicit: nalgebra::OMatrix<f64, D, D>,
 }
 
 /// The 7-DoF simulator (Panda fast path).
@@ -109,6 +130,10 @@ where
             external_wrench: Vector6::zeros(),
             contact_wrench: Vector6::zeros(),
             acc: OVector::<f64, D>::zeros_generic(n, nalgebra::U1),
+            friction: Vec::new(),
+            armature: OVector::<f64, D>::zeros_generic(n, nalgebra::U1),
+            friction_torque: OVector::<f64, D>::zeros_generic(n, nalgebra::U1),
+            implicit: nalgebra::OMatrix::<f64, D, D>::zeros_generic(n, n),
         };
         pipeline(&s.model, &mut s.data, s.q.as_slice(), s.dq.as_slice())?;
         s.contact_wrench = s.contact();
@@ -119,6 +144,51 @@ where
     /// convention), effective from the next step. The model is unchanged on error.
     pub fn set_load(&mut self, load: teleskill::model::Payload) -> Result<(), teleskill::Error> {
         self.model.set_load(load)
+    }
+
+    /// Sets the joint friction, one entry per coordinate (an empty slice removes it). Each
+    /// entry is validated; on error nothing changes.
+    pub fn set_joint_friction(&mut self, friction: &[JointFriction]) -> Result<(), teleskill::Error> {
+        if !friction.is_empty() && friction.len() != self.q.len() {
+            return Err(teleskill::Error::SizeMismatch { what: "joint friction", expected: self.q.len(), got: friction.len() });
+        }
+        for (i, f) in friction.iter().enumerate() {
+            f.validate().map_err(|why| teleskill::Error::Model { reason: format!("joint friction [{i}]: {why}") })?;
+        }
+        self.friction.clear();
+        if friction.iter().any(|f| !f.is_zero()) {
+            self.friction.extend_from_slice(friction);
+        }
+        Ok(())
+    }
+
+    /// The joint friction in effect (empty: none).
+    pub fn joint_friction(&self) -> &[JointFriction] {
+        &self.friction
+    }
+
+    /// Sets the reflected rotor inertia added to each diagonal entry of M [kg·m²] (finite,
+    /// ≥ 0; one per coordinate). On error nothing changes.
+    pub fn set_armature(&mut self, armature: &[f64]) -> Result<(), teleskill::Error> {
+        if armature.len() != self.q.len() {
+            return Err(teleskill::Error::SizeMismatch { what: "armature", expected: self.q.len(), got: armature.len() });
+        }
+        if !armature.iter().all(|a| a.is_finite() && *a >= 0.0) {
+            return Err(teleskill::Error::Model { reason: "armature must be finite and ≥ 0".into() });
+        }
+        self.armature.copy_from_slice(armature);
+        Ok(())
+    }
+
+    /// Friction torque of the last step per coordinate [N·m] (zero without friction): the
+    /// friction power of the step is −friction_torque·q̇.
+    pub fn friction_torque(&self) -> &OVector<f64, D> {
+        &self.friction_torque
+    }
+
+    /// The model the simulator integrates (with its payloads).
+    pub fn model(&self) -> &RobotModel {
+        &self.model
     }
 
     /// Tip pose of the current state.
@@ -189,7 +259,30 @@ where
             self.acc[i] += cmd + if self.cfg.robot_adds_gravity { g } else { 0.0 } - g - self.data.coriolis_torque[i]
                 - self.cfg.joint_damping * self.dq[i];
         }
-        cholesky_solve_in_place(&self.data.mass_cholesky, &mut self.acc);
+        if self.friction.is_empty() && self.armature.iter().all(|a| *a == 0.0) {
+            cholesky_solve_in_place(&self.data.mass_cholesky, &mut self.acc);
+        } else {
+            // linearly implicit in the friction (module doc)
+            self.implicit.copy_from(&self.data.mass_matrix);
+            for i in 0..self.q.len() {
+                self.implicit[(i, i)] += self.armature[i];
+                if let Some(f) = self.friction.get(i) {
+                    let v = self.dq[i];
+                    self.acc[i] -= f.torque(v);
+                    // a falling Stribeck branch (negative slope) is kept explicit
+                    self.implicit[(i, i)] += self.cfg.dt * f.slope(v).max(0.0);
+                }
+            }
+            if !cholesky_in_place(&mut self.implicit) {
+                return Err(teleskill::Error::Model { reason: "M + armature is not positive definite".into() });
+            }
+            cholesky_solve_in_place(&self.implicit, &mut self.acc);
+            for i in 0..self.friction.len() {
+                let v = self.dq[i];
+                let f = &self.friction[i];
+                self.friction_torque[i] = f.torque(v) + f.slope(v).max(0.0) * self.cfg.dt * self.acc[i];
+            }
+        }
         self.dq.axpy(self.cfg.dt, &self.acc, 1.0);
         self.q.axpy(self.cfg.dt, &self.dq, 1.0);
         self.time += self.cfg.dt;
@@ -282,4 +375,121 @@ mod tests {
         }
         assert!(s.dq.amax() < 1e-12, "{}", s.dq.amax());
     }
+
+    #[test]
+    fn energy_decays_by_exactly_the_friction_work() {
+        // As above with Stribeck + Coulomb + viscous joint friction and armature: dE/dt =
+        // −Σ τ_f(q̇ᵢ)·q̇ᵢ, E = ½q̇ᵀ(M + A)q̇ + U. Friction work from the model's own torque law
+        // evaluated on the trajectory (trapezoid), not from the simulator's internals.
+        use crate::friction::JointFriction;
+        let model = teleskill::panda::panda();
+        let q0 = [0.3, -0.5, 0.2, -2.0, 0.4, 1.8, 0.5];
+        let cfg = SimConfig { robot_adds_gravity: false, joint_damping: 0.0, dt: 1e-4, ..SimConfig::default() };
+        let mut s = Simulator::new(&model, cfg.clone(), &q0).unwrap();
+        let fr: Vec<JointFriction> = (0..7)
+            .map(|i| JointFriction { static_level: 0.5 + 0.05 * i as f64, ..JointFriction::coulomb_viscous(0.3 + 0.05 * i as f64, 0.1) })
+            .collect();
+        s.set_joint_friction(&fr).unwrap();
+        let arm = [0.3, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1];
+        s.set_armature(&arm).unwrap();
+        let zero = OVector::<f64, U7>::zeros();
+        let power = |s: &Simulator| -> f64 { (0..7).map(|i| fr[i].torque(s.dq[i]) * s.dq[i]).sum() };
+        let kinetic = |s: &Simulator| {
+            let mut m = Matrix7Of::from_column_slice(s.dynamics().mass_matrix.as_slice());
+            for i in 0..7 {
+                m[(i, i)] += arm[i];
+            }
+            0.5 * s.dq.dot(&(m * s.dq))
+        };
+        let mut dissipated = 0.0;
+        for _ in 0..10000 {
+            let p0 = power(&s);
+            s.step(&zero).unwrap();
+            dissipated += 0.5 * (p0 + power(&s)) * cfg.dt;
+        }
+        let e_end = kinetic(&s) + potential_difference(&model, &q0, s.q.as_slice());
+        println!("friction: energy drop {:.4} J, friction work {:.4} J", -e_end, dissipated);
+        assert!(dissipated > 1.0, "friction did little: {dissipated} J");
+        assert!((-e_end - dissipated).abs() < 0.01 * dissipated, "energy drop {} J vs friction work {} J", -e_end, dissipated);
+        // the simulator's reported friction torque is the law's (to first order in dt)
+        for i in 0..7 {
+            assert!((s.friction_torque()[i] - fr[i].torque(s.dq[i])).abs() < 2e-3 + 0.01 * fr[i].torque(s.dq[i]).abs());
+        }
+    }
+
+    /// One vertical revolute joint (no gravity torque) carrying a 2 kg, 0.1 m disc: I known.
+    fn turntable() -> (RobotModel, f64) {
+        let (m, r) = (2.0, 0.1);
+        let izz = 0.5 * m * r * r;
+        let urdf = format!(
+            r#"<robot name="turntable"><link name="base"/><link name="disc"><inertial><origin xyz="0 0 0"/><mass value="{m}"/>
+            <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="{izz}"/></inertial></link>
+            <joint name="j" type="continuous"><parent link="base"/><child link="disc"/><axis xyz="0 0 1"/></joint></robot>"#
+        );
+        let opts = teleskill::urdf::ChainOptions { tip: "disc".into(), locks: vec![], gravity: None };
+        (teleskill::urdf::load_chain(&urdf, &opts).unwrap(), izz)
+    }
+
+    #[test]
+    fn friction_only_turntable_follows_the_analytic_solution() {
+        use crate::friction::JointFriction;
+        let (model, inertia) = turntable();
+        let (fc, fv) = (0.05, 0.02);
+        let fr = JointFriction::coulomb_viscous(fc, fv);
+        let cfg = SimConfig { joint_damping: 0.0, ..SimConfig::default() };
+        let mut s = SimulatorN::new(&model, cfg, &[0.0]).unwrap();
+        s.set_joint_friction(&[fr]).unwrap();
+        // spin-up under τ > F_c: I·v̇ = τ − F_c − F_v·v (v ≫ v_ε) → v = v*(1 − e^(−t F_v/I)),
+        // v* = (τ − F_c)/F_v; the tanh regularisation only matters for the first ≈ v_ε
+        let tau = 0.15;
+        let v_star = (tau - fc) / fv;
+        let tc = inertia / fv;
+        let mut worst = 0.0f64;
+        let t_cmd = OVector::<f64, Dyn>::from_element(1, tau);
+        for _ in 0..1000 {
+            s.step(&t_cmd).unwrap();
+            let v = v_star * (1.0 - (-s.time / tc).exp());
+            worst = worst.max((s.dq[0] - v).abs());
+        }
+        assert!(worst < 0.01 * v_star, "spin-up: worst |v − v_analytic| {worst} (v* {v_star})");
+        // coast-down with τ = 0 from v0: v(t) = (v0 + F_c/F_v)·e^(−t F_v/I) − F_c/F_v, stops at
+        // t_stop = (I/F_v)·ln(1 + F_v·v0/F_c)
+        let v0 = s.dq[0];
+        let t0 = s.time;
+        let t_stop = tc * (1.0 + fv * v0 / fc).ln();
+        let zero = OVector::<f64, Dyn>::zeros(1);
+        let mut stopped_at = None;
+        let mut worst = 0.0f64;
+        for _ in 0..((t_stop + 0.3) / 1e-3) as usize {
+            s.step(&zero).unwrap();
+            let t = s.time - t0;
+            if t < t_stop - 0.01 {
+                let v = (v0 + fc / fv) * (-t / tc).exp() - fc / fv;
+                worst = worst.max((s.dq[0] - v).abs());
+            }
+            if stopped_at.is_none() && s.dq[0] < 0.02 {
+                stopped_at = Some(t);
+            }
+        }
+        println!("coast-down: stop at {:?} s, analytic {t_stop:.4} s, worst |Δv| {worst:.2e}", stopped_at);
+        assert!(worst < 0.01 * v0, "coast-down: {worst}");
+        let ts = stopped_at.unwrap();
+        assert!((ts - t_stop).abs() < 0.01 * t_stop + 0.005, "stopped at {ts}, analytic {t_stop}");
+        // and it stays stopped (no chatter or creep): regularised Coulomb holds it
+        assert!(s.dq[0].abs() < 1e-3, "{}", s.dq[0]);
+        // stiction: below breakaway the disc creeps at the v where F_c·tanh(v/v_ε) + F_v·v = τ
+        let tau = 0.6 * fc;
+        let t_cmd = OVector::<f64, Dyn>::from_element(1, tau);
+        for _ in 0..2000 {
+            s.step(&t_cmd).unwrap();
+        }
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if fr.torque(mid) > tau { hi = mid } else { lo = mid }
+        }
+        assert!((s.dq[0] - lo).abs() < 1e-6, "creep {} vs {}", s.dq[0], lo);
+        assert!(lo < fr.smoothing_velocity);
+    }
+
 }
