@@ -569,3 +569,87 @@ class SpaceMouse:
         p, q = np.empty(3), np.empty(4)
         _check(lib.tsk_spacemouse_update(self._h, _ptr(t), float(dt), _out_ptr(p), _out_ptr(q)))
         return p, q
+
+
+class PlantConfig(_View):
+    """Settings of the realistic plant (tsk_plant_config): model mismatch (mass_error,
+    com_error), joint friction (coulomb_min/max, static_ratio, viscous, smoothing_velocity),
+    armature, firmware_gravity, delay_cycles, encoder_resolution, velocity_cutoff_hz and the F/T
+    sensor (ft_force_noise, ft_torque_noise, ft_force_bias, ft_torque_bias, ft_filter_hz)."""
+
+    __slots__ = ()
+
+    @classmethod
+    def realistic(cls, seed: int = 1) -> "PlantConfig":
+        """Issue 14's realistic plant drawn from `seed`: masses ±10 %, CoMs ±5 mm, Coulomb
+        0.3–0.8 N·m + viscous 0.1 N·m·s/rad, 2e-5 rad encoders, 200 Hz velocity filter,
+        0.3 N F/T noise through the wrench pipeline, one cycle of actuation delay."""
+        c = ffi.new("tsk_plant_config *")
+        _check(lib.tsk_plant_config_realistic(int(seed), c))
+        return cls(c[0], c)
+
+    @classmethod
+    def ideal(cls) -> "PlantConfig":
+        """No mismatch, friction, noise or delay (firmware gravity on)."""
+        c = ffi.new("tsk_plant_config *")
+        _check(lib.tsk_plant_config_ideal(c))
+        return cls(c[0], c)
+
+
+class RealisticPlant:
+    """A realistic simulated 7-DoF arm around `model` (the controller's model; the plant
+    perturbs its own copy). `measured()` is what a controller may read; `true_state()`,
+    `tip_pose()` and `friction()` are the truth. `sim` (a SimulatorConfig) gives the step, a
+    contact plane and extra damping; its robot_adds_gravity is ignored (the plant config's
+    firmware_gravity decides). Not thread-safe."""
+
+    def __init__(self, model: Model, q0, config: PlantConfig | None = None, sim: SimulatorConfig | None = None):
+        q0 = _vector(q0, 7, "q0")
+        out = ffi.new("tsk_plant **")
+        cfg = ffi.NULL if config is None else ffi.addressof(config._c)
+        s = ffi.NULL if sim is None else ffi.addressof(sim._c)
+        _check(lib.tsk_plant_new(model._h, s, cfg, _ptr(q0), 7, out))
+        self._h = ffi.gc(out[0], lib.tsk_plant_free)
+        self._q, self._dq, self._w = np.empty(7), np.empty(7), np.empty(6)
+        self._t = ffi.new("double *")
+
+    def step(self, tau) -> None:
+        """One cycle with the controller's command (without gravity when firmware_gravity)."""
+        t = _vector(tau, 7, "tau")
+        _check(lib.tsk_plant_step(self._h, _ptr(t), 7))
+
+    def measured(self):
+        """(q quantised, dq filtered differences, F/T pipeline wrench in base axes, time)."""
+        _check(lib.tsk_plant_measured(self._h, _out_ptr(self._q), _out_ptr(self._dq), _out_ptr(self._w), self._t))
+        return self._q.copy(), self._dq.copy(), self._w.copy(), float(self._t[0])
+
+    def true_state(self):
+        """(q, dq, exact tip wrench, torque that acted in the last step)."""
+        q, dq, w, tau = np.empty(7), np.empty(7), np.empty(6), np.empty(7)
+        _check(lib.tsk_plant_true_state(self._h, _out_ptr(q), _out_ptr(dq), _out_ptr(w), _out_ptr(tau)))
+        return q, dq, w, tau
+
+    def tip_pose(self) -> np.ndarray:
+        """True 4×4 tip pose."""
+        t = np.empty(16)
+        _check(lib.tsk_plant_tip_pose(self._h, _out_ptr(t), 16))
+        return t.reshape(4, 4, order="F")
+
+    def friction(self):
+        """True (Coulomb levels, viscous coefficients, last friction torque), 7 each."""
+        c, v, f = np.empty(7), np.empty(7), np.empty(7)
+        _check(lib.tsk_plant_friction(self._h, _out_ptr(c), _out_ptr(v), _out_ptr(f)))
+        return c, v, f
+
+    def set_external_wrench(self, wrench) -> None:
+        """Wrench the outside world applies at the tip origin, base axes [N, N·m]; held."""
+        w = _vector(wrench, 6, "wrench")
+        _check(lib.tsk_plant_set_external_wrench(self._h, _ptr(w), 6))
+
+    def config(self) -> PlantConfig:
+        c = ffi.new("tsk_plant_config *")
+        _check(lib.tsk_plant_config_get(self._h, c))
+        return PlantConfig(c[0], c)
+
+
+__all__ += ["PlantConfig", "RealisticPlant"]

@@ -10,8 +10,10 @@
 //! `status_name` and `counters` (`tsk_controller_counters`). A malformed line gets
 //! `{"error": …, "line": n}` and changes nothing. The full protocol: docs/control-serve.md.
 //!
-//! # `teleskill control sim [--config CFG.json] [--distance M] [--duration S]`
-//! A min-jerk reach along +y in the built-in simulator; prints one JSON summary line.
+//! # `teleskill control sim [--config CFG.json] [--scenario reach|figure8] [--distance M] [--rotation DEG] [--duration S] [--plant ideal|realistic] [--seed N] [--delay CYCLES]`
+//! A min-jerk reach along +y (optionally rotating about base z) or a figure-eight in the
+//! built-in simulator — the ideal one, or the realistic plant of `teleskill_control::plant`
+//! (model mismatch, friction, sensing noise, delay); prints one JSON summary line.
 //!
 //! # Config file
 //! The fields of `tsk_controller_config` as a JSON object (what Python's
@@ -30,14 +32,16 @@ use std::io::{BufRead, Write};
 use teleskill::panda::{panda, Q_READY};
 use teleskill_control::bridge::{BridgeConfig, TargetBridge};
 use teleskill_control::orientation::{quaternion_from_matrix, quaternion_wxyz};
-use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, SimConfig, Simulator, TaskController, Vector6, Vector7};
+use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, PlantConfig, RealisticPlant, SimConfig, Simulator, TaskController, Vector6, Vector7};
 
 const HELP: &str = "teleskill control — controllers over the built-in Panda
 
 usage:
   teleskill control serve [--config CFG.json]   lock-step JSON-lines controller on stdin/stdout
-  teleskill control sim [--config CFG.json] [--distance M] [--duration S]
-                                                min-jerk reach in the built-in simulator
+  teleskill control sim [--config CFG.json] [--scenario reach|figure8] [--distance M] [--rotation DEG]
+                        [--duration S] [--plant ideal|realistic] [--seed N] [--delay CYCLES]
+                                                a reach or figure-eight in the built-in simulator,
+                                                ideal or realistic plant (friction, mismatch, noise, delay)
   teleskill control config [--config CFG.json]  the effective configuration as JSON (the shared schema)
   teleskill bench control                       median step times (JSON)
 ";
@@ -361,59 +365,201 @@ fn min_jerk(t: f64, t_end: f64) -> (f64, f64, f64) {
 /// Longest `control sim` run [s] (bounds the step count before anything runs).
 const MAX_SIM_DURATION: f64 = 600.0;
 
+/// The arm `control sim` drives: the ideal built-in simulator or the realistic plant.
+enum SimArm {
+    Ideal(Simulator),
+    Realistic(Box<RealisticPlant>),
+}
+
+impl SimArm {
+    fn time(&self) -> f64 {
+        match self {
+            SimArm::Ideal(s) => s.time,
+            SimArm::Realistic(p) => p.time(),
+        }
+    }
+    /// What the controller reads: q, q̇, wrench (measured on the realistic plant).
+    fn sensed(&self) -> (Vector7, Vector7, Vector6) {
+        match self {
+            SimArm::Ideal(s) => (s.q, s.dq, s.measured_wrench()),
+            SimArm::Realistic(p) => (*p.measured_q(), *p.measured_dq(), *p.measured_wrench()),
+        }
+    }
+    /// The true tip pose.
+    fn tip(&self) -> (nalgebra::Matrix3<f64>, Vector3<f64>) {
+        let (r, p) = match self {
+            SimArm::Ideal(s) => s.tip(),
+            SimArm::Realistic(p) => p.truth().tip(),
+        };
+        (*r, *p)
+    }
+    fn step(&mut self, tau: &Vector7) -> Result<(), String> {
+        match self {
+            SimArm::Ideal(s) => s.step(tau),
+            SimArm::Realistic(p) => p.step(tau),
+        }
+        .map_err(|e| e.to_string())
+    }
+}
+
+/// Reference of a `control sim` scenario at time t: position offset, rotation angle about base
+/// z, and their first two derivatives.
+struct Reference {
+    p: Vector3<f64>,
+    v: Vector3<f64>,
+    a: Vector3<f64>,
+    angle: f64,
+    rate: f64,
+    angular_acc: f64,
+}
+
+/// Figure-eight: p = (A sin φ, (A/2) sin 2φ, 0), 2A wide, period `period`; the phase rate rises
+/// from 0 to 2π/period with a min-jerk profile over the first `ramp` seconds.
+fn figure_eight(t: f64, width: f64, period: f64, ramp: f64) -> Reference {
+    let w = 2.0 * std::f64::consts::PI / period;
+    let a = 0.5 * width;
+    let (phi, dphi, ddphi) = if t < ramp {
+        let x = t / ramp;
+        let (s, ds, _) = min_jerk(t, ramp);
+        (w * ramp * (2.5 * x.powi(4) - 3.0 * x.powi(5) + x.powi(6)), w * s, w * ds)
+    } else {
+        (w * ramp * 0.5 + w * (t - ramp), w, 0.0)
+    };
+    let p = Vector3::new(a * phi.sin(), 0.5 * a * (2.0 * phi).sin(), 0.0);
+    let dp = Vector3::new(a * phi.cos(), a * (2.0 * phi).cos(), 0.0); // dp/dφ
+    let ddp = Vector3::new(-a * phi.sin(), -2.0 * a * (2.0 * phi).sin(), 0.0);
+    Reference { p, v: dp * dphi, a: dp * ddphi + ddp * dphi * dphi, angle: 0.0, rate: 0.0, angular_acc: 0.0 }
+}
+
+const SIM_USAGE: &str = "usage: teleskill control sim [--config CFG.json] [--scenario reach|figure8] [--distance M]
+       [--rotation DEG] [--duration S] [--plant ideal|realistic] [--seed N] [--delay CYCLES]
+
+Runs the controller against the built-in simulator and prints one JSON summary line (true tip
+pose against the reference: max and RMS position error, max orientation error).
+  --scenario reach    min-jerk reach of --distance (0.3 m) along +y in --duration (2 s), rotating
+                      by --rotation (0°) about base z at the same time; then 0.5 s of settling
+  --scenario figure8  figure-eight --distance wide (0.1 m) in the xy plane, period --duration
+                      (4 s), phase rate ramped in over 1 s, two loops
+  --plant ideal       the ideal simulator (controller model = plant, exact state)
+  --plant realistic   link masses ±10 %, CoMs ±5 mm, Coulomb 0.3-0.8 + viscous 0.1 friction,
+                      2e-5 rad encoders, 200 Hz filtered-difference velocity, 0.3 N F/T noise
+                      through the wrench pipeline, 1 cycle actuation delay, drawn from --seed (1)
+  --delay CYCLES      actuation delay of the realistic plant (0-8)
+The robot adds gravity (nominal model, like a Franka) unless the config sets gravity_compensation.";
+
 fn sim(argv: &[String]) -> Result<(), String> {
-    let args = Args::parse(argv, &["config", "distance", "duration"])?;
+    let args = Args::parse_with_help(argv, &["config", "distance", "duration", "scenario", "rotation", "plant", "seed", "delay"], SIM_USAGE)?;
     let (cfg, _) = load_config(&args)?;
-    let distance: f64 = args.get("distance").unwrap_or("0.3").parse().map_err(|_| "--distance: expected a number")?;
-    let duration: f64 = args.get("duration").unwrap_or("2.0").parse().map_err(|_| "--duration: expected a number")?;
+    let scenario = args.get("scenario").unwrap_or("reach");
+    if scenario != "reach" && scenario != "figure8" {
+        return Err(format!("--scenario {scenario}: expected reach or figure8"));
+    }
+    let figure8 = scenario == "figure8";
+    let distance: f64 = args.get("distance").unwrap_or(if figure8 { "0.1" } else { "0.3" }).parse().map_err(|_| "--distance: expected a number")?;
+    let duration: f64 = args.get("duration").unwrap_or(if figure8 { "4.0" } else { "2.0" }).parse().map_err(|_| "--duration: expected a number")?;
+    let rotation_deg: f64 = args.get("rotation").unwrap_or("0").parse().map_err(|_| "--rotation: expected a number [deg]")?;
     if !(duration.is_finite() && duration > 0.0 && duration <= MAX_SIM_DURATION) {
         return Err(format!("--duration {duration}: must be finite, > 0 and ≤ {MAX_SIM_DURATION} s"));
     }
     if !(distance.is_finite() && distance > 0.0) {
-        return Err(format!("--distance {distance}: must be finite and > 0 (a reach along +y) [m]"));
+        return Err(format!("--distance {distance}: must be finite and > 0 (a reach along +y, or the figure-eight width) [m]"));
     }
+    if !(rotation_deg.is_finite() && rotation_deg.abs() <= 180.0) {
+        return Err(format!("--rotation {rotation_deg}: must be finite and within ±180 [deg]"));
+    }
+    if figure8 && rotation_deg != 0.0 {
+        return Err("--rotation: only the reach scenario rotates".into());
+    }
+    let plant_kind = args.get("plant").unwrap_or("ideal");
+    let seed: u64 = args.get("seed").unwrap_or("1").parse().map_err(|_| "--seed: expected a non-negative integer")?;
     let model = panda();
+    let arm = match plant_kind {
+        "ideal" => {
+            if args.get("seed").is_some() || args.get("delay").is_some() {
+                return Err("--seed and --delay apply to --plant realistic only".into());
+            }
+            let sim_cfg = SimConfig { robot_adds_gravity: !cfg.gravity_compensation, ..SimConfig::default() };
+            SimArm::Ideal(Simulator::new(&model, sim_cfg, &Q_READY).map_err(|e| e.to_string())?)
+        }
+        "realistic" => {
+            let mut pc = PlantConfig::realistic(seed);
+            if let Some(d) = args.get("delay") {
+                pc.delay_cycles = d.parse().map_err(|_| format!("--delay {d}: expected an integer number of cycles"))?;
+            }
+            pc.firmware_gravity = !cfg.gravity_compensation;
+            let sim_cfg = SimConfig { joint_damping: 0.0, ..SimConfig::default() };
+            SimArm::Realistic(Box::new(RealisticPlant::new(&model, sim_cfg, pc, &Q_READY).map_err(|e| format!("--plant realistic: {e}"))?))
+        }
+        other => return Err(format!("--plant {other}: expected ideal or realistic")),
+    };
+    let mut arm = arm;
     let mut ctrl = TaskController::new(&model, cfg).map_err(|e| e.to_string())?;
-    let mut sim = Simulator::new(&model, SimConfig::default(), &Q_READY).map_err(|e| e.to_string())?;
-    let (r, p) = sim.tip();
-    let (p0, q0) = (*p, quaternion_from_matrix(r));
-    let goal = p0 + Vector3::new(0.0, distance, 0.0);
+    // the target starts at the nominal tip pose of the start configuration (the controller's
+    // model), which is also the true one there
+    let mut fk = teleskill::dynamics::DynamicsData7::new(&model).map_err(|e| e.to_string())?;
+    teleskill::dynamics::forward_kinematics(&model, &mut fk, &Q_READY).map_err(|e| e.to_string())?;
+    let (p0, q0) = (fk.o_t_tip.p, quaternion_from_matrix(&fk.o_t_tip.r));
+    let dir = Vector3::new(0.0, distance, 0.0);
     let (lo, hi) = (ctrl.config().safety.workspace_min, ctrl.config().safety.workspace_max);
-    if (0..3).any(|i| goal[i] < lo[i] || goal[i] > hi[i]) {
-        return Err(format!(
-            "--distance {distance}: the reach would end at [{:.3}, {:.3}, {:.3}] m, outside the safety workspace box [{:?}, {:?}]",
-            goal.x, goal.y, goal.z, lo, hi
-        ));
+    let extreme = if figure8 { [p0 + Vector3::new(0.5 * distance, 0.25 * distance, 0.0), p0 - Vector3::new(0.5 * distance, 0.25 * distance, 0.0)] } else { [p0 + dir, p0] };
+    for goal in extreme {
+        if (0..3).any(|i| goal[i] < lo[i] || goal[i] > hi[i]) {
+            return Err(format!(
+                "--distance {distance}: the {scenario} would reach [{:.3}, {:.3}, {:.3}] m, outside the safety workspace box [{:?}, {:?}]",
+                goal.x, goal.y, goal.z, lo, hi
+            ));
+        }
     }
+    let theta = rotation_deg.to_radians();
+    let reference = |t: f64| -> Reference {
+        if figure8 {
+            figure_eight(t, distance, duration, 1.0)
+        } else {
+            let (s, ds, dds) = min_jerk(t, duration);
+            Reference { p: dir * s, v: dir * ds, a: dir * dds, angle: theta * s, rate: theta * ds, angular_acc: theta * dds }
+        }
+    };
+    let orientation = |angle: f64| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle) * q0;
     let mut input = ControlInput::at_rest(&Q_READY, p0, q0);
     let mut acted = 0u32;
     let mut out = ControlOutput::default();
-    let dir = Vector3::new(0.0, distance, 0.0);
-    let (mut max_e, mut max_o) = (0.0f64, 0.0f64);
-    let steps = ((duration + 0.5) / 1e-3) as usize;
+    let (mut max_e, mut max_o, mut sum_sq, mut n_err) = (0.0f64, 0.0f64, 0.0f64, 0usize);
+    let mut last_status = teleskill_control::Status::Working;
+    let total = if figure8 { 1.0 + 2.0 * duration } else { duration + 0.5 };
+    let steps = (total / 1e-3) as usize;
     for _ in 0..steps {
-        let (s, ds, dds) = min_jerk(sim.time, duration);
-        input.time = sim.time;
-        input.q = sim.q;
-        input.dq = sim.dq;
-        input.wrench_ext = sim.measured_wrench();
-        input.target_position = p0 + dir * s;
-        input.target_velocity = Vector6::new(0.0, distance * ds, 0.0, 0.0, 0.0, 0.0);
-        input.target_acceleration = Vector6::new(0.0, distance * dds, 0.0, 0.0, 0.0, 0.0);
-        input.target_time = sim.time;
-        ctrl.step(&input, &mut out);
+        let t = arm.time();
+        let r = reference(t);
+        let (q, dq, w) = arm.sensed();
+        input.time = t;
+        input.q = q;
+        input.dq = dq;
+        input.wrench_ext = w;
+        input.target_position = p0 + r.p;
+        input.target_orientation = orientation(r.angle);
+        input.target_velocity = Vector6::new(r.v.x, r.v.y, r.v.z, 0.0, 0.0, r.rate);
+        input.target_acceleration = Vector6::new(r.a.x, r.a.y, r.a.z, 0.0, 0.0, r.angular_acc);
+        input.target_time = t;
+        last_status = ctrl.step(&input, &mut out);
         acted |= out.safety_flags;
-        sim.step(&out.tau).map_err(|e| e.to_string())?;
-        let (s, _, _) = min_jerk(sim.time, duration);
-        let (r, p) = sim.tip();
-        max_e = max_e.max((p - (p0 + dir * s)).norm());
-        max_o = max_o.max(quaternion_from_matrix(r).angle_to(&q0));
+        arm.step(&out.tau)?;
+        let r = reference(arm.time());
+        let (rm, pm) = arm.tip();
+        let e = (pm - (p0 + r.p)).norm();
+        max_e = max_e.max(e);
+        sum_sq += e * e;
+        n_err += 1;
+        max_o = max_o.max(quaternion_from_matrix(&rm).angle_to(&orientation(r.angle)));
     }
     println!(
         "{}",
-        json!({"scenario": "reach", "distance_m": distance, "duration_s": duration,
-               "max_position_error_m": max_e, "max_orientation_error_rad": max_o,
+        json!({"scenario": scenario, "distance_m": distance, "duration_s": duration, "rotation_deg": rotation_deg,
+               "plant": plant_kind, "seed": if plant_kind == "realistic" { json!(seed) } else { Value::Null },
+               "delay_cycles": match &arm { SimArm::Realistic(p) => json!(p.config().delay_cycles), SimArm::Ideal(_) => json!(0) },
+               "max_position_error_m": max_e, "rms_position_error_m": (sum_sq / n_err.max(1) as f64).sqrt(),
+               "max_orientation_error_rad": max_o,
                "max_compute_ns": out.health.max_compute_ns, "rate_limited": out.safety_counters.rate_limited,
+               "status": status_name(last_status as i32),
                "limits_acted": teleskill_control::safety::flags::names(acted).collect::<Vec<_>>()})
     );
     Ok(())

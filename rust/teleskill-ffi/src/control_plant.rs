@@ -1,0 +1,366 @@
+//! `tsk_plant`: the realistic simulated arm (the control crate's `RealisticPlant`): a perturbed
+//! copy of the model (link masses, centres of mass), joint friction, quantised encoders,
+//! filtered-difference velocity, a noisy F/T sensor through the wrench pipeline, actuation
+//! delay — seeded and reproducible. 7-DoF.
+
+use crate::{guard, set_last_error, tsk_bool, tsk_model, tsk_simulator_config, tsk_status};
+use nalgebra::Vector3;
+use teleskill_control::friction::JointFriction;
+use teleskill_control::{PlaneContact, PlantConfig, RealisticPlant, SimConfig, Vector6, Vector7};
+
+/// Settings of the realistic plant (`tsk_plant_config_realistic` gives the issue-14 values:
+/// masses ±10 %, CoMs ±5 mm, Coulomb 0.3–0.8 N·m + viscous 0.1 N·m·s/rad, 2e-5 rad encoders,
+/// 200 Hz velocity filter, 0.3 N / 0.02 N·m F/T noise, 1 cycle delay).
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct tsk_plant_config {
+    /// Seed of the perturbation, friction draw and noise.
+    pub seed: u64,
+    /// Relative link-mass error bound (0.1 = ±10 %), < 0.9.
+    pub mass_error: f64,
+    /// Centre-of-mass displacement bound [m].
+    pub com_error: f64,
+    /// Coulomb friction range [N·m], drawn uniformly per joint.
+    pub coulomb_min: f64,
+    pub coulomb_max: f64,
+    /// Breakaway / Coulomb ratio (≥ 1; 1 = no Stribeck hump).
+    pub static_ratio: f64,
+    /// Viscous friction [N·m·s/rad].
+    pub viscous: f64,
+    /// Friction regularisation velocity of tanh(v/v_eps) [rad/s] (> 0).
+    pub smoothing_velocity: f64,
+    /// Reflected rotor inertia per joint [kg·m²].
+    pub armature: [f64; 7],
+    /// Non-zero: the robot adds the nominal model's gravity to the command (Franka-like).
+    pub firmware_gravity: tsk_bool,
+    /// Actuation delay [cycles] (0–8).
+    pub delay_cycles: u32,
+    /// Encoder resolution [rad] (0: exact).
+    pub encoder_resolution: f64,
+    /// Velocity low-pass cutoff [Hz] (infinity: raw differences).
+    pub velocity_cutoff_hz: f64,
+    /// F/T noise standard deviations [N], [N·m].
+    pub ft_force_noise: f64,
+    pub ft_torque_noise: f64,
+    /// F/T bias bounds per axis [N], [N·m] (removed by the start-up tare).
+    pub ft_force_bias: f64,
+    pub ft_torque_bias: f64,
+    /// F/T Kalman filter bandwidth [Hz].
+    pub ft_filter_hz: f64,
+}
+
+fn plant_to_c(p: &PlantConfig) -> tsk_plant_config {
+    tsk_plant_config {
+        seed: p.seed,
+        mass_error: p.mass_error,
+        com_error: p.com_error,
+        coulomb_min: p.coulomb_min,
+        coulomb_max: p.coulomb_max,
+        static_ratio: p.static_ratio,
+        viscous: p.viscous,
+        smoothing_velocity: p.smoothing_velocity,
+        armature: p.armature,
+        firmware_gravity: p.firmware_gravity as tsk_bool,
+        delay_cycles: p.delay_cycles as u32,
+        encoder_resolution: p.encoder_resolution,
+        velocity_cutoff_hz: p.velocity_cutoff_hz,
+        ft_force_noise: p.ft_force_noise,
+        ft_torque_noise: p.ft_torque_noise,
+        ft_force_bias: p.ft_force_bias,
+        ft_torque_bias: p.ft_torque_bias,
+        ft_filter_hz: p.ft_filter_hz,
+    }
+}
+
+fn plant_from_c(c: &tsk_plant_config) -> PlantConfig {
+    PlantConfig {
+        seed: c.seed,
+        mass_error: c.mass_error,
+        com_error: c.com_error,
+        coulomb_min: c.coulomb_min,
+        coulomb_max: c.coulomb_max,
+        static_ratio: c.static_ratio,
+        viscous: c.viscous,
+        smoothing_velocity: c.smoothing_velocity,
+        armature: c.armature,
+        firmware_gravity: c.firmware_gravity != 0,
+        delay_cycles: c.delay_cycles as usize,
+        encoder_resolution: c.encoder_resolution,
+        velocity_cutoff_hz: c.velocity_cutoff_hz,
+        ft_force_noise: c.ft_force_noise,
+        ft_torque_noise: c.ft_torque_noise,
+        ft_force_bias: c.ft_force_bias,
+        ft_torque_bias: c.ft_torque_bias,
+        ft_filter_hz: c.ft_filter_hz,
+    }
+}
+
+/// The ideal plant's settings: no mismatch, friction, noise or delay; firmware gravity on.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_plant_config_ideal(out: *mut tsk_plant_config) -> tsk_status {
+    guard(|| {
+        if out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        unsafe { *out = plant_to_c(&PlantConfig::ideal()) };
+        tsk_status::TSK_OK
+    })
+}
+
+/// The realistic plant's settings (issue 14, see tsk_plant_config), drawn from `seed`.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_plant_config_realistic(seed: u64, out: *mut tsk_plant_config) -> tsk_status {
+    guard(|| {
+        if out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        unsafe { *out = plant_to_c(&PlantConfig::realistic(seed)) };
+        tsk_status::TSK_OK
+    })
+}
+
+/// The step, plane and extra viscous damping of a `tsk_simulator_config` (its
+/// robot_adds_gravity is ignored: the plant's firmware_gravity decides).
+fn sim_from_c(c: &tsk_simulator_config) -> Result<SimConfig, String> {
+    if !(c.dt.is_finite() && c.dt > 0.0 && c.dt <= 0.1) {
+        return Err("dt must be finite, > 0 and ≤ 0.1 s".into());
+    }
+    if !(c.joint_damping.is_finite() && c.joint_damping >= 0.0) {
+        return Err("joint_damping must be finite and ≥ 0".into());
+    }
+    let plane = if c.has_plane != 0 {
+        let n = Vector3::from(c.plane_normal);
+        if !c.plane_point.iter().chain(&c.plane_normal).chain(&c.tool_offset).all(|v| v.is_finite()) || n.norm() < 1e-9 {
+            return Err("plane point, normal and tool offset must be finite, the normal non-zero".into());
+        }
+        if ![c.plane_stiffness, c.plane_damping, c.plane_friction].iter().all(|v| v.is_finite() && *v >= 0.0)
+            || !(c.plane_slip_speed.is_finite() && c.plane_slip_speed > 0.0)
+        {
+            return Err("plane stiffness, damping, friction must be finite and ≥ 0, slip speed > 0".into());
+        }
+        Some(PlaneContact {
+            point: Vector3::from(c.plane_point),
+            normal: n.normalize(),
+            stiffness: c.plane_stiffness,
+            damping: c.plane_damping,
+            friction: c.plane_friction,
+            slip_speed: c.plane_slip_speed,
+            tool_offset: Vector3::from(c.tool_offset),
+        })
+    } else {
+        None
+    };
+    Ok(SimConfig { dt: c.dt, robot_adds_gravity: false, joint_damping: c.joint_damping, plane })
+}
+
+/// A realistic simulated 7-DoF arm around a model. Not thread-safe. Ownership: `tsk_plant_new`,
+/// `tsk_plant_free`.
+pub struct tsk_plant {
+    plant: RealisticPlant,
+}
+
+/// A plant around `model` (the controller's model; the plant perturbs its own copy), at rest at
+/// `q0` (7 doubles). `sim` gives the step, contact plane and extra viscous damping (NULL: 1 ms,
+/// no plane, no extra damping); `config` the realism (NULL: tsk_plant_config_realistic(1)).
+/// Invalid settings: TSK_ERR_CONFIG, reason in tsk_last_error_message.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_plant_new(
+    model: *const tsk_model,
+    sim: *const tsk_simulator_config,
+    config: *const tsk_plant_config,
+    q0: *const f64,
+    n: usize,
+    out: *mut *mut tsk_plant,
+) -> tsk_status {
+    guard(|| {
+        if model.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let m = unsafe { &(*model).inner };
+        if m.nq() != 7 {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let q0 = match unsafe { crate::finite_array::<7>(q0, n) } {
+            Ok(q) => q,
+            Err(e) => return e,
+        };
+        let sim_cfg = if sim.is_null() {
+            Ok(SimConfig { joint_damping: 0.0, robot_adds_gravity: false, ..SimConfig::default() })
+        } else {
+            sim_from_c(unsafe { &*sim })
+        };
+        let sim_cfg = match sim_cfg {
+            Ok(s) => s,
+            Err(why) => {
+                set_last_error(format!("simulator config: {why}"));
+                return tsk_status::TSK_ERR_CONFIG;
+            }
+        };
+        let pc = if config.is_null() { PlantConfig::realistic(1) } else { plant_from_c(unsafe { &*config }) };
+        match RealisticPlant::new(m, sim_cfg, pc, &q0) {
+            Ok(plant) => {
+                unsafe { *out = crate::into_handle(tsk_plant { plant }) };
+                tsk_status::TSK_OK
+            }
+            Err(why) => {
+                set_last_error(why);
+                tsk_status::TSK_ERR_CONFIG
+            }
+        }
+    })
+}
+
+/// Releases a plant. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_plant_free(plant: *mut tsk_plant) {
+    unsafe { crate::free_handle(plant) }
+}
+
+/// Advances one cycle with the controller's command `tau` (7 doubles [N·m], without gravity when
+/// firmware_gravity); NaN entries act as 0. Allocation-free.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_plant_step(plant: *mut tsk_plant, tau: *const f64, n: usize) -> tsk_status {
+    guard(|| {
+        if plant.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if n != 7 {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let t = match unsafe { crate::f64_slice(tau, 7) } {
+            Ok(t) => t,
+            Err(e) => return e,
+        };
+        match unsafe { &mut (*plant).plant }.step(&Vector7::from_column_slice(t)) {
+            Ok(()) => tsk_status::TSK_OK,
+            Err(e) => tsk_status::from(&e),
+        }
+    })
+}
+
+unsafe fn write(src: &[f64], dst: *mut f64) {
+    if !dst.is_null() {
+        unsafe { std::ptr::copy_nonoverlapping(src.as_ptr(), dst, src.len()) };
+    }
+}
+
+/// What a controller may read: measured q (quantised), dq (filtered differences) — 7 doubles
+/// each —, the F/T pipeline's filtered contact wrench (6 doubles, base axes, environment on
+/// robot, about the tip) and the time [s]. Any output pointer may be NULL.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_plant_measured(plant: *const tsk_plant, q: *mut f64, dq: *mut f64, wrench: *mut f64, time: *mut f64) -> tsk_status {
+    guard(|| {
+        if plant.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let p = unsafe { &(*plant).plant };
+        unsafe {
+            write(p.measured_q().as_slice(), q);
+            write(p.measured_dq().as_slice(), dq);
+            write(p.measured_wrench().as_slice(), wrench);
+            if !time.is_null() {
+                *time = p.time();
+            }
+        }
+        tsk_status::TSK_OK
+    })
+}
+
+/// The truth: q, dq (7 doubles each), the exact contact + external tip wrench (6 doubles, base
+/// axes) and the torque that acted on the joints in the last step (7 doubles: delayed command
+/// plus firmware gravity). Any output pointer may be NULL.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_plant_true_state(plant: *const tsk_plant, q: *mut f64, dq: *mut f64, wrench: *mut f64, applied_torque: *mut f64) -> tsk_status {
+    guard(|| {
+        if plant.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let p = unsafe { &(*plant).plant };
+        let w: Vector6 = p.truth().measured_wrench();
+        unsafe {
+            write(p.truth().q.as_slice(), q);
+            write(p.truth().dq.as_slice(), dq);
+            write(w.as_slice(), wrench);
+            write(p.applied_torque().as_slice(), applied_torque);
+        }
+        tsk_status::TSK_OK
+    })
+}
+
+/// The true tip pose, 4×4 column-major (16 doubles, libfranka's O_T_EE layout).
+#[no_mangle]
+pub unsafe extern "C" fn tsk_plant_tip_pose(plant: *const tsk_plant, o_t_tip: *mut f64, len: usize) -> tsk_status {
+    guard(|| {
+        if plant.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        if len != 16 {
+            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+        }
+        let out = match unsafe { crate::f64_slice_mut(o_t_tip, 16) } {
+            Ok(o) => o,
+            Err(e) => return e,
+        };
+        let (r, p) = unsafe { (*plant).plant.truth().tip() };
+        for c in 0..3 {
+            for row in 0..3 {
+                out[4 * c + row] = r[(row, c)];
+            }
+            out[4 * c + 3] = 0.0;
+        }
+        out[12..15].copy_from_slice(p.as_slice());
+        out[15] = 1.0;
+        tsk_status::TSK_OK
+    })
+}
+
+/// The plant's true joint friction: Coulomb level and viscous coefficient per joint (7 doubles
+/// each [N·m], [N·m·s/rad]) and the last step's friction torque (7 doubles [N·m]). Any output
+/// pointer may be NULL.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_plant_friction(plant: *const tsk_plant, coulomb: *mut f64, viscous: *mut f64, friction_torque: *mut f64) -> tsk_status {
+    guard(|| {
+        if plant.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let p = unsafe { &(*plant).plant };
+        let f: &[JointFriction; 7] = p.friction();
+        let c: [f64; 7] = std::array::from_fn(|i| f[i].coulomb);
+        let v: [f64; 7] = std::array::from_fn(|i| f[i].viscous);
+        unsafe {
+            write(&c, coulomb);
+            write(&v, viscous);
+            write(p.truth().friction_torque().as_slice(), friction_torque);
+        }
+        tsk_status::TSK_OK
+    })
+}
+
+/// Sets the wrench the outside world applies at the tip origin, base axes (6 doubles [N, N·m]);
+/// held until changed. Non-finite values: TSK_ERR_NON_FINITE, unchanged.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_plant_set_external_wrench(plant: *mut tsk_plant, wrench: *const f64, len: usize) -> tsk_status {
+    guard(|| {
+        if plant.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        let w = match unsafe { crate::finite_array::<6>(wrench, len) } {
+            Ok(w) => w,
+            Err(e) => return e,
+        };
+        unsafe { (*plant).plant.truth_mut().external_wrench = Vector6::from(w) };
+        tsk_status::TSK_OK
+    })
+}
+
+/// Reads back the plant's settings.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_plant_config_get(plant: *const tsk_plant, out: *mut tsk_plant_config) -> tsk_status {
+    guard(|| {
+        if plant.is_null() || out.is_null() {
+            return tsk_status::TSK_ERR_NULL_POINTER;
+        }
+        unsafe { *out = plant_to_c((*plant).plant.config()) };
+        tsk_status::TSK_OK
+    })
+}
