@@ -49,10 +49,12 @@ def robosuite_panda_dir() -> Path:
     return xml.parent
 
 
-def build_model(plane_z=None):
-    """robosuite Panda without visual meshes, 1 ms step, gravity compensated by MuJoCo itself,
-    a site at teleskill's tip (panda_link8 = 0.107 m along link7 z), and optionally a box whose
-    top is at `plane_z` touched by a 1 cm sphere 2 cm below the flange."""
+def build_model(plane_z=None, gravcomp=True):
+    """robosuite Panda without visual meshes, 1 ms step, gravity compensated by MuJoCo itself
+    (`gravcomp`; False: the controller's own g(q) must hold it, see
+    test_control_mujoco_realistic.py), a site at teleskill's tip (panda_link8 = 0.107 m along
+    link7 z), and optionally a box whose top is at `plane_z` touched by a 1 cm sphere 2 cm below
+    the flange."""
     d = robosuite_panda_dir()
     lines = [l for l in (d / "robot.xml").read_text().splitlines() if "_vis" not in l]
     xml = "\n".join(lines)
@@ -65,7 +67,8 @@ def build_model(plane_z=None):
     xml = xml.replace(anchor, anchor + "\n" + tool)
     # gravity compensation by MuJoCo's own model (set before compiling: MuJoCo counts
     # gravcomp bodies at compile time)
-    xml = xml.replace("<body ", '<body gravcomp="1" ')
+    if gravcomp:
+        xml = xml.replace("<body ", '<body gravcomp="1" ')
     if plane_z is not None:
         box = (f'<geom name="table" type="box" pos="0.3 0 {plane_z - 0.05}" size="0.4 0.4 0.05" '
                'contype="2" conaffinity="2" friction="0.3 0.005 0.0001" solref="0.004 1"/>')
