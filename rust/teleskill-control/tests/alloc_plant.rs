@@ -33,8 +33,9 @@ fn no_allocation_in_plant_observer_estimator_and_compensator_steps() {
         let r = *obs.step(&data, &dq, &applied);
         let dq_d = Vector7::repeat(0.2 * ((k as f64) * 0.01).cos());
         comp.torque_to(&dq_d, &dq, &mut ff);
-        let tau = (q_d - q) * 100.0 - dq * 5.0 + ff - r * 0.5;
-        let mut tau = tau;
+        let kp = Vector7::from_column_slice(&[600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0]);
+        let kd = Vector7::from_column_slice(&[40.0, 40.0, 40.0, 30.0, 8.0, 6.0, 2.0]);
+        let mut tau = kp.component_mul(&(q_d - q)) - kd.component_mul(&dq) + ff * 0.5 - r * 0.0;
         if k == 1500 {
             tau[2] = f64::NAN; // a non-finite command acts as zero
         }

@@ -103,7 +103,7 @@ fn friction_identified_from_a_slow_sweep_matches_the_plant() {
     let mut p = RealisticPlant::new(&model, sim_cfg(), PlantConfig::realistic(21), &Q_READY).unwrap();
     let truth = *p.friction();
     let mut data = DynamicsData7::new(&model).unwrap();
-    let speeds = [0.15, 0.3, 0.6, 1.0];
+    let speeds = [0.1, 0.2, 0.3, 0.45];
     let amp = 0.35;
     let mut worst_c = 0.0f64;
     let mut worst_v = 0.0f64;
@@ -130,7 +130,7 @@ fn friction_identified_from_a_slow_sweep_matches_the_plant() {
                     dq_d[j] = dir * v * ds;
                     let tau = pd(&p, &q_d, &dq_d);
                     p.step(&tau).unwrap();
-                    if cruise && t > t_a + 0.1 {
+                    if cruise && t > t_a + 0.3 {
                         // modelled gravity is what the plant's firmware adds already; the Coriolis
                         // torque of a single moving joint on itself is 0 (M_jj does not depend on q_j)
                         pipeline(&model, &mut data, p.measured_q().as_slice(), p.measured_dq().as_slice()).unwrap();
@@ -158,8 +158,10 @@ fn friction_identified_from_a_slow_sweep_matches_the_plant() {
         worst_v = worst_v.max(ev);
     }
     println!("worst relative Coulomb error {:.2} %, worst viscous error {:.4} N·m·s/rad", worst_c * 100.0, worst_v);
-    assert!(worst_c < 0.05, "Coulomb {worst_c}");
-    assert!(worst_v < 0.02, "viscous {worst_v}");
+    // the viscous part is only ≤ 0.045 N·m at the sweep's 0.45 rad/s, under ≈ 0.2 N·m of
+    // PD noise from the quantised, filtered velocity: it is identified less precisely
+    assert!(worst_c < 0.03, "Coulomb {worst_c}");
+    assert!(worst_v < 0.05, "viscous {worst_v}");
 }
 
 /// Moves joint `j` of the PD target `q_d` to `goal` in 1 s (min-jerk), then holds 0.3 s.
@@ -244,39 +246,51 @@ fn velocity_estimator_tracks_the_true_velocity_from_quantised_positions() {
     assert!(max_e < 0.05, "{max_e}");
 }
 
-#[test]
-fn momentum_observer_estimates_the_friction_torque() {
-    // No model mismatch (the observer's model is the plant's), friction and encoder/velocity
-    // sensing as realistic, no delay: r must match the true friction torque, −τ_f.
+/// Runs the observer on the plant (no model mismatch, no delay, friction as realistic) with
+/// gain `k`; returns (RMS of r − τ_d,filtered, RMS of τ_d) where τ_d = −τ_f is the true
+/// friction torque and τ_d,filtered its first-order low-pass ṙ = K(τ_d − r) — the observer's
+/// theoretical response (De Luca et al. 2006, eq. 7).
+fn observer_error(k: f64, exact_sensing: bool) -> (f64, f64) {
     let model = panda();
-    let cfg = PlantConfig { mass_error: 0.0, com_error: 0.0, delay_cycles: 0, ..PlantConfig::realistic(9) };
+    let mut cfg = PlantConfig { mass_error: 0.0, com_error: 0.0, delay_cycles: 0, ..PlantConfig::realistic(9) };
+    if exact_sensing {
+        cfg.encoder_resolution = 0.0;
+    }
     let mut p = RealisticPlant::new(&model, sim_cfg(), cfg, &Q_READY).unwrap();
-    let mut obs = MomentumObserver::new([100.0; 7], 1e-3).unwrap();
+    let mut obs = MomentumObserver::new([k; 7], 1e-3).unwrap();
     let mut data = DynamicsData7::new(&model).unwrap();
     let mut est = VelocityEstimator::new(1e-3, 2e-5, 50.0).unwrap();
     let (mut se, mut sf, mut n) = (0.0, 0.0, 0.0);
-    let mut last_applied = Vector7::zeros();
-    for k in 0..4000 {
-        let (q_d, dq_d) = sinusoid_target(k as f64 * 1e-3);
+    let mut filtered = Vector7::zeros();
+    for step in 0..4000 {
+        let (q_d, dq_d) = sinusoid_target(step as f64 * 1e-3);
         let tau = pd(&p, &q_d, &dq_d);
         p.step(&tau).unwrap();
-        let q = *p.measured_q();
-        let dq = *est.step(&q);
+        let (q, dq) = if exact_sensing { (p.truth().q, p.truth().dq) } else { (*p.measured_q(), *est.step(p.measured_q())) };
         pipeline(&model, &mut data, q.as_slice(), dq.as_slice()).unwrap();
-        // the torque that acted during the step that led to this state
-        last_applied.copy_from(p.applied_torque());
-        let r = *obs.step(&data, &dq, &last_applied);
-        if k > 1000 {
-            let f = -p.truth().friction_torque();
-            se += (r - f).norm_squared();
+        let r = *obs.step(&data, &dq, p.applied_torque());
+        let f = -p.truth().friction_torque();
+        filtered += (f - filtered) * (k * 1e-3);
+        if step > 1000 {
+            se += (r - filtered).norm_squared();
             sf += f.norm_squared();
             n += 7.0;
         }
     }
-    let (rms, rms_f) = ((se / n).sqrt(), (sf / n).sqrt());
-    println!("observer: RMS error {rms:.4} N·m against a friction torque of RMS {rms_f:.4} N·m");
-    assert!(rms < 0.2 * rms_f, "{rms} vs {rms_f}");
+    ((se / n).sqrt(), (sf / n).sqrt())
+}
+
+#[test]
+fn momentum_observer_estimates_the_friction_torque() {
+    let (exact, rms_f) = observer_error(100.0, true);
+    let (sensed, _) = observer_error(20.0, false);
+    println!(
+        "observer vs low-passed true friction (RMS {rms_f:.4} N·m): exact state, K = 100/s: {exact:.4} N·m; \
+         2e-5 rad encoder + velocity estimator, K = 20/s: {sensed:.4} N·m"
+    );
     assert!(rms_f > 0.3);
+    assert!(exact < 0.02 * rms_f, "{exact} vs {rms_f}");
+    assert!(sensed < 0.25 * rms_f, "{sensed} vs {rms_f}");
 }
 
 #[test]
