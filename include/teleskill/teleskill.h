@@ -800,6 +800,12 @@ typedef struct tsk_model tsk_model;
 typedef struct tsk_moving_average tsk_moving_average;
 
 /**
+ * A realistic simulated 7-DoF arm around a model. Not thread-safe. Ownership: `tsk_plant_new`,
+ * `tsk_plant_free`.
+ */
+typedef struct tsk_plant tsk_plant;
+
+/**
  * The loop core handle. Not thread-safe: one thread steps it and sends the commands.
  * Ownership: made by tsk_robot_new, released by tsk_robot_free; it copies the model.
  */
@@ -1374,6 +1380,77 @@ typedef struct {
    */
   tsk_bool jdot_compensation;
 } tsk_controller_config;
+
+/**
+ * Settings of the realistic plant (`tsk_plant_config_realistic` gives the issue-14 values:
+ * masses ±10 %, CoMs ±5 mm, Coulomb 0.3–0.8 N·m + viscous 0.1 N·m·s/rad, 2e-5 rad encoders,
+ * 200 Hz velocity filter, 0.3 N / 0.02 N·m F/T noise, 1 cycle delay).
+ */
+typedef struct {
+  /**
+   * Seed of the perturbation, friction draw and noise.
+   */
+  uint64_t seed;
+  /**
+   * Relative link-mass error bound (0.1 = ±10 %), < 0.9.
+   */
+  double mass_error;
+  /**
+   * Centre-of-mass displacement bound [m].
+   */
+  double com_error;
+  /**
+   * Coulomb friction range [N·m], drawn uniformly per joint.
+   */
+  double coulomb_min;
+  double coulomb_max;
+  /**
+   * Breakaway / Coulomb ratio (≥ 1; 1 = no Stribeck hump).
+   */
+  double static_ratio;
+  /**
+   * Viscous friction [N·m·s/rad].
+   */
+  double viscous;
+  /**
+   * Friction regularisation velocity of tanh(v/v_eps) [rad/s] (> 0).
+   */
+  double smoothing_velocity;
+  /**
+   * Reflected rotor inertia per joint [kg·m²].
+   */
+  double armature[7];
+  /**
+   * Non-zero: the robot adds the nominal model's gravity to the command (Franka-like).
+   */
+  tsk_bool firmware_gravity;
+  /**
+   * Actuation delay [cycles] (0–8).
+   */
+  uint32_t delay_cycles;
+  /**
+   * Encoder resolution [rad] (0: exact).
+   */
+  double encoder_resolution;
+  /**
+   * Velocity low-pass cutoff [Hz] (infinity: raw differences).
+   */
+  double velocity_cutoff_hz;
+  /**
+   * F/T noise standard deviations [N], [N·m].
+   */
+  double ft_force_noise;
+  double ft_torque_noise;
+  /**
+   * F/T bias bounds per axis [N], [N·m] (removed by the start-up tare).
+   */
+  double ft_force_bias;
+  double ft_torque_bias;
+  /**
+   * F/T Kalman filter bandwidth [Hz].
+   */
+  double ft_filter_hz;
+} tsk_plant_config;
 
 /**
  * Conditioning of the last task-space inversion (see the core's `TaskDamping`).
@@ -2622,6 +2699,88 @@ tsk_status tsk_controller_set_damping_ratio(tsk_controller *controller,
  * `tau_J_d` when a control loop starts), so the first command's rate limit is measured from it.
  */
 tsk_status tsk_controller_set_last_sent(tsk_controller *controller, const double *tau, size_t len);
+
+/**
+ * The ideal plant's settings: no mismatch, friction, noise or delay; firmware gravity on.
+ */
+tsk_status tsk_plant_config_ideal(tsk_plant_config *out);
+
+/**
+ * The realistic plant's settings (issue 14, see tsk_plant_config), drawn from `seed`.
+ */
+tsk_status tsk_plant_config_realistic(uint64_t seed, tsk_plant_config *out);
+
+/**
+ * A plant around `model` (the controller's model; the plant perturbs its own copy), at rest at
+ * `q0` (7 doubles). `sim` gives the step, contact plane and extra viscous damping (NULL: 1 ms,
+ * no plane, no extra damping); `config` the realism (NULL: tsk_plant_config_realistic(1)).
+ * Invalid settings: TSK_ERR_CONFIG, reason in tsk_last_error_message.
+ */
+tsk_status tsk_plant_new(const tsk_model *model,
+                         const tsk_simulator_config *sim,
+                         const tsk_plant_config *config,
+                         const double *q0,
+                         size_t n,
+                         tsk_plant **out);
+
+/**
+ * Releases a plant. NULL is a no-op.
+ */
+void tsk_plant_free(tsk_plant *plant);
+
+/**
+ * Advances one cycle with the controller's command `tau` (7 doubles [N·m], without gravity when
+ * firmware_gravity); NaN entries act as 0. Allocation-free.
+ */
+tsk_status tsk_plant_step(tsk_plant *plant, const double *tau, size_t n);
+
+/**
+ * What a controller may read: measured q (quantised), dq (filtered differences) — 7 doubles
+ * each —, the F/T pipeline's filtered contact wrench (6 doubles, base axes, environment on
+ * robot, about the tip) and the time [s]. Any output pointer may be NULL.
+ */
+tsk_status tsk_plant_measured(const tsk_plant *plant,
+                              double *q,
+                              double *dq,
+                              double *wrench,
+                              double *time);
+
+/**
+ * The truth: q, dq (7 doubles each), the exact contact + external tip wrench (6 doubles, base
+ * axes) and the torque that acted on the joints in the last step (7 doubles: delayed command
+ * plus firmware gravity). Any output pointer may be NULL.
+ */
+tsk_status tsk_plant_true_state(const tsk_plant *plant,
+                                double *q,
+                                double *dq,
+                                double *wrench,
+                                double *applied_torque);
+
+/**
+ * The true tip pose, 4×4 column-major (16 doubles, libfranka's O_T_EE layout).
+ */
+tsk_status tsk_plant_tip_pose(const tsk_plant *plant, double *o_t_tip, size_t len);
+
+/**
+ * The plant's true joint friction: Coulomb level and viscous coefficient per joint (7 doubles
+ * each [N·m], [N·m·s/rad]) and the last step's friction torque (7 doubles [N·m]). Any output
+ * pointer may be NULL.
+ */
+tsk_status tsk_plant_friction(const tsk_plant *plant,
+                              double *coulomb,
+                              double *viscous,
+                              double *friction_torque);
+
+/**
+ * Sets the wrench the outside world applies at the tip origin, base axes (6 doubles [N, N·m]);
+ * held until changed. Non-finite values: TSK_ERR_NON_FINITE, unchanged.
+ */
+tsk_status tsk_plant_set_external_wrench(tsk_plant *plant, const double *wrench, size_t len);
+
+/**
+ * Reads back the plant's settings.
+ */
+tsk_status tsk_plant_config_get(const tsk_plant *plant, tsk_plant_config *out);
 
 /**
  * Creates a workspace for `model`; `*out` receives it.
