@@ -27,6 +27,7 @@
 #[macro_use]
 pub(crate) mod boundary;
 mod control;
+mod control_plant;
 mod dynamics;
 mod errors;
 mod filters;
@@ -49,6 +50,7 @@ pub(crate) use self::{
 };
 
 pub use control::*;
+pub use control_plant::*;
 pub use dynamics::*;
 pub use filters::*;
 pub use lcm::*;
