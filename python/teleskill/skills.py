@@ -625,3 +625,126 @@ def coverage_plan(vertices, roller_width: float, clearance: float = 0.0, planari
     _check(lib.tsk_coverage_plan(*args, _out_ptr(strips), strips.size, _out_ptr(transitions) if transitions.size else ffi.NULL,
                                  transitions.size, _out_ptr(normal), n))
     return {"strips": strips, "transitions": transitions, "normal": normal}
+
+
+class WrenchDrive:
+    """A force profile driving the hybrid controller's desired wrench (thesis eqs. 5.15–5.19).
+
+    `samples`: shape (n,) or (n, D), D ≤ 6, the desired wrench components every `dt` [s] (base
+    axes, what the robot applies: pressing down is negative z); `axes`: the wrench axis of each
+    component (0–2 force x, y, z; 3–5 torque); `position_axes`: the controller's hybrid selection
+    (6 booleans, True = position; `ControllerConfig.hybrid.position_axes`) — a driven axis kept in
+    position control is refused. `step(controller)` is the one call per period: it steps the force
+    DMP and writes the driven components into the controller's persistent input
+    (`controller.input.desired_wrench`), so the next `controller.step(...)` applies them.
+
+    Not thread-safe: use one object per thread or your own lock."""
+
+    def __init__(self, samples, dt: float, axes, position_axes, n_basis: int = 0, duration: float = 0.0):
+        a = np.ascontiguousarray(samples, dtype=np.float64)
+        if a.ndim == 1:
+            a = a[:, None]
+        if a.ndim != 2:
+            raise TeleskillError(int(lib.TSK_ERR_SIZE_MISMATCH), f"samples: expected (n,) or (n, D), got shape {a.shape}")
+        a = np.ascontiguousarray(a)
+        ax = list(axes)
+        if len(ax) != a.shape[1]:
+            raise TeleskillError(int(lib.TSK_ERR_SIZE_MISMATCH), f"axes: expected {a.shape[1]} entries (one per component), got {len(ax)}")
+        if any(not isinstance(v, (int, np.integer)) or v < 0 for v in ax):
+            raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER), f"axes: expected wrench axis numbers 0 … 5, got {ax!r}")
+        sel = list(position_axes)
+        if len(sel) != 6:
+            raise TeleskillError(int(lib.TSK_ERR_SIZE_MISMATCH), f"position_axes: expected 6 values, got {len(sel)}")
+        c_axes = ffi.new("size_t[]", [int(v) for v in ax])
+        c_sel = ffi.new("tsk_bool[6]", [1 if v else 0 for v in sel])
+        out = ffi.new("tsk_wrench_drive **")
+        _check(lib.tsk_wrench_drive_new(_ptr(a), a.shape[0], a.shape[1], float(dt), _count(n_basis, "n_basis"), c_axes, c_sel, float(duration), out))
+        self._h = ffi.gc(out[0], lib.tsk_wrench_drive_free)
+        self.dims = a.shape[1]
+        self._s = ffi.new("double *")
+
+    def step(self, controller) -> float:
+        """One period: writes the profile's components into `controller`'s desired wrench
+        (a `teleskill.control.Controller`); returns the canonical time s (1 at the demo's end)."""
+        _check(lib.tsk_wrench_drive_step(self._h, controller._in, self._s))
+        return float(self._s[0])
+
+    def reset(self, start, goal) -> None:
+        """Restarts from the level `start` (at rest) towards `goal` (D values each)."""
+        s, g = _vector(start, self.dims, "start"), _vector(goal, self.dims, "goal")
+        _check(lib.tsk_wrench_drive_reset(self._h, _ptr(s), _ptr(g), self.dims))
+
+
+class OnlineCorrection:
+    """The thesis' iterative multi-pass human correction with H applied online (eqs. 5.10–5.11,
+    5.21–5.22), learned by an LWPR-style incremental locally weighted regression over the canonical
+    time s that adds receptive fields where corrections arrive (at most `max_fields`).
+
+    Per period of a pass: `h = coupling(s)` → `Dmp.step(coupling=h)` → `dy = step(u, s, tau,
+    alpha_z)` (operator input u through δÿ + b_c δẏ + k_c δy = u; the commanded pose is the
+    reference + δy); after the pass `end_pass()` makes what was learned the H of the next pass.
+    `mask`: corrected DoFs, 6 booleans (x, y, z, rx, ry, rz) or a bit mask.
+
+    Not thread-safe: use one object per thread or your own lock."""
+
+    def __init__(self, mask=0x3F, max_fields: int = 64, metric: float = 2000.0, w_gen: float = 0.2, forgetting: float = 0.999,
+                 initial_covariance: float = 1e4, stiffness: float = 100.0, damping: float = 20.0):
+        c = ffi.new("tsk_online_correction_config *")
+        _check(lib.tsk_online_correction_config_default(c))
+        if isinstance(mask, (int, np.integer)):
+            bits = int(mask)
+        else:
+            m = list(mask)
+            if len(m) != 6:
+                raise TeleskillError(int(lib.TSK_ERR_SIZE_MISMATCH), f"mask: expected 6 values, got {len(m)}")
+            bits = sum(1 << k for k, on in enumerate(m) if on)
+        if not 0 <= bits < 2**32:
+            raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER), f"mask {mask!r} out of range")
+        c.dof_mask, c.max_fields = bits, _count(max_fields, "max_fields")
+        c.metric, c.w_gen, c.forgetting = float(metric), float(w_gen), float(forgetting)
+        c.initial_covariance, c.stiffness, c.damping = float(initial_covariance), float(stiffness), float(damping)
+        out = ffi.new("tsk_online_correction **")
+        _check(lib.tsk_online_correction_new(c, out))
+        self._h = ffi.gc(out[0], lib.tsk_online_correction_free)
+        self._h6 = np.zeros(6)
+        self._dy = np.zeros(6)
+
+    @property
+    def active(self) -> bool:
+        return self.info["mode"] == int(lib.TSK_CORRECTION_ACTIVE)
+
+    @active.setter
+    def active(self, on: bool) -> None:
+        _check(lib.tsk_online_correction_set_mode(self._h, int(lib.TSK_CORRECTION_ACTIVE if on else lib.TSK_CORRECTION_AUTONOMOUS)))
+
+    def coupling(self, s: float) -> np.ndarray:
+        """H(s) (6 values) learned up to the last `end_pass`, for `Dmp.step(coupling=...)`."""
+        _check(lib.tsk_online_correction_coupling(self._h, float(s), _out_ptr(self._h6)))
+        return self._h6.copy()
+
+    def step(self, u, s: float, tau: float, alpha_z: float, dt: float = 1e-3) -> np.ndarray:
+        """One period of a pass: operator input `u` (6 values) → δy (returned), and the learner
+        takes the sample H(s) + H_δ at canonical time `s` of a rollout with temporal scale `tau`."""
+        uu = _vector(u, 6, "u")
+        _check(lib.tsk_online_correction_step(self._h, _ptr(uu), float(s), float(tau), float(alpha_z), float(dt), _out_ptr(self._dy)))
+        return self._dy.copy()
+
+    def end_pass(self) -> None:
+        _check(lib.tsk_online_correction_end_pass(self._h))
+
+    @property
+    def info(self) -> dict:
+        i = ffi.new("tsk_online_correction_info *")
+        _check(lib.tsk_online_correction_get_info(self._h, i))
+        return {"applied_fields": int(i.applied_fields), "live_fields": int(i.live_fields), "refused": int(i.refused),
+                "passes": int(i.passes), "mode": int(i.mode)}
+
+    def fold(self, skill: Skill, name: str, dmp: Dmp | None = None) -> Skill:
+        """The corrected skill named `name` (H folded into `skill`'s weights); `dmp` is the rollout
+        of `skill` the corrections were made on (None: at the demonstrated start and goal)."""
+        out = ffi.new("tsk_skill **")
+        _check(lib.tsk_online_correction_fold(self._h, skill._h, ffi.NULL if dmp is None else dmp._h, name.encode(), out))
+        return Skill(_handle=out[0])
+
+
+__all__ += ["WrenchDrive", "OnlineCorrection"]

@@ -91,6 +91,9 @@ pub struct CartesianModel {
     pub demo_duration: f64,
     /// Demonstrated goal (junction) velocity \[m/s\], base frame; zero for a movement ending at rest.
     pub demo_goal_velocity: Vector3<f64>,
+    /// Demonstrated goal (junction) angular velocity \[rad/s\], base frame; zero for a movement
+    /// ending at rest (the orientation counterpart of `demo_goal_velocity`).
+    pub demo_goal_angular_velocity: Vector3<f64>,
     /// Demonstrated orientation displacement at the start, `2 log(q_g,d * q̄₀,d)` \[rad\], on the
     /// branch the demonstration actually took (its norm exceeds π for rotations beyond 180°).
     pub demo_rotation: Vector3<f64>,
@@ -118,17 +121,7 @@ impl CartesianModel {
     /// `2 log(q_g * q̄₀)` for a new start/goal, on the branch closest to the demonstrated rotation:
     /// at (or beyond) 180° the shortest path is ambiguous, and the demo's direction is kept.
     pub fn rotation_like_demo(&self, goal: &Quaternion<f64>, start: &Quaternion<f64>) -> Vector3<f64> {
-        let e = quat::orientation_error(goal, start);
-        let theta = e.norm();
-        if theta < 1e-9 {
-            return e;
-        }
-        let alt = e * ((theta - 2.0 * std::f64::consts::PI) / theta);
-        if (alt - self.demo_rotation).norm() < (e - self.demo_rotation).norm() {
-            alt
-        } else {
-            e
-        }
+        quat::rotation_near(goal, start, &self.demo_rotation)
     }
 
     /// Checks sizes and finiteness (used after loading from a file).
@@ -158,7 +151,9 @@ impl CartesianModel {
         check_finite("demo_rotation", self.demo_rotation.as_slice())?;
         check_bounded("demo_rotation", self.demo_rotation.as_slice(), MAX_MODEL_MAGNITUDE)?;
         check_finite("demo_goal_velocity", self.demo_goal_velocity.as_slice())?;
-        check_bounded("demo_goal_velocity", self.demo_goal_velocity.as_slice(), MAX_MODEL_MAGNITUDE)
+        check_bounded("demo_goal_velocity", self.demo_goal_velocity.as_slice(), MAX_MODEL_MAGNITUDE)?;
+        check_finite("demo_goal_angular_velocity", self.demo_goal_angular_velocity.as_slice())?;
+        check_bounded("demo_goal_angular_velocity", self.demo_goal_angular_velocity.as_slice(), MAX_MODEL_MAGNITUDE)
     }
 }
 
@@ -323,6 +318,8 @@ pub struct CartesianDmp {
     e_o: Vector3<f64>,
     z_o: Vector3<f64>,
     goal_orientation: Quaternion<f64>,
+    /// Goal angular velocity ω_g \[rad/s\] of the last step (a change re-anchors like a new goal).
+    goal_angular_velocity: Vector3<f64>,
     goal_position: Vector3<f64>,
     /// Rotation of the minimum-jerk orientation transport, `2 log(q_g q̄₀)` on the demo's branch.
     rotation: Vector3<f64>,
@@ -353,6 +350,7 @@ impl CartesianDmp {
             e_o: Vector3::zeros(),
             z_o: Vector3::zeros(),
             goal_orientation: model.demo_goal.orientation,
+            goal_angular_velocity: Vector3::zeros(),
             goal_position: model.demo_goal.position,
             rotation: Vector3::zeros(),
             scale_p: Matrix3::identity(),
@@ -390,6 +388,7 @@ impl CartesianDmp {
         self.angular_velocity = *angular_velocity;
         self.goal_position = goal.position;
         self.goal_orientation = goal.orientation;
+        self.goal_angular_velocity = Vector3::zeros();
         self.scale_p = spatial_scaling3(
             model.gains.scaling,
             &model.demo_displacement(),
@@ -434,8 +433,34 @@ impl CartesianDmp {
     /// the attractor's velocity and acceleration are fed forward.
     /// Orientation (eqs. 4.13–4.16 on the same idea): `e_o = 2 log(q_v * q̄)` with the
     /// minimum-jerk rotation `q_v(s) = exp(m(s) r/2) q₀`, same dynamics with `S_o`.
+    ///
+    /// The orientation goal is held (ω_g = 0); [`CartesianDmp::step_with_goal_rate`] takes a
+    /// moving orientation goal.
     pub fn step(&mut self, model: &CartesianModel, input: &CartesianInput, out: &mut CartesianOutput) -> Status {
+        self.step_with_goal_rate(model, input, &Vector3::zeros(), out)
+    }
+
+    /// [`CartesianDmp::step`] with a moving orientation goal: `goal_angular_velocity` ω_g
+    /// \[rad/s, base frame\] is the rate of `input.goal_orientation` (the full-pose counterpart of
+    /// `input.goal_velocity`). The transport's rotation `r(t) = 2 log(q_g(t) q̄₀)` then moves with
+    /// `ṙ = J_l⁻¹(r) ω_g` and the attractor's angular velocity `ω_v = J_l(m r)(m′ṡ r + m ṙ)` is fed
+    /// forward (J_l the left Jacobian of SO(3), [`quat::left_jacobian`]), so after the
+    /// demonstrated end the reference rotates with the goal without lag, as the position follows
+    /// a goal moving at ġ. This is the moving-goal quaternion DMP of Ude et al. 2014 ("Orientation
+    /// in Cartesian space dynamic movement primitives", ICRA, goal term 2 log(g * q̄)) written, as
+    /// Koutras & Doulgeri 2020 ("A correct formulation for the orientation dynamic movement
+    /// primitives for robot control in the Cartesian space", CoRL 2019, PMLR 100) do, on the
+    /// logarithmic error so that its rate, and hence the goal's angular velocity, enters
+    /// explicitly. Allocation-free.
+    pub fn step_with_goal_rate(
+        &mut self,
+        model: &CartesianModel,
+        input: &CartesianInput,
+        goal_angular_velocity: &Vector3<f64>,
+        out: &mut CartesianOutput,
+    ) -> Status {
         let finite = input.goal_position.iter().chain(input.goal_velocity.iter()).chain(input.coupling.iter()).all(|v| v.is_finite())
+            && goal_angular_velocity.iter().all(|v| v.is_finite() && v.abs() <= MAX_MODEL_MAGNITUDE)
             && [input.goal_orientation.w, input.goal_orientation.i, input.goal_orientation.j, input.goal_orientation.k]
                 .iter()
                 .all(|v| v.is_finite())
@@ -449,24 +474,32 @@ impl CartesianDmp {
         let gains = &model.gains;
         // What the goal re-anchoring below may change, kept so that a step ending non-finite
         // leaves the state exactly as it was (all small Copy values: allocation-free).
-        let kept = (self.e_o, self.z_o, self.goal_orientation, self.scale_o, self.goal_position, self.scale_p, self.rotation);
+        let kept = (self.e_o, self.z_o, self.goal_orientation, self.scale_o, self.goal_position, self.scale_p, self.rotation, self.goal_angular_velocity);
 
         // Canonical system (integrated, with phase stopping): ṡ = ds/dt over this period.
         let ds = self.canonical.advance(dt, self.tau, input.tracking_error);
         let s_dot = ds / dt;
 
-        // Goal changes: re-anchor the orientation error at the current pose against the new
-        // transport (the pose and angular velocity stay continuous), rescale.
-        if input.goal_orientation != self.goal_orientation {
+        // The junction goal moves during the whole step that crosses s = 1 (decided at its start),
+        // so the velocity handed to a following primitive is the junction velocity.
+        let moving = self.s < 1.0;
+        // Goal changes (a new orientation or a new goal rate): re-anchor the orientation error at
+        // the current pose against the new transport (the pose and angular velocity stay
+        // continuous), rescale.
+        if input.goal_orientation != self.goal_orientation || *goal_angular_velocity != self.goal_angular_velocity {
             let q_g = input.goal_orientation.normalize();
-            let rotation = model.rotation_like_demo(&q_g, &self.start.orientation);
-            let (q_v, w_v) = self.orientation_transport(&rotation, self.s, s_dot);
+            // A moving goal keeps the branch it is on; a jump to a new goal takes the demo's.
+            let goal_moves = *goal_angular_velocity != Vector3::zeros() || self.goal_angular_velocity != Vector3::zeros();
+            let reference = if goal_moves { self.rotation } else { model.demo_rotation };
+            let rotation = quat::rotation_near(&q_g, &self.start.orientation, &reference);
+            self.scale_o = spatial_scaling3(gains.scaling, &model.demo_rotation(), &rotation, model.orientation_scalable);
+            self.goal_orientation = q_g;
+            self.goal_angular_velocity = *goal_angular_velocity;
+            self.rotation = rotation;
+            let (q_v, w_v) = self.orientation_transport(model, &q_g, goal_angular_velocity, &rotation, self.s, s_dot, moving);
             self.e_o = quat::orientation_error(&q_v, &self.orientation);
             let w_rel = self.angular_velocity - rotate(&quat::orientation_from_error(&self.e_o, &Quaternion::identity()), &w_v);
             self.z_o = quat::error_rate_from_angular_velocity(&self.e_o, &w_rel) * self.tau;
-            self.goal_orientation = q_g;
-            self.rotation = rotation;
-            self.scale_o = spatial_scaling3(gains.scaling, &model.demo_rotation(), &rotation, model.orientation_scalable);
         }
         if input.goal_position != self.goal_position {
             self.goal_position = input.goal_position;
@@ -488,9 +521,6 @@ impl CartesianDmp {
         let s1 = self.s + ds;
         // Position: the error to the minimum-jerk transport g_v(s) follows the critically damped
         // law exactly (zero-order hold on f); the pose is g_v − e.
-        // The junction goal moves during the whole step that crosses s = 1 (decided at its start),
-        // so the velocity handed to a following primitive is the junction velocity.
-        let moving = self.s < 1.0;
         let (g_v, g_v_dot, _) = self.position_transport(model, &input.goal_position, &input.goal_velocity, self.s, s_dot, moving);
         let e_p = g_v - self.position;
         let z_p = (g_v_dot - self.velocity) * tau;
@@ -505,7 +535,15 @@ impl CartesianDmp {
         let velocity = g_v1_dot - z_p1 / tau;
         let acceleration = g_v1_dd - e_p_dd;
         // Orientation: q = exp(e_o/2)⁻¹ q_v(s), ω = ω_rel + R(exp(e_o/2)⁻¹) ω_v.
-        let (q_v1, w_v1) = self.orientation_transport(&self.rotation, s1, s_dot);
+        // The goal at the end of the period: q_g rotated by ω_g dt (the next input's goal when it
+        // moves as announced, so the re-anchoring above then changes nothing).
+        let (q_g1, rotation1) = if *goal_angular_velocity == Vector3::zeros() {
+            (self.goal_orientation, self.rotation)
+        } else {
+            let q = quat::exp_half(&(goal_angular_velocity * (0.5 * dt))) * self.goal_orientation;
+            (q, quat::rotation_near(&q, &self.start.orientation, &self.rotation))
+        };
+        let (q_v1, w_v1) = self.orientation_transport(model, &q_g1, goal_angular_velocity, &rotation1, s1, s_dot, moving);
         let q_rel = quat::orientation_from_error(&e_o1, &Quaternion::identity());
         let orientation = q_rel * q_v1;
         let angular_velocity = quat::angular_velocity_from_error_rate(&e_o1, &(z_o1 / tau)) + rotate(&q_rel, &w_v1);
@@ -513,7 +551,8 @@ impl CartesianDmp {
             && orientation.w.is_finite()
             && position.iter().all(|v| v.abs() <= MAX_MODEL_MAGNITUDE))
         {
-            (self.e_o, self.z_o, self.goal_orientation, self.scale_o, self.goal_position, self.scale_p, self.rotation) = kept;
+            (self.e_o, self.z_o, self.goal_orientation, self.scale_o, self.goal_position, self.scale_p, self.rotation, self.goal_angular_velocity) =
+                kept;
             self.write(out);
             return Status::NonFinite;
         }
@@ -526,18 +565,25 @@ impl CartesianDmp {
         self.z_o = z_o1;
         self.s = s1;
         self.x *= (-gains.alpha_x * ds).exp();
+        self.goal_orientation = q_g1;
+        self.rotation = rotation1;
 
         // Temporal coupling τ̇ = −γ(τ − τ_a) + τ̇_a (eq. 4.20).
         let gamma = self.config.temporal_coupling_gain;
         if gamma > 0.0 {
             let tau_a = self.tau_attractor(model, &input.goal_position);
-            // τ̇_a = τ_d (e·ė)/(‖e‖‖e_d‖), with ė = [ġ; 0] (the orientation goal is held).
+            // τ̇_a = τ_d (e·ė)/(‖e‖‖e_d‖), with ė = [ġ; ṙ], ṙ = J_l⁻¹(r) ω_g.
             let d = input.goal_position - self.start.position;
             let rot = quat::orientation_error(&self.goal_orientation, &self.start.orientation);
             let ed = (model.demo_displacement().norm_squared() + model.demo_rotation().norm_squared()).sqrt();
             let en = (d.norm_squared() + rot.norm_squared()).sqrt();
+            let rot_rate = if *goal_angular_velocity == Vector3::zeros() {
+                Vector3::zeros()
+            } else {
+                quat::left_jacobian_inverse(&rot) * goal_angular_velocity
+            };
             let tau_a_dot = if ed > MIN_DISPLACEMENT && en > MIN_DISPLACEMENT {
-                self.nominal_tau * d.dot(&input.goal_velocity) / (en * ed)
+                self.nominal_tau * (d.dot(&input.goal_velocity) + rot.dot(&rot_rate)) / (en * ed)
             } else {
                 0.0
             };
@@ -582,11 +628,46 @@ impl CartesianDmp {
         (self.start.position + d * m, g_m_dot * m + d * (m1 * s_dot), g_m_dot * (2.0 * m1 * s_dot) + d * (m2 * s_dot * s_dot))
     }
 
-    /// Minimum-jerk orientation transport `q_v(s) = exp(m(s)·r/2) q₀` (r = `rotation`) and its
-    /// angular velocity `m′(s) ṡ r` (base frame).
-    fn orientation_transport(&self, rotation: &Vector3<f64>, s: f64, s_dot: f64) -> (Quaternion<f64>, Vector3<f64>) {
+    /// Minimum-jerk orientation transport `q_v(s) = exp(m(s)·r/2) q₀` and its angular velocity
+    /// (base frame), the orientation counterpart of `position_transport`:
+    /// - r = 2 log(q_m q̄₀) on the branch of `rotation` (the rotation to the goal q_g), where
+    ///   `q_m = exp(φ/2) q_g`, `φ = S_o ω_d τ_d (s − 1)` (s < 1), is the junction goal rotating at
+    ///   the demonstrated end angular velocity ω_d (identity when the demo ends at rest);
+    /// - its rate `ṙ = J_l⁻¹(r) ω_m`, `ω_m = J_l(φ) φ̇ + R(exp(φ/2)) ω_g` (ω_g the goal's own rate);
+    /// - `ω_v = J_l(m r)(m′ ṡ r + m ṙ)`, which is `m′ṡ r` for a fixed goal (`J_l(φ)φ = φ`).
+    ///
+    /// At s ≥ 1 (m = 1, m′ = 0) ω_v = ω_m: the reference leaves the primitive at the junction's
+    /// angular velocity, and follows a moving goal with its rate.
+    #[allow(clippy::too_many_arguments)]
+    fn orientation_transport(
+        &self,
+        model: &CartesianModel,
+        goal: &Quaternion<f64>,
+        goal_angular_velocity: &Vector3<f64>,
+        rotation: &Vector3<f64>,
+        s: f64,
+        s_dot: f64,
+        junction_moving: bool,
+    ) -> (Quaternion<f64>, Vector3<f64>) {
         let (m, m1, _) = min_jerk(s);
-        (quat::exp_half(&(rotation * (0.5 * m))) * self.start.orientation, rotation * (m1 * s_dot))
+        let junction = junction_moving && model.demo_goal_angular_velocity != Vector3::zeros();
+        if !junction && *goal_angular_velocity == Vector3::zeros() {
+            return (quat::exp_half(&(rotation * (0.5 * m))) * self.start.orientation, rotation * (m1 * s_dot));
+        }
+        let (r, w_m) = if junction {
+            let phi_rate = self.scale_o * model.demo_goal_angular_velocity * model.demo_duration;
+            let phi = phi_rate * (s - 1.0);
+            let q_phi = quat::exp_half(&(phi * 0.5));
+            let q_m = q_phi * goal;
+            let w_m = quat::left_jacobian(&phi) * phi_rate * s_dot + rotate(&q_phi, goal_angular_velocity);
+            (quat::rotation_near(&q_m, &self.start.orientation, rotation), w_m)
+        } else {
+            (*rotation, *goal_angular_velocity)
+        };
+        let r_dot = quat::left_jacobian_inverse(&r) * w_m;
+        let phi_v = r * m;
+        let w_v = quat::left_jacobian(&phi_v) * (r * (m1 * s_dot) + r_dot * m);
+        (quat::exp_half(&(phi_v * 0.5)) * self.start.orientation, w_v)
     }
 
     fn write(&self, out: &mut CartesianOutput) {

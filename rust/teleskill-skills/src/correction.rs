@@ -151,22 +151,38 @@ impl CorrectionTerm {
     /// The corrected skill: `w ← w + S⁻¹ h` per basis, with S_p, S_o the spatial scalings the
     /// correction was recorded under (`CartesianDmp::position_scaling` / `orientation_scaling`).
     pub fn fold_into(&self, model: &CartesianModel, scale_p: &Matrix3<f64>, scale_o: &Matrix3<f64>) -> Result<CartesianModel, Error> {
-        let inv_p = scale_p.try_inverse().ok_or(Error::InvalidConfig { field: "scale_p", reason: "singular spatial scaling (goal == start)".into() })?;
-        let inv_o = if self.mask[3..].iter().any(|m| *m) {
-            scale_o.try_inverse().ok_or(Error::InvalidConfig { field: "scale_o", reason: "singular spatial scaling".into() })?
-        } else {
-            Matrix3::identity()
-        };
-        let mut out = model.clone();
-        for (w, h) in out.weights.iter_mut().zip(&self.weights) {
-            let hp = inv_p * h.fixed_rows::<3>(0);
-            let ho = inv_o * h.fixed_rows::<3>(3);
-            // Masked-out DoFs have h = 0 in the execution frame; S⁻¹ may mix axes, so add all.
-            for c in 0..3 {
-                w[c] += hp[c];
-                w[c + 3] += ho[c];
-            }
-        }
-        Ok(out)
+        fold_weights(model, &self.weights, self.mask[3..].iter().any(|m| *m), scale_p, scale_o)
     }
+}
+
+/// `w ← w + S⁻¹ h` per basis function: adds correction weights `h` (execution frame, the
+/// skill's basis) to `model`'s, undoing the spatial scalings S_p, S_o the correction was recorded
+/// under. `orientation` says whether any orientation DoF was corrected (S_o is inverted only then).
+pub fn fold_weights(
+    model: &CartesianModel,
+    h: &[Vector6<f64>],
+    orientation: bool,
+    scale_p: &Matrix3<f64>,
+    scale_o: &Matrix3<f64>,
+) -> Result<CartesianModel, Error> {
+    if h.len() != model.weights.len() {
+        return Err(Error::SizeMismatch { field: "correction weights", expected: model.weights.len(), got: h.len() });
+    }
+    let inv_p = scale_p.try_inverse().ok_or(Error::InvalidConfig { field: "scale_p", reason: "singular spatial scaling (goal == start)".into() })?;
+    let inv_o = if orientation {
+        scale_o.try_inverse().ok_or(Error::InvalidConfig { field: "scale_o", reason: "singular spatial scaling".into() })?
+    } else {
+        Matrix3::identity()
+    };
+    let mut out = model.clone();
+    for (w, h) in out.weights.iter_mut().zip(h) {
+        let hp = inv_p * h.fixed_rows::<3>(0);
+        let ho = inv_o * h.fixed_rows::<3>(3);
+        // Masked-out DoFs have h = 0 in the execution frame; S⁻¹ may mix axes, so add all.
+        for c in 0..3 {
+            w[c] += hp[c];
+            w[c + 3] += ho[c];
+        }
+    }
+    Ok(out)
 }

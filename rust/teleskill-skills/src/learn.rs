@@ -267,16 +267,30 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
     }
     let v_end = Vector3::new(d1[n - 1][0], d1[n - 1][1], d1[n - 1][2]);
     let v_peak = d1.iter().map(|d| Vector3::new(d[0], d[1], d[2]).norm()).fold(0.0, f64::max);
-    let v_f = match cfg.end_velocity {
+    let keep_end = |end: Vector3<f64>, peak: f64| match cfg.end_velocity {
         EndVelocity::Rest => Vector3::zeros(),
-        EndVelocity::FromDemo => v_end,
+        EndVelocity::FromDemo => end,
         EndVelocity::Auto => {
-            if v_end.norm() > 0.1 * v_peak {
-                v_end
+            if end.norm() > 0.1 * peak {
+                end
             } else {
                 Vector3::zeros()
             }
         }
+    };
+    let v_f = keep_end(v_end, v_peak);
+    // End angular velocity of the smoothed demo: its orientation is q = exp(−e/2) q_last with e
+    // the smoothed channels 3..6, so ω = J_l(−e)(−ė) (second-order one-sided ė at the end). The
+    // peak uses |ė| (≈ |ω| for the small errors near the end; only a 10 % threshold needs it).
+    let omega_f = if demo.orientation.is_some() && cfg.end_velocity != EndVelocity::Rest {
+        let rot = |i: usize| Vector3::new(smooth[i][3], smooth[i][4], smooth[i][5]);
+        let e_end = rot(n - 1);
+        let e_dot = (rot(n - 1) * 3.0 - rot(n - 2) * 4.0 + rot(n - 3)) / (2.0 * dt);
+        let w_end = quat::left_jacobian(&(-e_end)) * (-e_dot);
+        let w_peak = (1..n - 1).map(|i| (rot(i + 1) - rot(i - 1)).norm() / (2.0 * dt)).fold(0.0, f64::max);
+        keep_end(w_end, w_peak)
+    } else {
+        Vector3::zeros()
     };
     // Demonstrated rotation on the branch the demo took: the unwrapped error to the goal at s = 0.
     // Unwrapping only needs successive samples less than π apart, so ~1000 of them suffice.
@@ -295,8 +309,17 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
 
     // Error to the minimum-jerk transport (the rollout's attractor, see `CartesianDmp::step`):
     // position e = g_v − y with g_v = p₀ + m(s)(g_m − p₀), g_m = g + v_f (t − T); orientation
-    // e_o = 2 log(q_v q̄) with q_v = exp(m(s) r/2) q₀.
+    // e_o = 2 log(q_v q̄) with q_v = exp(m(s) r(t)/2) q₀, r(t) = 2 log(q_m q̄₀) towards the junction
+    // goal q_m = exp(ω_f (t − T)/2) q_g (r = demo_rot when the demo ends at rest), on the branch
+    // the demo took: walked back from the end, each r stays next to its successor.
     let tau = duration;
+    let mut transport_rotation = vec![demo_rot; if omega_f == Vector3::zeros() { 0 } else { n }];
+    let mut reference = demo_rot;
+    for i in (0..transport_rotation.len()).rev() {
+        let q_m = quat::exp_half(&(omega_f * (0.5 * (dt * i as f64 - duration)))) * q_goal;
+        reference = quat::rotation_near(&q_m, &q_start, &reference);
+        transport_rotation[i] = reference;
+    }
     for i in 0..n {
         let t = dt * i as f64;
         let (m, m1, m2) = min_jerk(t / tau);
@@ -310,7 +333,8 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
             d1[i][c] = g_v_dot[c] - d1[i][c];
             d2[i][c] = g_v_dd[c] - d2[i][c];
         }
-        let q_v = quat::exp_half(&(demo_rot * (0.5 * m))) * q_start;
+        let r = transport_rotation.get(i).unwrap_or(&demo_rot);
+        let q_v = quat::exp_half(&(r * (0.5 * m))) * q_start;
         let eo = quat::orientation_error(&q_v, &q_s[i]);
         e[i][3] = eo.x;
         e[i][4] = eo.y;
@@ -363,6 +387,7 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         demo_goal: Pose { position: p_goal, orientation: q_goal },
         demo_duration: duration,
         demo_goal_velocity: v_f,
+        demo_goal_angular_velocity: omega_f,
         demo_rotation: demo_rot,
         has_orientation: demo.orientation.is_some(),
         position_scalable,

@@ -25,9 +25,11 @@ pub mod error;
 pub mod force;
 pub mod learn;
 pub mod library;
+pub mod lwpr;
 pub mod quat;
 pub mod sequence;
 pub mod transform;
+pub mod wrench_drive;
 
 pub use basis::{Basis, CanonicalSystem};
 pub use cartesian::{CartesianDmp, CartesianInput, CartesianModel, CartesianOutput, DmpConfig, DmpGains, Pose, Status};

@@ -8,7 +8,8 @@
 //!                 "created_by": "teleskill 0.1.0", "notes": "" },
 //!   "gains": { "alpha_z": 60.0, "beta_z": 15.0, "alpha_x": 4.605, "basis": 50, "scaling": "rotation_scale" },
 //!   "demo": { "start": [x,y,z,qw,qx,qy,qz], "goal": [...], "duration_s": 2.0,
-//!             "goal_velocity": [vx,vy,vz], "rotation": [rx,ry,rz], "has_orientation": true,
+//!             "goal_velocity": [vx,vy,vz], "goal_angular_velocity": [wx,wy,wz],
+//!             "rotation": [rx,ry,rz], "has_orientation": true,
 //!             "position_scalable": true, "orientation_scalable": true },
 //!   "weights": { "position": [[w_1..w_N] ×3], "orientation": [[w_1..w_N] ×3] } }
 //! ```
@@ -93,6 +94,10 @@ struct DemoV1 {
     goal: [f64; 7],
     duration_s: f64,
     goal_velocity: [f64; 3],
+    /// Junction angular velocity \[rad/s\]; absent in files written before it existed (they
+    /// end at rest in orientation, which is what 0 means).
+    #[serde(default)]
+    goal_angular_velocity: [f64; 3],
     rotation: [f64; 3],
     has_orientation: bool,
     position_scalable: bool,
@@ -157,6 +162,7 @@ impl Skill {
                 goal: pose7(&m.demo_goal),
                 duration_s: m.demo_duration,
                 goal_velocity: [m.demo_goal_velocity.x, m.demo_goal_velocity.y, m.demo_goal_velocity.z],
+                goal_angular_velocity: m.demo_goal_angular_velocity.into(),
                 rotation: [m.demo_rotation.x, m.demo_rotation.y, m.demo_rotation.z],
                 has_orientation: m.has_orientation,
                 position_scalable: m.position_scalable,
@@ -203,6 +209,7 @@ impl Skill {
             demo_goal: pose_from7(&v.demo.goal),
             demo_duration: v.demo.duration_s,
             demo_goal_velocity: Vector3::new(gv[0], gv[1], gv[2]),
+            demo_goal_angular_velocity: Vector3::from(v.demo.goal_angular_velocity),
             demo_rotation: Vector3::new(v.demo.rotation[0], v.demo.rotation[1], v.demo.rotation[2]),
             has_orientation: v.demo.has_orientation,
             position_scalable: v.demo.position_scalable,

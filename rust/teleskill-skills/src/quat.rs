@@ -6,7 +6,7 @@
 //! Every function is branch-safe at 0 and 180° (series expansions near 0, hemisphere choice at 180°):
 //! none of them returns NaN for a finite unit input.
 
-use nalgebra::{Quaternion, Vector3};
+use nalgebra::{Matrix3, Quaternion, Vector3};
 
 /// Below this |v| (or |vec(q)|) the series expansions are used.
 const SMALL: f64 = 1e-5;
@@ -98,6 +98,55 @@ pub fn error_rate_from_angular_velocity(e: &Vector3<f64>, omega: &Vector3<f64>) 
     dlog_half(&q_e, &q_e_dot) * 2.0
 }
 
+/// Left Jacobian of SO(3) at the rotation vector `phi` (angle θ = |φ|):
+/// `J_l(φ) = I + (1 − cos θ)/θ² [φ]× + (θ − sin θ)/θ³ [φ]×²`. For `R(t) = exp(φ(t)) R₀` the
+/// angular velocity in the base frame is `ω = J_l(φ) φ̇` (Chirikjian 2012, vol. 2, §10.6.2; Solà
+/// et al. 2018, "A micro Lie theory", eq. 145). `J_l(φ) φ = φ`, so a rotation about a fixed axis
+/// needs no Jacobian.
+pub fn left_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
+    let theta2 = phi.norm_squared();
+    let k = phi.cross_matrix();
+    let (a, b) = if theta2 < 1e-8 {
+        (0.5 - theta2 / 24.0, 1.0 / 6.0 - theta2 / 120.0)
+    } else {
+        let theta = theta2.sqrt();
+        ((1.0 - theta.cos()) / theta2, (theta - theta.sin()) / (theta2 * theta))
+    };
+    Matrix3::identity() + k * a + k * k * b
+}
+
+/// Inverse of [`left_jacobian`]: `J_l⁻¹(φ) = I − ½[φ]× + (1/θ² − (1 + cos θ)/(2θ sin θ)) [φ]×²`
+/// (same sources), so `φ̇ = J_l⁻¹(φ) ω`. Singular at θ = 2π; callers keep θ < 2π (a rotation
+/// vector on a demonstration's branch is below 2π by construction).
+pub fn left_jacobian_inverse(phi: &Vector3<f64>) -> Matrix3<f64> {
+    let theta2 = phi.norm_squared();
+    let k = phi.cross_matrix();
+    let c = if theta2 < 1e-8 {
+        1.0 / 12.0 + theta2 / 720.0
+    } else {
+        let theta = theta2.sqrt();
+        1.0 / theta2 - (1.0 + theta.cos()) / (2.0 * theta * theta.sin())
+    };
+    Matrix3::identity() - k * 0.5 + k * k * c
+}
+
+/// `2 log(q_goal q̄_start)` on the branch closest to `reference`: at (or beyond) 180° the
+/// shortest path is ambiguous, and a rotation that grows continuously (a demonstration's, a
+/// moving goal's) must keep its branch instead of jumping by 2π.
+pub fn rotation_near(q_goal: &Quaternion<f64>, q_start: &Quaternion<f64>, reference: &Vector3<f64>) -> Vector3<f64> {
+    let e = orientation_error(q_goal, q_start);
+    let theta = e.norm();
+    if theta < 1e-9 {
+        return e;
+    }
+    let alt = e * ((theta - 2.0 * std::f64::consts::PI) / theta);
+    if (alt - reference).norm() < (e - reference).norm() {
+        alt
+    } else {
+        e
+    }
+}
+
 /// Rotation angle between two orientations \[rad\], sign-invariant: `2·acos|q₁·q₂|`.
 pub fn angle_between(a: &Quaternion<f64>, b: &Quaternion<f64>) -> f64 {
     let d = (a.w * b.w + a.i * b.i + a.j * b.j + a.k * b.k).abs().min(1.0);
@@ -165,5 +214,20 @@ mod tests {
         let q1 = exp_half(&(omega * (h * 0.5))) * q0;
         let num = (orientation_error(&qg, &q1) - orientation_error(&qg, &q0)) / h;
         assert!((num - ed).norm() < 1e-5);
+    }
+    #[test]
+    fn left_jacobian_maps_rotation_vector_rates_to_angular_velocity() {
+        // ω from a finite difference of q(t) = exp(φ(t)/2) q₀ equals J_l(φ) φ̇; J_l⁻¹ inverts it.
+        let q0 = rot(Vector3::new(0.1, 0.9, -0.3), 0.8);
+        let h = 1e-6;
+        for &angle in &[0.0, 1e-5, 0.7, 2.0, 3.5, 5.5] {
+            let phi = Vector3::new(0.4, -0.2, 0.9).normalize() * angle;
+            let phi_dot = Vector3::new(-0.3, 0.5, 0.2);
+            let q1 = exp_half(&((phi + phi_dot * h) * 0.5)) * q0;
+            let qm = exp_half(&((phi - phi_dot * h) * 0.5)) * q0;
+            let omega = log_half(&(q1 * qm.conjugate())) * (2.0 / (2.0 * h));
+            assert!((left_jacobian(&phi) * phi_dot - omega).norm() < 1e-6, "J_l at {angle}");
+            assert!((left_jacobian_inverse(&phi) * left_jacobian(&phi) - Matrix3::identity()).norm() < 1e-9, "J_l⁻¹ at {angle}");
+        }
     }
 }
