@@ -67,6 +67,8 @@ pub struct Basis {
 /// Basis functions further than this many indices from the nearest centre are never evaluated
 /// (their exponent exceeds the cut-off by construction: neighbours k apart have h(x−c)² ≳ k²/1.3).
 const WINDOW: usize = 8;
+/// Most basis functions [`Basis::active_into`] can return (the window's width).
+pub const MAX_ACTIVE: usize = 2 * WINDOW + 1;
 
 impl Basis {
     /// `n` basis functions (n ≥ 2) for a canonical system with gain `alpha_x`.
@@ -149,6 +151,37 @@ impl Basis {
         num * (x / den)
     }
 
+    /// Normalised activations `ψ_i(x)/Σψ` of the non-negligible window only: `out[k]` is basis
+    /// function `lo + k` for k < `hi − lo`; returns `(lo, hi)`. The batch regression's inner
+    /// loop: unlike [`Basis::normalized_into`] it touches no more than [`MAX_ACTIVE`] entries.
+    #[inline]
+    pub fn active_into(&self, x: f64, out: &mut [f64; MAX_ACTIVE]) -> (usize, usize) {
+        let (wlo, whi, m) = self.window(x);
+        let (mut lo, mut hi) = (whi, wlo);
+        let mut den = 0.0;
+        for i in wlo..whi {
+            let d = x - self.centres[i];
+            let a = self.widths[i] * d * d - m;
+            if a < NEGLIGIBLE_EXPONENT {
+                let psi = (-a).exp();
+                out[i - wlo] = psi;
+                den += psi;
+                lo = lo.min(i);
+                hi = i + 1;
+            } else {
+                out[i - wlo] = 0.0;
+            }
+        }
+        let inv = 1.0 / den;
+        // Shift the kept range to the front: index k is read at k + (lo − wlo) ≥ k, before any
+        // write reaches it.
+        let shift = lo - wlo;
+        for k in 0..hi - lo {
+            out[k] = out[k + shift] * inv;
+        }
+        (lo, hi)
+    }
+
     /// Normalised activations `ψ_i(x)/Σψ` into `out` (len N); returns the index range `[lo, hi)`
     /// outside which they are negligible (< e⁻³⁰). Allocation-free.
     pub fn normalized_into(&self, x: f64, out: &mut [f64]) -> (usize, usize) {
@@ -212,6 +245,24 @@ mod tests {
                 }
                 let reference = x * num / den;
                 assert!((b.forcing(x, &w)[0] - reference).abs() < 1e-9, "n {n} x {x}");
+            }
+        }
+    }
+
+    #[test]
+    fn active_window_equals_the_full_activations() {
+        for &n in &[2usize, 7, 50, 300] {
+            let b = Basis::new(n, 100f64.ln()).unwrap();
+            let mut full = vec![0.0; n];
+            let mut win = [0.0; MAX_ACTIVE];
+            for k in 0..=300 {
+                let x = (-(k as f64) * 0.02).exp();
+                let (lo, hi) = b.normalized_into(x, &mut full);
+                let (wlo, whi) = b.active_into(x, &mut win);
+                assert_eq!((lo, hi), (wlo, whi), "n {n} x {x}");
+                for i in lo..hi {
+                    assert!((full[i] - win[i - lo]).abs() < 1e-15, "n {n} x {x} i {i}");
+                }
             }
         }
     }

@@ -9,7 +9,7 @@
 //!
 //! Online: the gradient law of eqs. 4.30–4.34, `w_i ← w_i + λ (f_d − f) ∂f/∂w_i`.
 
-use crate::basis::Basis;
+use crate::basis::{Basis, MAX_ACTIVE};
 use crate::cartesian::{CartesianModel, DmpGains, Pose};
 use crate::demo::Demo;
 use crate::error::Error;
@@ -83,6 +83,12 @@ impl LearnConfig {
 /// Zero-phase 2nd-order Butterworth low-pass (bilinear transform with pre-warping), applied
 /// forward then backward with odd-reflection padding (so linear trends pass unchanged at the ends).
 pub fn zero_phase_lowpass(signal: &mut [f64], cutoff_hz: f64, sample_rate_hz: f64) {
+    zero_phase_lowpass_with(signal, cutoff_hz, sample_rate_hz, &mut Vec::new());
+}
+
+/// [`zero_phase_lowpass`] with a caller-kept padding buffer (reused across channels: no
+/// allocation once it has grown to `signal.len()` plus the padding).
+pub fn zero_phase_lowpass_with(signal: &mut [f64], cutoff_hz: f64, sample_rate_hz: f64, buf: &mut Vec<f64>) {
     let n = signal.len();
     if n < 3 || cutoff_hz <= 0.0 || cutoff_hz >= 0.45 * sample_rate_hz {
         return;
@@ -100,7 +106,8 @@ pub fn zero_phase_lowpass(signal: &mut [f64], cutoff_hz: f64, sample_rate_hz: f6
     let window = ((sample_rate_hz / cutoff_hz) as usize).clamp(2, n);
     let (head, _) = edge_line(signal.iter().copied().take(window));
     let (tail, _) = edge_line(signal.iter().rev().copied().take(window));
-    let mut buf = Vec::with_capacity(n + 2 * pad);
+    buf.clear();
+    buf.reserve(n + 2 * pad);
     for i in (1..=pad).rev() {
         buf.push(2.0 * head - signal[i]);
     }
@@ -123,8 +130,8 @@ pub fn zero_phase_lowpass(signal: &mut [f64], cutoff_hz: f64, sample_rate_hz: f6
             buf[i] = y;
         }
     };
-    run(&mut buf, true);
-    run(&mut buf, false);
+    run(buf, true);
+    run(buf, false);
     signal.copy_from_slice(&buf[pad..pad + n]);
 }
 
@@ -162,12 +169,12 @@ pub fn differentiate(y: &[f64], dt: f64, yd: &mut [f64], ydd: &mut [f64]) {
 }
 
 /// Linear resampling of vector channels onto a uniform grid with the same number of samples.
-fn resample_uniform(t: &[f64], channels: &[[f64; 6]]) -> Vec<[f64; 6]> {
+fn resample_uniform(t: &[f64], channels: Vec<[f64; 6]>) -> Vec<[f64; 6]> {
     let n = t.len();
     let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
     let uniform = t.windows(2).all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-6 * dt);
     if uniform {
-        return channels.to_vec();
+        return channels;
     }
     let mut out = Vec::with_capacity(n);
     let mut j = 0;
@@ -227,21 +234,23 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         raw.push([p.x, p.y, p.z, e.x, e.y, e.z]);
     }
     unwrap_rotation_vectors(&mut raw);
-    let mut chan = resample_uniform(&demo.t, &raw);
+    // Resampled (a uniform demo is kept as it is) and smoothed in place, channel by channel,
+    // through one column buffer and one padding buffer.
+    let mut smooth = resample_uniform(&demo.t, raw);
     let dt = duration / (n - 1) as f64;
     let cutoff = cfg.cutoff_hz.unwrap_or(DEFAULT_CUTOFF_PER_BASIS_RATE * cfg.n_basis as f64 / duration);
     let mut col = vec![0.0; n];
-    let mut smooth = vec![[0.0f64; 6]; n];
+    let mut pad_buf = Vec::new();
     for c in 0..6 {
-        for i in 0..n {
-            col[i] = chan[i][c];
+        for (v, s) in col.iter_mut().zip(&smooth) {
+            *v = s[c];
         }
-        zero_phase_lowpass(&mut col, cutoff, 1.0 / dt);
-        for i in 0..n {
-            smooth[i][c] = col[i];
+        zero_phase_lowpass_with(&mut col, cutoff, 1.0 / dt, &mut pad_buf);
+        for (s, v) in smooth.iter_mut().zip(&col) {
+            s[c] = *v;
         }
     }
-    chan.clear();
+    drop(pad_buf);
 
     // Smoothed orientation, its goal/start, and the orientation error to the smoothed goal.
     let q_s: Vec<Quaternion<f64>> =
@@ -405,25 +414,29 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
 pub fn ridge_fit<const D: usize>(basis: &Basis, alpha_x: f64, targets: &[SVector<f64, D>], ridge: f64) -> Result<Vec<SVector<f64, D>>, Error> {
     let n = targets.len();
     let nb = basis.len();
-    let mut gram = DMatrix::<f64>::zeros(nb, nb);
-    let mut rhs = DMatrix::<f64>::zeros(nb, D);
-    let mut phi = vec![0.0; nb];
+    // Only the lower triangle of column-major G is accumulated: column a, rows a..hi. Every
+    // sample's non-negligible basis functions form one window of ≤ MAX_ACTIVE, so G is banded and
+    // each update is a few short slice runs (no per-element bounds checks, nothing zeroed).
+    let mut gram = vec![0.0f64; nb * nb];
+    let mut rhs = vec![SVector::<f64, D>::zeros(); nb];
+    let mut phi = [0.0f64; MAX_ACTIVE];
+    let accumulate = |gram: &mut [f64], phi: &[f64], lo: usize, scale: f64| {
+        for (a, &pa) in phi.iter().enumerate() {
+            let pa = pa * scale;
+            let start = (lo + a) * nb + lo + a;
+            for (g, &pb) in gram[start..start + phi.len() - a].iter_mut().zip(&phi[a..]) {
+                *g += pa * pb;
+            }
+        }
+    };
+    let step = -alpha_x / (n - 1) as f64;
     for (i, f) in targets.iter().enumerate() {
-        let x = (-alpha_x * i as f64 / (n - 1) as f64).exp();
-        let (lo, hi) = basis.normalized_into(x, &mut phi);
-        for a in lo..hi {
-            let pa = phi[a] * x;
-            if pa == 0.0 {
-                continue;
-            }
-            let xa = pa * x;
-            let column = &mut gram.as_mut_slice()[a * nb..(a + 1) * nb];
-            for b in a..hi {
-                column[b] += xa * phi[b]; // column-major: b runs down column a (lower triangle)
-            }
-            for c in 0..D {
-                rhs[(a, c)] += pa * f[c];
-            }
+        let x = (step * i as f64).exp();
+        let (lo, hi) = basis.active_into(x, &mut phi);
+        let active = &phi[..hi - lo];
+        accumulate(&mut gram, active, lo, x * x);
+        for (r, &p) in rhs[lo..hi].iter_mut().zip(active) {
+            *r += f * (p * x);
         }
     }
     // Rest tail: after the demonstrated end the skill is at its goal (e = ė = ë = 0, so f_d = 0)
@@ -434,14 +447,10 @@ pub fn ridge_fit<const D: usize>(basis: &Basis, alpha_x: f64, targets: &[SVector
     for j in 1..=tail {
         let s = 1.0 + REST_TAIL * j as f64 / tail as f64;
         let x = (-alpha_x * s).exp();
-        let (lo, hi) = basis.normalized_into(x, &mut phi);
-        for a in lo..hi {
-            let pa = phi[a] * x * tail_weight;
-            for b in a..hi {
-                gram[(b, a)] += pa * phi[b] * x; // column-major: b runs down column a
-            }
-        }
+        let (lo, hi) = basis.active_into(x, &mut phi);
+        accumulate(&mut gram, &phi[..hi - lo], lo, x * x * tail_weight);
     }
+    let mut gram = DMatrix::<f64>::from_vec(nb, nb, gram);
     for a in 0..nb {
         for b in 0..a {
             gram[(b, a)] = gram[(a, b)];
@@ -453,6 +462,7 @@ pub fn ridge_fit<const D: usize>(basis: &Basis, alpha_x: f64, targets: &[SVector
         gram[(a, a)] += lambda;
     }
     let chol = gram.cholesky().ok_or(Error::InvalidDemo { reason: "regression is singular (too few samples for the basis count?)".into() })?;
+    let rhs = DMatrix::<f64>::from_fn(nb, D, |a, c| rhs[a][c]);
     let w = chol.solve(&rhs);
     Ok((0..nb).map(|a| SVector::<f64, D>::from_fn(|c, _| w[(a, c)])).collect())
 }

@@ -12,6 +12,8 @@ use teleskill_skills::demo::Demo;
 use teleskill_skills::force::{fit_force, ForceDmp};
 use teleskill_skills::learn::{fit_cartesian, EndVelocity, IncrementalLearner, LearnConfig};
 use teleskill_skills::sequence::{Sequence, SequenceItem, SequenceStatus};
+use teleskill_skills::lwpr::{LocalRegressionConfig, OnlineCorrection};
+use teleskill_skills::wrench_drive::WrenchDrive;
 use teleskill_skills::ScalingMode;
 
 #[global_allocator]
@@ -109,6 +111,43 @@ fn steps_do_not_allocate() {
         }
     });
     assert_eq!(n, 0, "correction/incremental updates allocated {n} times");
+
+    // Moving full-pose goal (orientation goal rate fed forward) across the demonstrated end.
+    let mut dmp = CartesianDmp::new(&model, &DmpConfig { temporal_coupling_gain: 2.0, ..DmpConfig::default() }).unwrap();
+    let mut input = CartesianInput::fixed(&model.demo_goal);
+    let w_g = Vector3::new(0.1, -0.2, 0.3);
+    let n = count(|| {
+        for k in 0..STEPS {
+            input.goal_orientation = teleskill_skills::quat::exp_half(&(w_g * (0.5e-3 * k as f64))) * model.demo_goal.orientation;
+            let _ = dmp.step_with_goal_rate(&model, &input, &w_g, &mut out);
+        }
+    });
+    assert_eq!(n, 0, "CartesianDmp::step_with_goal_rate allocated {n} times");
+
+    // Force skill driving a desired wrench.
+    let mut drive = WrenchDrive::new(&fm, [2], &[true, true, false, true, true, true], 1e-3, None).unwrap();
+    let mut wrench = Vector6::zeros();
+    let n = count(|| {
+        for _ in 0..STEPS {
+            std::hint::black_box(drive.drive(&fm, &mut wrench));
+        }
+    });
+    assert_eq!(n, 0, "WrenchDrive::drive allocated {n} times");
+
+    // Online correction: LWPR-style learning up to its field capacity, coupling, end of pass.
+    let mut online = OnlineCorrection::new(&LocalRegressionConfig { max_fields: 16, ..LocalRegressionConfig::default() }, 100.0, 20.0).unwrap();
+    let n = count(|| {
+        for pass in 0..2 {
+            for k in 0..STEPS {
+                let s = k as f64 / STEPS as f64;
+                std::hint::black_box(online.coupling(s));
+                std::hint::black_box(online.step(&Vector6::repeat(0.5 + pass as f64), s, 2.0, 60.0, 1e-3));
+            }
+            online.end_pass();
+        }
+    });
+    assert!(online.live().refused() > 0, "the capacity was reached inside the counted region");
+    assert_eq!(n, 0, "OnlineCorrection allocated {n} times");
 
     // Behaviour tree: the Algorithm 1 example ticked to completion.
     let t: Vec<f64> = (0..501).map(|i| i as f64 / 500.0).collect();

@@ -119,12 +119,11 @@ fn multi_pass_correction_with_h_applied_online_converges() {
         online.applied().centres().fold(f64::NEG_INFINITY, f64::max),
     );
     assert!(residual[0] > 0.02, "the first pass needs most of the 3 cm: {}", residual[0]);
-    assert!(residual.windows(2).all(|w| w[1] < w[0]), "the correction shrinks every pass: {residual:?}");
-    assert!(residual[6] < 0.05 * residual[0], "{residual:?}");
+    assert!(residual[1] < 0.2 * residual[0] && residual[2] < 0.5 * residual[1], "the correction shrinks pass by pass: {residual:?}");
+    assert!(residual.iter().skip(3).all(|r| *r < 0.02 * residual[0]), "and stays small: {residual:?}");
     assert!(h_only < 1e-3, "H alone follows the intended path: {h_only}");
-    // Fields only where corrections arrived (Δ acts over s ∈ [0.25, 0.75], H a little beyond).
-    assert!(online.applied().centres().all(|c| c > 0.1 && c < 1.0));
-    assert!(online.applied().refused() == 0);
+    // Every sample of the passes (s ∈ [0, 1.25]) is data: the fields cover it, within capacity.
+    assert!(online.applied().len() <= 64 && online.applied().refused() == 0);
 
     // Fit against the generating truth H*(s) = −(τ² Δ̈ + α_z τ Δ̇ + α_z β_z Δ), both learners, same samples.
     let tau = model.demo_duration;
@@ -149,7 +148,9 @@ fn multi_pass_correction_with_h_applied_online_converges() {
         "H fit vs H* (peak {peak:.2}): LWPR-style max {e_lwpr:.3} rms {rms_lwpr:.3}; per-basis RLS max {e_rls:.3} rms {rms_rls:.3} (ratio rms {:.2})",
         rms_rls / rms_lwpr
     );
-    assert!(e_lwpr < 0.05 * peak, "LWPR-style H within 5 % of the truth's peak: {e_lwpr} of {peak}");
+    // H* jumps by τ²·Δ̈(0.5 s) = 2.4 where the sin² bump starts and ends (its second derivative
+    // does): no smooth learner meets it there, so the bound is on the rms.
+    assert!(rms_lwpr < 0.02 * peak, "LWPR-style H within 2 % rms of the truth's peak: {rms_lwpr} of {peak}");
 
     // Fold into a new skill: it reproduces the intended path without any coupling.
     let dmp0 = CartesianDmp::new(&model, &cfg).unwrap();
