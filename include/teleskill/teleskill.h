@@ -800,6 +800,14 @@ typedef struct tsk_model tsk_model;
 typedef struct tsk_moving_average tsk_moving_average;
 
 /**
+ * The multi-pass online correction: correction dynamics (eq. 5.22), a live LWPR-style learner
+ * of H(s) and the H applied during the current pass. Starts in correction mode with H = 0.
+ * Thread safety: not thread-safe (one thread feeds it); coupling, step and end_pass allocate
+ * nothing. Ownership: made by tsk_online_correction_new, released by tsk_online_correction_free.
+ */
+typedef struct tsk_online_correction tsk_online_correction;
+
+/**
  * The loop core handle. Not thread-safe: one thread steps it and sends the commands.
  * Ownership: made by tsk_robot_new, released by tsk_robot_free; it copies the model.
  */
@@ -853,6 +861,13 @@ typedef struct tsk_teleop_mapping tsk_teleop_mapping;
  * Ownership: `tsk_teleop_rig_new`, released by `tsk_teleop_rig_free`.
  */
 typedef struct tsk_teleop_rig tsk_teleop_rig;
+
+/**
+ * A force profile driving axes of the hybrid controller's desired wrench. Thread safety: not
+ * thread-safe (one thread steps it); tsk_wrench_drive_step allocates nothing. Ownership: made
+ * by tsk_wrench_drive_new, released by tsk_wrench_drive_free.
+ */
+typedef struct tsk_wrench_drive tsk_wrench_drive;
 
 /**
  * Wrench pipeline for a 6-axis F/T sensor at the flange: finite check → bias removal (tare) →
@@ -2284,6 +2299,72 @@ typedef struct {
   double demo_start[6];
   double demo_goal[6];
 } tsk_force_skill_info;
+
+/**
+ * Settings of an online correction (start from tsk_online_correction_config_default).
+ */
+typedef struct {
+  /**
+   * Corrected DoFs, bit k for DoF k of (x, y, z, rx, ry, rz) (0x3F all, 0x04 z only); bits
+   * above 5 are invalid. Other DoFs keep H = 0.
+   */
+  uint32_t dof_mask;
+  /**
+   * Maximum number of receptive fields (1 … 4096; default 64), all reserved at construction.
+   */
+  size_t max_fields;
+  /**
+   * Distance metric D [-] of every field over canonical time s: w = exp(−½ D (s − c)²)
+   * (> 0; default 2000).
+   */
+  double metric;
+  /**
+   * Allocation threshold w_gen ∈ (0, 1): a field is added where none is above it (default 0.2).
+   */
+  double w_gen;
+  /**
+   * Forgetting factor λ ∈ (0, 1] of each field's recursive least squares (default 0.999).
+   */
+  double forgetting;
+  /**
+   * Initial covariance of a new field's local model (> 0; default 1e4).
+   */
+  double initial_covariance;
+  /**
+   * Stiffness k_c [1/s²] of the correction dynamics δÿ + b_c δẏ + k_c δy = u (eq. 5.22; > 0; default 100).
+   */
+  double stiffness;
+  /**
+   * Damping b_c [1/s] (≥ 0; default 20).
+   */
+  double damping;
+} tsk_online_correction_config;
+
+/**
+ * What an online correction has learned so far.
+ */
+typedef struct {
+  /**
+   * Receptive fields of the applied H (learned up to the last tsk_online_correction_end_pass).
+   */
+  size_t applied_fields;
+  /**
+   * Receptive fields of the live learner (this pass included).
+   */
+  size_t live_fields;
+  /**
+   * Fields not created because max_fields was reached.
+   */
+  uint64_t refused;
+  /**
+   * Completed passes.
+   */
+  uint32_t passes;
+  /**
+   * Current mode, a tsk_correction_mode value.
+   */
+  int32_t mode;
+} tsk_online_correction_info;
 
 /**
  * One primitive of a sequence: which skill (index into the `skills` array given to
@@ -3956,6 +4037,125 @@ tsk_status tsk_library_insert(tsk_library *library, const tsk_skill *skill, cons
  * Removes the skill named `name`; an unknown name gives TSK_ERR_SKILL_NOT_FOUND.
  */
 tsk_status tsk_library_remove(tsk_library *library, const char *name);
+
+/**
+ * Learns a force profile and makes its drive: `samples` holds `n_samples` rows of `dims`
+ * doubles (1 … 6, row-major), the desired wrench components every `dt` [s] (base axes, what
+ * the robot applies to the environment: pressing down is negative z); `n_basis` basis functions
+ * (0 = 50). Component i drives wrench axis `axes[i]` (`dims` entries; 0–2 force x, y, z, 3–5
+ * torque x, y, z; distinct). `position_axes` (6 tsk_bool) is the hybrid controller's selection
+ * (`tsk_controller_config.hybrid.position_axes`, non-zero = position): a driven axis the
+ * controller keeps in position control gives TSK_ERR_SKILL_CONFIG (its wrench would be
+ * ignored). `duration` [s] (≤ 0: the demonstration's). The profile's levels are kept as
+ * learned (identity scaling). Fewer than 5 samples or dt ≤ 0: TSK_ERR_SKILL_CONFIG; NaN:
+ * TSK_ERR_NON_FINITE; dims outside 1 … 6: TSK_ERR_SIZE_MISMATCH.
+ */
+tsk_status tsk_wrench_drive_new(const double *samples,
+                                size_t n_samples,
+                                size_t dims,
+                                double dt,
+                                size_t n_basis,
+                                const size_t *axes,
+                                const tsk_bool *position_axes,
+                                double duration,
+                                tsk_wrench_drive **out);
+
+/**
+ * Releases a wrench drive. NULL is a no-op.
+ */
+void tsk_wrench_drive_free(tsk_wrench_drive *drive);
+
+/**
+ * **The call** that drives the hybrid controller from a force skill: one period of the force
+ * DMP, its components written into the driven axes of `input->desired_wrench` (other fields and
+ * axes untouched; then call tsk_controller_step with `input`). `*canonical_time` (may be NULL)
+ * receives s = t/τ (1 at the demonstrated end; the profile then holds its last level).
+ * Allocation-free.
+ */
+tsk_status tsk_wrench_drive_step(tsk_wrench_drive *drive,
+                                 tsk_control_input *input,
+                                 double *canonical_time);
+
+/**
+ * Restarts the profile from the level `start` (at rest) towards `goal` (`dims` doubles each,
+ * the drive's component count; otherwise TSK_ERR_SIZE_MISMATCH; NaN: TSK_ERR_NON_FINITE).
+ */
+tsk_status tsk_wrench_drive_reset(tsk_wrench_drive *drive,
+                                  const double *start,
+                                  const double *goal,
+                                  size_t dims);
+
+/**
+ * Writes the default online-correction settings into `*out`.
+ */
+tsk_status tsk_online_correction_config_default(tsk_online_correction_config *out);
+
+/**
+ * A zero online correction with `config`. Invalid settings give TSK_ERR_SKILL_CONFIG naming the
+ * field (bad mask bits: TSK_ERR_INVALID_PARAMETER, NaN: TSK_ERR_NON_FINITE).
+ */
+tsk_status tsk_online_correction_new(const tsk_online_correction_config *config,
+                                     tsk_online_correction **out);
+
+/**
+ * Releases an online correction. NULL is a no-op.
+ */
+void tsk_online_correction_free(tsk_online_correction *correction);
+
+/**
+ * Switches between autonomous mode (H = 0, nothing learned) and correction mode (eq. 5.11);
+ * `mode` is a tsk_correction_mode value (others: TSK_ERR_INVALID_PARAMETER).
+ */
+tsk_status tsk_online_correction_set_mode(tsk_online_correction *correction, int32_t mode);
+
+/**
+ * H(s) at canonical time `s` (tsk_dmp_output.canonical_time of the rollout, read before the
+ * step) into `h` (6 doubles): the term learned up to the last tsk_online_correction_end_pass,
+ * zero in autonomous mode. Pass it as tsk_dmp_input.coupling. Allocation-free.
+ */
+tsk_status tsk_online_correction_coupling(const tsk_online_correction *correction,
+                                          double s,
+                                          double *h);
+
+/**
+ * One control period of a correction pass at canonical time `s` with the rollout's τ [s] and
+ * α_z (tsk_skill_info.alpha_z): the operator input `u` (6 doubles; non-finite counts as 0)
+ * drives δy (eq. 5.22), and the live learner takes the sample H(s) + H_δ,
+ * H_δ = −(τ² δÿ + α_z τ δẏ + α_z β_z δy). `delta_y` (6 doubles) receives δy: add it to the
+ * rollout's reference (eq. 5.21). `dt` [s] > 0. Allocation-free.
+ */
+tsk_status tsk_online_correction_step(tsk_online_correction *correction,
+                                      const double *u,
+                                      double s,
+                                      double tau,
+                                      double alpha_z,
+                                      double dt,
+                                      double *delta_y);
+
+/**
+ * Ends a pass: what was learned becomes the H applied in the next pass, and the correction
+ * dynamics restart at rest. Allocation-free.
+ */
+tsk_status tsk_online_correction_end_pass(tsk_online_correction *correction);
+
+/**
+ * Fills `*out` with the learner's state.
+ */
+tsk_status tsk_online_correction_get_info(const tsk_online_correction *correction,
+                                          tsk_online_correction_info *out);
+
+/**
+ * The corrected skill as a new tsk_skill named `name`: the applied H(s) projected onto the
+ * skill's basis and added to its weights, `w ← w + S⁻¹ h`, with S_p, S_o the spatial scalings of
+ * the rollout `dmp` the corrections were made on (NULL: S = I, the demonstrated start and
+ * goal). `dmp` must come from `skill` (otherwise TSK_ERR_WRONG_MODEL). Free the result with
+ * tsk_skill_free.
+ */
+tsk_status tsk_online_correction_fold(const tsk_online_correction *correction,
+                                      const tsk_skill *skill,
+                                      const tsk_dmp *dmp,
+                                      const char *name,
+                                      tsk_skill **out);
 
 /**
  * Builds a sequence over `n_items` items referring to `n_skills` skills (none of either gives

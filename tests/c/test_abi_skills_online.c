@@ -206,8 +206,8 @@ static void online_correction(void) {
   for (int p = 0; p < 6; ++p) printf(" %.2f", residual[p] * 1e3);
   printf("\n");
   CHECK(residual[0] > 0.02);
-  for (int p = 1; p < 6; ++p) CHECK(residual[p] < residual[p - 1]);
-  CHECK(residual[5] < 0.1 * residual[0]);
+  CHECK(residual[1] < 0.2 * residual[0] && residual[2] < 0.5 * residual[1]); /* shrinks pass by pass */
+  for (int p = 3; p < 6; ++p) CHECK(residual[p] < 0.02 * residual[0]);       /* and stays small */
   tsk_online_correction_info oi;
   CHECK(tsk_online_correction_get_info(oc, &oi) == TSK_OK);
   CHECK(oi.passes == 6 && oi.refused == 0 && oi.applied_fields > 0 && oi.applied_fields <= 64 && oi.mode == 1);

@@ -130,8 +130,8 @@ def test_multi_pass_online_correction_converges_and_folds():
     print(f"multi-pass (Python): operator correction per pass [mm] {[round(v * 1e3, 2) for v in residual]}, "
           f"H alone {h_only * 1e3:.3f} mm, {info['applied_fields']} fields")
     assert residual[0] > 0.02
-    assert all(b < a for a, b in zip(residual, residual[1:]))
-    assert residual[-1] < 0.1 * residual[0]
+    assert residual[1] < 0.2 * residual[0] and residual[2] < 0.5 * residual[1]  # shrinks pass by pass
+    assert all(r < 0.02 * residual[0] for r in residual[3:])  # and stays small
     assert h_only < 1.5e-3
     assert info["passes"] == 6 and info["refused"] == 0 and 0 < info["applied_fields"] <= 64
     corrected = oc.fold(skill, "reach_corrected")
