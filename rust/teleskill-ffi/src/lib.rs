@@ -37,6 +37,7 @@ mod lcm_teleop;
 mod model;
 mod robot;
 mod skills;
+mod skills_online;
 mod status;
 mod teleop;
 
@@ -58,6 +59,7 @@ pub use lcm_teleop::*;
 pub use model::*;
 pub use robot::*;
 pub use skills::*;
+pub use skills_online::*;
 pub use status::*;
 pub use teleop::*;
 
