@@ -16,6 +16,7 @@
 // walk several fixed-size arrays in lock-step, which reads clearer than nested zips.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
+pub mod aruco;
 pub mod emg;
 pub mod error;
 pub mod kalman;
