@@ -9,8 +9,17 @@
 namespace teleskill {
 namespace opencv {
 
-tsk_status detect_table(const cv::Mat& image, double side_px, TableFrame& out) {
-  if (image.empty() || !(side_px > 0.0)) return TSK_ERR_INVALID_PARAMETER;
+cv::Point2d Marker::centre() const {
+  const cv::Point2d a = corners[0], b = corners[1], c = corners[2], d = corners[3];
+  const cv::Point2d r = c - a, s = d - b;
+  const double den = r.x * s.y - r.y * s.x;
+  if (std::fabs(den) < 1e-12) return (a + c) * 0.5;
+  const double t = ((b.x - a.x) * s.y - (b.y - a.y) * s.x) / den;
+  return a + r * t;
+}
+
+tsk_status detect_markers(const cv::Mat& image, std::vector<Marker>& out) {
+  if (image.empty() || image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3)) return TSK_ERR_INVALID_PARAMETER;
   cv::Mat grey;
   if (image.channels() == 3) {
     cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
@@ -18,22 +27,33 @@ tsk_status detect_table(const cv::Mat& image, double side_px, TableFrame& out) {
     grey = image;
   }
   auto dictionary = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50);
+  auto params = cv::aruco::DetectorParameters::create();
+  params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
   std::vector<std::vector<cv::Point2f>> corners;
   std::vector<int> ids;
-  cv::aruco::detectMarkers(grey, dictionary, corners, ids);
-  std::array<bool, 4> found{};
-  TableFrame frame;
+  cv::aruco::detectMarkers(grey, dictionary, corners, ids, params);
+  out.clear();
   for (size_t k = 0; k < ids.size(); ++k) {
-    if (ids[k] < 0 || ids[k] > 3) continue;
-    // The marker centre is where its diagonals cross: projectively exact, unlike the corner mean.
-    const auto& q = corners[k];
-    const cv::Point2d a(q[0].x, q[0].y), b(q[2].x, q[2].y), c(q[1].x, q[1].y), d(q[3].x, q[3].y);
-    const cv::Point2d r = b - a, s = d - c;
-    const double den = r.x * s.y - r.y * s.x;
-    if (std::fabs(den) < 1e-12) continue;
-    const double t = ((c.x - a.x) * s.y - (c.y - a.y) * s.x) / den;
-    frame.marker_centres_px[ids[k]] = a + r * t;
-    found[ids[k]] = true;
+    Marker m;
+    m.id = ids[k];
+    for (int c = 0; c < 4; ++c) m.corners[c] = cv::Point2d(corners[k][c].x, corners[k][c].y);
+    out.push_back(m);
+  }
+  std::sort(out.begin(), out.end(), [](const Marker& a, const Marker& b) { return a.id < b.id; });
+  return TSK_OK;
+}
+
+tsk_status detect_table(const cv::Mat& image, double side_px, TableFrame& out) {
+  if (image.empty() || !(side_px > 0.0)) return TSK_ERR_INVALID_PARAMETER;
+  std::vector<Marker> markers;
+  const tsk_status ds = detect_markers(image, markers);
+  if (ds != TSK_OK) return ds;
+  TableFrame frame;
+  std::array<bool, 4> found{};
+  for (const auto& m : markers) {
+    if (m.id < 0 || m.id > 3) continue;
+    frame.marker_centres_px[m.id] = m.centre();
+    found[m.id] = true;
   }
   if (!std::all_of(found.begin(), found.end(), [](bool f) { return f; })) return TSK_ERR_DEGENERATE;
   const double src[8] = {frame.marker_centres_px[0].x, frame.marker_centres_px[0].y, frame.marker_centres_px[1].x,

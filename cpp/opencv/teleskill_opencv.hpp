@@ -27,6 +27,20 @@ struct TableFrame {
   double side_px = 0.0;
 };
 
+/// One ArUco marker: its DICT_4X4_50 id and corners [px], clockwise from the marker's own
+/// top-left corner (OpenCV's order; integer coordinates at pixel centres).
+struct Marker {
+  int id = -1;
+  std::array<cv::Point2d, 4> corners;
+  /// Where the diagonals cross (projectively exact, unlike the corner mean).
+  cv::Point2d centre() const;
+};
+
+/// Detects the DICT_4X4_50 markers in `image` (8-bit, grey or BGR) with OpenCV's aruco module,
+/// corners refined to sub-pixel (CORNER_REFINE_SUBPIX), sorted by id. The same job as
+/// teleskill's own detector (Rust `teleskill_filters::aruco`, used by `teleskill demo dough`).
+tsk_status detect_markers(const cv::Mat& image, std::vector<Marker>& out);
+
 /// Detects the four markers in `image` (8-bit, grey or BGR) and computes the homography to a
 /// rectified `side_px` × `side_px` square (thesis: 500 px for the 12.5 cm table square).
 /// TSK_ERR_DEGENERATE when fewer than the four markers are found or they are collinear.

@@ -7,6 +7,7 @@
 #include <opencv2/aruco.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -44,6 +45,27 @@ int main() {
     cv::Mat image;
     cv::warpPerspective(table, image, cv::Mat(cam), cv::Size(900, 860), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(110));
 
+    // the markers' corners, sub-pixel: against their images under the generating homography.
+    // drawMarker fills pixels x-40 … x+39, so the outer corners sit at x-40.5 and x+39.5.
+    std::vector<teleskill::opencv::Marker> markers;
+    CHECK(teleskill::opencv::detect_markers(image, markers) == TSK_OK);
+    CHECK(markers.size() == 4);
+    const cv::Point2d table_centres[4] = {{150, 150}, {650, 150}, {650, 650}, {150, 650}};
+    double worst = 0.0;
+    for (size_t k = 0; k < markers.size() && k < 4; ++k) {
+      CHECK(markers[k].id == static_cast<int>(k));
+      const cv::Point2d o = table_centres[k];
+      const cv::Point2d table_corners[4] = {o + cv::Point2d(-40.5, -40.5), o + cv::Point2d(39.5, -40.5), o + cv::Point2d(39.5, 39.5),
+                                            o + cv::Point2d(-40.5, 39.5)};
+      for (int i = 0; i < 4; ++i) {
+        const cv::Vec3d q = cam * cv::Vec3d(table_corners[i].x, table_corners[i].y, 1.0);
+        const cv::Point2d truth(q[0] / q[2], q[1] / q[2]);
+        worst = std::max(worst, cv::norm(markers[k].corners[i] - truth));
+      }
+    }
+    std::printf("tilt=%.0e: worst marker corner %.3f px from the truth\n", c.tilt, worst);
+    CHECK(worst < 0.5);
+
     teleskill::opencv::TableFrame frame;
     CHECK(teleskill::opencv::detect_table(image, 500.0, frame) == TSK_OK);
     std::vector<cv::Point2d> contour;
@@ -64,5 +86,8 @@ int main() {
   std::vector<cv::Point2d> contour;
   CHECK(teleskill::opencv::largest_contour(cv::Mat(100, 100, CV_8UC1, cv::Scalar(0)), 128.0, contour) == TSK_ERR_DEGENERATE);
   CHECK(teleskill::opencv::detect_table(cv::Mat(), 500.0, frame) == TSK_ERR_INVALID_PARAMETER);
+  std::vector<teleskill::opencv::Marker> none;
+  CHECK(teleskill::opencv::detect_markers(cv::Mat(480, 640, CV_8UC1, cv::Scalar(128)), none) == TSK_OK && none.empty());
+  CHECK(teleskill::opencv::detect_markers(cv::Mat(10, 10, CV_32FC1, cv::Scalar(0)), none) == TSK_ERR_INVALID_PARAMETER);
   return tsk_check_summary();
 }

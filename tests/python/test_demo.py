@@ -222,15 +222,38 @@ def test_plots_are_not_blank(main_job):
     assert green.mean() > 0.2 and red.sum() == 0
 
 
-def test_operator_stroke_and_skill_are_written(main_job):
-    out, _ = main_job
-    with open(out / "operator_stroke.csv") as f:
-        rows = list(csv.DictReader(f))
-    x = np.array([float(r["x"]) for r in rows])
-    assert len(rows) > 100 and abs(np.ptp(x) - 0.26) < 0.005
-    # a recorded stroke has tremor: its high-frequency content is not zero
-    y = np.array([float(r["y"]) for r in rows])
-    assert np.std(np.diff(y, 2)) > 1e-6
+def check_teleoperated_demonstration(path, stroke, scale, k_f):
+    """The demonstration came through the bilateral rig: the recorder's CSV has the follower's
+    path and the leader's (stylus) state; the follower moved `scale` times the stylus, pressed
+    the surface the whole time, and the stylus rendered k_f times the contact force."""
+    demo = np.genfromtxt(path, delimiter=",", names=True)
+    for col in ("t", "x", "y", "z", "qw", "fz", "leader_x", "leader_y", "leader_z", "leader_fz"):
+        assert col in demo.dtype.names, col
+    assert len(demo) > 1000 and np.allclose(np.diff(demo["t"]), 1e-3, atol=1e-6)  # the 1 kHz loop
+    d = stroke / np.linalg.norm(stroke)
+    follower = np.stack([demo["x"], demo["y"], demo["z"]], -1) @ d
+    leader = np.stack([demo["leader_x"], demo["leader_y"], demo["leader_z"]], -1) @ d
+    # the stroke's length on the follower, through the workspace scale of the stylus
+    assert abs(np.ptp(follower) - np.linalg.norm(stroke)) < 0.006, np.ptp(follower)
+    assert abs(np.ptp(leader) * scale - np.ptp(follower)) < 0.006
+    # in contact while recording, and the leader felt k_f of it
+    assert demo["fz"].min() > 1.0, demo["fz"].min()
+    ratio = demo["leader_fz"].mean() / demo["fz"].mean()
+    assert abs(ratio - k_f) < 0.05 * k_f, ratio
+    # the operator's tremor (8-12 Hz) is in the stylus motion: band power well above the follower's
+    lateral = np.cross([0, 0, 1], d)
+    stylus_lat = np.stack([demo["leader_x"], demo["leader_y"], demo["leader_z"]], -1) @ lateral
+    spec = np.abs(np.fft.rfft(stylus_lat - np.polyval(np.polyfit(demo["t"], stylus_lat, 3), demo["t"])))
+    f = np.fft.rfftfreq(len(stylus_lat), 1e-3)
+    band = (f > 7.5) & (f < 12.5)
+    assert spec[band].max() > 5 * np.median(spec[(f > 20) & (f < 100)]), "no tremor peak"
+    return demo
+
+
+def test_layup_demonstration_is_teleoperated_and_learned(main_job):
+    out, proc = main_job
+    check_teleoperated_demonstration(out / "demonstration.csv", np.array([0.26, 0, 0]), 2.0, 0.2)
+    assert "teleoperated stroke" in proc.stdout
     skill = json.loads((out / "skill.json").read_text())
     assert skill["name"] == "layup_stroke"
 
@@ -291,33 +314,109 @@ def test_dough_corrected_force_skill(dough):
     assert (second, "uncorrected") not in modes and (second, "correcting") not in modes
 
 
+def test_dough_demonstration_is_teleoperated(dough):
+    check_teleoperated_demonstration(dough / "demonstration.csv", np.array([0, 0.05, 0]), 1.0, 0.2)
+
+
+def opencv_markers(grey):
+    """cv2.aruco (DICT_4X4_50, sub-pixel corner refinement): {id: 4x2 corners}."""
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    det = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50), params)
+    corners, ids, _ = det.detectMarkers(grey)
+    return {} if ids is None else {int(i): c.reshape(4, 2).astype(float) for i, c in zip(ids.flatten(), corners)}
+
+
+def teleskill_markers(grey, path):
+    """teleskill's own detector through `teleskill demo markers IMAGE.pgm`."""
+    assert cv2.imwrite(str(path), grey)
+    proc = subprocess.run([teleskill_bin(), "demo", "markers", str(path)], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    return {m["id"]: np.array(m["corners_px"], dtype=float) for m in json.loads(proc.stdout)["markers"]}
+
+
+def corner_error(a, b):
+    return np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1).max()
+
+
+def test_dough_markers_are_aruco_and_teleskill_finds_them_like_opencv(dough, tmp_path):
+    """The camera images carry real DICT_4X4_50 markers (OpenCV decodes ids 0-3); teleskill's
+    detector finds the same ids with corners within 0.5 px of OpenCV's and near the rendering's
+    projected truth — on the demo's images and on copies rotated, tilted and noised by OpenCV."""
+    summary = json.loads((dough / "summary.json").read_text())
+    truth = {m["id"]: np.array(m["corners_truth_px"]) for m in summary["markers"]["layout"]}
+    rng = np.random.default_rng(5)
+    worst = {"teleskill-opencv": 0.0, "teleskill-truth": 0.0, "opencv-truth": 0.0}
+    for fin in summary["final"]:
+        img = cv2.imread(str(dough / fin["camera_image"]))
+        grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        h, w = grey.shape
+        ours_in_demo = {m["id"]: np.array(m["corners_px"]) for m in fin["markers"]}
+        c = (w / 2, h / 2)
+        rot = np.vstack([cv2.getRotationMatrix2D(c, 18.0, 1.0), [0, 0, 1]])
+        tilt = cv2.getPerspectiveTransform(np.float32([[0, 0], [w, 0], [w, h], [0, h]]),
+                                           np.float32([[40, 30], [w - 10, 0], [w - 60, h - 20], [20, h]]))
+        cases = [("image", np.eye(3), 0.0), ("rotated", rot, 0.0), ("perspective", tilt, 0.0),
+                 ("noise", np.eye(3), 6.0), ("all", tilt @ rot, 4.0)]
+        for name, M, sigma in cases:
+            g = grey if name == "image" else cv2.warpPerspective(grey, M, (w, h), flags=cv2.INTER_LINEAR, borderValue=110)
+            if sigma:
+                g = np.clip(g + rng.normal(0, sigma, g.shape), 0, 255).astype(np.uint8)
+            t = {i: cv2.perspectiveTransform(v.reshape(1, 4, 2), M).reshape(4, 2) for i, v in truth.items()}
+            cv = opencv_markers(g)
+            ours = teleskill_markers(g, tmp_path / f"{fin['dough']}_{name}.pgm")
+            assert set(cv) == {0, 1, 2, 3} and set(ours) == {0, 1, 2, 3}, (name, sorted(cv), sorted(ours))
+            for i in range(4):
+                e_cv, e_ours, e_cvt = corner_error(ours[i], cv[i]), corner_error(ours[i], t[i]), corner_error(cv[i], t[i])
+                assert e_cv < 0.5, (fin["dough"], name, i, e_cv, ours[i], cv[i])
+                assert e_ours < 0.5, (fin["dough"], name, i, e_ours)
+                worst["teleskill-opencv"] = max(worst["teleskill-opencv"], e_cv)
+                worst["teleskill-truth"] = max(worst["teleskill-truth"], e_ours)
+                worst["opencv-truth"] = max(worst["opencv-truth"], e_cvt)
+            if name == "image":
+                # the CLI and the demo's own perception ran the same detector on the same pixels
+                for i in range(4):
+                    assert corner_error(ours[i], ours_in_demo[i]) < 1e-9
+    print("worst corner differences [px]: " + ", ".join(f"{k} {v:.3f}" for k, v in worst.items()))
+
+
+def test_markers_command_bad_input(tmp_path):
+    (tmp_path / "bad.pgm").write_bytes(b"P5 10 10 255 \x00")
+    for args, code in ((["demo", "markers"], 2), (["demo", "markers", str(tmp_path / "nosuch.pgm")], 1),
+                       (["demo", "markers", str(tmp_path / "bad.pgm")], 1), (["demo", "markers", "a", "b"], 2)):
+        proc, _ = run_demo(args, tmp_path)
+        assert proc.returncode == code, (args, proc.returncode, proc.stderr)
+    blank = tmp_path / "blank.pgm"
+    cv2.imwrite(str(blank), np.full((120, 160), 128, np.uint8))
+    proc, _ = run_demo(["demo", "markers", str(blank)], tmp_path)
+    assert proc.returncode == 0 and json.loads(proc.stdout)["markers"] == []
+
+
 def test_dough_shape_reaches_table_6_1_by_opencv(dough):
-    """The final camera images re-measured with OpenCV (markers, perspective warp, contour):
-    Table 6.1's shape targets are met on both doughs."""
-    cfg = json.loads((dough / "summary.json").read_text())["config"]
-    side, rd = cfg["marker_square_m"], cfg["desired_radius_m"]
+    """The final camera images re-measured with OpenCV alone (cv2.aruco markers, a homography
+    from their 16 corners, perspective warp, contour): Table 6.1's shape targets are met on both
+    doughs."""
+    summary = json.loads((dough / "summary.json").read_text())
+    cfg = summary["config"]
+    rd, px = cfg["desired_radius_m"], int(cfg["rectified_px"])
+    mpp = cfg["marker_square_m"] / px
+    layout = {m["id"]: np.array(m["corners_table_m"]) for m in summary["markers"]["layout"]}
+    origin = layout[0].mean(axis=0)  # rectified (0, 0) at marker 0's centre, i along x, j along y
     for d in cfg["doughs"]:
         img = cv2.imread(str(dough / f"camera_{d['name']}.png"))
         assert img is not None and img.std() > 10
-        dark = ((img[..., 0] < 50) & (img[..., 1] < 50)).astype(np.uint8)
-        n, _, stats, cents = cv2.connectedComponentsWithStats(dark, connectivity=4)
-        idx = np.argsort(-stats[1:, cv2.CC_STAT_AREA])[:4] + 1
-        m = cents[idx]
-        near = m[np.argsort(-m[:, 1])[:2]]
-        far = m[np.argsort(-m[:, 1])[2:]]
-        near = near[np.argsort(-near[:, 0])]
-        far = far[np.argsort(far[:, 0])]
-        src = np.float32([near[0], near[1], far[0], far[1]])
-        px = 500
-        dst = np.float32([[0, 0], [0, px], [px, px], [px, 0]])
-        # the demo's rectified frame has (i, j) = (x, y) table axes; OpenCV's dst is (col, row)
-        H = cv2.getPerspectiveTransform(src, dst)
+        found = opencv_markers(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
+        assert set(found) == {0, 1, 2, 3}
+        src = np.concatenate([found[i] for i in range(4)]).astype(np.float32)
+        dst = np.concatenate([(layout[i] - origin) / mpp for i in range(4)]).astype(np.float32)
+        H, _ = cv2.findHomography(src, dst, 0)
+        # rectified pixel centres sit at (i + 0.5, j + 0.5) in the demo's frame
+        H = np.array([[1, 0, -0.5], [0, 1, -0.5], [0, 0, 1]]) @ H
         top = cv2.warpPerspective(img, H, (px, px), flags=cv2.INTER_NEAREST)
         b, g, r = top[..., 0].astype(int), top[..., 1].astype(int), top[..., 2].astype(int)
         mask = ((r > 190) & (g > 170) & (b > 120) & (b < 210)).astype(np.uint8)
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         c = max(contours, key=cv2.contourArea)
-        mpp = side / px
         x, y, w, h = cv2.boundingRect(c)
         x_err, y_err = abs(w * mpp - 2 * rd), abs(h * mpp - 2 * rd)
         area = cv2.contourArea(c) * mpp * mpp / (math.pi * rd * rd)
@@ -330,6 +429,15 @@ def test_dough_shape_reaches_table_6_1_by_opencv(dough):
 def test_dough_plots_are_not_blank(dough):
     img, nonwhite, colourful = png_stats(dough / "force.png")
     assert 0.01 < nonwhite < 0.9 and colourful > 0.002
+    summary = json.loads((dough / "summary.json").read_text())
+    for d in summary["config"]["doughs"]:
+        cam = cv2.imread(str(dough / f"camera_{d['name']}.png"))
+        assert cam is not None and cam.shape == (600, 800, 3) and cam.std() > 10
+        top = cv2.imread(str(dough / f"top_view_{d['name']}.png"))
+        # the rectified mask: dough-coloured pixels, about the desired disc's share of the view
+        dough_px = ((top[..., 2] > 200) & (top[..., 1] > 180)).mean()
+        share = math.pi * summary["config"]["desired_radius_m"] ** 2 / summary["config"]["marker_square_m"] ** 2
+        assert 0.8 * share < dough_px < 1.2 * share, (d["name"], dough_px, share)
 
 
 # ---- run.lcmlog of every demo (read back with the pip `lcm` package and lcm-gen's classes) ----

@@ -9,7 +9,8 @@
 //!   acts against the rolling direction as an external wrench. After each stroke the dough
 //!   thins by a strain proportional to the mean force and softness, and — volume conserved —
 //!   its outline grows where it was rolled (weight cos⁶ around the stroke direction).
-//! - **Skill**: the rolling motion is a DMP learned from a scripted operator stroke; the
+//! - **Skill**: the rolling motion is a DMP learned from a stroke teleoperated through the
+//!   simulated haptic leader ([`super::stroke`], recorded to `demonstration.csv`); the
 //!   pressing force is a force DMP learned from a demonstrated 5.5 N profile (the stiff dough of
 //!   §5.4.1). Strokes run under hybrid force/position control (eqs 5.15–5.19): force along the
 //!   tool axis, impedance on the others, blended in and out (eq 5.20).
@@ -20,16 +21,20 @@
 //!   folded into the force skill's weights. The corrected skill then rolls this dough and a
 //!   second dough of different hardness without the operator.
 //! - **Perception** (§6.3.1): a pinhole camera renders a tilted view of the table with four
-//!   square markers and the dough; the markers are found as dark blobs, the homography to a
-//!   500 px rectified top view is computed by teleskill-filters (`TableMapping`), the dough mask
-//!   is thresholded, its edge traced, and Table 6.1's metrics computed (`shape_metrics`). The next
+//!   ArUco markers (OpenCV's `DICT_4X4_50` ids 0–3 on white quiet zones, area-sampled so their
+//!   edges are sub-pixel exact) and the dough; teleskill's own detector
+//!   (`teleskill_filters::aruco`: quads, bit grid through the homography, dictionary match in
+//!   four rotations, sub-pixel corners) finds them, the homography from their 16 corners to a
+//!   500 px rectified top view (normalised DLT, `Homography::from_points`) rectifies the dough
+//!   mask, its edge is traced and Table 6.1's metrics computed (`shape_metrics`). The next
 //!   stroke rolls from the dough's centre to the detected edge where the outline is furthest
 //!   inside the desired circle, until the metrics reach Table 6.1's values.
 //!
 //! Force error is |F_n − F*| with F* = √(F_t,ok·σ_y·W·R), the largest force at which the roller
 //! still rolls freely (F_t ≤ F_t,ok = 1 N, §5.4.2: "the force along the Y-axis is less than 1 N").
 
-use super::layup::{at_rest, min_jerk_pose, operator_stroke, Reference};
+use super::layup::{at_rest, min_jerk_pose, Reference};
+use super::stroke::{teleoperate, StrokeScript};
 use super::plot::{self, Panel, Series};
 use nalgebra::{SVector, UnitQuaternion, Vector3, Vector6};
 use std::fmt::Write as _;
@@ -39,7 +44,8 @@ use teleskill::panda::{panda, Q_READY};
 use teleskill_control::controller::GainFrame;
 use teleskill_control::orientation::quaternion_from_matrix;
 use teleskill_control::{ControlInput, ControlOutput, ControllerConfig, Mode, PlaneContact, SimConfig, Simulator, TaskController};
-use teleskill_filters::perception::{mask_properties, shape_metrics, ShapeMetrics, TableMapping};
+use teleskill_filters::aruco::{self, rgb_to_grey, DetectorConfig, Dictionary, Marker, DICT_4X4_50_FIRST4};
+use teleskill_filters::perception::{mask_properties, shape_metrics, Homography, ShapeMetrics};
 use teleskill_skills::correction::CorrectionDynamics;
 use teleskill_skills::demo::Demo;
 use teleskill_skills::force::{fit_force, ForceDmp, ForceModel};
@@ -79,11 +85,18 @@ pub const TARGET_XY_ERROR: f64 = 0.0023;
 pub const TARGET_RATIO: f64 = 0.98;
 pub const TARGET_AREA: f64 = 0.94;
 const BINS: usize = 180;
-/// Markers: square side of the marker layout [m] (marker centres) and marker size [m].
-const MARKER_SQUARE: f64 = 0.25;
-const MARKER_SIZE: f64 = 0.03;
+/// Markers: four ArUco markers (OpenCV `DICT_4X4_50` ids 0–3) centred on the corners of a
+/// square of this side [m] around the dough; marker side [m] (6 cells: the 4×4 bits and the
+/// black border) on a white quiet zone one cell wide.
+pub const MARKER_SQUARE: f64 = 0.25;
+pub const MARKER_SIZE: f64 = 0.048;
 const RECTIFIED_PX: f64 = 500.0;
-const IMAGE: (usize, usize) = (640, 480);
+/// Camera image [px] and focal length [px].
+pub const IMAGE: (usize, usize) = (800, 600);
+const FOCAL: f64 = 700.0;
+/// Sensor noise of the rendered image [grey levels] and the table's texture [grey levels].
+const SENSOR_NOISE: f64 = 2.0;
+const TABLE_TEXTURE: f64 = 15.0;
 const MAX_PASSES: usize = 60;
 
 /// The dough: outline r(θ) about its centre, thickness, hardness.
@@ -139,15 +152,17 @@ impl Dough {
     }
 }
 
-/// The camera: pinhole, looking down at the dough from the −x side.
-struct Camera {
+/// The camera: pinhole, looking down at the dough from the −x side. Image coordinates here are
+/// pixel-edge based (pixel (u, v) covers [u, u+1]×[v, v+1]); the marker detector's are
+/// pixel-centre based (OpenCV's), half a pixel less.
+pub(super) struct Camera {
     centre: Vector3<f64>,
     r: nalgebra::Matrix3<f64>,
     focal: f64,
 }
 
 impl Camera {
-    fn new() -> Camera {
+    pub(super) fn new() -> Camera {
         let target = Vector3::new(DOUGH_CENTRE[0], DOUGH_CENTRE[1], TABLE_Z);
         let centre = Vector3::new(DOUGH_CENTRE[0] - 0.35, DOUGH_CENTRE[1], TABLE_Z + 0.45);
         let fwd = (target - centre).normalize();
@@ -155,7 +170,7 @@ impl Camera {
         let down = fwd.cross(&right);
         // rows: camera x (right), y (down), z (forward), in base coordinates
         let r = nalgebra::Matrix3::from_rows(&[right.transpose(), down.transpose(), fwd.transpose()]);
-        Camera { centre, r, focal: 560.0 }
+        Camera { centre, r, focal: FOCAL }
     }
 
     /// The table point seen at pixel (u, v).
@@ -168,38 +183,102 @@ impl Camera {
         let t = (TABLE_Z - self.centre.z) / d.z;
         Some((self.centre.x + d.x * t, self.centre.y + d.y * t))
     }
+
+    /// The pixel (pixel-centre convention) where the table point (x, y) is seen.
+    pub(super) fn project(&self, x: f64, y: f64) -> [f64; 2] {
+        let d = self.r * (Vector3::new(x, y, TABLE_Z) - self.centre);
+        [self.focal * d.x / d.z + IMAGE.0 as f64 / 2.0 - 0.5, self.focal * d.y / d.z + IMAGE.1 as f64 / 2.0 - 0.5]
+    }
 }
 
-/// Base-frame centres of the four markers in the order [`TableMapping`] expects (rectified
-/// (0,0), (0,P), (P,P), (P,0)): table frame origin at marker 0, table a along base x, b along base y.
-fn marker_centres() -> [(f64, f64); 4] {
+/// Base-frame centres of the markers, by id: rectified (0,0), (P,0), (P,P), (0,P) with the
+/// rectified i along base x and j along base y, origin at marker 0 (the OpenCV adapter's order).
+pub(super) fn marker_centres() -> [(f64, f64); 4] {
     let (x0, y0) = (DOUGH_CENTRE[0] - MARKER_SQUARE / 2.0, DOUGH_CENTRE[1] - MARKER_SQUARE / 2.0);
-    [(x0, y0), (x0, y0 + MARKER_SQUARE), (x0 + MARKER_SQUARE, y0 + MARKER_SQUARE), (x0 + MARKER_SQUARE, y0)]
+    [(x0, y0), (x0 + MARKER_SQUARE, y0), (x0 + MARKER_SQUARE, y0 + MARKER_SQUARE), (x0, y0 + MARKER_SQUARE)]
 }
 
-/// Renders the RGB camera image (row-major, 3 bytes per pixel).
+/// Corner `c` (OpenCV order: the marker's top-left, top-right, bottom-right, bottom-left) of
+/// marker `id` on the table (base x, y). Each marker lies with its columns along base −y and
+/// its rows along base −x, so it reads upright in the camera (which looks along +x).
+pub(super) fn marker_corner(id: usize, c: usize) -> (f64, f64) {
+    let (mx, my) = marker_centres()[id];
+    let h = MARKER_SIZE / 2.0;
+    match c {
+        0 => (mx + h, my + h),
+        1 => (mx + h, my - h),
+        2 => (mx - h, my - h),
+        _ => (mx - h, my + h),
+    }
+}
+
+/// Grey level of the markers (with their quiet zones) at table point (x, y), if any.
+fn marker_value(x: f64, y: f64) -> Option<f64> {
+    let cell = MARKER_SIZE / 6.0;
+    for (id, &(mx, my)) in marker_centres().iter().enumerate() {
+        let col = 3.0 - (y - my) / cell;
+        let row = 3.0 - (x - mx) / cell;
+        if !((-1.0..7.0).contains(&col) && (-1.0..7.0).contains(&row)) {
+            continue;
+        }
+        if !((0.0..6.0).contains(&col) && (0.0..6.0).contains(&row)) {
+            return Some(245.0);
+        }
+        let (c, r) = (col.floor() as usize, row.floor() as usize);
+        if (1..5).contains(&c) && (1..5).contains(&r) {
+            let bit = (DICT_4X4_50_FIRST4[id] >> (15 - ((r - 1) * 4 + (c - 1)))) & 1;
+            return Some(if bit == 1 { 245.0 } else { 15.0 });
+        }
+        return Some(15.0);
+    }
+    None
+}
+
+/// Renders the RGB camera image (row-major, 3 bytes per pixel): table (textured grey), the four
+/// ArUco markers (area-sampled 4×4 per pixel near them, so their edges are sub-pixel exact), the
+/// dough; sensor noise everywhere on the table.
 fn render(cam: &Camera, dough: &Dough, seed: u64) -> Vec<u8> {
     let (w, h) = IMAGE;
     let mut img = vec![0u8; w * h * 3];
-    let markers = marker_centres();
     let mut noise = super::layup::Rng(seed);
+    let near = |x: f64, y: f64| marker_centres().iter().any(|&(mx, my)| (x - mx).abs() < 0.8 * MARKER_SIZE && (y - my).abs() < 0.8 * MARKER_SIZE);
+    const SS: usize = 4;
     for v in 0..h {
         for u in 0..w {
-            let mut c = [70u8, 75, 85];
+            let mut c = [70.0, 75.0, 85.0];
             if let Some((x, y)) = cam.table_point(u as f64 + 0.5, v as f64 + 0.5) {
-                let g = (120.0 + 15.0 * noise.normal()).clamp(0.0, 255.0) as u8;
-                c = [g, g, g.saturating_add(8)];
-                for &(mx, my) in &markers {
-                    if (x - mx).abs() <= MARKER_SIZE / 2.0 && (y - my).abs() <= MARKER_SIZE / 2.0 {
-                        c = [15, 15, 15];
+                let texture = TABLE_TEXTURE * noise.normal();
+                let sensor = SENSOR_NOISE * noise.normal();
+                if near(x, y) {
+                    // area sampling: the mean over SS×SS sub-pixel samples
+                    let (mut acc, mut table) = (0.0, 0.0);
+                    for a in 0..SS {
+                        for b in 0..SS {
+                            let (su, sv) = (u as f64 + (b as f64 + 0.5) / SS as f64, v as f64 + (a as f64 + 0.5) / SS as f64);
+                            match cam.table_point(su, sv).and_then(|(x, y)| marker_value(x, y)) {
+                                Some(g) => acc += g,
+                                None => {
+                                    acc += 120.0;
+                                    table += 1.0;
+                                }
+                            }
+                        }
                     }
+                    let n = (SS * SS) as f64;
+                    let g = acc / n + texture * table / n + sensor;
+                    c = [g, g, g + 8.0 * table / n];
+                } else {
+                    let g = 120.0 + texture + sensor;
+                    c = [g, g, g + 8.0];
                 }
                 let (dx, dy) = (x - DOUGH_CENTRE[0], y - DOUGH_CENTRE[1]);
                 if (dx * dx + dy * dy).sqrt() <= dough.radius_at(dy.atan2(dx)) {
-                    c = [235, 212, 165];
+                    c = [235.0 + sensor, 212.0 + sensor, 165.0 + sensor];
                 }
             }
-            img[(v * w + u) * 3..(v * w + u) * 3 + 3].copy_from_slice(&c);
+            for (k, ch) in c.iter().enumerate() {
+                img[(v * w + u) * 3 + k] = ch.round().clamp(0.0, 255.0) as u8;
+            }
         }
     }
     img
@@ -213,68 +292,41 @@ struct Perceived {
     edge: Vec<f64>,
     mask: Vec<u8>,
     markers_px: [[f64; 2]; 4],
+    markers: [Marker; 4],
 }
 
-/// Markers → homography → rectified mask → edge → Table 6.1 metrics.
+/// The four markers in a camera image, by id (teleskill's own ArUco detector).
+pub(super) fn detect_markers(img: &[u8]) -> Result<[Marker; 4], String> {
+    let grey = rgb_to_grey(img);
+    let found = aruco::detect(&grey, IMAGE.0, IMAGE.1, &Dictionary::aruco_4x4_50_first4(), &DetectorConfig::default()).map_err(|e| format!("perception: {e}"))?;
+    if found.len() != 4 {
+        return Err(format!("perception: found ArUco ids {:?}, need 0, 1, 2 and 3", found.iter().map(|m| m.id).collect::<Vec<_>>()));
+    }
+    Ok([found[0], found[1], found[2], found[3]])
+}
+
+/// ArUco markers → homography (all 16 corners) → rectified mask → edge → Table 6.1 metrics.
 fn perceive(img: &[u8]) -> Result<Perceived, String> {
     let (w, h) = IMAGE;
-    // dark blobs (4-connected), the four largest are the markers
-    let dark: Vec<bool> = (0..w * h).map(|i| img[3 * i] < 50 && img[3 * i + 1] < 50).collect();
-    let mut label = vec![0u32; w * h];
-    let mut blobs: Vec<(usize, f64, f64)> = Vec::new();
-    let mut stack = Vec::new();
-    for start in 0..w * h {
-        if !dark[start] || label[start] != 0 {
-            continue;
-        }
-        let id = blobs.len() as u32 + 1;
-        label[start] = id;
-        stack.push(start);
-        let (mut n, mut su, mut sv) = (0usize, 0.0, 0.0);
-        while let Some(i) = stack.pop() {
-            n += 1;
-            su += (i % w) as f64 + 0.5;
-            sv += (i / w) as f64 + 0.5;
-            let (u, v) = (i % w, i / w);
-            let mut push = |j: usize| {
-                if dark[j] && label[j] == 0 {
-                    label[j] = id;
-                    stack.push(j);
-                }
-            };
-            if u > 0 {
-                push(i - 1);
-            }
-            if u + 1 < w {
-                push(i + 1);
-            }
-            if v > 0 {
-                push(i - w);
-            }
-            if v + 1 < h {
-                push(i + w);
-            }
-        }
-        blobs.push((n, su / n as f64, sv / n as f64));
-    }
-    blobs.sort_by(|a, b| b.0.cmp(&a.0));
-    if blobs.len() < 4 || blobs[3].0 < 20 {
-        return Err(format!("perception: found {} marker blobs, need 4", blobs.iter().filter(|b| b.0 >= 20).count()));
-    }
-    let mut m: Vec<(f64, f64)> = blobs[..4].iter().map(|b| (b.1, b.2)).collect();
-    // near pair (larger v) = markers 0 and 1; base +y is image left
-    m.sort_by(|a, b| b.1.total_cmp(&a.1));
-    let (mut near, mut far) = ([m[0], m[1]], [m[2], m[3]]);
-    near.sort_by(|a, b| b.0.total_cmp(&a.0));
-    far.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let markers_px = [[near[0].0, near[0].1], [near[1].0, near[1].1], [far[0].0, far[0].1], [far[1].0, far[1].1]];
-    let mapping = TableMapping::new(&markers_px, RECTIFIED_PX, MARKER_SQUARE).map_err(|e| format!("perception: {e}"))?;
-    let back = mapping.image_to_rectified.inverse().map_err(|e| format!("perception: {e}"))?;
+    let markers = detect_markers(img)?;
     let p = RECTIFIED_PX as usize;
+    let mpp = MARKER_SQUARE / RECTIFIED_PX;
+    let origin = marker_centres()[0];
+    let (mut src, mut dst) = (Vec::with_capacity(16), Vec::with_capacity(16));
+    for m in &markers {
+        for (c, px) in m.corners.iter().enumerate() {
+            let (x, y) = marker_corner(m.id, c);
+            src.push(*px);
+            dst.push([(x - origin.0) / mpp, (y - origin.1) / mpp]);
+        }
+    }
+    let to_rectified = Homography::from_points(&src, &dst).map_err(|e| format!("perception: {e}"))?;
+    let back = to_rectified.inverse().map_err(|e| format!("perception: {e}"))?;
     let mut mask = vec![0u8; p * p];
     for j in 0..p {
         for i in 0..p {
             if let Some([u, v]) = back.map([i as f64 + 0.5, j as f64 + 0.5]) {
+                let (u, v) = ((u + 0.5).floor(), (v + 0.5).floor());
                 if u >= 0.0 && v >= 0.0 && (u as usize) < w && (v as usize) < h {
                     let k = (v as usize * w + u as usize) * 3;
                     if img[k] > 190 && img[k + 1] > 170 && img[k + 2] > 120 && img[k + 2] < 210 {
@@ -284,9 +336,8 @@ fn perceive(img: &[u8]) -> Result<Perceived, String> {
             }
         }
     }
+    let markers_px = [markers[0].centre(), markers[1].centre(), markers[2].centre(), markers[3].centre()];
     let props = mask_properties(&mask, p, p).map_err(|e| format!("perception: {e}"))?;
-    let mpp = mapping.metres_per_px;
-    let origin = marker_centres()[0];
     let to_base = |i: f64, j: f64| (origin.0 + i * mpp, origin.1 + j * mpp);
     // edge: mask pixels with a background 4-neighbour; ordered by angle about the centroid
     let (ci, cj) = (props.centroid[0], props.centroid[1]);
@@ -329,7 +380,7 @@ fn perceive(img: &[u8]) -> Result<Perceived, String> {
         }
         *e = best.1;
     }
-    Ok(Perceived { metrics, centre, edge, mask, markers_px })
+    Ok(Perceived { metrics, centre, edge, mask, markers_px, markers })
 }
 
 fn target_met(m: &ShapeMetrics) -> bool {
@@ -486,11 +537,11 @@ pub fn run(opts: &Options) -> Result<Report, String> {
     let mut doughs: Vec<Dough> = DOUGHS.iter().map(|&(_, s, k)| Dough::new(s, k, opts.seed)).collect();
     sim.cfg.plane = Some(dough_plane(&doughs[0]));
 
-    // motion skill: a scripted stroke of 5 cm along +y, learned
     let flange = |x: f64, y: f64, top: f64| Vector3::new(x, y, top + TOOL_LENGTH);
-    let stroke = operator_stroke(opts.seed, flange(0.5, 0.0, TABLE_Z + 0.015), flange(0.5, 0.05, TABLE_Z + 0.015), q_tool);
-    std::fs::write(opts.out.join("operator_stroke.csv"), &stroke).map_err(|e| e.to_string())?;
-    let demo = Demo::parse_csv(&stroke).map_err(|e| e.to_string())?;
+    // motion skill: a 5 cm rolling stroke teleoperated through the bilateral rig, recorded, learned
+    let recording = teleoperate(&StrokeScript { stroke: Vector3::new(0.0, 0.05, 0.0), duration: 2.4, position_scale: 1.0, round_trip: 0.05, force_scale: 0.2, friction: 0.15, seed: opts.seed })?;
+    std::fs::write(opts.out.join("demonstration.csv"), &recording.csv).map_err(|e| e.to_string())?;
+    let demo = Demo::parse_csv(&recording.csv).map_err(|e| e.to_string())?;
     let motion = fit_cartesian(&demo, &LearnConfig { n_basis: 20, ..LearnConfig::default() }).map_err(|e| e.to_string())?;
     let mut dmp = CartesianDmp::new(&motion, &DmpConfig { dt: DT, ..DmpConfig::default() }).map_err(|e| e.to_string())?;
     // force skill: the demonstrated 5.5 N profile on the stiff dough (a small rise mid-stroke, Fig. 6.11)
@@ -695,7 +746,7 @@ pub fn run(opts: &Options) -> Result<Report, String> {
             failures.push(format!("{} dough did not reach the Table 6.1 shape", DOUGHS[di].0));
         }
     }
-    write_outputs(&opts.out, &lp.rows, &passes, &final_perceived, &images, &failures)?;
+    write_outputs(&opts.out, &cam, &lp.rows, &passes, &final_perceived, &images, &failures)?;
     println!("simulated {:.1} s, total wall time {:.1} s", lp.sim.time, wall.elapsed().as_secs_f64());
     let out = std::fs::canonicalize(&opts.out).unwrap_or_else(|_| opts.out.clone());
     Ok(Report { out, failures })
@@ -709,7 +760,7 @@ fn corrected_skill_or<'a>(nominal: &'a ForceModel<1>, corrected: &'a ForceModel<
     }
 }
 
-fn write_outputs(out: &Path, rows: &[Row], passes: &[PassResult], seen: &[Perceived], images: &[Vec<u8>], failures: &[String]) -> Result<(), String> {
+fn write_outputs(out: &Path, cam: &Camera, rows: &[Row], passes: &[PassResult], seen: &[Perceived], images: &[Vec<u8>], failures: &[String]) -> Result<(), String> {
     let io = |e: std::io::Error| e.to_string();
     let mut w = std::io::BufWriter::new(std::fs::File::create(out.join("run.csv")).map_err(io)?);
     writeln!(w, "t,dough,pass,force_mode,rolling,x,y,z,f_n,f_t,f_cmd,f_skill").map_err(io)?;
@@ -723,17 +774,29 @@ fn write_outputs(out: &Path, rows: &[Row], passes: &[PassResult], seen: &[Percei
             "doughs": DOUGHS.iter().map(|(n, s, k)| serde_json::json!({"name": n, "yield_pressure_pa": s, "stiffness_n_per_m": k})).collect::<Vec<_>>(),
             "roller_width_m": ROLLER_WIDTH, "roller_radius_m": ROLLER_RADIUS, "free_rolling_n": FREE_ROLLING,
             "nominal_force_n": NOMINAL_FORCE, "desired_radius_m": DESIRED_RADIUS, "dough_centre_m": DOUGH_CENTRE,
-            "marker_square_m": MARKER_SQUARE, "table_z_m": TABLE_Z,
+            "marker_square_m": MARKER_SQUARE, "table_z_m": TABLE_Z, "rectified_px": RECTIFIED_PX,
         },
         "passes": passes.iter().map(|p| serde_json::json!({
             "dough": DOUGHS[p.dough].0, "pass": p.pass, "force_mode": p.mode.name(), "force_mean_n": p.force_mean,
             "force_error_n": p.force_error, "max_tangential_n": p.max_tangential, "thickness_m": p.thickness,
             "x_error_m": p.metrics.x_error, "y_error_m": p.metrics.y_error, "x_over_y": p.metrics.x_over_y, "area_ratio": p.metrics.area_ratio,
         })).collect::<Vec<_>>(),
-        "final": seen.iter().map(|s| serde_json::json!({
+        "final": seen.iter().enumerate().map(|(i, s)| serde_json::json!({
+            "dough": DOUGHS[i].0,
+            "camera_image": format!("camera_{}.png", DOUGHS[i].0),
             "x_error_m": s.metrics.x_error, "y_error_m": s.metrics.y_error, "x_over_y": s.metrics.x_over_y, "area_ratio": s.metrics.area_ratio,
             "markers_px": s.markers_px,
+            "markers": s.markers.iter().map(|m| serde_json::json!({"id": m.id, "corners_px": m.corners, "hamming": m.hamming})).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
+        "markers": {
+            "dictionary": "DICT_4X4_50", "ids": [0, 1, 2, 3], "marker_size_m": MARKER_SIZE, "detector": "teleskill-filters aruco",
+            "pixel_convention": "integer coordinates at pixel centres (OpenCV)",
+            "layout": (0..4).map(|id| serde_json::json!({
+                "id": id,
+                "corners_table_m": (0..4).map(|c| { let (x, y) = marker_corner(id, c); [x, y] }).collect::<Vec<_>>(),
+                "corners_truth_px": (0..4).map(|c| { let (x, y) = marker_corner(id, c); cam.project(x, y) }).collect::<Vec<_>>(),
+            })).collect::<Vec<_>>(),
+        },
         "passed": failures.is_empty(),
         "failures": failures,
     });

@@ -1,10 +1,11 @@
 //! `teleskill demo layup`: robot-assisted composite layup (thesis §7.5), end to end in simulation.
 //!
-//! 1. **Demonstration** (§7.5.3): a scripted operator rolls one stroke across the flat part. Its
-//!    recording (flange pose at 200 Hz, the `t,x,y,z,qw,qx,qy,qz` demo format) carries what a
-//!    teleoperated stroke carries: a bell-shaped speed profile, a slow lateral bow, physiological
-//!    tremor (8–12 Hz, ~0.2 mm) and sensor noise. The teleoperation issue's simulated haptic
-//!    leader will replace this script; the file format stays the same.
+//! 1. **Demonstration** (§7.5.3), by teleoperation ([`super::stroke`]): a scripted operator hand
+//!    (bell-shaped speed profile, a slow lateral bow, 8–12 Hz tremor) holds the simulated Touch
+//!    of `teleskill-teleop`'s bilateral rig; the follower (the built-in Panda under impedance)
+//!    presses onto the rig's surface and rolls a 0.26 m stroke over a 50 ms link while the
+//!    stylus renders the scaled contact force. The recorder keeps the follower's path at 1 kHz
+//!    between two presses of the record button (`demonstration.csv`, the `dmp fit` format).
 //! 2. **Learning**: the CSV is read back through the demo parser and learned as a composite
 //!    Cartesian DMP (`fit_cartesian`, its smoothing differentiator removes the tremor).
 //! 3. **Planning** (§7.5.4–7.5.5): the coverage planner splits a flat 0.26 m × 0.27 m part
@@ -21,7 +22,7 @@
 //!    is entered gently: a minimum-jerk descent along the normal ends at the surface at rest,
 //!    then the press ramps in.
 //!
-//! Outputs (in `--out`): `operator_stroke.csv`, `skill.json`, `run.csv` (250 Hz log with the raw
+//! Outputs (in `--out`): `demonstration.csv`, `skill.json`, `run.csv` (250 Hz log with the raw
 //! reference, measured pose, contact point and wrench), `summary.json`, `tracking.png`,
 //! `force.png`, `coverage.png`.
 //!
@@ -31,6 +32,7 @@
 
 use super::plot::{self, Panel, Series, TopView};
 use super::progress::Progress;
+use super::stroke::{teleoperate, StrokeScript};
 use nalgebra::{UnitQuaternion, Vector3};
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -96,6 +98,13 @@ pub const MAX_POSITION_ERROR: f64 = 0.005;
 pub const MAX_ORIENTATION_ERROR: f64 = 0.02;
 pub const FORCE_BAND: f64 = 2.0;
 const DT: f64 = 1e-3;
+/// The teleoperated demonstration (§7.5.3): a stroke of the part's length on the rig's surface,
+/// its duration, the Touch's workspace scale, the link's round trip and the force feedback scale.
+pub const DEMO_STROKE: f64 = 0.26;
+pub const DEMO_DURATION: f64 = 2.4;
+pub const DEMO_POSITION_SCALE: f64 = 2.0;
+pub const DEMO_ROUND_TRIP: f64 = 0.05;
+pub const DEMO_FORCE_SCALE: f64 = 0.2;
 
 /// The two parts: name and vertices P1…P4 of the contact surface (base frame) [m].
 pub fn parts() -> [(&'static str, [Vector3<f64>; 4]); 2] {
@@ -193,53 +202,6 @@ impl Rng {
         let v = self.next_f64();
         (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
     }
-}
-
-/// The scripted operator's stroke as a recorded demonstration CSV (flange pose, 200 Hz):
-/// 0.2 s at rest, a 0.26 m stroke along −x in 2.4 s with a bell-shaped speed profile, 0.2 s at
-/// rest; plus a 0.6 mm lateral bow, tremor (three components at 8–12 Hz, ~0.2 mm and 2 mrad)
-/// and 0.05 mm sensor noise.
-pub(super) fn operator_stroke(seed: u64, start: Vector3<f64>, goal: Vector3<f64>, orientation: UnitQuaternion<f64>) -> String {
-    let mut rng = Rng(seed);
-    let rate = 200.0;
-    let (hold, stroke) = (0.2, 2.4);
-    let total = 2.0 * hold + stroke;
-    let n = (total * rate) as usize + 1;
-    let dir = (goal - start).normalize();
-    let lateral = Vector3::z().cross(&dir).normalize();
-    let freqs = [8.3, 9.7, 11.4];
-    let mut phases = [[0.0; 3]; 6];
-    for p in phases.iter_mut().flatten() {
-        *p = rng.next_f64() * std::f64::consts::TAU;
-    }
-    let mut t_col = Vec::with_capacity(n);
-    let mut p_col = Vec::with_capacity(n);
-    let mut q_col = Vec::with_capacity(n);
-    for i in 0..n {
-        let t = i as f64 / rate;
-        let s = ((t - hold) / stroke).clamp(0.0, 1.0);
-        let (m, _, _) = min_jerk(s);
-        // tremor grows with movement (it is smaller while the operator rests the roller)
-        let gain = 0.4 + 0.6 * (std::f64::consts::PI * s).sin();
-        let mut tremor = [0.0; 6];
-        for (c, tr) in tremor.iter_mut().enumerate() {
-            for (k, f) in freqs.iter().enumerate() {
-                *tr += (std::f64::consts::TAU * f * t + phases[c][k]).sin();
-            }
-        }
-        let noise = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 5e-5;
-        let p = start
-            + (goal - start) * m
-            + lateral * (6e-4 * (std::f64::consts::PI * s).sin())
-            + Vector3::new(tremor[0], tremor[1], tremor[2]) * (7e-5 * gain)
-            + noise;
-        let w = Vector3::new(tremor[3], tremor[4], tremor[5]) * (7e-4 * gain);
-        let q = orientation * UnitQuaternion::from_scaled_axis(w);
-        t_col.push(t);
-        p_col.push(p);
-        q_col.push(q.into_inner());
-    }
-    teleskill_skills::demo::format_csv(&t_col, &p_col, Some(&q_col))
 }
 
 /// Coverage grid over one part, in the part's plane: 1 mm cells inside the quadrilateral.
@@ -621,20 +583,33 @@ pub fn run(opts: &Options) -> Result<Report, String> {
     };
     let input = ControlInput::at_rest(&Q_READY, p0, q0);
 
-    // --- the operator's stroke across the flat part, recorded and learned
-    let flat_q = part_orientation(&plans[0].strips[0], &plans[0].normal, &q0);
+    // --- the operator's stroke, teleoperated through the bilateral rig, recorded and learned
     let flange = |contact: &Vector3<f64>, normal: &Vector3<f64>| contact + normal * TOOL_LENGTH;
-    let demo_start = flange(&Vector3::new(0.60, -0.035, 0.30), &Vector3::z());
-    let demo_goal = flange(&Vector3::new(0.34, -0.035, 0.30), &Vector3::z());
-    let stroke_csv = operator_stroke(opts.seed, demo_start, demo_goal, flat_q);
-    let stroke_path = opts.out.join("operator_stroke.csv");
-    write_file(&stroke_path, stroke_csv.as_bytes())?;
+    let recording = teleoperate(&StrokeScript {
+        stroke: Vector3::new(DEMO_STROKE, 0.0, 0.0),
+        duration: DEMO_DURATION,
+        position_scale: DEMO_POSITION_SCALE,
+        round_trip: DEMO_ROUND_TRIP,
+        force_scale: DEMO_FORCE_SCALE,
+        friction: SURFACE_FRICTION,
+        seed: opts.seed,
+    })?;
+    let stroke_path = opts.out.join("demonstration.csv");
+    write_file(&stroke_path, recording.csv.as_bytes())?;
     let text = std::fs::read_to_string(&stroke_path).map_err(|e| format!("{}: {e}", stroke_path.display()))?;
     let demo = Demo::parse_csv(&text).map_err(|e| format!("{}: {e}", stroke_path.display()))?;
     let learn = LearnConfig { n_basis: 30, ..LearnConfig::default() };
     let skill_model: CartesianModel = fit_cartesian(&demo, &learn).map_err(|e| format!("learning the stroke: {e}"))?;
-    let skill = Skill { name: "layup_stroke".into(), metadata: Metadata::new("operator_stroke.csv (scripted operator)", demo.len()), model: skill_model.clone() };
+    let skill = Skill { name: "layup_stroke".into(), metadata: Metadata::new("demonstration.csv (teleoperated on the simulated haptic leader)", demo.len()), model: skill_model.clone() };
     skill.save(&opts.out.join("skill.json")).map_err(|e| e.to_string())?;
+    println!(
+        "teleoperated stroke: {:.0} mm along the rig's surface through the simulated Touch (x{DEMO_POSITION_SCALE} workspace scale, {:.0} ms round trip, k_f {DEMO_FORCE_SCALE}); contact {:.2} N, device force {:.3} N; {} samples recorded",
+        DEMO_STROKE * 1e3,
+        DEMO_ROUND_TRIP * 1e3,
+        recording.contact_force,
+        recording.device_force,
+        recording.rows.len()
+    );
     let mut dmp = CartesianDmp::new(&skill_model, &DmpConfig { dt: DT, ..DmpConfig::default() }).map_err(|e| e.to_string())?;
 
     // --- run budget for the progress bar (simulated ms, an estimate)
@@ -1148,16 +1123,21 @@ mod tests {
     }
 
     #[test]
-    fn the_operator_stroke_parses_and_spans_the_part() {
-        let q = UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0);
-        let text = operator_stroke(7, Vector3::new(0.6, 0.0, 0.4), Vector3::new(0.34, 0.0, 0.4), q);
-        let demo = Demo::parse_csv(&text).unwrap();
-        assert_eq!(demo.len(), 561);
+    fn the_teleoperated_stroke_is_recorded_through_the_rig() {
+        let script = StrokeScript { stroke: Vector3::new(DEMO_STROKE, 0.0, 0.0), duration: DEMO_DURATION, position_scale: DEMO_POSITION_SCALE, round_trip: DEMO_ROUND_TRIP, force_scale: DEMO_FORCE_SCALE, friction: SURFACE_FRICTION, seed: 7 };
+        let rec = teleoperate(&script).unwrap();
+        let demo = Demo::parse_csv(&rec.csv).unwrap();
+        // the button cut: 0.1 s before and 0.2 s after the stroke at 1 kHz
+        assert!((demo.len() as f64 - (DEMO_DURATION + 0.3) * 1000.0).abs() < 5.0, "{}", demo.len());
         let x0 = demo.position[0].x;
         let x1 = demo.position[demo.len() - 1].x;
-        assert!((x0 - 0.6).abs() < 1e-3 && (x1 - 0.34).abs() < 1e-3, "{x0} {x1}");
-        // same seed, same stroke; another seed, another tremor
-        assert_eq!(text, operator_stroke(7, Vector3::new(0.6, 0.0, 0.4), Vector3::new(0.34, 0.0, 0.4), q));
-        assert_ne!(text, operator_stroke(8, Vector3::new(0.6, 0.0, 0.4), Vector3::new(0.34, 0.0, 0.4), q));
+        // the follower covered the stroke (less its friction lag) and pressed the surface
+        assert!((x1 - x0 - DEMO_STROKE).abs() < 0.006, "{x0} {x1}");
+        assert!(rec.contact_force > 2.0, "{}", rec.contact_force);
+        // the leader felt the scaled contact force
+        assert!((rec.device_force / rec.contact_force - DEMO_FORCE_SCALE).abs() < 0.02 * DEMO_FORCE_SCALE, "{} {}", rec.device_force, rec.contact_force);
+        // another seed, another tremor
+        let other = teleoperate(&StrokeScript { seed: 8, ..script }).unwrap();
+        assert_ne!(rec.csv, other.csv);
     }
 }

@@ -17,8 +17,10 @@ mod dough;
 mod font;
 mod layup;
 mod lcmlog;
+mod markers;
 mod plot;
 mod progress;
+mod stroke;
 mod teleop;
 
 use std::path::PathBuf;
@@ -32,8 +34,9 @@ const HELP: &str = "teleskill demo — the teleoperation-to-skill workflow on th
 
 usage:
   teleskill demo layup [--out DIR] [--force N] [--seed N]
-      composite layup (thesis §7.5): a scripted operator stroke with tremor is recorded
-      (DIR/operator_stroke.csv), learned as a DMP (DIR/skill.json), generalised to every strip
+      composite layup (thesis §7.5): a scripted operator hand with tremor teleoperates one
+      stroke through the simulated haptic leader (bilateral rig, 50 ms link); the follower's
+      path is recorded (DIR/demonstration.csv), learned as a DMP (DIR/skill.json), generalised to every strip
       of a coverage plan over a flat 0.26 m x 0.27 m part and an inclined part, and executed
       by the simulated Panda under Cartesian impedance + null-space control, pressing with
       K_z = 6000 N/m. Writes DIR/run.csv (250 Hz log), DIR/summary.json, DIR/*.png.
@@ -58,6 +61,10 @@ usage:
       --out DIR          artefact folder (default ./teleskill-out/teleop/)
       --round-trip S     round-trip delay of the link [s] (default 0.1; 0..0.15)
       --force-scale K    force feedback scale (default 0.2; 0.15..0.25)
+  teleskill demo markers IMAGE
+      teleskill's ArUco detector (the dough demo's perception) on a binary PGM (P5) or PPM
+      (P6) image: prints the DICT_4X4_50 markers with ids 0-3 as JSON (id, four corners in
+      px, clockwise from the marker's top-left, pixel centres at integers as in OpenCV).
   Every demo also writes DIR/run.lcmlog (LCM eventlog, play with lcm-logplayer): channels
   TELESKILL_ROBOT_STATE (robot_state_t), TELESKILL_WRENCH (wrench_t), TELESKILL_SKILL_STATUS
   (skill_status_t while a skill runs), 250 Hz.
@@ -79,12 +86,13 @@ pub fn run(argv: &[String]) -> Result<(), String> {
         Some("layup") => finish(layup_from_args(&argv[1..])),
         Some("dough") => finish(dough_from_args(&argv[1..])),
         Some("teleop") => finish(teleop_from_args(&argv[1..])),
+        Some("markers") => finish(markers_from_args(&argv[1..])),
         Some("-h") | Some("--help") | Some("help") => {
             print!("{HELP}");
             Ok(())
         }
         None => usage("demo needs a scenario: layup or dough"),
-        Some(other) => usage(&format!("unknown demo '{other}' (available: layup, dough, teleop)")),
+        Some(other) => usage(&format!("unknown demo '{other}' (available: layup, dough, teleop, markers)")),
     }
 }
 
@@ -202,6 +210,18 @@ fn teleop_from_args(argv: &[String]) -> Result<Outcome, String> {
     }
     let report = teleop::run(&opts)?;
     Ok(outcome_of(&report.out, &report.failures))
+}
+
+fn markers_from_args(argv: &[String]) -> Result<Outcome, String> {
+    match argv {
+        [a] if a == "-h" || a == "--help" => Ok(Outcome::Help),
+        [a] if !a.starts_with('-') => {
+            println!("{}", markers::run(std::path::Path::new(a))?);
+            Ok(Outcome::Passed)
+        }
+        [] => Ok(Outcome::Usage("markers needs an image (PGM or PPM)".into())),
+        _ => Ok(Outcome::Usage(format!("markers takes one image, got {:?}", argv))),
+    }
 }
 
 /// `--out DIR`: a non-empty path.
