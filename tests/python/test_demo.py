@@ -414,7 +414,7 @@ def test_dough_shape_reaches_table_6_1_by_opencv(dough):
         H = np.array([[1, 0, -0.5], [0, 1, -0.5], [0, 0, 1]]) @ H
         top = cv2.warpPerspective(img, H, (px, px), flags=cv2.INTER_NEAREST)
         b, g, r = top[..., 0].astype(int), top[..., 1].astype(int), top[..., 2].astype(int)
-        mask = ((r > 190) & (g > 170) & (b > 120) & (b < 210)).astype(np.uint8)
+        mask = ((r > 190) & (g > 170) & (b > 120) & (b < 210) & (r - b > 40)).astype(np.uint8)
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         c = max(contours, key=cv2.contourArea)
         x, y, w, h = cv2.boundingRect(c)

@@ -329,7 +329,9 @@ fn perceive(img: &[u8]) -> Result<Perceived, String> {
                 let (u, v) = ((u + 0.5).floor(), (v + 0.5).floor());
                 if u >= 0.0 && v >= 0.0 && (u as usize) < w && (v as usize) < h {
                     let k = (v as usize * w + u as usize) * 3;
-                    if img[k] > 190 && img[k + 1] > 170 && img[k + 2] > 120 && img[k + 2] < 210 {
+                    // dough-coloured (yellow: red well above blue); the grey/white mixtures at the
+                    // markers' quiet-zone edges pass the brightness tests but not this one
+                    if img[k] > 190 && img[k + 1] > 170 && img[k + 2] > 120 && img[k + 2] < 210 && img[k] as i32 - img[k + 2] as i32 > 40 {
                         mask[j * p + i] = 1;
                     }
                 }
