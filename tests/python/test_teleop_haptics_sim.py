@@ -98,3 +98,27 @@ def test_pyopenhaptics_drives_the_simulator_like_a_touch(tmp_path):
     assert r["position"][2] * 1e3 == pytest.approx(-19.0, abs=0.3)
     assert r["force"][2] == pytest.approx(3.3, abs=1e-9) and r["clamped"] > 0
     assert r["error_outside_frame"] == r["HD_INVALID_OPERATION"]
+
+
+def test_the_simulator_servo_hand_off_is_lock_free_and_race_free(tmp_path):
+    """No mutex in the simulator (its dynamic symbols import no pthread_mutex_* / rwlock /
+    condition variable), and the concurrent stress program (servo callback, two scripting
+    threads, a reader outside the servo loop, synchronous calls, schedule/unschedule churn)
+    passes under ThreadSanitizer: no data race, no callback run after hdUnschedule returned."""
+    lib = build_sim(tmp_path)
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.fail("nm (binutils) is required")
+    syms = subprocess.run([nm, "-D", "--undefined-only", str(lib)], capture_output=True, text=True, check=True).stdout
+    locks = [l for l in syms.split() if any(k in l for k in ("pthread_mutex", "pthread_rwlock", "pthread_cond", "pthread_spin"))]
+    assert not locks, f"the simulator takes locks: {locks}"
+    assert "pthread_create" in syms, "the symbol check reads the right library"
+    cc = shutil.which("cc") or shutil.which("gcc")
+    exe = tmp_path / "hd_threads_tsan"
+    src = REPO / "cpp" / "haptics"
+    subprocess.run([cc, "-O1", "-g", "-fsanitize=thread", "-Wall", "-Werror", f"-I{src}", "-o", str(exe), str(src / "test_hd_sim_threads.c"), str(SIM_SOURCE), "-lpthread", "-lm"], check=True)
+    env = dict(os.environ, TSAN_OPTIONS="halt_on_error=1 exitcode=66")
+    proc = subprocess.run([str(exe)], capture_output=True, text=True, env=env, timeout=60)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "ThreadSanitizer" not in proc.stderr, proc.stderr
+    assert "late 0, failures 0" in proc.stdout
