@@ -98,3 +98,73 @@ class BilateralRig:
             "follower_status": s.follower_status,
             "controller_status": s.controller_status,
         }
+
+
+class Recorder:
+    """Demonstration recorder (`tsk_teleop_recorder_*`): rows pushed at the loop rate, started
+    and stopped by `start`/`stop` or by a debounced device button (`button`), written as CSV
+    (`write_csv`, the `teleskill dmp fit --demo` columns first) or as an LCM log
+    (`write_lcm_log`: `teleskill.demonstration_sample_t` per row, optionally
+    `teleskill.teleop_state_t` for the leader). Not thread-safe."""
+
+    def __init__(self, capacity: int):
+        if not isinstance(capacity, int) or capacity < 0:
+            raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER), f"Recorder: capacity {capacity!r} must be a non-negative int")
+        out = ffi.new("tsk_teleop_recorder **")
+        _check(lib.tsk_teleop_recorder_new(capacity, out))
+        self._h = ffi.gc(out[0], lib.tsk_teleop_recorder_free)
+        self._row = ffi.new("tsk_teleop_record_row *")
+        self._stored = ffi.new("bool *")
+
+    def start(self) -> None:
+        _check(lib.tsk_teleop_recorder_start(self._h))
+
+    def stop(self) -> None:
+        _check(lib.tsk_teleop_recorder_stop(self._h))
+
+    def button(self, pressed: bool, now: float) -> None:
+        """The record button's state at loop time `now` [s]; a press toggles (50 ms debounce)."""
+        _check(lib.tsk_teleop_recorder_button(self._h, 1 if pressed else 0, float(now)))
+
+    def status(self) -> dict:
+        rec, rows, dropped = ffi.new("bool *"), ffi.new("size_t *"), ffi.new("uint64_t *")
+        _check(lib.tsk_teleop_recorder_status(self._h, rec, rows, dropped))
+        return {"recording": bool(rec[0]), "rows": int(rows[0]), "dropped": int(dropped[0])}
+
+    @property
+    def recording(self) -> bool:
+        return self.status()["recording"]
+
+    def __len__(self) -> int:
+        return self.status()["rows"]
+
+    def push_rig(self, rig: "BilateralRig") -> bool:
+        """Stores the last tick of `rig` (after `rig.step`); True if it was kept."""
+        _check(lib.tsk_teleop_recorder_push_sample(self._h, rig._s, self._stored))
+        return bool(self._stored[0])
+
+    def push(self, time, follower_position, follower_orientation, follower_twist=(0.0,) * 6, follower_wrench=(0.0,) * 6,
+             leader_position=(0.0,) * 3, leader_orientation=(1.0, 0.0, 0.0, 0.0), leader_velocity=(0.0,) * 3, leader_force=(0.0,) * 3) -> bool:
+        """Stores one row (orientations w x y z); True if it was kept."""
+        r = self._row
+        r.time = float(time)
+        for name, value, n in (("follower_position", follower_position, 3), ("follower_orientation", follower_orientation, 4),
+                               ("follower_twist", follower_twist, 6), ("follower_wrench", follower_wrench, 6),
+                               ("leader_position", leader_position, 3), ("leader_orientation", leader_orientation, 4),
+                               ("leader_velocity", leader_velocity, 3), ("leader_force", leader_force, 3)):
+            setattr(r, name, list(_vector(value, n, name)))
+        _check(lib.tsk_teleop_recorder_push(self._h, r, self._stored))
+        return bool(self._stored[0])
+
+    def write_csv(self, path) -> None:
+        _check(lib.tsk_teleop_recorder_write_csv(self._h, str(path).encode()))
+
+    def write_lcm_log(self, path, channel: str = "TELEOP_DEMO", leader_channel: str | None = None, demo_id: int = 0, start_utime: int = 0) -> int:
+        """Writes the LCM log; returns the number of events."""
+        events = ffi.new("size_t *")
+        leader = leader_channel.encode() if leader_channel is not None else ffi.NULL
+        _check(lib.tsk_teleop_recorder_write_lcm_log(self._h, str(path).encode(), channel.encode(), leader, int(demo_id), int(start_utime), events))
+        return int(events[0])
+
+
+__all__ += ["Recorder"]

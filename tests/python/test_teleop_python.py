@@ -70,3 +70,49 @@ def test_rig_settles_with_the_passivity_layer_and_oscillates_without():
     assert amp_off > 3.0 and emin_off < -0.1
     with pytest.raises(TeleskillError):
         teleskill.BilateralRig(teleskill.RigConfig(loss=2.0))
+
+
+def test_recorder_by_button_to_csv_and_lcm_log(tmp_path):
+    """The recorder through Python: a rig run recorded between two debounced button presses
+    (a bounce 20 ms after the first is ignored); the CSV holds exactly those ticks; the LCM log
+    read back by the `lcm` package's own EventLog (a peer) holds one demonstration_sample_t and
+    one teleop_state_t per row, the sample's position equal to the CSV's."""
+    import lcm  # pip lcm: liblcm's Python binding
+    from conftest import lcmgen_python_types
+
+    rig = teleskill.BilateralRig(teleskill.RigConfig(wall_depth=0.5))
+    rec = teleskill.Recorder(5000)
+    pushed = []
+    for k in range(1500):
+        t = k * 1e-3
+        s = min(max((t - 0.1) / 1.0, 0.0), 1.0)
+        out = rig.step([0.03 * s ** 3 * (10 - 15 * s + 6 * s * s), 0, 0])
+        rec.button(100 <= k < 110 or 120 <= k < 130 or 1300 <= k < 1350, t)
+        if rec.push_rig(rig):
+            pushed.append(out["follower_position"].copy())
+    st = rec.status()
+    assert not st["recording"] and st["rows"] == 1200 == len(pushed) and st["dropped"] == 0
+    csv = tmp_path / "demo.csv"
+    rec.write_csv(csv)
+    data = np.genfromtxt(csv, delimiter=",", names=True)
+    np.testing.assert_allclose(np.c_[data["x"], data["y"], data["z"]], np.array(pushed), atol=1e-9)
+    assert data["t"][0] == 0.0 and data["t"][-1] == pytest.approx(1.199, abs=1e-9)
+    log = tmp_path / "demo.lcmlog"
+    assert rec.write_lcm_log(log, "TELEOP_DEMO", "TELEOP_LEADER", demo_id=7, start_utime=1_700_000_000_000_000) == 2400
+    types = lcmgen_python_types(tmp_path / "lcmgen")
+    samples, states = [], 0
+    for ev in lcm.EventLog(str(log), "r"):
+        if ev.channel == "TELEOP_DEMO":
+            samples.append(types["demonstration_sample_t"].decode(ev.data))
+        elif ev.channel == "TELEOP_LEADER":
+            types["teleop_state_t"].decode(ev.data)
+            states += 1
+    assert len(samples) == 1200 and states == 1200
+    assert samples[0].demo_id == 7 and samples[0].utime == 1_700_000_000_000_000 and samples[-1].utime - samples[0].utime == 1_199_000
+    np.testing.assert_allclose([m.position for m in samples], np.array(pushed), atol=1e-15)
+    with pytest.raises(TeleskillError):
+        teleskill.Recorder(0)
+    with pytest.raises(TeleskillError):
+        rec.write_lcm_log(log, "")
+    with pytest.raises(TeleskillError):
+        rec.button(True, float("nan"))

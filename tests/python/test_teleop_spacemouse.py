@@ -17,6 +17,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
@@ -162,3 +163,147 @@ def test_spacemouse_through_spacenavd_on_an_emulated_magellan(tmp_path):
     col = window(7.55, 7.95)
     assert col and all(r["mode"] == 2 for r in col)
     assert all(r["twist"][2] == 0.0 and r["raw"][2] < -0.5 and r["twist"][0] > 0.0 for r in col), "free axis z in collaboration"
+
+
+# ---------------------------------------------------------------------------------------------
+# End to end through the app: spacenavd → libspnav (loaded at run time by `teleskill teleop`)
+# → filter → twist → integrated impedance target → the built-in Panda simulator.
+
+V = (200 / FULL - 0.1) / 0.9 * 0.1          # m/s for 200 counts (dead band 0.1, 0.1 m/s full scale)
+W = (150 / FULL - 0.1) / 0.9 * 0.5          # rad/s for 150 counts (0.5 rad/s full scale)
+
+
+def start_daemon(tmp_path):
+    """spacenavd on an emulated serial Magellan; returns (daemon, master, slave, stop)."""
+    need(shutil.which("spacenavd") is not None, "spacenavd")
+    need(os.geteuid() == 0, "root (spacenavd binds /var/run/spnav.sock)")
+    if Path("/var/run/spnav.sock").exists():
+        pytest.fail("another spacenavd is running (/var/run/spnav.sock exists)")
+    master, slave = os.openpty()
+    cfg = tmp_path / "spnavrc"
+    cfg.write_text(f"serial = {os.ttyname(slave)}\n")
+    log = tmp_path / "spnavd.log"
+    daemon = subprocess.Popen(["spacenavd", "-d", "-c", str(cfg), "-l", str(log)], cwd="/var", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    stop, probed = threading.Event(), threading.Event()
+
+    def emulate():
+        buf = b""
+        while not stop.is_set():
+            r, _, _ = select.select([master], [], [], 0.05)
+            if r:
+                try:
+                    buf += os.read(master, 256)
+                except OSError:
+                    return
+                if b"vQ\r" in buf:
+                    os.write(master, b"vMAGELLAN  Version 6.60  3Dconnexion GmbH 05/11/00\r")
+                    probed.set()
+                    buf = b""
+
+    threading.Thread(target=emulate, daemon=True).start()
+    assert probed.wait(15), "spacenavd never probed the serial line: " + (log.read_text() if log.exists() else "")
+    deadline = time.time() + 5
+    while not Path("/var/run/spnav.sock").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    return daemon, master, slave, stop
+
+
+def test_the_simulated_robot_moves_the_commanded_way(tmp_path):
+    from conftest import teleskill_bin
+    need(Path("/usr/lib/libspnav.so.0").exists() or shutil.which("ldconfig") is not None, "libspnav0")
+    daemon, master, slave, stop = start_daemon(tmp_path)
+    trace, demo = tmp_path / "trace.jsonl", tmp_path / "sm_demo.csv"
+    app = None
+    sent = {}
+    try:
+        app = subprocess.Popen([teleskill_bin(), "teleop", "--leader", "spacemouse", "--follower", "sim", "--duration", "9.6", "--trace", str(trace),
+                                "--record", str(demo), "--record-button", "on"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = app.stdout.readline()
+        assert "spacemouse connected" in line, line + app.stderr.read()
+        t0 = time.monotonic()
+        script = [
+            (0.20, "rec_down", lambda: keys(master, 4)), (0.25, None, lambda: keys(master, 0)),   # button 2: start recording
+            (0.30, "x_on", lambda: motion(master, [200, 0, 0, 0, 0, 0])),
+            (0.80, "x_off", lambda: motion(master, [0, 0, 0, 0, 0, 0])),
+            (1.40, "y_on", lambda: motion(master, [0, -200, 0, 0, 0, 0])),
+            (1.90, "y_off", lambda: motion(master, [0, 0, 0, 0, 0, 0])),
+            (2.50, "z_on", lambda: motion(master, [0, 0, 200, 0, 0, 0])),       # daemon flips z
+            (3.00, "z_off", lambda: motion(master, [0, 0, 0, 0, 0, 0])),
+            (3.60, "rz_on", lambda: motion(master, [0, 0, 0, 0, 0, 150])),      # daemon flips rz
+            (4.10, "rz_off", lambda: motion(master, [0, 0, 0, 0, 0, 0])),
+            (4.60, "drift_on", lambda: motion(master, [20, 0, 0, 0, 0, 0])),    # at-rest offset
+            (6.60, "drift_off", lambda: motion(master, [0, 0, 0, 0, 0, 0])),
+            (6.80, None, lambda: keys(master, 1)), (6.81, None, lambda: keys(master, 0)),
+            (6.82, None, lambda: keys(master, 1)), (6.90, None, lambda: keys(master, 0)),   # button 0 + bounce: autonomous
+            (7.00, "auto_on", lambda: motion(master, [200, 0, 0, 0, 0, 0])),
+            (7.30, "auto_off", lambda: motion(master, [0, 0, 0, 0, 0, 0])),
+            (7.50, None, lambda: keys(master, 1)), (7.60, None, lambda: keys(master, 0)),   # back to teleoperation
+            (7.80, None, lambda: keys(master, 2)), (7.90, None, lambda: keys(master, 0)),   # button 1: collaboration
+            (8.00, "col_on", lambda: motion(master, [200, 0, 200, 0, 0, 0])),
+            (8.30, "col_off", lambda: motion(master, [0, 0, 0, 0, 0, 0])),
+            (8.50, None, lambda: keys(master, 2)), (8.60, None, lambda: keys(master, 0)),   # teleoperation again
+            (8.80, "rec_stop", lambda: keys(master, 4)), (8.85, None, lambda: keys(master, 0)),
+        ]
+        for at, name, act in script:
+            time.sleep(max(0.0, at - (time.monotonic() - t0)))
+            act()
+            if name:
+                sent[name] = time.monotonic() - t0
+        out, err = app.communicate(timeout=20)
+    finally:
+        stop.set()
+        if app and app.poll() is None:
+            app.kill()
+        daemon.terminate()
+        daemon.wait(10)
+        os.close(master)
+        os.close(slave)
+    assert app.returncode == 0, err
+    rows = [json.loads(l) for l in trace.read_text().splitlines()]
+    # the app's clock starts before "connected" is read; align by the first x event it saw
+    x_seen = next(r["t"] for r in rows if r["events"] and r["raw"][0] > 0.5)
+    off = x_seen - sent["x_on"]
+
+    def at(t):
+        return [r for r in rows if r["t"] <= t + off][-1]
+
+    def dur(a, b):
+        return sent[b] - sent[a]
+
+    p = lambda t: np.array(at(t)["position"])
+    tgt = lambda t: np.array(at(t)["target"])
+    # +x (as sent): the target moves V·Δt along +x, the robot follows within 4 %, nothing else moves
+    dx = p(1.35) - p(0.25)
+    assert tgt(1.35)[0] - tgt(0.25)[0] == pytest.approx(V * dur("x_on", "x_off"), rel=0.03)
+    assert dx[0] == pytest.approx(V * dur("x_on", "x_off"), rel=0.04) and abs(dx[1]) < 5e-4 and abs(dx[2]) < 5e-4, dx
+    dy = p(2.45) - p(1.35)
+    assert dy[1] == pytest.approx(-V * dur("y_on", "y_off"), rel=0.04) and abs(dy[0]) < 5e-4, dy
+    # z sent +200 on the serial line: spacenavd flips it, the robot goes DOWN
+    dz = p(3.55) - p(2.45)
+    assert dz[2] == pytest.approx(-V * dur("z_on", "z_off"), rel=0.04) and abs(dz[0]) < 5e-4, dz
+    # rz sent +150: flipped, the tool turns clockwise about the base z axis
+    rz = np.array(at(4.55)["rotation"]) - np.array(at(3.55)["rotation"])
+    assert rz[2] == pytest.approx(-W * dur("rz_on", "rz_off"), rel=0.05) and abs(rz[0]) < 5e-3, rz
+    # dead band: a 20-count at-rest offset moves nothing; the drift filter learns it (τ = 1 s)
+    dd = p(6.55) - p(4.58)
+    assert np.abs(dd).max() < 1e-4, dd
+    learned = at(6.55)["bias"][0]
+    assert learned == pytest.approx(20 / FULL * (1 - np.exp(-dur("drift_on", "drift_off"))), rel=0.1)
+    assert np.abs(np.array(at(6.55)["twist"])).max() == 0.0
+    # autonomous (button 0 through a bounce): a full deflection moves nothing
+    assert at(7.15)["mode"] == 1 and at(7.15)["raw"][0] > 0.5 and at(7.15)["bounces"] >= 1
+    da = p(7.45) - p(6.95)
+    assert np.abs(da).max() < 2e-4, da
+    # collaboration (button 1): x moves, the free axis z gets no target motion
+    assert at(8.15)["mode"] == 2
+    dc = tgt(8.45) - tgt(7.95)
+    assert dc[0] == pytest.approx(V * dur("col_on", "col_off"), rel=0.05) and abs(dc[2]) < 1e-9, dc
+    assert at(9.0)["mode"] == 0
+    # button 2 started and stopped the recording: ≈ 8.6 s of rows, the x push in it
+    assert "recorded" in out
+    n = int(out.split("recorded ")[1].split(" rows")[0])
+    assert abs(n - (sent["rec_stop"] - 0.2) * 1000) < 150, n
+    rec = np.genfromtxt(demo, delimiter=",", names=True)
+    assert rec["x"].max() - rec["x"][0] == pytest.approx(V * dur("x_on", "x_off") + V * dur("col_on", "col_off"), rel=0.06)
+    assert "mode" in err  # the live status line

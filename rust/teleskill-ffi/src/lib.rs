@@ -43,6 +43,7 @@ mod skills_sequence;
 mod status;
 mod teleop;
 mod teleop_loop;
+mod teleop_recorder;
 
 pub use control::*;
 pub use control_config::*;

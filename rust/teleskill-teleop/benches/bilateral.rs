@@ -5,9 +5,9 @@
 //! robot. Prints median and p99 against the 1 ms cycle.
 //! Run: `cargo bench -p teleskill-teleop --bench bilateral`.
 
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 use std::time::Instant;
-use teleskill_teleop::rig::{BilateralRig, RigConfig, RigSample};
+use teleskill_teleop::rig::{BilateralRig, RigConfig, RigSample, RotationConfig};
 
 fn stats(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -16,14 +16,20 @@ fn stats(mut v: Vec<f64>) -> (f64, f64) {
 
 fn main() {
     let n = 20_000;
-    for (label, rt) in [("0 ms", 0.0), ("200 ms ±20 % 5 % loss", 0.2)] {
-        let mut rig = BilateralRig::new(RigConfig { round_trip: rt, jitter: 0.2, loss: 0.05, ..RigConfig::default() }).unwrap();
+    for (label, rt, six) in [("0 ms", 0.0, false), ("200 ms ±20 % 5 % loss", 0.2, false), ("6-axis leader, rotational stop, 200 ms ±20 % 5 % loss", 0.2, true)] {
+        let cfg = RigConfig { round_trip: rt, jitter: 0.2, loss: 0.05, ..RigConfig::default() };
+        let mut rig = if six { BilateralRig::with_rotation(cfg, RotationConfig::default()).unwrap() } else { BilateralRig::new(cfg).unwrap() };
         let mut s = RigSample::default();
         let mut total = Vec::with_capacity(n);
         for k in 0..n + 1000 {
             let z = -0.035 * ((k as f64) / 2000.0).min(1.0);
             let t0 = Instant::now();
-            rig.step(&Vector3::new(0.0, 0.0, z), &Vector3::zeros(), true, &mut s);
+            if six {
+                let hq = UnitQuaternion::from_scaled_axis(Vector3::z() * (-5.0 * z));
+                rig.step6(&Vector3::new(0.0, 0.0, z), &Vector3::zeros(), &hq, &Vector3::zeros(), true, &mut s);
+            } else {
+                rig.step(&Vector3::new(0.0, 0.0, z), &Vector3::zeros(), true, &mut s);
+            }
             if k >= 1000 {
                 total.push(t0.elapsed().as_nanos() as f64 * 1e-3);
             }

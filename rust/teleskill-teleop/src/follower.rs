@@ -80,6 +80,10 @@ pub struct FollowerSide {
     hold: (Vector3<f64>, UnitQuaternion<f64>),
     applied: Vector3<f64>,
     drift: Vector3<f64>,
+    /// Orientation drift: the rotation (base axes) from the applied target orientation to the
+    /// mapped one, `q_map = drift_q ⊗ q_applied`.
+    applied_q: UnitQuaternion<f64>,
+    drift_q: UnitQuaternion<f64>,
     seq: u64,
     /// Energy ledger of the environment port [J].
     pub ledger: PortLedger,
@@ -101,6 +105,8 @@ impl FollowerSide {
             hold: (robot_p, robot_q),
             applied: robot_p,
             drift: Vector3::zeros(),
+            applied_q: robot_q,
+            drift_q: UnitQuaternion::identity(),
             seq: 0,
             ledger: PortLedger::default(),
             rejected: 0,
@@ -137,13 +143,19 @@ impl FollowerSide {
         self.drift
     }
 
+    /// Rotation (base axes) from the applied target orientation to the mapped one, left by
+    /// the passivity controller, as a rotation vector [rad].
+    pub fn orientation_drift(&self) -> Vector3<f64> {
+        self.drift_q.scaled_axis()
+    }
+
     /// One follower cycle at follower time `now` (period `dt`) with the robot's tool pose
     /// and twist (base) and the measured `f_ext` (environment on robot, base). Writes the
     /// target fields of `input` (pose, zero twist and acceleration, `target_time`).
     #[allow(clippy::too_many_arguments)]
     pub fn step(&mut self, now: f64, dt: f64, robot_p: &Vector3<f64>, robot_q: &UnitQuaternion<f64>, robot_twist: &Vector6<f64>, f_ext: &Vector6<f64>, input: &mut ControlInput) -> FollowerStatus {
-        // environment port: power into the teleoperator f_ext·ẋ_r (linear part: the device renders forces)
-        let p_env = f_ext[0] * robot_twist[0] + f_ext[1] * robot_twist[1] + f_ext[2] * robot_twist[2];
+        // environment port: power into the teleoperator f_ext·ẋ_r + m_ext·ω_r
+        let p_env = f_ext.dot(robot_twist);
         self.ledger.add(p_env, dt);
         input.target_velocity = Vector6::zeros();
         input.target_acceleration = Vector6::zeros();
@@ -158,6 +170,8 @@ impl FollowerSide {
                 self.mapping.disengage_at(*robot_p, *robot_q);
                 self.applied = *robot_p;
                 self.drift = Vector3::zeros();
+                self.applied_q = *robot_q;
+                self.drift_q = UnitQuaternion::identity();
             }
             self.silent = true;
             input.target_position = self.hold.0;
@@ -178,6 +192,8 @@ impl FollowerSide {
             let a = (dt / self.cfg.passivity.relax_time).min(1.0);
             self.applied += (robot_p - self.applied) * a;
             self.drift = p_map - self.applied;
+            self.applied_q = self.applied_q.try_slerp(robot_q, a, 1e-12).unwrap_or(*robot_q);
+            self.drift_q = q_map * self.applied_q.inverse();
             status = FollowerStatus::EnergyLimited;
         } else {
             // return a drift left by the passivity controller at a bounded speed
@@ -185,9 +201,13 @@ impl FollowerSide {
             let step = self.cfg.passivity.drift_return_speed * dt;
             self.drift = if n > step { self.drift * (1.0 - step / n) } else { Vector3::zeros() };
             self.applied = p_map - self.drift;
+            let angle = self.drift_q.angle();
+            let step = self.cfg.passivity.drift_return_rate * dt;
+            self.drift_q = if angle > step { UnitQuaternion::from_scaled_axis(self.drift_q.scaled_axis() * (1.0 - step / angle)) } else { UnitQuaternion::identity() };
+            self.applied_q = self.drift_q.inverse() * q_map;
         }
         input.target_position = self.applied;
-        input.target_orientation = q_map;
+        input.target_orientation = self.applied_q;
         input.target_time = self.last_arrival;
         status
     }

@@ -20,6 +20,16 @@ pub struct LeaderConfig {
     pub device_damping: f64,
     /// Largest force the device renders (Touch: 3.3 N, `HD_NOMINAL_MAX_FORCE`) [N].
     pub max_force: f64,
+    /// Orientation scale s_o of the mapping (only used for the rotational power scaling
+    /// α_r = s_o/k_t) [-].
+    pub orientation_scale: f64,
+    /// Torque scale k_t: device torque = k_t · environment torque [-]. 0 = a device that
+    /// renders no torque (Touch / Touch X: the gimbal is passive); > 0 = a 6-axis device.
+    pub torque_scale: f64,
+    /// Largest torque the device renders [N·m] (used when `torque_scale` > 0).
+    pub max_torque: f64,
+    /// Local rotational damping on the gimbal [N·m·s/rad].
+    pub device_angular_damping: f64,
     /// No feedback packet for this long → the feedback is withdrawn [s].
     pub feedback_timeout: f64,
     pub passivity: PassivityConfig,
@@ -34,6 +44,10 @@ impl LeaderConfig {
             force_scale: 0.2,
             device_damping: 0.0,
             max_force: 3.3,
+            orientation_scale: 1.0,
+            torque_scale: 0.0,
+            max_torque: 0.0,
+            device_angular_damping: 0.0,
             feedback_timeout: 0.1,
             passivity: PassivityConfig::default(),
         }
@@ -49,12 +63,27 @@ impl LeaderConfig {
         check("leader.device_damping", self.device_damping, 0.0, false)?;
         check("leader.max_force", self.max_force, 0.0, true)?;
         check("leader.feedback_timeout", self.feedback_timeout, 0.0, true)?;
+        check("leader.torque_scale", self.torque_scale, 0.0, false)?;
+        check("leader.device_angular_damping", self.device_angular_damping, 0.0, false)?;
+        if self.torque_scale > 0.0 {
+            check("leader.orientation_scale", self.orientation_scale, 0.0, true)?;
+            check("leader.max_torque", self.max_torque, 0.0, true)?;
+        }
         self.passivity.validate()
     }
 
     /// Power scaling α = s_p / k_f between leader and follower ports.
     pub fn alpha(&self) -> f64 {
         self.position_scale / self.force_scale
+    }
+
+    /// Rotational power scaling α_r = s_o / k_t (0 when the device renders no torque).
+    pub fn alpha_rotation(&self) -> f64 {
+        if self.torque_scale > 0.0 {
+            self.orientation_scale / self.torque_scale
+        } else {
+            0.0
+        }
     }
 }
 
@@ -69,6 +98,10 @@ pub struct LeaderOutput {
     pub passivity_active: bool,
     /// The device force limit clipped the force this step.
     pub clamped: bool,
+    /// Torque to render [N·m, device axes] (zero for a device without torque output) and the
+    /// torque feedback before the passivity controller and the clamp.
+    pub torque: Vector3<f64>,
+    pub torque_requested: Vector3<f64>,
 }
 
 /// The leader end of the loop. Construction validates; [`Self::step`] and [`Self::receive`]
@@ -119,22 +152,53 @@ impl LeaderSide {
 
     /// One leader cycle at leader time `now` (period `dt`): stylus pose in the leader base,
     /// stylus velocity `velocity` [m/s, leader base] and the clutch. Returns the device
-    /// force (and diagnostics) and the packet to send to the follower.
+    /// force (and diagnostics) and the packet to send to the follower. For a device that
+    /// renders torque too, use [`Self::step6`].
     pub fn step(&mut self, now: f64, dt: f64, position: &Vector3<f64>, orientation: &UnitQuaternion<f64>, velocity: &Vector3<f64>, clutch: bool, out: &mut LeaderOutput) -> TargetPacket {
+        self.step6(now, dt, position, orientation, velocity, &Vector3::zeros(), clutch, out)
+    }
+
+    /// [`Self::step`] for a 6-axis device: also the gimbal's angular velocity `angular_velocity`
+    /// [rad/s, leader base]; with `torque_scale` > 0 the environment torque is fed back
+    /// (restoring, +k_t·m_ext) and the rotational port, α_r·(−τ·ω), is part of the leader
+    /// port's energy, which the passivity controller bounds as a whole: the removed part is
+    /// along the weighted 6-vector (√α·v, √α_r·ω), so the controller is one variable damper on
+    /// the 6-DoF port (Ryu et al. 2004, applied to the force–velocity and torque–angular
+    /// velocity pairs together).
+    #[allow(clippy::too_many_arguments)]
+    pub fn step6(&mut self, now: f64, dt: f64, position: &Vector3<f64>, orientation: &UnitQuaternion<f64>, velocity: &Vector3<f64>, angular_velocity: &Vector3<f64>, clutch: bool, out: &mut LeaderOutput) -> TargetPacket {
         let v = if velocity.iter().all(|x| x.is_finite()) { *velocity } else { Vector3::zeros() };
+        let w = if angular_velocity.iter().all(|x| x.is_finite()) { *angular_velocity } else { Vector3::zeros() };
         let fresh = now - self.feedback_arrival <= self.cfg.feedback_timeout;
-        let mut u_fb = match (self.feedback, clutch && fresh) {
-            // restoring: +k_f·f_ext, rotated into the device axes
-            (Some(f), true) => self.cfg.base_rotation.tr_mul(&Vector3::new(f.wrench[0], f.wrench[1], f.wrench[2])) * self.cfg.force_scale,
-            _ => Vector3::zeros(),
+        let rotational = self.cfg.torque_scale > 0.0;
+        let (mut u_fb, mut t_fb) = match (self.feedback, clutch && fresh) {
+            // restoring: +k_f·f_ext (+k_t·m_ext), rotated into the device axes
+            (Some(f), true) => {
+                let r = &self.cfg.base_rotation;
+                let force = r.tr_mul(&Vector3::new(f.wrench[0], f.wrench[1], f.wrench[2])) * self.cfg.force_scale;
+                let torque = if rotational { r.tr_mul(&Vector3::new(f.wrench[3], f.wrench[4], f.wrench[5])) * self.cfg.torque_scale } else { Vector3::zeros() };
+                (force, torque)
+            }
+            _ => (Vector3::zeros(), Vector3::zeros()),
         };
         out.force_requested = u_fb;
+        out.torque_requested = t_fb;
         out.passivity_active = false;
         if self.cfg.passivity.enabled {
-            let available = self.available_energy() / self.alpha;
-            let limited = limit_output_force(&u_fb, &v, available, dt);
-            out.passivity_active = limited != u_fb;
-            u_fb = limited;
+            if rotational {
+                let (sa, sr) = (self.alpha.sqrt(), self.cfg.alpha_rotation().sqrt());
+                let u6 = nalgebra::Vector6::new(u_fb.x * sa, u_fb.y * sa, u_fb.z * sa, t_fb.x * sr, t_fb.y * sr, t_fb.z * sr);
+                let v6 = nalgebra::Vector6::new(v.x * sa, v.y * sa, v.z * sa, w.x * sr, w.y * sr, w.z * sr);
+                let limited = limit_output_force(&u6, &v6, self.available_energy(), dt);
+                out.passivity_active = limited != u6;
+                u_fb = Vector3::new(limited[0], limited[1], limited[2]) / sa;
+                t_fb = Vector3::new(limited[3], limited[4], limited[5]) / sr;
+            } else {
+                let available = self.available_energy() / self.alpha;
+                let limited = limit_output_force(&u_fb, &v, available, dt);
+                out.passivity_active = limited != u_fb;
+                u_fb = limited;
+            }
         }
         let mut u = u_fb - v * self.cfg.device_damping;
         let n = u.norm();
@@ -142,8 +206,20 @@ impl LeaderSide {
         let scale = if out.clamped { self.cfg.max_force / n } else { 1.0 };
         u *= scale;
         out.force = u;
+        let mut p_in = -self.alpha * (u_fb * scale).dot(&v);
+        out.torque = Vector3::zeros();
+        if rotational {
+            let mut t = t_fb - w * self.cfg.device_angular_damping;
+            let nt = t.norm();
+            let clamp_t = nt > self.cfg.max_torque;
+            let scale_t = if clamp_t { self.cfg.max_torque / nt } else { 1.0 };
+            out.clamped |= clamp_t;
+            t *= scale_t;
+            out.torque = t;
+            p_in -= self.cfg.alpha_rotation() * (t_fb * scale_t).dot(&w);
+        }
         // the operator's energy into the teleoperator: the feedback part that was applied
-        self.ledger.add(-self.alpha * (u_fb * scale).dot(&v), dt);
+        self.ledger.add(p_in, dt);
         self.seq += 1;
         TargetPacket {
             seq: self.seq,

@@ -18,7 +18,12 @@
 //! - [`network`]: a simulated link (delay, jitter, loss) for tests and the simulator app;
 //! - [`rig`]: the simulated rig of the thesis' Chapter 3 in software (stylus, scripted
 //!   operator hand, the built-in Panda on a wall, the default impedance controller);
-//! - [`recorder`]: demonstrations at 1 kHz to CSV that `teleskill dmp fit` reads.
+//! - [`recorder`]: demonstrations at 1 kHz to CSV that `teleskill dmp fit` reads, and to
+//!   LCM logs (`demonstration_sample_t`);
+//! - [`spacemouse`]: the SpaceMouse filter, the §7.4.2 mode machine and a rate-controlled
+//!   follower on the built-in Panda;
+//! - [`devices`]: real leaders loaded at run time (an OpenHaptics `libHD` — the SDK's or the
+//!   project's simulator — and libspnav).
 //!
 //! Conventions: SI units; `f_ext` is the wrench the *environment applies to the follower*
 //! (what a wrist F/T sensor reads); the feedback is restoring, `+k_f·f_ext` in device axes
@@ -27,6 +32,7 @@
 // `!(x > 0.0)` is written on purpose: unlike `x <= 0.0` it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod devices;
 pub mod follower;
 pub mod leader;
 pub mod network;
@@ -34,6 +40,7 @@ pub mod packet;
 pub mod passivity;
 pub mod recorder;
 pub mod rig;
+pub mod spacemouse;
 
 pub use follower::{FollowerConfig, FollowerSide, FollowerStatus};
 pub use leader::{LeaderConfig, LeaderSide};

@@ -20,7 +20,10 @@
 //! - leader port: `P_L = α·(−u·ẋ_m)`, with α = s_p / k_f (position scale over force scale),
 //!   the power scaling of a scaled teleoperator (leader power k_f·f·ẋ_m equals follower power
 //!   f·s_p·ẋ_m divided by α), so both ports are measured in follower units;
-//! - environment port: `P_E = f_ext·ẋ_r`.
+//! - environment port: `P_E = f_ext·ẋ_r + m_ext·ω_r` (force–velocity and torque–angular
+//!   velocity: the rotational port counts too, so a stiff rotational contact is watched
+//!   like a stiff wall); for a leader that renders torque (a 6-axis device) the leader port
+//!   adds α_r·(−τ·ω_m) with α_r = s_o / k_t.
 //!
 //! Each port keeps a [`PortLedger`]: E_in = Σ max(P, 0)·Δt, E_out = Σ max(−P, 0)·Δt. Each side
 //! keeps a share σ (`own_share`) of its own input energy as credit for its own output and
@@ -36,7 +39,7 @@
 //!   variable damper whose force is never larger than the feedback it corrects);
 //! - follower: E_out,E(k) ≤ σ·E_in,E(k) + (1 − σ)·E_in,L(k − T_f) + E₀ (the robot may push
 //!   into the environment only energy that entered), by stopping the target's advance and relaxing it
-//!   towards the robot (the position-drift form of Artigas, Ryu, Preusche, "Time domain
+//!   — position and orientation — towards the robot (the position-drift form of Artigas, Ryu, Preusche, "Time domain
 //!   passivity control for position-position teleoperation architectures", Presence 19(5),
 //!   2010); the drift is returned at a bounded speed once energy is available, so the
 //!   target never jumps.
@@ -59,13 +62,16 @@ pub struct PassivityConfig {
     pub relax_time: f64,
     /// Speed at which a drift left by the follower controller is returned [m/s].
     pub drift_return_speed: f64,
+    /// Angular speed at which an orientation drift left by the follower controller is
+    /// returned [rad/s].
+    pub drift_return_rate: f64,
     /// Share σ ∈ [0, 1] of a side's own input energy kept as its own credit.
     pub own_share: f64,
 }
 
 impl Default for PassivityConfig {
     fn default() -> Self {
-        PassivityConfig { enabled: true, initial_energy: 0.05, relax_time: 0.02, drift_return_speed: 0.02, own_share: 0.5 }
+        PassivityConfig { enabled: true, initial_energy: 0.05, relax_time: 0.02, drift_return_speed: 0.02, drift_return_rate: 0.2, own_share: 0.5 }
     }
 }
 
@@ -74,6 +80,7 @@ impl PassivityConfig {
         check("passivity.initial_energy", self.initial_energy, 0.0, false)?;
         check("passivity.relax_time", self.relax_time, 0.0, true)?;
         check("passivity.drift_return_speed", self.drift_return_speed, 0.0, false)?;
+        check("passivity.drift_return_rate", self.drift_return_rate, 0.0, false)?;
         if !(self.own_share >= 0.0 && self.own_share <= 1.0) {
             return Err(ConfigError { field: "passivity.own_share", reason: "must be in [0, 1]" });
         }

@@ -6,8 +6,10 @@
 //! Start and stop by command ([`Recorder::start`], [`Recorder::stop`]) or by a device button
 //! ([`Recorder::button`]: a debounced press toggles). Quaternions are written sign-continuous
 //! (each row in the hemisphere of the previous one) as a DMP fit needs.
-//! LCM log output is planned with the LCM transport (a `teleskill` LCM type per row); this
-//! module only writes CSV today.
+//! [`Recorder::write_lcm_log`] writes the same recording as an LCM log through liblcm's
+//! eventlog (`teleskill-lcm`'s [`teleskill_lcm::Log`]): one `teleskill.demonstration_sample_t`
+//! per row (the follower; `teleskill lcm log-to-csv` turns it into the `dmp fit` CSV) and,
+//! optionally, one `teleskill.teleop_state_t` per row (the leader).
 
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use std::io::Write;
@@ -143,6 +145,86 @@ impl Recorder {
     }
 }
 
+/// Where [`Recorder::write_lcm_log`] puts the rows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LcmLogOptions<'a> {
+    /// Channel of the `demonstration_sample_t` events (the follower).
+    pub channel: &'a str,
+    /// Channel of the `teleop_state_t` events (the leader), if any.
+    pub leader_channel: Option<&'a str>,
+    /// `demo_id` written into every sample.
+    pub demo_id: i32,
+    /// Unix time of the first row [µs]; each event's `utime` and log timestamp is this plus
+    /// the row's time since the start of the recording.
+    pub start_utime: i64,
+}
+
+impl Recorder {
+    /// Writes the recording as an LCM log at `path` (created or truncated). Returns the number
+    /// of events written. Quaternions are sign-continuous as in the CSV.
+    pub fn write_lcm_log(&self, path: &str, opts: &LcmLogOptions<'_>) -> Result<usize, String> {
+        use teleskill_lcm::{DemonstrationSample, LcmMessage, TeleopState};
+        if opts.channel.is_empty() || opts.leader_channel.is_some_and(str::is_empty) {
+            return Err("LCM log: empty channel name".into());
+        }
+        let mut log = teleskill_lcm::Log::create(path).map_err(|e| e.to_string())?;
+        let t0 = self.rows.first().map_or(0.0, |r| r.time);
+        let (mut prev_f, mut prev_l) = (None::<UnitQuaternion<f64>>, None::<UnitQuaternion<f64>>);
+        let mut events = 0;
+        let mut buf = Vec::new();
+        for r in &self.rows {
+            let t = r.time - t0;
+            let utime = opts.start_utime.saturating_add((t * 1e6).round() as i64);
+            let qf = continuous(&r.follower_orientation, &mut prev_f);
+            let mut wrench = [0.0; 6];
+            wrench.copy_from_slice(r.follower_wrench.as_slice());
+            let sample = DemonstrationSample {
+                utime,
+                t,
+                demo_id: opts.demo_id,
+                position: [r.follower_position.x, r.follower_position.y, r.follower_position.z],
+                orientation: [qf.w, qf.i, qf.j, qf.k],
+                wrench,
+                ..Default::default()
+            };
+            buf.resize(sample.encoded_size().map_err(|e| e.to_string())?, 0);
+            let n = sample.encode(&mut buf).map_err(|e| e.to_string())?;
+            log.write(opts.channel, utime, &buf[..n]).map_err(|e| e.to_string())?;
+            events += 1;
+            if let Some(ch) = opts.leader_channel {
+                let ql = continuous(&r.leader_orientation, &mut prev_l);
+                let lv = &r.leader_velocity;
+                let state = TeleopState {
+                    utime,
+                    leader_position: [r.leader_position.x, r.leader_position.y, r.leader_position.z],
+                    leader_orientation: [ql.w, ql.i, ql.j, ql.k],
+                    leader_twist: [lv.x, lv.y, lv.z, 0.0, 0.0, 0.0],
+                    buttons: 0,
+                    clutch_engaged: true,
+                    force_feedback: [r.leader_force.x, r.leader_force.y, r.leader_force.z],
+                    mode: 1,
+                };
+                buf.resize(state.encoded_size().map_err(|e| e.to_string())?, 0);
+                let n = state.encode(&mut buf).map_err(|e| e.to_string())?;
+                log.write(ch, utime, &buf[..n]).map_err(|e| e.to_string())?;
+                events += 1;
+            }
+        }
+        Ok(events)
+    }
+}
+
+/// `q` or `−q`, whichever lies in the hemisphere of the previous sample (w ≥ 0 for the first).
+fn continuous(q: &UnitQuaternion<f64>, prev: &mut Option<UnitQuaternion<f64>>) -> UnitQuaternion<f64> {
+    let q = match prev {
+        Some(p) if p.coords.dot(&q.coords) < 0.0 => UnitQuaternion::new_unchecked(-q.into_inner()),
+        None if q.w < 0.0 => UnitQuaternion::new_unchecked(-q.into_inner()),
+        _ => *q,
+    };
+    *prev = Some(q);
+    q
+}
+
 impl RecordRow {
     /// The row of one rig tick.
     pub fn from_rig(s: &crate::rig::RigSample) -> Self {
@@ -153,7 +235,7 @@ impl RecordRow {
             follower_twist: s.follower_twist,
             follower_wrench: s.wrench,
             leader_position: s.stylus,
-            leader_orientation: UnitQuaternion::identity(),
+            leader_orientation: s.stylus_orientation,
             leader_velocity: s.stylus_velocity,
             leader_force: s.device_force,
         }

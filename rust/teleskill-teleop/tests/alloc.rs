@@ -25,3 +25,38 @@ fn bilateral_step_does_not_allocate() {
     assert_eq!(allocations() - before, 0);
     assert!(s.wrench[2] > 0.0, "it reached the wall");
 }
+
+#[test]
+fn six_axis_step_with_the_rotational_port_does_not_allocate() {
+    use nalgebra::UnitQuaternion;
+    use teleskill_teleop::rig::RotationConfig;
+    let cfg = RigConfig { round_trip: 0.2, jitter: 0.2, loss: 0.05, wall_depth: 0.5, ..RigConfig::default() };
+    let mut rig = BilateralRig::with_rotation(cfg, RotationConfig::default()).unwrap();
+    let mut s = RigSample::default();
+    for _ in 0..300 {
+        rig.step6(&Vector3::zeros(), &Vector3::zeros(), &UnitQuaternion::identity(), &Vector3::zeros(), true, &mut s);
+    }
+    let before = allocations();
+    for k in 0..2000 {
+        let a = 0.25 * (k as f64 / 2000.0);
+        rig.step6(&Vector3::zeros(), &Vector3::zeros(), &UnitQuaternion::from_scaled_axis(Vector3::z() * a), &(Vector3::z() * 0.125), true, &mut s);
+    }
+    assert_eq!(allocations() - before, 0);
+    assert!(-s.wrench[5] > 0.0, "it reached the rotational stop");
+}
+
+#[test]
+fn spacemouse_follower_step_does_not_allocate() {
+    use teleskill_teleop::spacemouse::{SpaceMouseConfig, SpaceMouseFollower};
+    let mut f = SpaceMouseFollower::new(SpaceMouseConfig::default(), nalgebra::Matrix3::identity()).unwrap();
+    f.step(1e-3);
+    let before = allocations();
+    for k in 0..2000 {
+        if k % 100 == 0 {
+            f.filter.motion(&[200, -100, 0, 0, 0, 150]);
+            f.filter.button(1, k % 200 == 0, k as f64 * 1e-3);
+        }
+        f.step(1e-3);
+    }
+    assert_eq!(allocations() - before, 0);
+}

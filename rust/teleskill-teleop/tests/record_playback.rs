@@ -104,3 +104,46 @@ fn recorded_teleoperation_is_learned_and_played_back_within_a_millimetre() {
     assert!(travel > 0.05, "the demonstration moved: {travel}");
     assert!(worst < 1e-3, "{worst}");
 }
+
+#[test]
+fn the_lcm_log_holds_the_same_demonstration_as_the_csv() {
+    // a short free-space move, recorded; the LCM log read back through liblcm's eventlog and
+    // the converter of `teleskill lcm log-to-csv` gives the CSV's `dmp fit` columns
+    let cfg = RigConfig { wall_depth: 0.5, ..RigConfig::default() };
+    let mut rig = BilateralRig::new(cfg).unwrap();
+    let mut rec = Recorder::new(2000).unwrap();
+    rec.start();
+    let mut s = RigSample::default();
+    for k in 0..1500 {
+        let (m, dm) = minjerk(k as f64 * 1e-3 / 1.2);
+        rig.step(&Vector3::new(0.02 * m, -0.01 * m, 0.0), &Vector3::new(0.02 * dm / 1.2, -0.01 * dm / 1.2, 0.0), true, &mut s);
+        rec.push(&RecordRow::from_rig(&s));
+    }
+    rec.stop();
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("teleop");
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("demo.lcmlog");
+    let opts = teleskill_teleop::recorder::LcmLogOptions { channel: "TELEOP_DEMO", leader_channel: Some("TELEOP_LEADER"), demo_id: 4, start_utime: 1_700_000_000_000_000 };
+    assert_eq!(rec.write_lcm_log(log.to_str().unwrap(), &opts).unwrap(), 3000);
+    let events: Vec<_> = teleskill_lcm::Log::open_read(log.to_str().unwrap()).unwrap().collect();
+    assert_eq!(events.len(), 3000);
+    assert_eq!(events[2].timestamp - events[0].timestamp, 1000, "one row per millisecond");
+    let from_log = teleskill_lcm::convert::demo_csv(events.clone(), "TELEOP_DEMO", Default::default()).unwrap();
+    let mut csv = Vec::new();
+    rec.write_csv(&mut csv).unwrap();
+    let csv = String::from_utf8(csv).unwrap();
+    let parse = |text: &str| -> Vec<Vec<f64>> { text.lines().skip(1).map(|l| l.split(',').take(8).map(|v| v.parse().unwrap()).collect()).collect() };
+    let (a, b) = (parse(&from_log), parse(&csv));
+    assert_eq!(a.len(), 1500);
+    for (x, y) in a.iter().zip(&b) {
+        for i in 0..8 {
+            assert!((x[i] - y[i]).abs() < 1e-8, "{x:?} vs {y:?}");
+        }
+    }
+    // the leader channel carries teleop_state_t with the device force
+    use teleskill_lcm::LcmMessage;
+    let st = teleskill_lcm::TeleopState::decode(&events[1].data).unwrap();
+    assert_eq!(events[1].channel, "TELEOP_LEADER");
+    assert!((st.leader_position[0] - rec.rows()[0].leader_position.x).abs() < 1e-15);
+    assert!(rec.write_lcm_log("/nonexistent-dir/x.lcmlog", &opts).is_err());
+}
