@@ -1,5 +1,5 @@
 //! The rotational port of the passivity layer: a 6-axis leader (gimbal 5.3·10⁻⁴ kg·m², wrist
-//! 2 N·m/rad and 0.045 N·m·s/rad, torque scale 0.02, 0.5 N·m device) turns the follower's tool
+//! 2 N·m/rad and 0.045 N·m·s/rad, torque scale 0.06, 2 N·m device) turns the follower's tool
 //! about the base z axis onto a 2000 N·m/rad rotational stop 0.1 rad away (13× the
 //! controller's rotational stiffness) and keeps turning, at 50–200 ms round trip with ±20 %
 //! jitter and 5 % loss — the translational wall test of `bilateral.rs` on the torque–angular
@@ -20,6 +20,7 @@ fn minjerk(s: f64) -> (f64, f64) {
     (10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5), 30.0 * s * s - 60.0 * s.powi(3) + 30.0 * s.powi(4))
 }
 
+#[allow(dead_code)]
 struct Run {
     samples: Vec<RigSample>,
     contact: f64,
@@ -31,9 +32,13 @@ struct Run {
 }
 
 fn turn(round_trip: f64, passive: bool) -> Run {
+    turn_with(round_trip, passive, rotation())
+}
+
+fn turn_with(round_trip: f64, passive: bool, rot: RotationConfig) -> Run {
     // the translational wall is out of reach (0.5 m below): only the rotational stop is met
     let cfg = RigConfig { round_trip, jitter: 0.2, loss: 0.05, wall_depth: 0.5, passivity: PassivityConfig { enabled: passive, ..PassivityConfig::default() }, ..RigConfig::default() };
-    let mut rig = BilateralRig::with_rotation(cfg, RotationConfig::default()).unwrap();
+    let mut rig = BilateralRig::with_rotation(cfg, rot).unwrap();
     let n = (T_END / rig.dt) as usize;
     let mut samples = Vec::with_capacity(n);
     let mut s = RigSample::default();
@@ -96,10 +101,10 @@ fn rotational_contact_settles_with_the_passivity_layer_and_oscillates_without() 
         // the oscillation has decayed to under 2 % of the held contact torque
         assert!(r.amplitude < 0.02 * r.mean, "{rt} s: oscillation ±{} N·m around {}", r.amplitude, r.mean);
         assert!(r.energy_min >= -2.0 * r.e0 - 1e-9, "{rt} s: energy {} J", r.energy_min);
-        // a real contact, held: the wrist pushes through the torque scale 0.02
+        // a real contact, held: the wrist pushes through the torque scale
         assert!(r.mean > 2.0, "{rt} s: mean {} N·m", r.mean);
         for s in &r.samples {
-            assert!(s.device_torque.norm() <= 0.5 + 1e-12);
+            assert!(s.device_torque.norm() <= 2.0 + 1e-12);
         }
     }
     for (i, rt) in delays.iter().enumerate() {
@@ -119,4 +124,12 @@ fn the_rotational_rig_step_does_not_change_the_translational_results_without_a_w
     }
     assert!(s.device_torque.norm() < 1e-9 && s.wrench[5].abs() < 1e-9);
     assert!(BilateralRig::with_rotation(RigConfig::default(), RotationConfig { gimbal_inertia: f64::NAN, ..RotationConfig::default() }).is_err());
+}
+
+/// The rig's rotational half for these tests: torque scale 0.06 (loop gain ≈ 4 against the
+/// wrist), a 2 N·m device and a lightly damped stop (1 N·m·s/rad) — a setting the plain loop
+/// cannot hold at 50 ms (the rig's default, k_t = 0.02 with 5 N·m·s/rad, stays stable without
+/// the layer, so it would prove nothing).
+fn rotation() -> RotationConfig {
+    RotationConfig { torque_scale: 0.06, max_torque: 2.0, wall_damping: 1.0, ..RotationConfig::default() }
 }
