@@ -847,6 +847,13 @@ typedef struct tsk_spacemouse tsk_spacemouse;
 typedef struct tsk_teleop_mapping tsk_teleop_mapping;
 
 /**
+ * A demonstration recorder. Ownership: `tsk_teleop_recorder_new`, released by
+ * `tsk_teleop_recorder_free`. Not thread-safe (one thread, or lock). `_push*`, `_button`,
+ * `_start`, `_stop` allocate nothing; the `_write_*` calls do (call them after stopping).
+ */
+typedef struct tsk_teleop_recorder tsk_teleop_recorder;
+
+/**
  * The simulated bilateral rig of thesis Fig. 3.9: stylus + scripted hand, leader and
  * follower ends over simulated links, the default impedance controller on the built-in Panda
  * simulator with a wall. Not thread-safe; `tsk_teleop_rig_step` allocates nothing.
@@ -2439,6 +2446,31 @@ typedef struct {
   int32_t follower_status;
   int32_t controller_status;
 } tsk_teleop_sample;
+
+/**
+ * One recorded sample. Follower in the robot base, leader in the leader base.
+ */
+typedef struct {
+  /**
+   * Loop time [s] (files start at 0 at the first row).
+   */
+  double time;
+  /**
+   * Follower tool position [m], orientation (w x y z, non-zero; normalised here), twist
+   * [m/s, rad/s], wrench of the environment on the follower [N, N·m].
+   */
+  double follower_position[3];
+  double follower_orientation[4];
+  double follower_twist[6];
+  double follower_wrench[6];
+  /**
+   * Leader position [m], orientation (w x y z), velocity [m/s], device force [N].
+   */
+  double leader_position[3];
+  double leader_orientation[4];
+  double leader_velocity[3];
+  double leader_force[3];
+} tsk_teleop_record_row;
 
 #ifdef __cplusplus
 extern "C" {
@@ -4203,6 +4235,83 @@ tsk_status tsk_teleop_rig_step(tsk_teleop_rig *rig,
                                const double *hand_velocity,
                                tsk_bool clutch,
                                tsk_teleop_sample *sample);
+
+/**
+ * A recorder holding at most `capacity` rows (1 ..= 10 000 000; e.g. 120 000 = 2 min at
+ * 1 kHz). TSK_ERR_INVALID_PARAMETER outside that range (nothing is allocated then).
+ */
+tsk_status tsk_teleop_recorder_new(size_t capacity, tsk_teleop_recorder **out);
+
+/**
+ * Releases a recorder. NULL is a no-op.
+ */
+void tsk_teleop_recorder_free(tsk_teleop_recorder *recorder);
+
+/**
+ * Starts a new recording (the previous rows are discarded).
+ */
+tsk_status tsk_teleop_recorder_start(tsk_teleop_recorder *recorder);
+
+/**
+ * Stops recording (the rows are kept until the next start).
+ */
+tsk_status tsk_teleop_recorder_stop(tsk_teleop_recorder *recorder);
+
+/**
+ * Feeds the record button's state at loop time `now` [s]: a press (released → pressed)
+ * toggles recording unless it follows the last toggle by less than the 50 ms debounce.
+ * TSK_ERR_NON_FINITE for a non-finite `now`.
+ */
+tsk_status tsk_teleop_recorder_button(tsk_teleop_recorder *recorder, tsk_bool pressed, double now);
+
+/**
+ * Writes whether the recorder is recording, the rows held and the rows refused (buffer
+ * full or non-finite) since the last start. Any output pointer may be NULL.
+ */
+tsk_status tsk_teleop_recorder_status(const tsk_teleop_recorder *recorder,
+                                      bool *recording,
+                                      size_t *rows,
+                                      uint64_t *dropped);
+
+/**
+ * Stores `row` while recording; `*stored` (may be NULL) says whether it was kept (false when
+ * not recording or the buffer is full). TSK_ERR_NON_FINITE for a non-finite value or a zero
+ * quaternion: the row is not stored (a non-finite one counts as dropped while recording).
+ */
+tsk_status tsk_teleop_recorder_push(tsk_teleop_recorder *recorder,
+                                    const tsk_teleop_record_row *row,
+                                    bool *stored);
+
+/**
+ * Stores one tick of the simulated rig (`tsk_teleop_rig_step`'s sample) while recording;
+ * `*stored` as in `tsk_teleop_recorder_push`.
+ */
+tsk_status tsk_teleop_recorder_push_sample(tsk_teleop_recorder *recorder,
+                                           const tsk_teleop_sample *sample,
+                                           bool *stored);
+
+/**
+ * Writes the rows as CSV to `path` (UTF-8; written to `path.part`, then renamed): header
+ * `t,x,y,z,qw,qx,qy,qz,vx,…,leader_fz`, time from 0, quaternions sign-continuous.
+ * TSK_ERR_IO when the file cannot be written.
+ */
+tsk_status tsk_teleop_recorder_write_csv(const tsk_teleop_recorder *recorder, const char *path);
+
+/**
+ * Writes the rows as an LCM log to `path` through liblcm's eventlog: one
+ * `teleskill.demonstration_sample_t` per row on `channel` (demo_id `demo_id`, `utime` =
+ * `start_utime` [µs] + the row's time), and, when `leader_channel` is not NULL, one
+ * `teleskill.teleop_state_t` per row on it. `*events` (may be NULL) receives the number of
+ * events written. TSK_ERR_INVALID_PARAMETER for an empty channel name, TSK_ERR_LCM when the
+ * log cannot be written.
+ */
+tsk_status tsk_teleop_recorder_write_lcm_log(const tsk_teleop_recorder *recorder,
+                                             const char *path,
+                                             const char *channel,
+                                             const char *leader_channel,
+                                             int32_t demo_id,
+                                             int64_t start_utime,
+                                             size_t *events);
 
 #ifdef __cplusplus
 }  // extern "C"
