@@ -40,6 +40,7 @@ mod skills;
 mod skills_online;
 mod status;
 mod teleop;
+mod teleop_recorder;
 
 // The module paths of the layout before issue 17, for branches written against it (new code
 // uses the paths above; the lead may drop these after the merge).
@@ -62,6 +63,7 @@ pub use skills::*;
 pub use skills_online::*;
 pub use status::*;
 pub use teleop::*;
+pub use teleop_recorder::*;
 
 use std::cell::RefCell;
 use std::ffi::c_char;
