@@ -289,6 +289,9 @@ class Handle {
   };
   Slot out() noexcept { return Slot(*this); }
   explicit operator bool() const noexcept { return h_ != nullptr; }
+  /// Forgets the handle without freeing it: the C side took ownership (e.g. a policy moved
+  /// into its executor).
+  void release_to_owner() noexcept { h_ = nullptr; }
 
  private:
   T* h_ = nullptr;
@@ -1230,6 +1233,72 @@ class SpaceMouse {
   detail::Handle<tsk_spacemouse, tsk_spacemouse_free> h_;
 };
 
+
+// ---------------------------------------------------------------------------------------------
+// Learned policies (thesis Ch. 8): an ONNX model checked against its spec, and the 1 kHz
+// executor (bounds → N-step buffer → stale-policy watchdog → jerk-limited target bridge).
+
+/// An ONNX policy (tract, pure Rust) checked against its spec file at load. Inference
+/// allocates: run it in a policy thread, or give it to PolicyExecutor::start.
+class Policy {
+ public:
+  static tsk_status load(const std::string& model, const std::string& spec, Policy& out) noexcept {
+    return tsk_policy_load(model.c_str(), spec.c_str(), out.h_.out());
+  }
+  static Policy load_or_throw(const std::string& model, const std::string& spec) {
+    Policy p;
+    check(load(model, spec, p));
+    return p;
+  }
+  tsk_status info(tsk_policy_info& out) const noexcept { return tsk_policy_get_info(h_.get(), &out); }
+  /// One inference; `image` holds the image inputs' pixels (Σ C·H·W in [0, 1]) or is empty
+  /// to use the image callback.
+  tsk_status infer(const tsk_policy_observation& obs, const std::vector<float>& image, tsk_policy_action& out) noexcept {
+    return tsk_policy_infer(h_.get(), &obs, image.empty() ? nullptr : image.data(), image.size(), &out);
+  }
+  tsk_status set_image_callback(tsk_policy_image_fn fn, void* user) noexcept { return tsk_policy_set_image_callback(h_.get(), fn, user); }
+  tsk_policy* get() const noexcept { return h_.get(); }
+
+ private:
+  friend class PolicyExecutor;
+  detail::Handle<tsk_policy, tsk_policy_free> h_;
+};
+
+/// The 1 kHz side of a learned policy. `step` never blocks, allocates or throws; `submit` may
+/// be called from one other thread (your own policy) while the loop steps.
+class PolicyExecutor {
+ public:
+  using Pose = Eigen::Matrix<double, 7, 1>;  ///< position [m] + quaternion (w, x, y, z)
+  static tsk_policy_executor_config default_config(double period, size_t steps) noexcept {
+    tsk_policy_executor_config c{};
+    tsk_policy_executor_config_default(period, steps, &c);
+    return c;
+  }
+  static tsk_status create(const tsk_policy_executor_config& config, const Pose& start, double t0, PolicyExecutor& out) noexcept {
+    return tsk_policy_executor_new(&config, start.data(), t0, out.h_.out());
+  }
+  static PolicyExecutor create_or_throw(const tsk_policy_executor_config& config, const Pose& start, double t0 = 0.0) {
+    PolicyExecutor e;
+    check(create(config, start, t0, e));
+    return e;
+  }
+  /// Moves `policy` into the executor's policy thread (empty afterwards, on success only).
+  tsk_status start(Policy& policy) noexcept {
+    tsk_policy* p = policy.h_.get();
+    tsk_status s = tsk_policy_executor_start(h_.get(), &p);
+    if (s == TSK_OK) policy.h_.release_to_owner();
+    return s;
+  }
+  tsk_status submit(const tsk_policy_action& action) noexcept { return tsk_policy_executor_submit(h_.get(), &action); }
+  tsk_status check_action(const tsk_policy_action& action) const noexcept { return tsk_policy_executor_check(h_.get(), &action); }
+  tsk_status step(const tsk_policy_observation& obs, double dt, tsk_policy_reference& out) noexcept {
+    return tsk_policy_executor_step(h_.get(), &obs, dt, &out);
+  }
+  tsk_status counters(tsk_policy_counters& out) const noexcept { return tsk_policy_executor_get_counters(h_.get(), &out); }
+
+ private:
+  detail::Handle<tsk_policy_executor, tsk_policy_executor_free> h_;
+};
 
 }  // namespace teleskill
 

@@ -26,6 +26,8 @@ from .filters import *  # noqa: F401,F403
 from .filters import __all__ as _filters_all
 from .lcm import *  # noqa: F401,F403
 from .lcm import __all__ as _lcm_all
+from .policy_runtime import *  # noqa: F401,F403
+from .policy_runtime import __all__ as _policy_all
 from .robot import *  # noqa: F401,F403
 from .robot import __all__ as _robot_all
 from .skills import *  # noqa: F401,F403
@@ -33,4 +35,4 @@ from .skills import __all__ as _skills_all
 from .teleop import *  # noqa: F401,F403
 from .teleop import __all__ as _teleop_all
 
-__all__ = ["TeleskillError", "version", "constants", "ffi", "lib", *_dynamics_all, *_control_all, *_filters_all, *_skills_all, *_robot_all, *_teleop_all, *_lcm_all]
+__all__ = ["TeleskillError", "version", "constants", "ffi", "lib", *_dynamics_all, *_control_all, *_filters_all, *_skills_all, *_robot_all, *_teleop_all, *_lcm_all, *_policy_all]

@@ -16,3 +16,26 @@ foreach(t ${TSK_C_TESTS})
     add_test(NAME ${name}_valgrind COMMAND ${VALGRIND} --error-exitcode=3 --leak-check=full --errors-for-leak-kinds=definite $<TARGET_FILE:${t}>)
   endif()
 endforeach()
+
+# The policy runtime's contract test reads a model, its spec and reference cases made by a
+# fixture with pip onnx and onnxruntime (tests/python/policy_models.py abi-cases).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+set(TSK_POLICY_CASES ${CMAKE_CURRENT_BINARY_DIR}/policy_cases)
+add_test(NAME c_abi_policy_cases
+         COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tests/python/policy_models.py abi-cases ${TSK_POLICY_CASES})
+set_tests_properties(c_abi_policy_cases PROPERTIES FIXTURES_SETUP tsk_policy_cases)
+add_executable(test_abi_policy test_abi_policy.c)
+target_link_libraries(test_abi_policy PRIVATE teleskill::teleskill m)
+target_include_directories(test_abi_policy PRIVATE ${PROJECT_SOURCE_DIR}/tests/common)
+add_test(NAME c_abi_policy COMMAND test_abi_policy ${TSK_POLICY_CASES})
+add_executable(test_abi_policy_static test_abi_policy.c)
+target_link_libraries(test_abi_policy_static PRIVATE teleskill::teleskill_static m)
+target_include_directories(test_abi_policy_static PRIVATE ${PROJECT_SOURCE_DIR}/tests/common)
+add_test(NAME c_abi_policy_static COMMAND test_abi_policy_static ${TSK_POLICY_CASES})
+set(tsk_policy_tests c_abi_policy c_abi_policy_static)
+if(VALGRIND)
+  add_test(NAME c_abi_policy_valgrind COMMAND ${VALGRIND} --error-exitcode=3 --leak-check=full --errors-for-leak-kinds=definite
+           $<TARGET_FILE:test_abi_policy> ${TSK_POLICY_CASES})
+  list(APPEND tsk_policy_tests c_abi_policy_valgrind)
+endif()
+set_tests_properties(${tsk_policy_tests} PROPERTIES FIXTURES_REQUIRED tsk_policy_cases)

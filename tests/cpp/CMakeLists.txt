@@ -39,3 +39,11 @@ foreach(area control filters skills)
     add_test(NAME cpp_wrapper_${area}_valgrind COMMAND ${VALGRIND} --error-exitcode=3 --leak-check=full --errors-for-leak-kinds=definite $<TARGET_FILE:test_wrapper_${area}>)
   endif()
 endforeach()
+
+# The policy wrapper test reads the model and cases of the C test's fixture (tests/c).
+add_executable(test_wrapper_policy test_wrapper_policy.cpp)
+target_compile_features(test_wrapper_policy PRIVATE cxx_std_17)
+target_include_directories(test_wrapper_policy PRIVATE ${PROJECT_SOURCE_DIR}/tests/common)
+target_link_libraries(test_wrapper_policy PRIVATE teleskill::teleskill Eigen3::Eigen)
+add_test(NAME cpp_wrapper_policy COMMAND test_wrapper_policy ${PROJECT_BINARY_DIR}/tests/c/policy_cases)
+set_tests_properties(cpp_wrapper_policy PROPERTIES FIXTURES_REQUIRED tsk_policy_cases)

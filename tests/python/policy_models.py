@@ -15,7 +15,7 @@ layers keep their random initialisation (a random-feature network), the image an
 a large variance (uninformative in free space), and the decoders' output layers are fitted in closed form by
 ridge regression on the recorded dataset. It is not the thesis' variational training.
 
-Usage: python3 policy_models.py reference OUT | train DATASET OUT | faulty {jump,nan} OUT
+Usage: python3 policy_models.py reference OUT | abi-cases OUT | train DATASET OUT | faulty {jump,nan} OUT
 """
 import json
 import os
@@ -207,6 +207,60 @@ def reference(out, cases=3, seed=7):
         json.dump(rows, f)
 
 
+def quat_mul(a, b):
+    """Hamilton product of (w, x, y, z) quaternions."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def rotvec_to_quat(v):
+    """exp of a rotation vector as a (w, x, y, z) quaternion."""
+    a = np.linalg.norm(v)
+    if a < 1e-12:
+        return np.array([1.0, *(0.5 * np.asarray(v))])
+    return np.array([np.cos(a / 2), *(np.sin(a / 2) * np.asarray(v) / a)])
+
+
+def abi_cases(out, cases=3, seed=13):
+    """A reference model with normalisation statistics, and for `cases` observations the
+    absolute waypoints the runtime must return, computed here from onnxruntime's output:
+    normalise the inputs, run, de-normalise, then p_i = p_obs + dp_i, q_i = exp(w_i) * q_obs.
+    Written as plain numbers (cases.txt) for the C test: K, N, then per case the pose (7),
+    the force (6), the image (4096) and N rows of 7 expected numbers."""
+    import onnxruntime as ort
+    rng = np.random.default_rng(seed)
+    w = init(rng)
+    n, d = w["cfg"]["n"], w["cfg"]["d"]
+    st = {"image": (np.array([0.4]), np.array([0.3])),
+          "force": (rng.standard_normal(6), 0.5 + rng.random(6)),
+          "pose": (np.r_[0.4, 0.0, 0.4, 0.0, 1.0, 0.0, 0.0], np.r_[[0.05] * 3, [0.5] * 4]),
+          "action": (0.002 * rng.standard_normal(d), np.r_[[0.004] * 3, [0.01] * 3])}
+    save(build_onnx(w), spec_for(w, st), out)
+    sess = ort.InferenceSession(os.path.join(out, "model.onnx"), providers=["CPUExecutionProvider"])
+    lines = [f"{cases} {n}"]
+    for _ in range(cases):
+        q = rng.standard_normal(4)
+        q /= np.linalg.norm(q)
+        pose = np.r_[0.4 + 0.05 * rng.standard_normal(3), q]
+        force = rng.standard_normal(6) * 3
+        image = rng.random(64 * 64).astype(np.float32)
+        feeds = {"image": ((image - 0.4) / 0.3).astype(np.float32).reshape(1, 1, 64, 64),
+                 "force": ((force - st["force"][0]) / st["force"][1]).astype(np.float32).reshape(1, 6),
+                 "pose": ((pose - st["pose"][0]) / st["pose"][1]).astype(np.float32).reshape(1, 7)}
+        outs = dict(zip([o.name for o in sess.get_outputs()], sess.run(None, feeds)))
+        a = outs["n_step"].reshape(n, d).astype(np.float64) * st["action"][1] + st["action"][0]
+        lines.append(" ".join(repr(float(v)) for v in pose))
+        lines.append(" ".join(repr(float(v)) for v in force))
+        lines.append(" ".join(repr(float(v)) for v in image))
+        for i in range(n):
+            qi = quat_mul(rotvec_to_quat(a[i, 3:]), pose[3:])
+            lines.append(" ".join(repr(float(v)) for v in np.r_[pose[:3] + a[i, :3], qi]))
+    with open(os.path.join(out, "cases.txt"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+
+
 def load_pgm(path):
     with open(path, "rb") as f:
         data = f.read()
@@ -311,6 +365,8 @@ if __name__ == "__main__":
         reference(sys.argv[2])
     elif cmd == "train":
         train(sys.argv[2], sys.argv[3])
+    elif cmd == "abi-cases":
+        abi_cases(sys.argv[2])
     elif cmd == "faulty":
         faulty(sys.argv[2], sys.argv[3])
     else:

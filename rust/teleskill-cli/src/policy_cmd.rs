@@ -12,6 +12,8 @@
 //!   policy thread at the spec's rate, the N-step buffer, bounds and watchdog, the target
 //!   bridge, the impedance controller and its safety layer, the simulator; prints a JSON
 //!   summary (counters, timing) and optionally the tip trace (100 Hz).
+//! - `policy record --log LOG --out DIR …` — the dataset recorder fed from an LCM log (lcm-logger's
+//!   or a demo's `run.lcmlog`): see [`record`].
 
 use crate::args::Args;
 use serde_json::{json, Value};
@@ -25,12 +27,13 @@ pub fn run(argv: &[String]) -> Result<(), String> {
         Some("infer") => infer(&argv[1..]),
         Some("demo") => demo(&argv[1..]),
         Some("run") => run_loop(&argv[1..]),
+        Some("record") => record(&argv[1..]),
         Some("-h") | Some("--help") | Some("help") => Err(crate::args::help(USAGE)),
-        _ => Err(format!("policy needs one of: check, infer, demo, run\n\n{USAGE}")),
+        _ => Err(format!("policy needs one of: check, infer, demo, run, record\n\n{USAGE}")),
     }
 }
 
-const USAGE: &str = "usage: teleskill policy (check | infer | demo | run) ...
+const USAGE: &str = "usage: teleskill policy (check | infer | demo | run | record) ...
 
   policy check --model M.onnx --spec S.json
         load the model, validate it against the spec, print its inputs and outputs
@@ -41,6 +44,10 @@ const USAGE: &str = "usage: teleskill policy (check | infer | demo | run) ...
   policy run --model M.onnx --spec S.json [--duration S] [--mode ensemble|replace] [--m M]
              [--stale-periods K] [--max-step M] [--trace OUT.csv]
         the closed loop in the built-in simulator; prints a JSON summary
+  policy record --log LOG --out DIR [--state-channel C] [--wrench-channel C] [--target-channel C]
+             [--rate HZ] [--horizon N] [--gap S] [--from S] [--to S] [--max-episode S]
+        a recorded LCM stream (robot_state_t, optional wrench_t and cartesian_target_t) as a
+        dataset (teleskill-dataset/1); a pause longer than --gap starts a new episode
 
 Every subcommand answers --help with its options.";
 
@@ -167,5 +174,145 @@ fn run_loop(argv: &[String]) -> Result<(), String> {
         "final_status": r.trace.last().map(|t| t.status as i32),
     });
     println!("{out}");
+    Ok(())
+}
+
+/// Largest gap between recorded states that still belongs to one episode, by default [s].
+const DEFAULT_EPISODE_GAP: f64 = 0.5;
+
+/// Rotation vector of q_b ⊗ q_a⁻¹ (w, x, y, z), the shorter way round.
+fn rotation_between(qa: &[f64; 4], qb: &[f64; 4]) -> [f64; 3] {
+    let (aw, ax, ay, az) = (qa[0], -qa[1], -qa[2], -qa[3]);
+    let (bw, bx, by, bz) = (qb[0], qb[1], qb[2], qb[3]);
+    let mut w = bw * aw - bx * ax - by * ay - bz * az;
+    let mut v = [bw * ax + bx * aw + by * az - bz * ay, bw * ay - bx * az + by * aw + bz * ax, bw * az + bx * ay - by * ax + bz * aw];
+    if w < 0.0 {
+        w = -w;
+        v = [-v[0], -v[1], -v[2]];
+    }
+    let s = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let k = if s > 1e-12 { 2.0 * s.atan2(w) / s } else { 2.0 };
+    [v[0] * k, v[1] * k, v[2] * k]
+}
+
+/// `policy record`: the synchronised dataset (thesis Ch. 8, `teleskill-dataset/1`) from a recorded
+/// LCM stream. Every `robot_state_t` on the state channel is one candidate sample (pose from
+/// `o_t_ee`, joint state, the external wrench `o_f_ext_hat_k` or, when a wrench channel is given,
+/// the newest `wrench_t.filtered`); the twist is the backward difference of consecutive states'
+/// poses; the commanded pose is the newest `cartesian_target_t` on the target channel (the
+/// measured pose when none is given or none has arrived yet). The recorder keeps one row per
+/// period of `--rate` and labels each with the next N commanded poses. Time is the state's `utime`
+/// relative to the episode's first state; a pause longer than `--gap` s (a stopped recording)
+/// ends the episode and starts the next. Images are not part of an LCM stream: the image columns
+/// stay empty.
+fn record(argv: &[String]) -> Result<(), String> {
+    use teleskill_lcm::{CartesianTarget, LcmMessage, Log, RobotState, Wrench};
+    use teleskill_policy::recorder::{Recorder, Sample};
+    let args = Args::parse(
+        argv,
+        &["log", "out", "state-channel", "wrench-channel", "target-channel", "rate", "horizon", "gap", "from", "to", "max-episode"],
+    )?;
+    let path = args.require("log")?;
+    let out = args.require("out")?;
+    let state_ch = args.get("state-channel").unwrap_or("TELESKILL_ROBOT_STATE");
+    let wrench_ch = args.get("wrench-channel");
+    let target_ch = args.get("target-channel");
+    let rate: f64 = parse_num(&args, "rate", 20.0)?;
+    let horizon: usize = parse_num(&args, "horizon", 10)?;
+    let gap: f64 = parse_num(&args, "gap", DEFAULT_EPISODE_GAP)?;
+    let from: f64 = parse_num(&args, "from", f64::NEG_INFINITY)?;
+    let to: f64 = parse_num(&args, "to", f64::INFINITY)?;
+    let max_episode: f64 = parse_num(&args, "max-episode", 3600.0)?;
+    if !(gap.is_finite() && gap > 0.0) {
+        return Err(format!("--gap must be finite and > 0, got {gap}"));
+    }
+    if from.is_nan() || to.is_nan() || from > to {
+        return Err(format!("--from {from} / --to {to}: need from ≤ to"));
+    }
+    if !std::path::Path::new(path).is_file() {
+        return Err(format!("{path}: no such log file"));
+    }
+    let mut log = Log::open_read(path).map_err(|e| e.to_string())?;
+    let mut rec = Recorder::new(out, rate, horizon, max_episode).map_err(|e| e.to_string())?;
+    let mut first_utime: Option<i64> = None;
+    let mut episode_t0 = 0.0;
+    let mut last: Option<(f64, [f64; 3], [f64; 4])> = None;
+    let mut wrench: Option<[f64; 6]> = None;
+    let mut target: Option<[f64; 7]> = None;
+    let (mut states, mut rows, mut episodes, mut non_monotonic) = (0u64, 0u64, Vec::new(), 0u64);
+    let mut channels = std::collections::BTreeSet::new();
+    let mut recording = false;
+    while let Some(e) = log.read_next() {
+        if wrench_ch == Some(e.channel.as_str()) {
+            let w = Wrench::decode(&e.data).map_err(|err| format!("{path}: {} event {}: {err}", e.channel, e.event_number))?;
+            wrench = Some(w.filtered);
+            continue;
+        }
+        if target_ch == Some(e.channel.as_str()) {
+            let c = CartesianTarget::decode(&e.data).map_err(|err| format!("{path}: {} event {}: {err}", e.channel, e.event_number))?;
+            let mut t = [0.0; 7];
+            t[..3].copy_from_slice(&c.position);
+            t[3..].copy_from_slice(&c.orientation);
+            target = Some(t);
+            continue;
+        }
+        if e.channel != state_ch {
+            channels.insert(e.channel);
+            continue;
+        }
+        let s = RobotState::decode(&e.data).map_err(|err| format!("{path}: {} event {}: {err}", e.channel, e.event_number))?;
+        let t_abs = (s.utime - *first_utime.get_or_insert(s.utime)) as f64 * 1e-6;
+        if t_abs < from || t_abs > to {
+            continue;
+        }
+        states += 1;
+        if let Some((lt, _, _)) = last {
+            if t_abs <= lt {
+                non_monotonic += 1;
+                continue;
+            }
+            if t_abs - lt > gap && recording {
+                episodes.push(rec.stop().map_err(|e| e.to_string())?);
+                recording = false;
+                last = None;
+            }
+        }
+        if !recording {
+            episode_t0 = t_abs;
+            rec.start(0.0).map_err(|e| e.to_string())?;
+            recording = true;
+        }
+        let (p, q) = teleskill_lcm::convert::robot_state_pose(&s);
+        let mut obs = teleskill_policy::Observation {
+            time: t_abs - episode_t0,
+            position: p,
+            orientation: q,
+            wrench: wrench.unwrap_or(s.o_f_ext_hat_k),
+            q: s.q,
+            dq: s.dq,
+            ..Default::default()
+        };
+        if let Some((lt, lp, lq)) = last {
+            let dt = t_abs - lt;
+            let w = rotation_between(&lq, &q);
+            for k in 0..3 {
+                obs.twist[k] = (p[k] - lp[k]) / dt;
+                obs.twist[3 + k] = w[k] / dt;
+            }
+        }
+        last = Some((t_abs, p, q));
+        let command = target.unwrap_or([p[0], p[1], p[2], q[0], q[1], q[2], q[3]]);
+        if rec.push(&Sample { observation: obs, command, frame: None }) {
+            rows += 1;
+        }
+    }
+    if recording {
+        episodes.push(rec.stop().map_err(|e| e.to_string())?);
+    }
+    if states == 0 {
+        let seen: Vec<_> = channels.into_iter().collect();
+        return Err(format!("{path}: no robot_state_t on channel {state_ch} in the window (channels seen: {})", seen.join(", ")));
+    }
+    println!("{}", json!({"episodes": episodes.len(), "rows": rows, "states": states, "non_monotonic": non_monotonic, "rate_hz": rate, "horizon": horizon}));
     Ok(())
 }

@@ -32,6 +32,7 @@ mod filters_signal;
 mod filters_wrench;
 mod lcm;
 mod model;
+mod policy;
 mod robot;
 mod skills;
 mod skills_bt;
@@ -53,6 +54,7 @@ pub use filters_signal::*;
 pub use filters_wrench::*;
 pub use lcm::*;
 pub use model::*;
+pub use policy::*;
 pub use robot::*;
 pub use skills::*;
 pub use skills_bt::*;
@@ -199,6 +201,25 @@ pub(crate) unsafe fn free_handle<T: 'static>(handle: *mut T) {
         // SAFETY: the pointer came from into_handle (it was live) and is now unregistered.
         drop(unsafe { Box::from_raw(handle) });
     }));
+}
+
+/// Takes ownership back of a live handle made by [`into_handle`] without dropping it (a handle
+/// moved into another owner, e.g. a policy into its executor's thread); `None` when `handle` is
+/// not a live handle of this type.
+pub(crate) unsafe fn take_handle<T: 'static>(handle: *mut T) -> Option<Box<T>> {
+    if handle.is_null() {
+        return None;
+    }
+    let known = {
+        let mut live = live_handles();
+        let known = live.as_mut().is_some_and(|set| set.remove(&(handle as usize, std::any::TypeId::of::<T>())));
+        if live.as_ref().is_some_and(|set| set.is_empty()) {
+            *live = None;
+        }
+        known
+    };
+    // SAFETY: the pointer came from into_handle (it was live) and is now unregistered.
+    known.then(|| unsafe { Box::from_raw(handle) })
 }
 
 /// Borrows a C string as UTF-8.

@@ -3,7 +3,7 @@
 use std::ffi::c_char;
 
 /// Result of every fallible call. 0 = success; 100s: arguments; 200s: models and files;
-/// 300s: dynamics; 400s: control; 500s: skills; 600s: filters; 700s: robot loop; 800s: LCM. Numbers never change meaning.
+/// 300s: dynamics; 400s: control; 500s: skills; 600s: filters; 700s: robot loop; 800s: LCM; 900s: learned policies. Numbers never change meaning.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum tsk_status {
@@ -75,6 +75,19 @@ pub enum tsk_status {
     TSK_ERR_LCM_QUEUE_FULL = 805,
     /// The LCM publisher did not publish its queue within the timeout.
     TSK_ERR_LCM_TIMEOUT = 806,
+    /// A policy model or spec could not be read or parsed, or they disagree (names, shapes;
+    /// details: tsk_last_error_message).
+    TSK_ERR_POLICY_MODEL = 900,
+    /// A policy input had the wrong size, was not finite, or no image frame was available.
+    TSK_ERR_POLICY_INPUT = 901,
+    /// The policy's inference failed (details: tsk_last_error_message).
+    TSK_ERR_POLICY_INFERENCE = 902,
+    /// A policy executor limit was invalid (details: tsk_last_error_message).
+    TSK_ERR_POLICY_CONFIG = 903,
+    /// An action chunk failed the executor's bounds (reason: tsk_last_error_message).
+    TSK_ERR_POLICY_REFUSED = 904,
+    /// The executor's chunk slot already has a writer (a started policy thread).
+    TSK_ERR_POLICY_BUSY = 905,
 }
 
 impl From<&teleskill_core::Error> for tsk_status {
@@ -126,6 +139,12 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         804 => "not a message of the expected LCM type\0",
         805 => "LCM publisher queue full (messages dropped and counted)\0",
         806 => "LCM publisher did not drain its queue in time\0",
+        900 => "policy model or spec unreadable or mismatched\0",
+        901 => "invalid policy input\0",
+        902 => "policy inference failed\0",
+        903 => "invalid policy executor configuration\0",
+        904 => "action chunk refused by the executor's bounds\0",
+        905 => "the executor's chunk slot already has a writer\0",
         _ => "unknown status\0",
     };
     s.as_ptr() as *const c_char

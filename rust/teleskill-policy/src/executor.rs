@@ -161,6 +161,11 @@ impl ActionExecutor {
         })
     }
 
+    /// Waypoints per chunk N this executor was configured for.
+    pub fn steps(&self) -> usize {
+        self.cfg.steps
+    }
+
     pub fn counters(&self) -> &ExecutorCounters {
         &self.counters
     }

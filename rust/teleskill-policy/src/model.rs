@@ -145,6 +145,11 @@ impl OnnxPolicy {
         self.image_source = Some(source);
     }
 
+    /// Removes the image source (image inputs then need frames passed to `infer_with_images`).
+    pub fn clear_image_source(&mut self) {
+        self.image_source = None;
+    }
+
     /// Runs the model on raw (already normalised) input tensors, one flat slice per input in
     /// spec order; returns every output (shape, data) in the model's order.
     pub fn run_raw(&self, inputs: &[&[f32]]) -> Result<Vec<(Vec<usize>, Vec<f32>)>, PolicyError> {
