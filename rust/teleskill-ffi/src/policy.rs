@@ -145,10 +145,19 @@ struct ImageCallback {
     user: *mut std::ffi::c_void,
 }
 
-// SAFETY-free marker impl: the callback and its user pointer are handed to the policy thread by
-// the caller's explicit request (tsk_policy_set_image_callback documents that the callback runs
-// on the inference thread); Rust never dereferences `user`.
+// SAFETY: the callback and its user pointer are handed to the policy thread at the caller's
+// explicit request (tsk_policy_set_image_callback documents that the callback runs on the
+// inference thread); Rust never dereferences `user`.
 unsafe impl Send for ImageCallback {}
+
+impl ImageCallback {
+    fn call(&self, obs: &Observation, px: &mut [f32]) -> bool {
+        let o = tsk_policy_observation::from(obs);
+        // SAFETY: the caller registered `f` to be called with a valid observation and a writable
+        // buffer of `px.len()` floats; both live for this call.
+        unsafe { (self.f)(self.user, &o, px.as_mut_ptr(), px.len()) != 0 }
+    }
+}
 
 fn policy_error(e: &PolicyError) -> tsk_status {
     set_last_error(e.to_string());
@@ -176,6 +185,7 @@ pub unsafe extern "C" fn tsk_policy_load(model_path: *const std::ffi::c_char, sp
         if out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: pointers checked non-NULL above; the caller's contract makes them valid for this call.
         let (model, spec) = match unsafe { (c_str(model_path), c_str(spec_path)) } {
             (Ok(m), Ok(s)) => (m, s),
             (Err(e), _) | (_, Err(e)) => return e,
@@ -198,6 +208,7 @@ pub unsafe extern "C" fn tsk_policy_load(model_path: *const std::ffi::c_char, sp
 /// Releases a policy. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_policy_free(policy: *mut tsk_policy) {
+    // SAFETY: `policy` is NULL or a handle from tsk_policy_load (free_handle checks it is live).
     unsafe { crate::free_handle(policy) }
 }
 
@@ -241,12 +252,7 @@ pub unsafe extern "C" fn tsk_policy_set_image_callback(policy: *mut tsk_policy, 
             None => p.clear_image_source(),
             Some(f) => {
                 let cb = ImageCallback { f, user };
-                p.set_image_source(Box::new(move |obs: &Observation, px: &mut [f32]| {
-                    let o = tsk_policy_observation::from(obs);
-                    // SAFETY: the caller registered `f` to be called with a valid observation and
-                    // a writable buffer of `px.len()` floats; both live for this call.
-                    unsafe { (cb.f)(cb.user, &o, px.as_mut_ptr(), px.len()) != 0 }
-                }));
+                p.set_image_source(Box::new(move |obs: &Observation, px: &mut [f32]| cb.call(obs, px)));
             }
         }
         tsk_status::TSK_OK
@@ -531,6 +537,7 @@ pub unsafe extern "C" fn tsk_policy_executor_new(
 /// Stops and joins the policy thread (if started) and releases the executor. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_policy_executor_free(executor: *mut tsk_policy_executor) {
+    // SAFETY: `executor` is NULL or a handle from tsk_policy_executor_new (checked live).
     unsafe { crate::free_handle(executor) }
 }
 
