@@ -150,6 +150,29 @@ pub(crate) unsafe fn free_handle<T: 'static>(handle: *mut T) {
     }));
 }
 
+/// Takes ownership back of a live handle made by [`into_handle`] without dropping it (a handle
+/// moved into another owner, e.g. a policy into its executor's thread); `None` when `handle` is
+/// not a live handle of this type (then nothing changes).
+///
+/// # Safety
+/// `handle` is NULL or a pointer this library returned; no other call uses it concurrently.
+pub(crate) unsafe fn take_handle<T: 'static>(handle: *mut T) -> Option<Box<T>> {
+    if handle.is_null() {
+        return None;
+    }
+    let known = {
+        let mut live = live_handles();
+        let known = live.as_mut().is_some_and(|set| set.remove(&(handle as usize, TypeId::of::<T>())));
+        if live.as_ref().is_some_and(|set| set.is_empty()) {
+            *live = None;
+        }
+        known
+    };
+    // SAFETY: the pointer came from into_handle (it was live) and is now unregistered, so the
+    // returned box is its only owner.
+    known.then(|| unsafe { Box::from_raw(handle) })
+}
+
 /// An output slot of the caller (checked non-NULL by `try_out!`), written once on success.
 /// Writing goes through the raw pointer, so the slot may be uninitialised and may alias an
 /// input that was read before.

@@ -35,6 +35,7 @@ mod lcm;
 mod mirrors;
 mod lcm_teleop;
 mod model;
+mod policy;
 mod robot;
 mod skills;
 mod skills_online;
@@ -58,6 +59,7 @@ pub use filters::*;
 pub use lcm::*;
 pub use lcm_teleop::*;
 pub use model::*;
+pub use policy::*;
 pub use robot::*;
 pub use skills::*;
 pub use skills_online::*;
@@ -96,7 +98,7 @@ fn clear_last_error() {
 
 /// The helpers new export files use (`crate::guard`, `crate::into_handle`, `crate::free_handle`).
 #[allow(unused_imports)]
-pub(crate) use boundary::{free_handle, guard, into_handle};
+pub(crate) use boundary::{free_handle, guard, into_handle, take_handle};
 
 /// Library version as a NUL-terminated string ("0.1.0"), static storage; equals
 /// TELESKILL_VERSION_STRING of the header the caller compiled against when they match.
