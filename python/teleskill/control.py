@@ -569,3 +569,75 @@ class SpaceMouse:
         p, q = np.empty(3), np.empty(4)
         _check(lib.tsk_spacemouse_update(self._h, _ptr(t), float(dt), _out_ptr(p), _out_ptr(q)))
         return p, q
+
+
+# --- guarded approach and contact transitions (issue 14; tsk_contact_config / tsk_contact_status)
+
+class ContactConfig(_View):
+    """Guarded approach and contact settings of a Controller (tsk_contact_config): approach speed
+    and acceleration, contact threshold max(detect_force, detect_sigma·σ), force ramp, loss
+    detection and `on_loss` (TSK_CONTACT_LOSS_REAPPROACH / TSK_CONTACT_LOSS_HOLD). Start from
+    `ContactConfig.default()`."""
+
+    __slots__ = ()
+
+    @classmethod
+    def default(cls) -> "ContactConfig":
+        c = ffi.new("tsk_contact_config *")
+        _check(lib.tsk_contact_config_default(c))
+        return cls(c[0], c)
+
+
+_CONTACT_STATES = {0: "free", 1: "approaching", 2: "in_contact", 3: "holding", 4: "no_surface"}
+_STOP_CAUSES = {0: "none", 1: "requested", 2: "contact_force", 3: "contact_torque", 4: "non_finite_wrench"}
+
+
+def _controller_set_contact_config(self, config: ContactConfig) -> None:
+    """Replaces the guarded-approach / contact settings (validated; unchanged on error)."""
+    if not isinstance(config, ContactConfig):
+        raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER), "set_contact_config: expected a ContactConfig")
+    _check(lib.tsk_controller_set_contact_config(self._h, ffi.addressof(config._c)))
+
+
+def _controller_contact_config(self) -> ContactConfig:
+    """A copy of the controller's guarded-approach / contact settings."""
+    c = ffi.new("tsk_contact_config *")
+    _check(lib.tsk_controller_contact_config_get(self._h, c))
+    return ContactConfig(c[0], c)
+
+
+def _controller_set_wrench_covariance(self, cov) -> None:
+    """6×6 covariance of the measured wrench, base axes (e.g. the F/T pipeline's `cov_base`):
+    its force block sets the contact threshold."""
+    a = np.asarray(cov, dtype=np.float64)
+    if a.shape != (6, 6):
+        raise TeleskillError(int(lib.TSK_ERR_SIZE_MISMATCH), f"wrench covariance: expected 6×6, got shape {a.shape}")
+    c = np.ascontiguousarray(a.ravel(order="F"))
+    _check(lib.tsk_controller_set_wrench_covariance(self._h, _ptr(c), 36))
+
+
+def _controller_contact_status(self) -> dict:
+    """Contact state as of the last step: `state` (name), `stop_cause` (name), `stop_value`,
+    `force`, `threshold`, `peak_force`, `ramp`, `approach_distance`, `contacts`, `losses`."""
+    s = ffi.new("tsk_contact_status *")
+    _check(lib.tsk_controller_contact_status(self._h, s))
+    out = {name: getattr(s, name) for name, _ in ffi.typeof("tsk_contact_status").fields}
+    out["state"] = _CONTACT_STATES.get(int(s.state), int(s.state))
+    out["stop_cause"] = _STOP_CAUSES.get(int(s.stop_cause), int(s.stop_cause))
+    return out
+
+
+def _controller_effective_model(self) -> dict:
+    """Read-back of the controller's own model: `load_mass` [kg], `load_com` [m, tip frame] and
+    `gravity` g(q) at the last step [N·m]."""
+    m, com, g = ffi.new("double *"), np.empty(3), np.empty(7)
+    _check(lib.tsk_controller_effective_model(self._h, m, _out_ptr(com), _out_ptr(g)))
+    return {"load_mass": float(m[0]), "load_com": com, "gravity": g}
+
+
+Controller.set_contact_config = _controller_set_contact_config
+Controller.contact_config = property(_controller_contact_config)
+Controller.set_wrench_covariance = _controller_set_wrench_covariance
+Controller.contact_status = _controller_contact_status
+Controller.effective_model = _controller_effective_model
+__all__ += ["ContactConfig"]

@@ -10,6 +10,7 @@
 //! linearly over `blend_time` (eq 5.20). Every torque then leaves through
 //! [`crate::SafetyLayer::apply`].
 
+use crate::contact::{ContactConfig, ContactReport, ContactSupervisor, ForceAxes, StopCause};
 use crate::health::{LoopClock, LoopHealth, DEFAULT_LATE_FACTOR};
 use crate::nullspace::{project_to, task_torque_to, NullspaceConfig};
 use crate::orientation::{orientation_error, quaternion_from_matrix};
@@ -68,7 +69,11 @@ pub enum GainFrame {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DampingMode {
     /// Per axis dᵢ = 2ζᵢ·√(kᵢ·mᵢ) with the nominal inertias `nominal_inertia` (mᵢ = 1 gives
-    /// the libfranka examples' D = 2√K).
+    /// the libfranka examples' D = 2√K); an axis whose nominal inertia is 0 (the default) takes
+    /// its inertia from the arm: joint-space-consistent damping D = S·Λ_f·S with
+    /// sᵢ = √(2ζᵢ)·(kᵢ/λᵢᵢ)^¼, Λ_f the task inertia in gain-frame axes (Dᵢᵢ = 2ζᵢ√(kᵢλᵢᵢ); a
+    /// congruence of Λ, so positive semi-definite and proportional to the inertia the arm has
+    /// along every direction). Used by the impedance law and on the hybrid law's position axes.
     Ratio,
     /// Λ-aware: D = 2ζ·Λ^½·(Λ^-½·K·Λ^-½)^½·Λ^½ (the matrix form of 2ζ√(Λ·K), positive definite;
     /// ζ = `damping_ratio[0]`). Uses two 6×6 symmetric eigen-decompositions per step; applied
@@ -83,7 +88,10 @@ pub struct ImpedanceConfig {
     pub stiffness: [f64; 6],
     /// Damping ratio per axis ζ [-].
     pub damping_ratio: [f64; 6],
-    /// Nominal inertia per axis for [`DampingMode::Ratio`] [kg ×3, kg·m² ×3].
+    /// Nominal inertia per axis for [`DampingMode::Ratio`] [kg ×3, kg·m² ×3]; 0 (default) = the
+    /// arm's task-space inertia Λ (joint-space-consistent damping). A fixed nominal rotational
+    /// inertia of 0.05 kg·m² against the wrist's ≈ 0.007 kg·m² made the wrist unstable with one
+    /// cycle of actuation delay.
     pub nominal_inertia: [f64; 6],
     /// Extra damping per axis [N·s/m ×3, N·m·s/rad ×3] (e.g. some on guidance axes).
     pub extra_damping: [f64; 6],
@@ -111,7 +119,7 @@ impl Default for ImpedanceConfig {
         ImpedanceConfig {
             stiffness: [2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0],
             damping_ratio: [1.0; 6],
-            nominal_inertia: [3.0, 3.0, 3.0, 0.05, 0.05, 0.05],
+            nominal_inertia: [0.0; 6],
             extra_damping: [0.0; 6],
             damping: DampingMode::Ratio,
             frame: GainFrame::Base,
@@ -308,13 +316,25 @@ pub struct ControlOutput {
     pub safety_counters: SafetyCounters,
     /// Loop timing counters.
     pub health: LoopHealth,
+    /// Guarded approach / contact state, and the cause of a latched stop.
+    pub contact: ContactReport,
 }
 
-/// Internal per-law accumulator state.
+/// Integral states, one set per law (eqs 7.29–7.30 for the impedance law; the hybrid law has
+/// its own pose integral on its position axes and the force integral on its force axes). Only
+/// the active law integrates; on a mode change the entered law takes the other law's pose
+/// integral on the axes both position-control (bumpless transfer), never shares it.
 #[derive(Debug, Clone, Copy)]
 struct Integrators {
-    pose: Vector6,
-    force: Vector6,
+    impedance: Vector6,
+    hybrid_pose: Vector6,
+    hybrid_force: Vector6,
+}
+
+impl Integrators {
+    fn zero() -> Self {
+        Integrators { impedance: Vector6::zeros(), hybrid_pose: Vector6::zeros(), hybrid_force: Vector6::zeros() }
+    }
 }
 
 /// The controller: owns its dynamics workspace, gain state, integrators and safety layer.
@@ -324,6 +344,7 @@ pub struct TaskController {
     data: DynamicsData7,
     cfg: ControllerConfig,
     safety: SafetyLayer,
+    contact: ContactSupervisor,
     clock: LoopClock,
     stiffness: Vector6,
     stiffness_target: Vector6,
@@ -333,22 +354,51 @@ pub struct TaskController {
     freeze_integrators: bool,
     mode: Mode,
     prev_mode: Mode,
+    /// The mode was (re-)entered this step (contact supervision starts over).
+    mode_entered: bool,
     blend: f64,
     hold_pose: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
+    /// Pose latched at the first step without a target (target at the base origin).
+    start_pose: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
     stopping: bool,
     compliant_stop: bool,
+    stop_cause: StopCause,
+    stop_value: f64,
     ramp: f64,
     last_gravity: Vector7,
 }
 
-/// Scratch of one law evaluation.
+/// The tip in task space at this step.
+struct TaskState {
+    p: Vector3<f64>,
+    quat: UnitQuaternion<f64>,
+    /// Tip twist J·q̇ [m/s, rad/s, base].
+    velocity: Vector6,
+}
+
+/// The (supervised) reference the laws follow this step.
+struct Reference {
+    p_d: Vector3<f64>,
+    q_d: UnitQuaternion<f64>,
+    v_d: Vector6,
+    a_d: Vector6,
+    wrench_ext: Vector6,
+    desired_wrench: Vector6,
+}
+
+/// Scratch of one law evaluation (gain-frame quantities).
 struct LawTerms {
     rf: Matrix3<f64>,
     e_task: Vector6,
     edot_task: Vector6,
     velocity: Vector6,
     applied_task: Vector6,
+    /// Desired wrench on the force axes, after the contact ramp.
     desired_task: Vector6,
+    /// Task-space inertia in the gain frame, Rᵀ·Λ·R (blockwise) [kg, kg·m²].
+    lambda_task: Matrix6<f64>,
+    /// How the hybrid law treats its force axes this step.
+    force: ForceAxes,
 }
 
 #[inline]
@@ -409,8 +459,54 @@ pub fn lambda_aware_damping(task_inertia: &Matrix6<f64>, stiffness_base: &Matrix
     Some(ls * inner * ls * (2.0 * zeta))
 }
 
+
+/// Rᵀ·Λ·R blockwise (the task-space inertia in gain-frame axes).
+fn rotate_inertia(r: &Matrix3<f64>, lambda: &Matrix6<f64>) -> Matrix6<f64> {
+    let mut rb = Matrix6::zeros();
+    rb.fixed_view_mut::<3, 3>(0, 0).copy_from(r);
+    rb.fixed_view_mut::<3, 3>(3, 3).copy_from(r);
+    rb.transpose() * lambda * rb
+}
+
+/// Joint-space-consistent damping (gain frame, axes where `mask` is true): D = S·Λ_f·S +
+/// diag(d_fixed), with sᵢ = √(2ζᵢ)·(kᵢ/λᵢᵢ)^¼ on the axes whose `nominal_inertia` is 0 (so
+/// Dᵢᵢ = 2ζᵢ√(kᵢ·λᵢᵢ), λ the gain-frame task inertia Λ_f = Rᵀ·Λ·R), and the fixed
+/// dᵢ = 2ζᵢ√(kᵢ·mᵢ) of [`DampingMode::Ratio`] on the axes with a nominal inertia mᵢ > 0;
+/// `extra_damping` is added on the diagonal. S·Λ_f·S is a congruence of Λ_f, so D is symmetric
+/// positive semi-definite, and along any direction it damps in proportion to the inertia the
+/// arm has there: the wrist (Λ ≈ 0.007 kg·m² about the flange axis) is not given the damping of a
+/// 0.05 kg·m² nominal inertia, which with one cycle of actuation delay made it unstable.
+fn consistent_damping(lambda_f: &Matrix6<f64>, stiffness: &Vector6, ratio: &Vector6, ic: &ImpedanceConfig, mask: &[bool; 6]) -> Matrix6<f64> {
+    let mut s = Vector6::zeros();
+    let mut diag = Vector6::zeros();
+    for i in 0..6 {
+        if !mask[i] {
+            continue;
+        }
+        let (k, z, m) = (stiffness[i], ratio[i], ic.nominal_inertia[i]);
+        diag[i] = ic.extra_damping[i];
+        if m > 0.0 {
+            diag[i] += 2.0 * z * (k * m).sqrt();
+        } else {
+            let l = lambda_f[(i, i)].max(1e-9);
+            s[i] = (2.0 * z).sqrt() * (k / l).sqrt().sqrt();
+        }
+    }
+    let mut d = Matrix6::from_diagonal(&diag);
+    for c in 0..6 {
+        if s[c] == 0.0 {
+            continue;
+        }
+        for r in 0..6 {
+            d[(r, c)] += s[r] * lambda_f[(r, c)] * s[c];
+        }
+    }
+    d
+}
+
 impl TaskController {
-    /// Validates `cfg` and sizes the workspace for `model` (must have 7 coordinates).
+    /// Validates `cfg` and sizes the workspace for `model` (must have 7 coordinates). The
+    /// contact supervision starts with [`ContactConfig::default`] (guarded approach on).
     pub fn new(model: &RobotModel, cfg: ControllerConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let data = DynamicsData7::new(model).map_err(|_| ConfigError { field: "model".into(), reason: "must have 7 coordinates" })?;
@@ -423,18 +519,23 @@ impl TaskController {
             data,
             clock: LoopClock::new(cfg.period, DEFAULT_LATE_FACTOR),
             safety,
+            contact: ContactSupervisor::new(ContactConfig::default())?,
             stiffness: k,
             stiffness_target: k,
             damping_ratio: z,
             damping_ratio_target: z,
-            integ: Integrators { pose: Vector6::zeros(), force: Vector6::zeros() },
+            integ: Integrators::zero(),
             freeze_integrators: false,
             mode: Mode::Impedance,
             prev_mode: Mode::Impedance,
+            mode_entered: false,
             blend: 1.0,
             hold_pose: None,
+            start_pose: None,
             stopping: false,
             compliant_stop: false,
+            stop_cause: StopCause::None,
+            stop_value: 0.0,
             ramp: 1.0,
             last_gravity: Vector7::zeros(),
             cfg,
@@ -446,9 +547,41 @@ impl TaskController {
         &self.cfg
     }
 
+    /// The guarded-approach / contact settings.
+    pub fn contact_config(&self) -> &ContactConfig {
+        self.contact.config()
+    }
+
+    /// Replaces the guarded-approach / contact settings (validated here; unchanged on error).
+    /// Call between cycles.
+    pub fn set_contact_config(&mut self, cfg: ContactConfig) -> Result<(), ConfigError> {
+        self.contact.set_config(cfg)
+    }
+
+    /// Covariance of the measured wrench, base axes (the F/T pipeline's `cov_base`, 6×6
+    /// [N², N²·m, N²·m²]): its force block sets the contact threshold `detect_sigma`·σ.
+    /// Allocation-free (may be called every cycle); non-finite input is ignored.
+    pub fn set_wrench_covariance(&mut self, cov: &Matrix6<f64>) {
+        self.contact.set_wrench_covariance(&cov.fixed_view::<3, 3>(0, 0).into_owned());
+    }
+
+    /// The contact state and stop cause of the last step (also in [`ControlOutput::contact`]).
+    pub fn contact_report(&self) -> ContactReport {
+        let mut r = self.contact.report;
+        r.stop_cause = self.stop_cause;
+        r.stop_value = self.stop_value;
+        r
+    }
+
     /// The dynamics workspace of the last step (J, M, Λ, Nᵀ … at the last state).
     pub fn dynamics(&self) -> &DynamicsData7 {
         &self.data
+    }
+
+    /// The gravity torque g(q) of the controller's model at the last step [N·m] (whether or
+    /// not the controller adds it: see `ControllerConfig::gravity_compensation`).
+    pub fn gravity_torque(&self) -> &Vector7 {
+        &self.last_gravity
     }
 
     /// The safety layer (e.g. to tell it the command the robot is applying at start-up).
@@ -461,7 +594,9 @@ impl TaskController {
         self.mode
     }
 
-    /// The controller's own copy of the model (taken at construction).
+    /// The controller's own copy of the model (taken at construction; payload changes through
+    /// [`Self::set_load`] / [`Self::set_end_effector`], read back with `model().load()` /
+    /// `model().end_effector()`).
     pub fn model(&self) -> &RobotModel {
         &self.model
     }
@@ -471,6 +606,12 @@ impl TaskController {
     /// cycles; allocation-free. The model is unchanged on error.
     pub fn set_load(&mut self, load: teleskill::model::Payload) -> Result<(), teleskill::Error> {
         self.model.set_load(load)
+    }
+
+    /// Sets the end-effector payload (the mounted tool, libfranka's `m_ee`) of the controller's
+    /// model copy, effective from the next step. The model is unchanged on error.
+    pub fn set_end_effector(&mut self, ee: teleskill::model::Payload) -> Result<(), teleskill::Error> {
+        self.model.set_end_effector(ee)
     }
 
     /// Changes the stiffness online (validated here, not in the loop). The change is applied
@@ -488,15 +629,21 @@ impl TaskController {
         Ok(())
     }
 
-    /// Clears latches (stop, compliant stop, hold), integrators and the blend.
+    /// Clears latches (stop, compliant stop, hold, the no-target start pose), integrators, the
+    /// blend and the contact state (its counters are kept).
     pub fn reset(&mut self) {
         self.stopping = false;
         self.compliant_stop = false;
+        self.stop_cause = StopCause::None;
+        self.stop_value = 0.0;
         self.ramp = 1.0;
         self.hold_pose = None;
-        self.integ = Integrators { pose: Vector6::zeros(), force: Vector6::zeros() };
+        self.start_pose = None;
+        self.integ = Integrators::zero();
         self.blend = 1.0;
         self.prev_mode = self.mode;
+        self.mode_entered = self.mode == Mode::Hybrid;
+        self.contact.leave();
     }
 
     fn gain_frame(&self) -> Matrix3<f64> {
@@ -507,98 +654,367 @@ impl TaskController {
         }
     }
 
-    /// Diagonal damping per axis of the gain frame (Ratio form, plus extra damping).
-    #[inline]
-    fn ratio_damping(&self, i: usize) -> f64 {
-        2.0 * self.damping_ratio[i] * (self.stiffness[i] * self.cfg.impedance.nominal_inertia[i]).sqrt()
-            + self.cfg.impedance.extra_damping[i]
+    // ----------------------------------------------------------------------------------------
+    // The stages of one step, in order: clock → dynamics → supervise → gains → mode blend →
+    // contact → errors → integrate (the one integrator update) → laws → null space → compose.
+
+    /// Stage: the loop clock; the step length used by ramps and integrators (a late cycle
+    /// counts its real length, capped at 10 periods).
+    fn advance_clock(&mut self, time: f64) -> f64 {
+        let dt_clock = self.clock.tick(time);
+        dt_clock.min(10.0 * self.clock.period())
     }
 
-    /// Task force of the impedance law, base axes (eqs 3.15, 7.29–7.30):
-    /// F = R_f·(−K·e − D·ė − I·i) [+ −D_Λ·ė for the Λ-aware damping] [+ Λ·ẍ_d].
-    fn impedance_force(&mut self, t: &LawTerms, integrate: bool, dt: f64, target_acc: &Vector6) -> Vector6 {
-        let ic = &self.cfg.impedance;
-        let mut lambda_d = None;
-        if matches!(ic.damping, DampingMode::LambdaAware) {
-            let mut kb = Matrix6::zeros();
-            let kp = t.rf * Matrix3::from_diagonal(&self.stiffness.fixed_rows::<3>(0).into_owned()) * t.rf.transpose();
-            let ko = t.rf * Matrix3::from_diagonal(&self.stiffness.fixed_rows::<3>(3).into_owned()) * t.rf.transpose();
-            kb.fixed_view_mut::<3, 3>(0, 0).copy_from(&kp);
-            kb.fixed_view_mut::<3, 3>(3, 3).copy_from(&ko);
-            lambda_d = lambda_aware_damping(&self.data.task_inertia, &kb, self.damping_ratio[0]);
+    /// Stage: dynamics at the state, handed to the safety layer (M and the bias it predicts
+    /// accelerations with); seeds the rate limiter once, in the controller's gravity convention.
+    /// False when the dynamics failed (non-finite state).
+    fn update_dynamics(&mut self, input: &ControlInput) -> bool {
+        if pipeline(&self.model, &mut self.data, input.q.as_slice(), input.dq.as_slice()).is_err() {
+            return false;
         }
-        let lambda_aware = lambda_d.is_some();
-        let mut f_task = Vector6::zeros();
-        for i in 0..6 {
-            let k = self.stiffness[i];
-            let gain_i = ic.integral_gain[i];
-            if integrate && gain_i > 0.0 && k > 0.0 {
-                let lim = ic.integral_limit[i] / gain_i;
-                self.integ.pose[i] = (self.integ.pose[i] + t.e_task[i] * dt).clamp(-lim, lim);
+        let mass = Matrix7::from_column_slice(self.data.mass_matrix.as_slice());
+        let g_now = Vector7::from_column_slice(self.data.gravity_torque.as_slice());
+        let mut bias = Vector7::from_column_slice(self.data.coriolis_torque.as_slice());
+        if self.cfg.gravity_compensation {
+            bias += g_now;
+        }
+        self.safety.set_joint_model(&mass, &bias);
+        self.last_gravity = g_now;
+        // the torque the robot applies before the first command, in this controller's
+        // convention: g(q) when the command includes gravity (the arm is being held), 0 when the
+        // robot adds it (tau_J_d of a Franka at rest) — unless the driver told the layer already
+        if !self.safety.last_sent_known() {
+            let seed = if self.cfg.gravity_compensation { g_now } else { Vector7::zeros() };
+            self.safety.set_last_sent(&seed);
+        }
+        true
+    }
+
+    /// The damping-only hold torque after a dynamics failure (non-finite state).
+    fn non_finite_hold(&mut self, input: &ControlInput, started: std::time::Instant, out: &mut ControlOutput) -> Status {
+        let mut hold = Vector7::zeros();
+        let g = if self.cfg.gravity_compensation { Some(&self.last_gravity) } else { None };
+        self.safety.hold_torque(&input.dq, g, &mut hold);
+        let nan = Vector7::repeat(f64::NAN);
+        let fl = flags::NON_FINITE | self.safety.apply(&input.q, &input.dq, &nan, &hold, &mut out.tau);
+        out.tau_requested = nan;
+        self.finish(fl, Status::NonFinite, started, out)
+    }
+
+    fn task_state(&self, input: &ControlInput) -> TaskState {
+        TaskState { p: self.data.o_t_tip.p, quat: quaternion_from_matrix(&self.data.o_t_tip.r), velocity: self.data.jacobian.matrix * input.dq }
+    }
+
+    /// Stage: supervision of the input — no target (hold the start pose), watchdog / non-finite
+    /// target (hold), contact limit (compliant stop, with its cause), workspace clamp and
+    /// feed-forward limits, stop request and ramp-down.
+    fn supervise(&mut self, input: &ControlInput, st: &TaskState, dt: f64, fl: &mut u32) -> Reference {
+        let mut r = Reference {
+            p_d: input.target_position,
+            q_d: input.target_orientation,
+            v_d: input.target_velocity,
+            a_d: input.target_acceleration,
+            wrench_ext: input.wrench_ext,
+            desired_wrench: input.desired_wrench,
+        };
+        // no target: a target at exactly the base origin — the zero-initialised default of the C
+        // and Python inputs, a point inside the robot's base that no tip reaches — holds the pose
+        // the controller started in (so a new user's first step never pulls the tip anywhere)
+        let no_target = input.target_position == Vector3::zeros();
+        if no_target {
+            let (sp, sq) = *self.start_pose.get_or_insert((st.p, st.quat));
+            r.p_d = sp;
+            r.q_d = sq;
+            r.v_d = Vector6::zeros();
+            r.a_d = Vector6::zeros();
+        }
+        let target_finite = r.p_d.iter().all(|v| v.is_finite())
+            && r.q_d.coords.iter().all(|v| v.is_finite())
+            && r.v_d.iter().all(|v| v.is_finite())
+            && r.a_d.iter().all(|v| v.is_finite())
+            && input.desired_wrench.iter().all(|v| v.is_finite());
+        if !target_finite {
+            *fl |= flags::NON_FINITE;
+            r.desired_wrench = Vector6::zeros();
+        }
+        if !target_finite || self.safety.target_stale(input.time, input.target_time) {
+            *fl |= flags::STALE_TARGET;
+            let (hp, hq) = *self.hold_pose.get_or_insert((st.p, st.quat));
+            r.p_d = hp;
+            r.q_d = hq;
+            r.v_d = Vector6::zeros();
+            r.a_d = Vector6::zeros();
+        } else {
+            self.hold_pose = None;
+        }
+        let wrench_finite = input.wrench_ext.iter().all(|v| v.is_finite());
+        if !wrench_finite {
+            *fl |= flags::NON_FINITE;
+            r.wrench_ext = Vector6::zeros();
+        }
+        if !self.compliant_stop && self.safety.contact_exceeded(&input.wrench_ext) {
+            // a non-finite wrench is reported (NON_FINITE) but does not latch a stop
+            if wrench_finite {
+                self.compliant_stop = true;
+                let f = Vector3::new(input.wrench_ext[0], input.wrench_ext[1], input.wrench_ext[2]).norm();
+                let m = Vector3::new(input.wrench_ext[3], input.wrench_ext[4], input.wrench_ext[5]).norm();
+                let sc = self.safety.config();
+                (self.stop_cause, self.stop_value) =
+                    if f > sc.max_contact_force { (StopCause::ContactForce, f) } else { (StopCause::ContactTorque, m) };
             }
-            let d = if lambda_aware { ic.extra_damping[i] } else { self.ratio_damping(i) };
-            f_task[i] = -k * t.e_task[i] - d * t.edot_task[i] - gain_i * self.integ.pose[i];
         }
-        let mut f = rotate6(&t.rf, &f_task);
-        if let Some(d) = lambda_d {
-            f -= d * rotate6(&t.rf, &t.edot_task);
+        if self.compliant_stop {
+            *fl |= flags::CONTACT_FORCE;
         }
-        if ic.inertia_feedforward {
-            f += clamp_wrench(self.data.task_inertia * target_acc, &ic.max_model_force);
+        let p_requested = r.p_d;
+        if self.safety.clamp_to_workspace(&mut r.p_d) {
+            *fl |= flags::WORKSPACE;
+            // a clamped target does not move along the clamped axes: neither does its feed-forward
+            for i in 0..3 {
+                if r.p_d[i] != p_requested[i] && (r.v_d[i] != 0.0 || r.a_d[i] != 0.0) {
+                    r.v_d[i] = 0.0;
+                    r.a_d[i] = 0.0;
+                    *fl |= flags::FEEDFORWARD;
+                }
+            }
         }
-        f
+        *fl |= self.clamp_feedforward(&mut r.v_d, &mut r.a_d);
+        if input.stop && !self.stopping {
+            self.stopping = true;
+            if self.stop_cause == StopCause::None {
+                self.stop_cause = StopCause::Requested;
+            }
+        }
+        if self.stopping || self.compliant_stop {
+            *fl |= flags::RAMP_DOWN;
+            self.ramp = (self.ramp - dt / self.cfg.safety.ramp_down_time).max(0.0);
+        }
+        r
     }
 
-    /// Task force of the hybrid law, base axes (eqs 5.15–5.19):
-    /// F = R_f·(M_p·F_imp + M_f·(f_d + K_fp·Δf + K_fi·∫Δf − D_f·ẋ)), Δf = f_d − f_applied.
-    fn hybrid_force(&mut self, t: &LawTerms, integrate: bool, dt: f64, target_acc: &Vector6) -> Vector6 {
+    /// Stage: first-order filter of the online gain changes.
+    fn update_gains(&mut self) {
+        let alpha = 1.0 - (-self.clock.period() / self.cfg.impedance.gain_filter_time).exp();
+        self.stiffness += (self.stiffness_target - self.stiffness) * alpha;
+        self.damping_ratio += (self.damping_ratio_target - self.damping_ratio) * alpha;
+    }
+
+    /// Stage: a mode change starts (or reverses) the blend of eq 5.20 and hands the pose
+    /// integral over to the entered law on the axes both position-control.
+    fn update_mode_blend(&mut self, requested: Mode) {
+        if requested == self.mode {
+            return;
+        }
+        if self.blend < 1.0 && requested == self.prev_mode {
+            self.blend = 1.0 - self.blend;
+        } else {
+            self.blend = 0.0;
+        }
+        let pos = &self.cfg.hybrid.position_axes;
+        match requested {
+            Mode::Hybrid => {
+                self.integ.hybrid_force = Vector6::zeros();
+                for i in 0..6 {
+                    self.integ.hybrid_pose[i] = if pos[i] { self.integ.impedance[i] } else { 0.0 };
+                }
+                self.mode_entered = true;
+            }
+            Mode::Impedance => {
+                for i in 0..6 {
+                    if pos[i] {
+                        self.integ.impedance[i] = self.integ.hybrid_pose[i];
+                    }
+                }
+                self.contact.leave();
+            }
+        }
+        self.prev_mode = self.mode;
+        self.mode = requested;
+    }
+
+    /// Stage: contact supervision of the hybrid law's force axes (guarded approach, contact,
+    /// force ramp, loss). May replace the force-axis components of the reference.
+    fn supervise_contact(&mut self, st: &TaskState, r: &mut Reference, rf: &Matrix3<f64>, dt: f64) -> ForceAxes {
+        let applied = -r.wrench_ext;
+        self.contact.filter(&Vector3::new(applied[0], applied[1], applied[2]), dt);
+        if self.mode != Mode::Hybrid || self.compliant_stop || self.stopping {
+            self.contact.report.force = 0.0;
+            return ForceAxes { force_law: true, ramp: 1.0, ramp_start: Vector6::zeros() };
+        }
+        let pos = &self.cfg.hybrid.position_axes;
+        let force_axis = pos.map(|b| !b);
+        let desired_task = rotate6_t(rf, &r.desired_wrench);
+        let applied_task = rotate6_t(rf, &applied);
+        // the desired force restricted to the linear force axes, base axes: the approach direction
+        let mut f_sel = Vector3::zeros();
+        for i in 0..3 {
+            if force_axis[i] {
+                f_sel[i] = desired_task[i];
+            }
+        }
+        let force_dir = rf * f_sel;
+        let entered = std::mem::replace(&mut self.mode_entered, false);
+        self.contact.step_hybrid(entered, &force_dir, &desired_task, &applied_task, &force_axis, rf, &st.p, dt, &mut r.p_d, &mut r.v_d, &mut r.a_d)
+    }
+
+    /// Stage: pose errors (clamped), in the gain frame, and the terms both laws use.
+    fn errors(&self, st: &TaskState, r: &Reference, rf: Matrix3<f64>, force: ForceAxes, fl: &mut u32, out: &mut ControlOutput) -> LawTerms {
+        let ic = &self.cfg.impedance;
+        let e_p_raw = st.p - r.p_d;
+        let e_o_raw = orientation_error(&st.quat, &r.q_d);
+        if e_p_raw.norm() > ic.max_position_error || e_o_raw.norm() > ic.max_orientation_error {
+            *fl |= flags::POSE_ERROR;
+        }
+        let e_p = clamp_norm(e_p_raw, ic.max_position_error);
+        let e_o = clamp_norm(e_o_raw, ic.max_orientation_error);
+        out.pose_error = Vector6::new(e_p_raw.x, e_p_raw.y, e_p_raw.z, e_o.x, e_o.y, e_o.z);
+        let e = Vector6::new(e_p.x, e_p.y, e_p.z, e_o.x, e_o.y, e_o.z);
+        let applied = -r.wrench_ext;
+        let mut desired_task = rotate6_t(&rf, &r.desired_wrench);
+        if force.ramp < 1.0 {
+            let start = force.ramp_start;
+            desired_task = start + (desired_task - start) * force.ramp;
+        }
+        let lambda_task = match self.cfg.impedance.frame {
+            GainFrame::Base => self.data.task_inertia,
+            _ => rotate_inertia(&rf, &self.data.task_inertia),
+        };
+        LawTerms {
+            rf,
+            e_task: rotate6_t(&rf, &e),
+            edot_task: rotate6_t(&rf, &(st.velocity - r.v_d)),
+            velocity: rotate6_t(&rf, &st.velocity),
+            applied_task: rotate6_t(&rf, &applied),
+            desired_task,
+            lambda_task,
+            force,
+        }
+    }
+
+    /// Stage: the one integrator update, of the active law only. Conditional integration
+    /// (anti-windup): not while the last command was clipped, not during a ramp-down, not
+    /// during a mode blend (the law is only partly applied), and not on force axes that are
+    /// position-controlled by the approach.
+    fn integrate(&mut self, t: &LawTerms, dt: f64) {
+        if self.freeze_integrators || self.ramp < 1.0 || self.blend < 1.0 {
+            return;
+        }
         let ic = &self.cfg.impedance;
         let hc = &self.cfg.hybrid;
-        let mut f_task = Vector6::zeros();
         for i in 0..6 {
-            if hc.position_axes[i] {
-                let k = self.stiffness[i];
-                let gain_i = ic.integral_gain[i];
-                if integrate && gain_i > 0.0 && k > 0.0 {
+            let (k, gain_i) = (self.stiffness[i], ic.integral_gain[i]);
+            let pose_axis = self.mode == Mode::Impedance || hc.position_axes[i];
+            if pose_axis {
+                if gain_i > 0.0 && k > 0.0 {
                     let lim = ic.integral_limit[i] / gain_i;
-                    self.integ.pose[i] = (self.integ.pose[i] + t.e_task[i] * dt).clamp(-lim, lim);
+                    let acc = if self.mode == Mode::Impedance { &mut self.integ.impedance } else { &mut self.integ.hybrid_pose };
+                    acc[i] = (acc[i] + t.e_task[i] * dt).clamp(-lim, lim);
                 }
-                f_task[i] = -k * t.e_task[i] - self.ratio_damping(i) * t.edot_task[i] - gain_i * self.integ.pose[i];
-            } else {
+            } else if t.force.force_law && hc.force_i[i] > 0.0 {
+                let lim = hc.force_integral_limit[i] / hc.force_i[i];
                 let df = t.desired_task[i] - t.applied_task[i];
-                let ki = hc.force_i[i];
-                if integrate && ki > 0.0 {
-                    let lim = hc.force_integral_limit[i] / ki;
-                    self.integ.force[i] = (self.integ.force[i] + df * dt).clamp(-lim, lim);
-                }
-                f_task[i] = t.desired_task[i] + hc.force_p[i] * df + ki * self.integ.force[i]
-                    - hc.force_damping[i] * t.velocity[i];
+                self.integ.hybrid_force[i] = (self.integ.hybrid_force[i] + df * dt).clamp(-lim, lim);
             }
         }
-        let mut f = rotate6(&t.rf, &f_task);
-        if ic.inertia_feedforward {
-            // feed-forward only along position axes
-            let a_task = rotate6_t(&t.rf, target_acc);
-            let mut a_sel = Vector6::zeros();
-            for i in 0..6 {
-                if hc.position_axes[i] {
-                    a_sel[i] = a_task[i];
+    }
+
+    /// Task force of the impedance law on the axes in `mask`, gain-frame axes (eqs 3.15,
+    /// 7.29–7.30): F = −K·e − D·ė − I·i, D the consistent damping (or, in
+    /// [`DampingMode::LambdaAware`], the Λ-aware matrix).
+    fn pose_force(&self, t: &LawTerms, integral: &Vector6, mask: &[bool; 6], lambda_d: Option<&Matrix6<f64>>) -> Vector6 {
+        let ic = &self.cfg.impedance;
+        let mut f = Vector6::zeros();
+        for i in 0..6 {
+            if mask[i] {
+                f[i] = -self.stiffness[i] * t.e_task[i] - ic.integral_gain[i] * integral[i];
+            }
+        }
+        match lambda_d {
+            Some(d) => {
+                f -= d * t.edot_task;
+                for i in 0..6 {
+                    f[i] -= ic.extra_damping[i] * t.edot_task[i];
                 }
             }
-            f += clamp_wrench(self.data.task_inertia * rotate6(&t.rf, &a_sel), &ic.max_model_force);
+            None => {
+                let d = consistent_damping(&t.lambda_task, &self.stiffness, &self.damping_ratio, ic, mask);
+                f -= d * t.edot_task;
+            }
         }
         f
     }
 
-    fn law_torque(&mut self, mode: Mode, t: &LawTerms, integrate: bool, dt: f64, target_acc: &Vector6, out: &mut Vector7) {
-        let mut f = match mode {
-            Mode::Impedance => self.impedance_force(t, integrate, dt, target_acc),
-            Mode::Hybrid => self.hybrid_force(t, integrate, dt, target_acc),
+    /// Λ-aware damping matrix in gain-frame axes (only in [`DampingMode::LambdaAware`]).
+    fn lambda_aware_task(&self, t: &LawTerms) -> Option<Matrix6<f64>> {
+        if !matches!(self.cfg.impedance.damping, DampingMode::LambdaAware) {
+            return None;
+        }
+        let k = Matrix6::from_diagonal(&self.stiffness);
+        lambda_aware_damping(&t.lambda_task, &k, self.damping_ratio[0])
+    }
+
+    /// Task force of the impedance law, base axes, without feed-forward.
+    fn impedance_force(&self, t: &LawTerms, lambda_d: Option<&Matrix6<f64>>) -> Vector6 {
+        rotate6(&t.rf, &self.pose_force(t, &self.integ.impedance, &[true; 6], lambda_d))
+    }
+
+    /// Task force of the hybrid law, base axes, without feed-forward (eqs 5.15–5.19):
+    /// F = R_f·(M_p·F_imp + M_f·(f_d + K_fp·Δf + K_fi·∫Δf − D_f·ẋ)), Δf = f_d − f_applied; while
+    /// the contact supervisor position-controls the force axes (approach, hold) they join M_p.
+    fn hybrid_force(&self, t: &LawTerms) -> Vector6 {
+        let hc = &self.cfg.hybrid;
+        let mask = if t.force.force_law { hc.position_axes } else { [true; 6] };
+        let mut f = self.pose_force(t, &self.integ.hybrid_pose, &mask, None);
+        for i in 0..6 {
+            if !mask[i] {
+                let df = t.desired_task[i] - t.applied_task[i];
+                f[i] = t.desired_task[i] + hc.force_p[i] * df + hc.force_i[i] * self.integ.hybrid_force[i] - hc.force_damping[i] * t.velocity[i];
+            }
+        }
+        rotate6(&t.rf, &f)
+    }
+
+    /// Task force of `mode`'s law with its feed-forward Λ·ẍ_d (hybrid: on the position-
+    /// controlled axes only), base axes.
+    fn law_force(&self, mode: Mode, t: &LawTerms, a_d: &Vector6, lambda_d: Option<&Matrix6<f64>>) -> Vector6 {
+        let (mut f, a) = match mode {
+            Mode::Impedance => (self.impedance_force(t, lambda_d), *a_d),
+            Mode::Hybrid => {
+                let mut a = *a_d;
+                if t.force.force_law {
+                    let mut a_task = rotate6_t(&t.rf, a_d);
+                    for i in 0..6 {
+                        if !self.cfg.hybrid.position_axes[i] {
+                            a_task[i] = 0.0;
+                        }
+                    }
+                    a = rotate6(&t.rf, &a_task);
+                }
+                (self.hybrid_force(t), a)
+            }
         };
+        let ic = &self.cfg.impedance;
+        if ic.inertia_feedforward {
+            f += clamp_wrench(self.data.task_inertia * a, &ic.max_model_force);
+        }
+        f
+    }
+
+    /// Stage: the law(s): the active law, blended with the previous one during a mode change
+    /// (eq 5.20), plus −Λ·J̇q̇, mapped to joint torque Jᵀ·F.
+    fn laws(&mut self, t: &LawTerms, a_d: &Vector6, dt: f64) -> Vector7 {
+        let lambda_d = self.lambda_aware_task(t);
+        let mut f = self.law_force(self.mode, t, a_d, lambda_d.as_ref());
+        if self.blend < 1.0 {
+            self.blend = (self.blend + dt / self.cfg.blend_time).min(1.0);
+            f = self.law_force(self.prev_mode, t, a_d, lambda_d.as_ref()) * (1.0 - self.blend) + f * self.blend;
+        }
         if self.cfg.jdot_compensation {
             f -= clamp_wrench(self.data.task_inertia * self.data.jdot_qdot, &self.cfg.impedance.max_model_force);
         }
-        out.gemv_tr(1.0, &self.data.jacobian.matrix, &f, 0.0);
+        let mut tau = Vector7::zeros();
+        tau.gemv_tr(1.0, &self.data.jacobian.matrix, &f, 0.0);
+        tau
     }
 
     /// Clamps the feed-forward twist and acceleration to the safety layer's Cartesian limits
@@ -627,193 +1043,39 @@ impl TaskController {
         true
     }
 
-    /// One control cycle. Never panics, allocates nothing; the output torque is finite,
-    /// within the torque limits and within the rate limit of the last sent command.
-    pub fn step(&mut self, input: &ControlInput, out: &mut ControlOutput) -> Status {
-        let started = std::time::Instant::now();
-        let dt_clock = self.clock.tick(input.time);
-        let period = self.clock.period();
-        // a late cycle advances ramps and integrators by its real length, capped at 10 periods
-        let dt = dt_clock.min(10.0 * period);
-        let mut fl = 0u32;
-        let mut hold = Vector7::zeros();
-        let gravity_on = self.cfg.gravity_compensation;
-
-        let dynamics_ok = pipeline(&self.model, &mut self.data, input.q.as_slice(), input.dq.as_slice()).is_ok();
-        if !dynamics_ok {
-            fl |= flags::NON_FINITE;
-            let g = if gravity_on { Some(&self.last_gravity) } else { None };
-            self.safety.hold_torque(&input.dq, g, &mut hold);
-            let nan = Vector7::repeat(f64::NAN);
-            fl |= self.safety.apply(&input.q, &input.dq, &nan, &hold, &mut out.tau);
-            out.tau_requested = nan;
-            return self.finish(fl, Status::NonFinite, started, out);
-        }
+    /// Stage: the null-space posture torque Nᵀ·τ₀ (eqs 7.8–7.13), written to `out`.
+    fn nullspace(&self, input: &ControlInput, out: &mut ControlOutput) {
         let mass = Matrix7::from_column_slice(self.data.mass_matrix.as_slice());
-        let g_now = Vector7::from_column_slice(self.data.gravity_torque.as_slice());
-        let mut bias = Vector7::from_column_slice(self.data.coriolis_torque.as_slice());
-        if gravity_on {
-            bias += g_now;
-        }
-        self.safety.set_joint_model(&mass, &bias);
-        self.last_gravity = g_now;
-        if self.data.conditioning.damped {
-            fl |= flags::SINGULAR;
-        }
-
-        // --- state in task space
-        let r = self.data.o_t_tip.r;
-        let p = self.data.o_t_tip.p;
-        let quat = quaternion_from_matrix(&r);
-        let velocity: Vector6 = self.data.jacobian.matrix * input.dq;
-
-        // --- supervision: watchdog, contact limit, workspace, ramp-down
-        let target_finite = input.target_position.iter().all(|v| v.is_finite())
-            && input.target_orientation.coords.iter().all(|v| v.is_finite())
-            && input.target_velocity.iter().all(|v| v.is_finite())
-            && input.target_acceleration.iter().all(|v| v.is_finite())
-            && input.desired_wrench.iter().all(|v| v.is_finite());
-        if !target_finite {
-            fl |= flags::NON_FINITE;
-        }
-        let mut p_d = input.target_position;
-        let mut q_d = input.target_orientation;
-        let mut v_d = input.target_velocity;
-        let mut a_d = input.target_acceleration;
-        if !target_finite || self.safety.target_stale(input.time, input.target_time) {
-            fl |= flags::STALE_TARGET;
-            let (hp, hq) = *self.hold_pose.get_or_insert((p, quat));
-            p_d = hp;
-            q_d = hq;
-            v_d = Vector6::zeros();
-            a_d = Vector6::zeros();
-        } else {
-            self.hold_pose = None;
-        }
-        let wrench_finite = input.wrench_ext.iter().all(|v| v.is_finite());
-        let wrench_ext = if wrench_finite { input.wrench_ext } else { Vector6::zeros() };
-        if !wrench_finite {
-            fl |= flags::NON_FINITE;
-        }
-        if self.safety.contact_exceeded(&input.wrench_ext) && wrench_finite {
-            self.compliant_stop = true;
-        }
-        if self.compliant_stop {
-            fl |= flags::CONTACT_FORCE;
-        }
-        let p_requested = p_d;
-        if self.safety.clamp_to_workspace(&mut p_d) {
-            fl |= flags::WORKSPACE;
-            // a clamped target does not move along the clamped axes: neither does its feed-forward
-            for i in 0..3 {
-                if p_d[i] != p_requested[i] && (v_d[i] != 0.0 || a_d[i] != 0.0) {
-                    v_d[i] = 0.0;
-                    a_d[i] = 0.0;
-                    fl |= flags::FEEDFORWARD;
-                }
-            }
-        }
-        fl |= self.clamp_feedforward(&mut v_d, &mut a_d);
-        if input.stop {
-            self.stopping = true;
-        }
-        if self.stopping || self.compliant_stop {
-            fl |= flags::RAMP_DOWN;
-            self.ramp = (self.ramp - dt / self.cfg.safety.ramp_down_time).max(0.0);
-        }
-
-        // --- filtered gains
-        let alpha = 1.0 - (-period / self.cfg.impedance.gain_filter_time).exp();
-        self.stiffness += (self.stiffness_target - self.stiffness) * alpha;
-        self.damping_ratio += (self.damping_ratio_target - self.damping_ratio) * alpha;
-
-        // --- mode switch → blend (eq 5.20)
-        if input.mode != self.mode {
-            if self.blend < 1.0 && input.mode == self.prev_mode {
-                self.blend = 1.0 - self.blend;
-            } else {
-                self.blend = 0.0;
-                if input.mode == Mode::Hybrid {
-                    self.integ.force = Vector6::zeros();
-                }
-            }
-            self.prev_mode = self.mode;
-            self.mode = input.mode;
-        }
-
-        // --- errors in the gain frame
-        let rf = self.gain_frame();
-        let e_p_raw = p - p_d;
-        let e_o_raw = orientation_error(&quat, &q_d);
-        if e_p_raw.norm() > self.cfg.impedance.max_position_error || e_o_raw.norm() > self.cfg.impedance.max_orientation_error {
-            fl |= flags::POSE_ERROR;
-        }
-        let e_p = clamp_norm(e_p_raw, self.cfg.impedance.max_position_error);
-        let e_o = clamp_norm(e_o_raw, self.cfg.impedance.max_orientation_error);
-        out.pose_error = Vector6::new(p.x - p_d.x, p.y - p_d.y, p.z - p_d.z, e_o.x, e_o.y, e_o.z);
-        let e = Vector6::new(e_p.x, e_p.y, e_p.z, e_o.x, e_o.y, e_o.z);
-        let applied = -wrench_ext;
-        let desired_wrench = if target_finite { input.desired_wrench } else { Vector6::zeros() };
-        let terms = LawTerms {
-            rf,
-            e_task: rotate6_t(&rf, &e),
-            edot_task: rotate6_t(&rf, &(velocity - v_d)),
-            velocity: rotate6_t(&rf, &velocity),
-            applied_task: rotate6_t(&rf, &applied),
-            desired_task: rotate6_t(&rf, &desired_wrench),
-        };
-        // conditional integration (anti-windup): not while the last command was clipped, not
-        // during a ramp-down, and not during a mode blend (the law is only partly applied)
-        let integrate = !self.freeze_integrators && self.ramp >= 1.0 && self.blend >= 1.0;
-
-        // --- law(s)
-        let mut tau_task = Vector7::zeros();
-        let mode = self.mode;
-        self.law_torque(mode, &terms, integrate, dt, &a_d, &mut tau_task);
-        if self.blend < 1.0 {
-            self.blend = (self.blend + dt / self.cfg.blend_time).min(1.0);
-            let mut tau_prev = Vector7::zeros();
-            let prev = self.prev_mode;
-            self.law_torque(prev, &terms, integrate, dt, &a_d, &mut tau_prev);
-            tau_task = tau_prev * (1.0 - self.blend) + tau_task * self.blend;
-        }
-
-        // --- null space (eqs 7.8–7.13)
-        if self.cartesian_brake(&velocity, &mut tau_task) {
-            fl |= flags::CARTESIAN_SPEED;
-        }
-
         let mut tau0 = Vector7::zeros();
         task_torque_to(&self.cfg.nullspace, &mass, &input.q, &input.dq, input.posture.as_ref(), &mut tau0);
         let nt = Matrix7::from_column_slice(self.data.nullspace_t.as_slice());
         project_to(&nt, &tau0, &mut out.tau_nullspace);
+    }
 
+    /// Stage: compose τ = Jᵀ·F + Nᵀ·τ₀ [+ C·q̇] [+ g], ramp it towards the damping-only hold
+    /// during a stop, and send it through the safety layer.
+    fn compose(&mut self, input: &ControlInput, tau_task: &Vector7, out: &mut ControlOutput) -> u32 {
         let mut tau = tau_task + out.tau_nullspace;
         if self.cfg.coriolis_compensation {
             tau += Vector7::from_column_slice(self.data.coriolis_torque.as_slice());
         }
-        let g = if gravity_on { Some(&g_now) } else { None };
-        if gravity_on {
-            tau += g_now;
+        let g = if self.cfg.gravity_compensation { Some(self.last_gravity) } else { None };
+        if let Some(g) = &g {
+            tau += g;
         }
-
-        // --- ramp-down towards the damping-only hold torque
-        self.safety.hold_torque(&input.dq, g, &mut hold);
+        let mut hold = Vector7::zeros();
+        self.safety.hold_torque(&input.dq, g.as_ref(), &mut hold);
         if self.ramp < 1.0 {
             tau = tau * self.ramp + hold * (1.0 - self.ramp);
         }
         out.tau_requested = tau;
-        fl |= self.safety.apply(&input.q, &input.dq, &tau, &hold, &mut out.tau);
+        let fl = self.safety.apply(&input.q, &input.dq, &tau, &hold, &mut out.tau);
         self.freeze_integrators = fl & (flags::SATURATED | flags::RATE_LIMITED) != 0;
+        fl
+    }
 
-        out.position = p;
-        out.orientation = quat;
-        out.velocity = velocity;
-        out.applied_wrench = applied;
-        out.stiffness = self.stiffness;
-        out.blend = self.blend;
-        out.ramp = self.ramp;
-        let status = if self.compliant_stop {
+    fn status(&self, fl: u32) -> Status {
+        if self.compliant_stop {
             if self.ramp <= 0.0 { Status::Stopped } else { Status::CompliantStop }
         } else if self.stopping {
             if self.ramp <= 0.0 { Status::Stopped } else { Status::RampingDown }
@@ -821,7 +1083,40 @@ impl TaskController {
             Status::Holding
         } else {
             Status::Working
-        };
+        }
+    }
+
+    /// One control cycle. Never panics, allocates nothing; the output torque is finite,
+    /// within the torque limits and within the rate limit of the last sent command.
+    pub fn step(&mut self, input: &ControlInput, out: &mut ControlOutput) -> Status {
+        let started = std::time::Instant::now();
+        let dt = self.advance_clock(input.time);
+        if !self.update_dynamics(input) {
+            return self.non_finite_hold(input, started, out);
+        }
+        let mut fl = if self.data.conditioning.damped { flags::SINGULAR } else { 0 };
+        let st = self.task_state(input);
+        let mut reference = self.supervise(input, &st, dt, &mut fl);
+        self.update_gains();
+        self.update_mode_blend(input.mode);
+        let rf = self.gain_frame();
+        let force_axes = self.supervise_contact(&st, &mut reference, &rf, dt);
+        let terms = self.errors(&st, &reference, rf, force_axes, &mut fl, out);
+        self.integrate(&terms, dt);
+        let mut tau_task = self.laws(&terms, &reference.a_d, dt);
+        if self.cartesian_brake(&st.velocity, &mut tau_task) {
+            fl |= flags::CARTESIAN_SPEED;
+        }
+        self.nullspace(input, out);
+        fl |= self.compose(input, &tau_task, out);
+        out.position = st.p;
+        out.orientation = st.quat;
+        out.velocity = st.velocity;
+        out.applied_wrench = -reference.wrench_ext;
+        out.stiffness = self.stiffness;
+        out.blend = self.blend;
+        out.ramp = self.ramp;
+        let status = self.status(fl);
         self.finish(fl, status, started, out)
     }
 
@@ -829,6 +1124,7 @@ impl TaskController {
         self.safety.counters.count(fl);
         out.safety_flags = fl;
         out.safety_counters = self.safety.counters;
+        out.contact = self.contact_report();
         self.clock.record_compute(started.elapsed().as_nanos() as u64);
         out.health = self.clock.health;
         status

@@ -5,6 +5,8 @@
 //!   eqs 3.14–3.15, 7.25–7.31), hybrid force/position (§5.3.2, eqs 5.15–5.19), the linear mode
 //!   blend (eq 5.20) and the null-space posture task (eqs 7.8–7.13), in the
 //!   Config / Input / Output / Status shape;
+//! - [`contact`]: guarded approach, contact detection, force ramp and loss handling of the
+//!   hybrid law's force axes;
 //! - [`orientation`]: quaternion orientation error with sign continuity;
 //! - [`nullspace`]: joint-centring gradient and posture PD, projected with Nᵀ;
 //! - [`safety`]: the one function every torque leaves through, plus its supervisory stages;
@@ -23,6 +25,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod bridge;
+pub mod contact;
 pub mod controller;
 pub mod health;
 pub mod nullspace;
@@ -31,6 +34,7 @@ pub mod safety;
 pub mod sim;
 pub mod teleop;
 
+pub use contact::{ContactConfig, ContactReport, ContactState, LossAction, StopCause};
 pub use controller::{ControlInput, ControlOutput, ControllerConfig, Mode, Status, TaskController};
 pub use safety::{SafetyConfig, SafetyCounters, SafetyLayer};
 pub use sim::{PlaneContact, SimConfig, Simulator, SimulatorN};

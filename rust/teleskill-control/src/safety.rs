@@ -277,6 +277,8 @@ pub struct SafetyLayer {
     bias: Vector7,
     last_dq: Vector7,
     period: f64,
+    /// [`Self::set_last_sent`] was called (or the controller seeded the layer).
+    last_sent_known: bool,
     /// Trigger counts.
     pub counters: SafetyCounters,
 }
@@ -286,7 +288,7 @@ impl SafetyLayer {
     /// itself, as the Panda does); use [`Self::set_last_sent`] otherwise.
     pub fn new(cfg: SafetyConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
-        Ok(SafetyLayer { cfg, last_sent: Vector7::zeros(), mass: crate::Matrix7::from_diagonal(&Vector7::from(PANDA_NOMINAL_JOINT_INERTIA)), bias: Vector7::zeros(), last_dq: Vector7::zeros(), period: 1e-3, counters: SafetyCounters::default() })
+        Ok(SafetyLayer { cfg, last_sent: Vector7::zeros(), mass: crate::Matrix7::from_diagonal(&Vector7::from(PANDA_NOMINAL_JOINT_INERTIA)), bias: Vector7::zeros(), last_dq: Vector7::zeros(), period: 1e-3, last_sent_known: false, counters: SafetyCounters::default() })
     }
 
     /// The config.
@@ -315,10 +317,18 @@ impl SafetyLayer {
         }
     }
 
+    /// True once the command the robot applies is known: [`Self::set_last_sent`] was called
+    /// (by the driver, or by the controller, which seeds the layer on its first step from the
+    /// torque that holds the arm in its gravity convention), or a command was sent.
+    pub fn last_sent_known(&self) -> bool {
+        self.last_sent_known
+    }
+
     /// Tells the layer which command the robot is actually applying (e.g. after start-up, or
     /// when the transport reports that the last command was lost); the next rate limit is
     /// taken against it. Non-finite entries are replaced by 0.
     pub fn set_last_sent(&mut self, tau: &Vector7) {
+        self.last_sent_known = true;
         for i in 0..DOF {
             self.last_sent[i] = if tau[i].is_finite() { tau[i] } else { 0.0 };
         }
@@ -407,6 +417,7 @@ impl SafetyLayer {
             }
         }
         self.last_sent = *out;
+        self.last_sent_known = true;
         f
     }
 

@@ -25,6 +25,7 @@
 
 mod control;
 mod control_config;
+mod control_contact;
 mod dynamics;
 mod filters;
 mod filters_metrics;
@@ -46,6 +47,7 @@ mod teleop_loop;
 
 pub use control::*;
 pub use control_config::*;
+pub use control_contact::*;
 pub use dynamics::*;
 pub use filters::*;
 pub use filters_metrics::*;
