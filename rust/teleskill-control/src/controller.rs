@@ -119,7 +119,7 @@ impl Default for ImpedanceConfig {
         ImpedanceConfig {
             stiffness: [2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0],
             damping_ratio: [1.0; 6],
-            nominal_inertia: [0.0; 6],
+            nominal_inertia: [3.0, 3.0, 3.0, 0.0, 0.0, 0.0],
             extra_damping: [0.0; 6],
             damping: DampingMode::Ratio,
             frame: GainFrame::Base,
@@ -366,6 +366,8 @@ pub struct TaskController {
     stop_value: f64,
     ramp: f64,
     last_gravity: Vector7,
+    /// Feed-forward twist the laws used last step (rate-limited, see [`Self::supervise`]).
+    last_v_d: Vector6,
 }
 
 /// The tip in task space at this step.
@@ -460,6 +462,11 @@ pub fn lambda_aware_damping(task_inertia: &Matrix6<f64>, stiffness_base: &Matrix
 }
 
 
+/// Inertia above which the joint-space-consistent damping stops growing with the task inertia,
+/// per gain-frame axis [kg ×3, kg·m² ×3]: the Panda's task inertia at its usual poses is below
+/// these; near a singularity it grows without bound and the damping of its direction would too.
+pub const DAMPING_INERTIA_CAP: [f64; 6] = [3.0, 3.0, 3.0, 0.05, 0.05, 0.05];
+
 /// Rᵀ·Λ·R blockwise (the task-space inertia in gain-frame axes).
 fn rotate_inertia(r: &Matrix3<f64>, lambda: &Matrix6<f64>) -> Matrix6<f64> {
     let mut rb = Matrix6::zeros();
@@ -476,7 +483,7 @@ fn rotate_inertia(r: &Matrix3<f64>, lambda: &Matrix6<f64>) -> Matrix6<f64> {
 /// positive semi-definite, and along any direction it damps in proportion to the inertia the
 /// arm has there: the wrist (Λ ≈ 0.007 kg·m² about the flange axis) is not given the damping of a
 /// 0.05 kg·m² nominal inertia, which with one cycle of actuation delay made it unstable.
-fn consistent_damping(lambda_f: &Matrix6<f64>, stiffness: &Vector6, ratio: &Vector6, ic: &ImpedanceConfig, mask: &[bool; 6]) -> Matrix6<f64> {
+pub fn consistent_damping(lambda_f: &Matrix6<f64>, stiffness: &Vector6, ratio: &Vector6, ic: &ImpedanceConfig, mask: &[bool; 6]) -> Matrix6<f64> {
     let mut s = Vector6::zeros();
     let mut diag = Vector6::zeros();
     for i in 0..6 {
@@ -489,7 +496,10 @@ fn consistent_damping(lambda_f: &Matrix6<f64>, stiffness: &Vector6, ratio: &Vect
             diag[i] += 2.0 * z * (k * m).sqrt();
         } else {
             let l = lambda_f[(i, i)].max(1e-9);
-            s[i] = (2.0 * z).sqrt() * (k / l).sqrt().sqrt();
+            // above the cap the damping stops growing with the inertia (near a singularity Λ
+            // grows without bound): Dᵢᵢ = 2ζᵢ√(kᵢ·min(λᵢᵢ, capᵢ))
+            let cap = (DAMPING_INERTIA_CAP[i] / l).min(1.0);
+            s[i] = (2.0 * z).sqrt() * (k / l * cap).sqrt().sqrt();
         }
     }
     let mut d = Matrix6::from_diagonal(&diag);
@@ -538,6 +548,7 @@ impl TaskController {
             stop_value: 0.0,
             ramp: 1.0,
             last_gravity: Vector7::zeros(),
+            last_v_d: Vector6::zeros(),
             cfg,
         })
     }
@@ -779,6 +790,18 @@ impl TaskController {
             }
         }
         *fl |= self.clamp_feedforward(&mut r.v_d, &mut r.a_d);
+        // the feed-forward twist changes no faster than max_cartesian_acceleration: a velocity
+        // step (a 1 m/s reference switched on at once) would otherwise drive the damping term
+        // with the whole step in one cycle and whip the joints through their coupling
+        let sc = &self.cfg.safety;
+        let dv_max = [sc.max_cartesian_acceleration[0] * dt, sc.max_cartesian_acceleration[1] * dt];
+        let dv = r.v_d - self.last_v_d;
+        let dv_limited = clamp_wrench(dv, &dv_max);
+        if dv_limited != dv {
+            r.v_d = self.last_v_d + dv_limited;
+            *fl |= flags::FEEDFORWARD;
+        }
+        self.last_v_d = r.v_d;
         if input.stop && !self.stopping {
             self.stopping = true;
             if self.stop_cause == StopCause::None {

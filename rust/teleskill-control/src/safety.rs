@@ -95,7 +95,7 @@ pub mod flags {
 pub const PANDA_NOMINAL_JOINT_INERTIA: [f64; DOF] = [0.53, 1.55, 0.98, 0.96, 0.043, 0.054, 0.0067];
 
 /// Fraction of `joint_velocity_max` the joint velocity bound steers to (headroom for coupling).
-pub const VELOCITY_BOUND_AIM: f64 = 0.9;
+pub const VELOCITY_BOUND_AIM: f64 = 0.85;
 
 /// Joint velocity limits of the Franka Panda (datasheet / libfranka `kMaxJointVelocity`) [rad/s].
 pub const PANDA_JOINT_VELOCITY_MAX: [f64; DOF] = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61];

@@ -85,11 +85,11 @@ fn one_metre_per_second_feedforward_is_bounded() {
         let vx = if t < 0.3 { 1.0 } else { 0.0 };
         (p0 + Vector3::new(0.0, s, 0.0), Vector6::new(0.0, vx, 0.0, 0.0, 0.0, 0.0), Vector6::zeros())
     });
-    // known limit of the per-joint bound: a 1 m/s velocity *step* drives joint 2 through the
-    // others' torques (off-diagonal inertia) to ≈ 1.09 × its limit for a few ms before the
-    // coupled bound engages; bounded here so a regression shows
+    // a 1 m/s velocity *step* used to drive joint 2 through the others' torques (off-diagonal
+    // inertia) to ≈ 1.09 × its limit; the feed-forward twist now changes no faster than
+    // max_cartesian_acceleration, so the damping term never sees the whole step at once
     println!("1 m/s step: max |dq|/limit {:.3}", r.max_ratio);
-    assert!(r.max_ratio < 1.15, "joint speed {} × limit", r.max_ratio);
+    assert!(r.max_ratio < 1.0, "joint speed {} × limit", r.max_ratio);
     assert!(r.max_tip_speed < 1.2, "{}", r.max_tip_speed);
 }
 

@@ -151,3 +151,40 @@ fn lambda_aware_damping_satisfies_its_defining_identity() {
     let scalar = teleskill_control::controller::lambda_aware_damping(&(Matrix6::identity() * 3.0), &(Matrix6::identity() * 2000.0), zeta).unwrap();
     assert!((scalar - Matrix6::identity() * (2.0 * zeta * (3.0f64 * 2000.0).sqrt())).amax() < 1e-9);
 }
+
+#[test]
+fn consistent_damping_is_a_congruence_of_the_task_inertia() {
+    // D = S·Λ·S, sᵢ = √(2ζ)(kᵢ/λᵢᵢ)^¼: symmetric, positive definite, Dᵢᵢ = 2ζ√(kᵢλᵢᵢ); and the
+    // joint damping JᵀDJ relative to the joint inertia (the discrete-time pole a = dt·λ_max(M⁻¹JᵀDJ)
+    // that one cycle of delay needs < 1) stays far below the one of fixed nominal inertias.
+    let model = panda();
+    let mut data = teleskill::dynamics::DynamicsData7::new(&model).unwrap();
+    teleskill::dynamics::pipeline(&model, &mut data, &Q_READY, &[0.0; 7]).unwrap();
+    let lam = data.task_inertia;
+    let k = nalgebra::Vector6::new(2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0);
+    let zeta = nalgebra::Vector6::repeat(1.0);
+    let mut ic = teleskill_control::controller::ImpedanceConfig::default();
+    ic.nominal_inertia = [0.0; 6];
+    let d = teleskill_control::controller::consistent_damping(&lam, &k, &zeta, &ic, &[true; 6]);
+    for i in 0..6 {
+        let want = 2.0 * (k[i] * lam[(i, i)]).sqrt();
+        assert!((d[(i, i)] - want).abs() < 1e-12 * want, "axis {i}: {} vs {want}", d[(i, i)]);
+    }
+    assert!((d - d.transpose()).amax() < 1e-12 * d.amax());
+    assert!(nalgebra::SymmetricEigen::new(d).eigenvalues.min() > 0.0);
+    let m = Matrix7::from_column_slice(data.mass_matrix.as_slice());
+    let j = data.jacobian.matrix;
+    let pole = |d: &Matrix6<f64>| {
+        // largest generalised eigenvalue of (JᵀDJ, M): eig of L⁻¹·JᵀDJ·L⁻ᵀ, M = L·Lᵀ
+        let l = m.cholesky().unwrap().l();
+        let li = l.try_inverse().unwrap();
+        let a = li * (j.transpose() * d * j) * li.transpose();
+        nalgebra::SymmetricEigen::new(a).eigenvalues.max() * 1e-3
+    };
+    ic.nominal_inertia = [3.0, 3.0, 3.0, 0.05, 0.05, 0.05];
+    let d_old = teleskill_control::controller::consistent_damping(&lam, &k, &zeta, &ic, &[true; 6]);
+    let (a_new, a_old) = (pole(&d), pole(&d_old));
+    println!("damping pole dt·λmax(M⁻¹JᵀDJ): consistent {a_new:.3}, nominal inertias {a_old:.3}");
+    assert!(a_new < 0.5, "{a_new}");
+    assert!(a_old > a_new);
+}
