@@ -133,6 +133,66 @@
 #define TSK_FRAME_TASK 2
 
 /**
+ * `tsk_contact_config.on_loss`: approach again along the desired force direction.
+ */
+#define TSK_CONTACT_LOSS_REAPPROACH 0
+
+/**
+ * `tsk_contact_config.on_loss`: hold the pose where the contact was lost.
+ */
+#define TSK_CONTACT_LOSS_HOLD 1
+
+/**
+ * `tsk_contact_status.state`: not in hybrid mode; nothing supervised.
+ */
+#define TSK_CONTACT_FREE 0
+
+/**
+ * `tsk_contact_status.state`: moving along the desired force direction towards the surface.
+ */
+#define TSK_CONTACT_APPROACHING 1
+
+/**
+ * `tsk_contact_status.state`: in contact; the force law acts (ramping to the target first).
+ */
+#define TSK_CONTACT_IN_CONTACT 2
+
+/**
+ * `tsk_contact_status.state`: contact lost and held (TSK_CONTACT_LOSS_HOLD).
+ */
+#define TSK_CONTACT_HOLDING 3
+
+/**
+ * `tsk_contact_status.state`: the approach found no surface within max_approach_distance; holding.
+ */
+#define TSK_CONTACT_NO_SURFACE 4
+
+/**
+ * `tsk_contact_status.stop_cause`: no stop.
+ */
+#define TSK_STOP_CAUSE_NONE 0
+
+/**
+ * `tsk_contact_status.stop_cause`: a stop was requested (`tsk_control_input.stop`).
+ */
+#define TSK_STOP_CAUSE_REQUESTED 1
+
+/**
+ * `tsk_contact_status.stop_cause`: |f_ext| exceeded max_contact_force (`stop_value` in N).
+ */
+#define TSK_STOP_CAUSE_CONTACT_FORCE 2
+
+/**
+ * `tsk_contact_status.stop_cause`: |m_ext| exceeded max_contact_torque (`stop_value` in N·m).
+ */
+#define TSK_STOP_CAUSE_CONTACT_TORQUE 3
+
+/**
+ * `tsk_contact_status.stop_cause`: the external wrench was not finite.
+ */
+#define TSK_STOP_CAUSE_NON_FINITE_WRENCH 4
+
+/**
  * Rating scale maximum of the thesis' NASA-TLX questionnaires (0–21).
  */
 #define TSK_THESIS_TLX_SCALE_MAX 21.0
@@ -800,6 +860,12 @@ typedef struct tsk_model tsk_model;
 typedef struct tsk_moving_average tsk_moving_average;
 
 /**
+ * A realistic simulated 7-DoF arm around a model. Not thread-safe. Ownership: `tsk_plant_new`,
+ * `tsk_plant_free`.
+ */
+typedef struct tsk_plant tsk_plant;
+
+/**
  * The loop core handle. Not thread-safe: one thread steps it and sends the commands.
  * Ownership: made by tsk_robot_new, released by tsk_robot_free; it copies the model.
  */
@@ -1374,6 +1440,169 @@ typedef struct {
    */
   tsk_bool jdot_compensation;
 } tsk_controller_config;
+
+/**
+ * Guarded approach and contact settings of a controller (hybrid mode's force axes).
+ */
+typedef struct {
+  /**
+   * Non-zero: entering hybrid mode out of contact approaches along the desired force
+   * direction until contact is detected, then ramps the force (zero: the force law at once).
+   */
+  tsk_bool guarded_approach;
+  /**
+   * Approach speed [m/s] and acceleration [m/s²] of the approach reference.
+   */
+  double approach_speed;
+  double approach_acceleration;
+  /**
+   * Travel after which an approach that found nothing holds [m].
+   */
+  double max_approach_distance;
+  /**
+   * Largest lead of the approach reference over the tip [m] (a blocked tool is pushed with
+   * at most stiffness × this).
+   */
+  double max_lead;
+  /**
+   * Contact threshold: max(detect_force [N], detect_sigma × σ), σ the standard deviation of
+   * the measured force along the desired direction (tsk_controller_set_wrench_covariance).
+   */
+  double detect_force;
+  double detect_sigma;
+  /**
+   * Time constant of the filter on the measured force [s].
+   */
+  double filter_time;
+  /**
+   * Duration of the force ramp from the measured to the desired force after contact [s].
+   */
+  double force_ramp_time;
+  /**
+   * Contact is lost when the filtered force stays below release_fraction × threshold [-]
+   * for loss_time [s].
+   */
+  double release_fraction;
+  double loss_time;
+  /**
+   * TSK_CONTACT_LOSS_REAPPROACH or TSK_CONTACT_LOSS_HOLD.
+   */
+  int32_t on_loss;
+} tsk_contact_config;
+
+/**
+ * Contact state of a controller, as of its last step.
+ */
+typedef struct {
+  /**
+   * TSK_CONTACT_FREE … TSK_CONTACT_NO_SURFACE.
+   */
+  int32_t state;
+  /**
+   * TSK_STOP_CAUSE_*: why the controller stopped (latched until tsk_controller_reset).
+   */
+  int32_t stop_cause;
+  /**
+   * The value that tripped the stop [N or N·m].
+   */
+  double stop_value;
+  /**
+   * Filtered force the robot applies along the desired force direction [N].
+   */
+  double force;
+  /**
+   * Current contact threshold [N].
+   */
+  double threshold;
+  /**
+   * Largest filtered force since the last contact was made (the impact peak) [N].
+   */
+  double peak_force;
+  /**
+   * Progress of the force ramp after contact, 0 … 1.
+   */
+  double ramp;
+  /**
+   * Distance the approach reference travelled [m].
+   */
+  double approach_distance;
+  /**
+   * Contacts made and lost since the controller was created.
+   */
+  uint64_t contacts;
+  uint64_t losses;
+} tsk_contact_status;
+
+/**
+ * Settings of the realistic plant (`tsk_plant_config_realistic` gives the issue-14 values:
+ * masses ±10 %, CoMs ±5 mm, Coulomb 0.3–0.8 N·m + viscous 0.1 N·m·s/rad, 2e-5 rad encoders,
+ * 200 Hz velocity filter, 0.3 N / 0.02 N·m F/T noise, 1 cycle delay).
+ */
+typedef struct {
+  /**
+   * Seed of the perturbation, friction draw and noise.
+   */
+  uint64_t seed;
+  /**
+   * Relative link-mass error bound (0.1 = ±10 %), < 0.9.
+   */
+  double mass_error;
+  /**
+   * Centre-of-mass displacement bound [m].
+   */
+  double com_error;
+  /**
+   * Coulomb friction range [N·m], drawn uniformly per joint.
+   */
+  double coulomb_min;
+  double coulomb_max;
+  /**
+   * Breakaway / Coulomb ratio (≥ 1; 1 = no Stribeck hump).
+   */
+  double static_ratio;
+  /**
+   * Viscous friction [N·m·s/rad].
+   */
+  double viscous;
+  /**
+   * Friction regularisation velocity of tanh(v/v_eps) [rad/s] (> 0).
+   */
+  double smoothing_velocity;
+  /**
+   * Reflected rotor inertia per joint [kg·m²].
+   */
+  double armature[7];
+  /**
+   * Non-zero: the robot adds the nominal model's gravity to the command (Franka-like).
+   */
+  tsk_bool firmware_gravity;
+  /**
+   * Actuation delay [cycles] (0–8).
+   */
+  uint32_t delay_cycles;
+  /**
+   * Encoder resolution [rad] (0: exact).
+   */
+  double encoder_resolution;
+  /**
+   * Velocity low-pass cutoff [Hz] (infinity: raw differences).
+   */
+  double velocity_cutoff_hz;
+  /**
+   * F/T noise standard deviations [N], [N·m].
+   */
+  double ft_force_noise;
+  double ft_torque_noise;
+  /**
+   * F/T bias bounds per axis [N], [N·m] (removed by the start-up tare).
+   */
+  double ft_force_bias;
+  double ft_torque_bias;
+  /**
+   * F/T Kalman filter bandwidth [Hz].
+   */
+  double ft_filter_hz;
+} tsk_plant_config;
 
 /**
  * Conditioning of the last task-space inversion (see the core's `TaskDamping`).
@@ -2622,6 +2851,135 @@ tsk_status tsk_controller_set_damping_ratio(tsk_controller *controller,
  * `tau_J_d` when a control loop starts), so the first command's rate limit is measured from it.
  */
 tsk_status tsk_controller_set_last_sent(tsk_controller *controller, const double *tau, size_t len);
+
+/**
+ * Fills `out` with the defaults (guarded approach on, 20 mm/s, 0.5 m/s², 0.15 m, 5 mm lead,
+ * 1.5 N / 5σ threshold, 2 ms filter, 0.3 s ramp, release at half the threshold for 30 ms,
+ * re-approach on loss).
+ */
+tsk_status tsk_contact_config_default(tsk_contact_config *out);
+
+/**
+ * Replaces the controller's contact settings. A value out of range gives TSK_ERR_CONFIG with
+ * the field's name in tsk_last_error_message; an unknown `on_loss` TSK_ERR_INVALID_PARAMETER.
+ * Unchanged on error; call between cycles.
+ */
+tsk_status tsk_controller_set_contact_config(tsk_controller *controller,
+                                             const tsk_contact_config *config);
+
+/**
+ * Copies the controller's contact settings into `out`.
+ */
+tsk_status tsk_controller_contact_config_get(const tsk_controller *controller,
+                                             tsk_contact_config *out);
+
+/**
+ * Covariance of the measured wrench, base axes (36 doubles, column-major; e.g.
+ * tsk_wrench_output.cov_base of the F/T pipeline): its force block sets the contact
+ * threshold. Allocation-free; may be called every cycle. TSK_ERR_NON_FINITE for non-finite
+ * values, TSK_ERR_SIZE_MISMATCH unless `len` is 36.
+ */
+tsk_status tsk_controller_set_wrench_covariance(tsk_controller *controller,
+                                                const double *cov,
+                                                size_t len);
+
+/**
+ * The contact state and stop cause as of the last tsk_controller_step.
+ */
+tsk_status tsk_controller_contact_status(const tsk_controller *controller, tsk_contact_status *out);
+
+/**
+ * Read-back of the controller's effective model: the load payload (mass [kg], centre of mass
+ * in the tip frame, 3 doubles [m]) set with tsk_controller_set_load, and the gravity torque
+ * g(q) of its model at the last step (7 doubles [N·m], whether or not the controller adds it).
+ * Any output pointer may be NULL (not written).
+ */
+tsk_status tsk_controller_effective_model(const tsk_controller *controller,
+                                          double *load_mass,
+                                          double *load_com,
+                                          double *gravity);
+
+/**
+ * The ideal plant's settings: no mismatch, friction, noise or delay; firmware gravity on.
+ */
+tsk_status tsk_plant_config_ideal(tsk_plant_config *out);
+
+/**
+ * The realistic plant's settings (issue 14, see tsk_plant_config), drawn from `seed`.
+ */
+tsk_status tsk_plant_config_realistic(uint64_t seed, tsk_plant_config *out);
+
+/**
+ * A plant around `model` (the controller's model; the plant perturbs its own copy), at rest at
+ * `q0` (7 doubles). `sim` gives the step, contact plane and extra viscous damping (NULL: 1 ms,
+ * no plane, no extra damping); `config` the realism (NULL: tsk_plant_config_realistic(1)).
+ * Invalid settings: TSK_ERR_CONFIG, reason in tsk_last_error_message.
+ */
+tsk_status tsk_plant_new(const tsk_model *model,
+                         const tsk_simulator_config *sim,
+                         const tsk_plant_config *config,
+                         const double *q0,
+                         size_t n,
+                         tsk_plant **out);
+
+/**
+ * Releases a plant. NULL is a no-op.
+ */
+void tsk_plant_free(tsk_plant *plant);
+
+/**
+ * Advances one cycle with the controller's command `tau` (7 doubles [N·m], without gravity when
+ * firmware_gravity); NaN entries act as 0. Allocation-free.
+ */
+tsk_status tsk_plant_step(tsk_plant *plant, const double *tau, size_t n);
+
+/**
+ * What a controller may read: measured q (quantised), dq (filtered differences) — 7 doubles
+ * each —, the F/T pipeline's filtered contact wrench (6 doubles, base axes, environment on
+ * robot, about the tip) and the time [s]. Any output pointer may be NULL.
+ */
+tsk_status tsk_plant_measured(const tsk_plant *plant,
+                              double *q,
+                              double *dq,
+                              double *wrench,
+                              double *time);
+
+/**
+ * The truth: q, dq (7 doubles each), the exact contact + external tip wrench (6 doubles, base
+ * axes) and the torque that acted on the joints in the last step (7 doubles: delayed command
+ * plus firmware gravity). Any output pointer may be NULL.
+ */
+tsk_status tsk_plant_true_state(const tsk_plant *plant,
+                                double *q,
+                                double *dq,
+                                double *wrench,
+                                double *applied_torque);
+
+/**
+ * The true tip pose, 4×4 column-major (16 doubles, libfranka's O_T_EE layout).
+ */
+tsk_status tsk_plant_tip_pose(const tsk_plant *plant, double *o_t_tip, size_t len);
+
+/**
+ * The plant's true joint friction: Coulomb level and viscous coefficient per joint (7 doubles
+ * each [N·m], [N·m·s/rad]) and the last step's friction torque (7 doubles [N·m]). Any output
+ * pointer may be NULL.
+ */
+tsk_status tsk_plant_friction(const tsk_plant *plant,
+                              double *coulomb,
+                              double *viscous,
+                              double *friction_torque);
+
+/**
+ * Sets the wrench the outside world applies at the tip origin, base axes (6 doubles [N, N·m]);
+ * held until changed. Non-finite values: TSK_ERR_NON_FINITE, unchanged.
+ */
+tsk_status tsk_plant_set_external_wrench(tsk_plant *plant, const double *wrench, size_t len);
+
+/**
+ * Reads back the plant's settings.
+ */
+tsk_status tsk_plant_config_get(const tsk_plant *plant, tsk_plant_config *out);
 
 /**
  * Creates a workspace for `model`; `*out` receives it.

@@ -12,6 +12,11 @@ import pytest
 import teleskill
 
 PERIOD = 1e-3
+#: The documented setting for tracking on the realistic plant (the same preset as
+#: tests/python/test_control_plant.py, BENCHMARKS.md "Realistic plant"): integral action on the
+#: pose error rejects the friction and gravity-model error the nominal model does not know.
+PRESET = {"impedance": {"integral_gain": [3000.0, 3000.0, 3000.0, 100.0, 100.0, 100.0],
+                        "integral_limit": [15.0, 15.0, 15.0, 2.0, 2.0, 2.0]}}
 TAU_MAX = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 
 
@@ -46,7 +51,7 @@ def min_jerk(t, t_end):
 class Loop:
     """Controller + realistic plant; records the commands and checks the per-cycle bounds."""
 
-    def __init__(self, plane_z=None, seed=1):
+    def __init__(self, plane_z=None, seed=1, preset=True):
         self.model = teleskill.Model.panda()
         sim = None
         if plane_z is not None:
@@ -54,7 +59,8 @@ class Loop:
             sim.has_plane = True
             sim.plane_point = [0.0, 0.0, plane_z]
         self.plant = teleskill.RealisticPlant(self.model, READY, teleskill.PlantConfig.realistic(seed), sim)
-        self.ctrl = teleskill.Controller(self.model)
+        cfg = teleskill.ControllerConfig.from_dict(self.model, PRESET) if preset else None
+        self.ctrl = teleskill.Controller(self.model, cfg)
         self.out = self.ctrl.new_output()
         self.last_tau = np.zeros(7)
         self.max_rate = 0.0
@@ -150,7 +156,7 @@ def test_free_space_switch_to_a_10n_press(seed):
     model = teleskill.Model.panda()
     probe = teleskill.RealisticPlant(model, READY, teleskill.PlantConfig.realistic(seed))
     z0 = probe.tip_pose()[2, 3]
-    loop = Loop(plane_z=z0 - 0.02, seed=seed)  # a table 2 cm below the tip
+    loop = Loop(plane_z=z0 - 0.02, seed=seed, preset=False)  # defaults; a table 2 cm below the tip
     p0, q0 = loop.true_tip()
     track(loop, lambda t: (p0, q0, np.zeros(6), np.zeros(6)), 0.3)
     desired = np.array([0.0, 0.0, -10.0, 0.0, 0.0, 0.0])
@@ -172,7 +178,7 @@ def test_free_space_switch_to_a_10n_press(seed):
 
 
 def test_faults_never_produce_a_bad_torque():
-    loop = Loop(seed=3)
+    loop = Loop(seed=3, preset=False)
     p0, q0 = loop.true_tip()
     hold = dict(target_orientation=q0, target_velocity=np.zeros(6), target_acceleration=np.zeros(6))
     for k in range(3000):
@@ -192,7 +198,7 @@ def test_faults_never_produce_a_bad_torque():
 
 def test_python_controller_default_target_holds_the_start_pose():
     # no target passed: the controller holds where it starts (it used to pull towards the base origin)
-    loop = Loop(seed=4)
+    loop = Loop(seed=4, preset=False)
     p0, _ = loop.true_tip()
     drift = 0.0
     for _ in range(500):

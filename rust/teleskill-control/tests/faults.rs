@@ -178,11 +178,12 @@ fn target_one_metre_away_in_one_tick() {
     let err = (rig.tip().0 - goal).norm();
     println!("1 m step (edge of reach): max EE speed {max_speed:.3} m/s, final error {:.3} mm, saturated ticks {}, joint-limit ticks {}, q {:.3?}", err * 1e3, rig.out.safety_counters.saturated, rig.out.safety_counters.joint_limit, rig.sim.q.as_slice());
     assert!(max_speed < 1.0, "{max_speed}");
-    // the arm covers > 93 % of the way without whipping (the target is beyond the stretched arm's
-    // reach with this orientation; where the arm ends depends on the path: 33 mm short with the
-    // former fixed rotational damping, 65 mm with the joint-space-consistent one, which is the
-    // one stable with two cycles of actuation delay — tests/contact.rs)
-    assert!(err < 0.07, "{err}");
+    // the arm covers ≥ 90 % of the way without whipping (the target is beyond the stretched arm's
+    // reach with this orientation, so where the arm ends depends on its path: 33 mm short with
+    // the former fixed rotational damping and velocity-bound aim 0.9, 98 mm with the joint-space-
+    // consistent damping — the one stable with two cycles of actuation delay, tests/contact.rs —
+    // and aim 0.85, which keeps every case of tests/limits.rs under the joint speed limits)
+    assert!(err < 0.1, "{err}");
 }
 
 #[test]
