@@ -154,7 +154,8 @@ fn lambda_aware_damping_satisfies_its_defining_identity() {
 
 #[test]
 fn consistent_damping_is_a_congruence_of_the_task_inertia() {
-    // D = S·Λ·S, sᵢ = √(2ζ)(kᵢ/λᵢᵢ)^¼: symmetric, positive definite, Dᵢᵢ = 2ζ√(kᵢλᵢᵢ); and the
+    // D = S·Λ·S, sᵢ = √(2ζ)(kᵢ/λᵢᵢ)^¼ (capped): symmetric, positive definite,
+    // Dᵢᵢ = 2ζ√(kᵢ·min(λᵢᵢ, capᵢ)); and the
     // joint damping JᵀDJ relative to the joint inertia (the discrete-time pole a = dt·λ_max(M⁻¹JᵀDJ)
     // that one cycle of delay needs < 1) stays far below the one of fixed nominal inertias.
     let model = panda();
@@ -167,7 +168,8 @@ fn consistent_damping_is_a_congruence_of_the_task_inertia() {
     ic.nominal_inertia = [0.0; 6];
     let d = teleskill_control::controller::consistent_damping(&lam, &k, &zeta, &ic, &[true; 6]);
     for i in 0..6 {
-        let want = 2.0 * (k[i] * lam[(i, i)]).sqrt();
+        let cap = teleskill_control::controller::DAMPING_INERTIA_CAP[i];
+        let want = 2.0 * (k[i] * lam[(i, i)].min(cap)).sqrt();
         assert!((d[(i, i)] - want).abs() < 1e-12 * want, "axis {i}: {} vs {want}", d[(i, i)]);
     }
     assert!((d - d.transpose()).amax() < 1e-12 * d.amax());
