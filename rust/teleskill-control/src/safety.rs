@@ -95,7 +95,7 @@ pub mod flags {
 pub const PANDA_NOMINAL_JOINT_INERTIA: [f64; DOF] = [0.53, 1.55, 0.98, 0.96, 0.043, 0.054, 0.0067];
 
 /// Fraction of `joint_velocity_max` the joint velocity bound steers to (headroom for coupling).
-pub const VELOCITY_BOUND_AIM: f64 = 0.9;
+pub const VELOCITY_BOUND_AIM: f64 = 0.85;
 
 /// Joint velocity limits of the Franka Panda (datasheet / libfranka `kMaxJointVelocity`) [rad/s].
 pub const PANDA_JOINT_VELOCITY_MAX: [f64; DOF] = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61];
@@ -279,6 +279,8 @@ pub struct SafetyLayer {
     bias: Vector7,
     last_dq: Vector7,
     period: f64,
+    /// [`Self::set_last_sent`] was called (or the controller seeded the layer).
+    last_sent_known: bool,
     /// Trigger counts.
     pub counters: SafetyCounters,
 }
@@ -288,7 +290,7 @@ impl SafetyLayer {
     /// itself, as the Panda does); use [`Self::set_last_sent`] otherwise.
     pub fn new(cfg: SafetyConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
-        Ok(SafetyLayer { cfg, last_sent: Vector7::zeros(), mass: crate::Matrix7::from_diagonal(&Vector7::from(PANDA_NOMINAL_JOINT_INERTIA)), bias: Vector7::zeros(), last_dq: Vector7::zeros(), period: 1e-3, counters: SafetyCounters::default() })
+        Ok(SafetyLayer { cfg, last_sent: Vector7::zeros(), mass: crate::Matrix7::from_diagonal(&Vector7::from(PANDA_NOMINAL_JOINT_INERTIA)), bias: Vector7::zeros(), last_dq: Vector7::zeros(), period: 1e-3, last_sent_known: false, counters: SafetyCounters::default() })
     }
 
     /// The config.
@@ -317,10 +319,18 @@ impl SafetyLayer {
         }
     }
 
+    /// True once the command the robot applies is known: [`Self::set_last_sent`] was called
+    /// (by the driver, or by the controller, which seeds the layer on its first step from the
+    /// torque that holds the arm in its gravity convention), or a command was sent.
+    pub fn last_sent_known(&self) -> bool {
+        self.last_sent_known
+    }
+
     /// Tells the layer which command the robot is actually applying (e.g. after start-up, or
     /// when the transport reports that the last command was lost); the next rate limit is
     /// taken against it. Non-finite entries are replaced by 0.
     pub fn set_last_sent(&mut self, tau: &Vector7) {
+        self.last_sent_known = true;
         for i in 0..DOF {
             self.last_sent[i] = if tau[i].is_finite() { tau[i] } else { 0.0 };
         }
@@ -409,6 +419,7 @@ impl SafetyLayer {
             }
         }
         self.last_sent = *out;
+        self.last_sent_known = true;
         f
     }
 

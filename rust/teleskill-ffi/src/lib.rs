@@ -27,6 +27,7 @@
 #[macro_use]
 pub(crate) mod boundary;
 mod control;
+mod control_contact;
 mod control_plant;
 mod dynamics;
 mod errors;
@@ -53,6 +54,7 @@ pub(crate) use self::{
 };
 
 pub use control::*;
+pub use control_contact::*;
 pub use control_plant::*;
 pub use dynamics::*;
 pub use filters::*;
