@@ -133,6 +133,66 @@
 #define TSK_FRAME_TASK 2
 
 /**
+ * `tsk_contact_config.on_loss`: approach again along the desired force direction.
+ */
+#define TSK_CONTACT_LOSS_REAPPROACH 0
+
+/**
+ * `tsk_contact_config.on_loss`: hold the pose where the contact was lost.
+ */
+#define TSK_CONTACT_LOSS_HOLD 1
+
+/**
+ * `tsk_contact_status.state`: not in hybrid mode; nothing supervised.
+ */
+#define TSK_CONTACT_FREE 0
+
+/**
+ * `tsk_contact_status.state`: moving along the desired force direction towards the surface.
+ */
+#define TSK_CONTACT_APPROACHING 1
+
+/**
+ * `tsk_contact_status.state`: in contact; the force law acts (ramping to the target first).
+ */
+#define TSK_CONTACT_IN_CONTACT 2
+
+/**
+ * `tsk_contact_status.state`: contact lost and held (TSK_CONTACT_LOSS_HOLD).
+ */
+#define TSK_CONTACT_HOLDING 3
+
+/**
+ * `tsk_contact_status.state`: the approach found no surface within max_approach_distance; holding.
+ */
+#define TSK_CONTACT_NO_SURFACE 4
+
+/**
+ * `tsk_contact_status.stop_cause`: no stop.
+ */
+#define TSK_STOP_CAUSE_NONE 0
+
+/**
+ * `tsk_contact_status.stop_cause`: a stop was requested (`tsk_control_input.stop`).
+ */
+#define TSK_STOP_CAUSE_REQUESTED 1
+
+/**
+ * `tsk_contact_status.stop_cause`: |f_ext| exceeded max_contact_force (`stop_value` in N).
+ */
+#define TSK_STOP_CAUSE_CONTACT_FORCE 2
+
+/**
+ * `tsk_contact_status.stop_cause`: |m_ext| exceeded max_contact_torque (`stop_value` in N·m).
+ */
+#define TSK_STOP_CAUSE_CONTACT_TORQUE 3
+
+/**
+ * `tsk_contact_status.stop_cause`: the external wrench was not finite.
+ */
+#define TSK_STOP_CAUSE_NON_FINITE_WRENCH 4
+
+/**
  * Rating scale maximum of the thesis' NASA-TLX questionnaires (0–21).
  */
 #define TSK_THESIS_TLX_SCALE_MAX 21.0
@@ -221,6 +281,37 @@
  * Largest timeout of the waiting calls [ms].
  */
 #define TSK_LCM_MAX_TIMEOUT_MS 60000
+
+/**
+ * Most waypoints one action chunk carries (equals the runtime's MAX_STEPS).
+ */
+#define TSK_POLICY_MAX_STEPS 64
+
+/**
+ * Executor buffer policy: temporal ensembling of overlapping chunks (ACT, Zhao et al. 2023:
+ * weights exp(−m·i), i = 0 for the oldest prediction).
+ */
+#define TSK_POLICY_ENSEMBLE 0
+
+/**
+ * Executor buffer policy: each new chunk replaces the buffer.
+ */
+#define TSK_POLICY_REPLACE 1
+
+/**
+ * Executor status: no chunk accepted yet, holding the start pose.
+ */
+#define TSK_POLICY_WAITING 0
+
+/**
+ * Executor status: following the action buffer.
+ */
+#define TSK_POLICY_FOLLOWING 1
+
+/**
+ * Executor status: the watchdog fired (stale policy or buffer ran out): holding.
+ */
+#define TSK_POLICY_HOLDING 2
 
 /**
  * `tsk_robot_options.gravity`: the robot adds g(q) itself (Franka); the torque sent excludes it.
@@ -486,7 +577,7 @@ typedef enum {
 
 /**
  * Result of every fallible call. 0 = success; 100s: arguments; 200s: models and files;
- * 300s: dynamics; 400s: control; 500s: skills; 600s: filters; 700s: robot loop; 800s: LCM. Numbers never change meaning.
+ * 300s: dynamics; 400s: control; 500s: skills; 600s: filters; 700s: robot loop; 800s: LCM; 900s: learned policies. Numbers never change meaning.
  */
 typedef enum {
   /**
@@ -619,6 +710,31 @@ typedef enum {
    * The LCM publisher did not publish its queue within the timeout.
    */
   TSK_ERR_LCM_TIMEOUT = 806,
+  /**
+   * A policy model or spec could not be read or parsed, or they disagree (names, shapes;
+   * details: tsk_last_error_message).
+   */
+  TSK_ERR_POLICY_MODEL = 900,
+  /**
+   * A policy input had the wrong size, was not finite, or no image frame was available.
+   */
+  TSK_ERR_POLICY_INPUT = 901,
+  /**
+   * The policy's inference failed (details: tsk_last_error_message).
+   */
+  TSK_ERR_POLICY_INFERENCE = 902,
+  /**
+   * A policy executor limit was invalid (details: tsk_last_error_message).
+   */
+  TSK_ERR_POLICY_CONFIG = 903,
+  /**
+   * An action chunk failed the executor's bounds (reason: tsk_last_error_message).
+   */
+  TSK_ERR_POLICY_REFUSED = 904,
+  /**
+   * The executor's chunk slot already has a writer (a started policy thread).
+   */
+  TSK_ERR_POLICY_BUSY = 905,
 } tsk_status;
 
 /**
@@ -814,10 +930,35 @@ typedef struct tsk_model tsk_model;
 typedef struct tsk_moving_average tsk_moving_average;
 
 /**
+ * The multi-pass online correction: correction dynamics (eq. 5.22), a live LWPR-style learner
+ * of H(s) and the H applied during the current pass. Starts in correction mode with H = 0.
+ * Thread safety: not thread-safe (one thread feeds it); coupling, step and end_pass allocate
+ * nothing. Ownership: made by tsk_online_correction_new, released by tsk_online_correction_free.
+ */
+typedef struct tsk_online_correction tsk_online_correction;
+
+/**
  * A realistic simulated 7-DoF arm around a model. Not thread-safe. Ownership: `tsk_plant_new`,
  * `tsk_plant_free`.
  */
 typedef struct tsk_plant tsk_plant;
+
+/**
+ * A learned policy: an ONNX model (through tract, pure Rust) checked against its spec file at
+ * load time (input and output names, shapes, modalities; normalisation statistics; action
+ * representation). Thread safety: not thread-safe; once given to tsk_policy_executor_start it
+ * belongs to the executor's policy thread. Ownership: tsk_policy_load, tsk_policy_free.
+ */
+typedef struct tsk_policy tsk_policy;
+
+/**
+ * The 1 kHz side of a learned policy. Thread safety: tsk_policy_executor_submit may be called
+ * from one other thread (the caller's policy thread) while the loop steps; every other call
+ * on an executor must come from one thread (the loop's). tsk_policy_executor_step never
+ * blocks or allocates. Ownership: tsk_policy_executor_new, tsk_policy_executor_free (which
+ * stops and joins a started policy thread).
+ */
+typedef struct tsk_policy_executor tsk_policy_executor;
 
 /**
  * The loop core handle. Not thread-safe: one thread steps it and sends the commands.
@@ -880,6 +1021,13 @@ typedef struct tsk_teleop_recorder tsk_teleop_recorder;
  * Ownership: `tsk_teleop_rig_new`, released by `tsk_teleop_rig_free`.
  */
 typedef struct tsk_teleop_rig tsk_teleop_rig;
+
+/**
+ * A force profile driving axes of the hybrid controller's desired wrench. Thread safety: not
+ * thread-safe (one thread steps it); tsk_wrench_drive_step allocates nothing. Ownership: made
+ * by tsk_wrench_drive_new, released by tsk_wrench_drive_free.
+ */
+typedef struct tsk_wrench_drive tsk_wrench_drive;
 
 /**
  * Wrench pipeline for a 6-axis F/T sensor at the flange: finite check → bias removal (tare) →
@@ -1401,6 +1549,98 @@ typedef struct {
    */
   tsk_bool jdot_compensation;
 } tsk_controller_config;
+
+/**
+ * Guarded approach and contact settings of a controller (hybrid mode's force axes).
+ */
+typedef struct {
+  /**
+   * Non-zero: entering hybrid mode out of contact approaches along the desired force
+   * direction until contact is detected, then ramps the force (zero: the force law at once).
+   */
+  tsk_bool guarded_approach;
+  /**
+   * Approach speed [m/s] and acceleration [m/s²] of the approach reference.
+   */
+  double approach_speed;
+  double approach_acceleration;
+  /**
+   * Travel after which an approach that found nothing holds [m].
+   */
+  double max_approach_distance;
+  /**
+   * Largest lead of the approach reference over the tip [m] (a blocked tool is pushed with
+   * at most stiffness × this).
+   */
+  double max_lead;
+  /**
+   * Contact threshold: max(detect_force [N], detect_sigma × σ), σ the standard deviation of
+   * the measured force along the desired direction (tsk_controller_set_wrench_covariance).
+   */
+  double detect_force;
+  double detect_sigma;
+  /**
+   * Time constant of the filter on the measured force [s].
+   */
+  double filter_time;
+  /**
+   * Duration of the force ramp from the measured to the desired force after contact [s].
+   */
+  double force_ramp_time;
+  /**
+   * Contact is lost when the filtered force stays below release_fraction × threshold [-]
+   * for loss_time [s].
+   */
+  double release_fraction;
+  double loss_time;
+  /**
+   * TSK_CONTACT_LOSS_REAPPROACH or TSK_CONTACT_LOSS_HOLD.
+   */
+  int32_t on_loss;
+} tsk_contact_config;
+
+/**
+ * Contact state of a controller, as of its last step.
+ */
+typedef struct {
+  /**
+   * TSK_CONTACT_FREE … TSK_CONTACT_NO_SURFACE.
+   */
+  int32_t state;
+  /**
+   * TSK_STOP_CAUSE_*: why the controller stopped (latched until tsk_controller_reset).
+   */
+  int32_t stop_cause;
+  /**
+   * The value that tripped the stop [N or N·m].
+   */
+  double stop_value;
+  /**
+   * Filtered force the robot applies along the desired force direction [N].
+   */
+  double force;
+  /**
+   * Current contact threshold [N].
+   */
+  double threshold;
+  /**
+   * Largest filtered force since the last contact was made (the impact peak) [N].
+   */
+  double peak_force;
+  /**
+   * Progress of the force ramp after contact, 0 … 1.
+   */
+  double ramp;
+  /**
+   * Distance the approach reference travelled [m].
+   */
+  double approach_distance;
+  /**
+   * Contacts made and lost since the controller was created.
+   */
+  uint64_t contacts;
+  uint64_t losses;
+} tsk_contact_status;
 
 /**
  * Settings of the realistic plant (`tsk_plant_config_realistic` gives the issue-14 values:
@@ -2168,6 +2408,214 @@ typedef struct {
 } tsk_robot_output;
 
 /**
+ * What a loaded policy takes and returns.
+ */
+typedef struct {
+  /**
+   * Policy rate [Hz] and period [s].
+   */
+  double rate_hz;
+  double period;
+  /**
+   * Waypoints per action chunk N (1 = single-step).
+   */
+  size_t steps;
+  /**
+   * Pixels the image inputs take together (Σ C·H·W; 0 = no image input).
+   */
+  size_t image_len;
+  /**
+   * Model inputs.
+   */
+  size_t n_inputs;
+  /**
+   * 1 when actions are deltas relative to the observed pose, 0 when absolute poses.
+   */
+  uint8_t delta;
+} tsk_policy_info;
+
+/**
+ * What the policy sees at one instant (SI units, base frame, quaternion w x y z).
+ */
+typedef struct {
+  /**
+   * Robot clock [s].
+   */
+  double time;
+  /**
+   * Tip position [m].
+   */
+  double position[3];
+  /**
+   * Tip orientation (w, x, y, z), unit.
+   */
+  double orientation[4];
+  /**
+   * Tip twist [m/s, rad/s].
+   */
+  double twist[6];
+  /**
+   * Filtered external wrench at the tip [N, N·m].
+   */
+  double wrench[6];
+  /**
+   * Joint positions [rad].
+   */
+  double q[7];
+  /**
+   * Joint velocities [rad/s].
+   */
+  double dq[7];
+} tsk_policy_observation;
+
+/**
+ * Fills the `n` pixels (Σ C·H·W of the image inputs, in [0, 1], input order) for an
+ * observation; returns non-zero when a frame was written, 0 when none is available (the
+ * inference then fails and is counted). Called on the thread that runs the inference.
+ */
+typedef int32_t (*tsk_policy_image_fn)(void *user,
+                                       const tsk_policy_observation *obs,
+                                       float *pixels,
+                                       size_t n);
+
+/**
+ * One absolute target pose: position [m] and orientation (w, x, y, z), base frame.
+ */
+typedef struct {
+  double position[3];
+  double orientation[4];
+} tsk_policy_waypoint;
+
+/**
+ * N absolute waypoints from one inference: waypoint i is the target for
+ * `observation_time + (i + 1)·period`.
+ */
+typedef struct {
+  /**
+   * Time of the observation the policy answered [s, robot clock].
+   */
+  double observation_time;
+  /**
+   * Waypoint spacing = policy period [s].
+   */
+  double period;
+  /**
+   * Waypoints used (1 … TSK_POLICY_MAX_STEPS).
+   */
+  size_t len;
+  tsk_policy_waypoint waypoints[TSK_POLICY_MAX_STEPS];
+} tsk_policy_action;
+
+/**
+ * Limits and timing of a policy executor (defaults from tsk_policy_executor_config_default).
+ */
+typedef struct {
+  /**
+   * Policy period T = waypoint spacing [s].
+   */
+  double period;
+  /**
+   * Waypoints per chunk N (1 … TSK_POLICY_MAX_STEPS).
+   */
+  size_t steps;
+  /**
+   * TSK_POLICY_ENSEMBLE or TSK_POLICY_REPLACE.
+   */
+  int32_t buffer_mode;
+  /**
+   * Ensembling rate m ≥ 0 (ignored for replacement).
+   */
+  double ensemble_m;
+  /**
+   * Watchdog: hold after this many policy periods without an accepted chunk (≥ 1).
+   */
+  uint32_t stale_periods;
+  /**
+   * Workspace box every waypoint must lie in [m, base].
+   */
+  double workspace_min[3];
+  double workspace_max[3];
+  /**
+   * Largest translation [m] and rotation [rad] between consecutive waypoints (one period);
+   * the first waypoint may be twice that from the current goal.
+   */
+  double max_step;
+  double max_rotation_step;
+  /**
+   * Target bridge limits: translational and rotational speed [m/s, rad/s], acceleration
+   * [m/s², rad/s²] and jerk [m/s³, rad/s³].
+   */
+  double max_velocity;
+  double max_acceleration;
+  double max_jerk;
+  double max_angular_velocity;
+  double max_angular_acceleration;
+  double max_angular_jerk;
+} tsk_policy_executor_config;
+
+/**
+ * The controller target for this tick: pose, twist and acceleration, to be copied into
+ * tsk_control_input's target fields.
+ */
+typedef struct {
+  /**
+   * [m], (w, x, y, z), [m/s, rad/s], [m/s², rad/s²], base frame.
+   */
+  double position[3];
+  double orientation[4];
+  double velocity[6];
+  double acceleration[6];
+  /**
+   * The goal the bridge is moving towards (position [m]).
+   */
+  double goal_position[3];
+  /**
+   * TSK_POLICY_WAITING, TSK_POLICY_FOLLOWING or TSK_POLICY_HOLDING.
+   */
+  int32_t status;
+} tsk_policy_reference;
+
+/**
+ * Cumulative counters of an executor and its policy thread.
+ */
+typedef struct {
+  /**
+   * Chunks accepted, and refused by reason (non-finite or non-unit quaternion, outside the
+   * workspace, a step larger than allowed).
+   */
+  uint64_t accepted;
+  uint64_t rejected_non_finite;
+  uint64_t rejected_workspace;
+  uint64_t rejected_step;
+  /**
+   * Times the watchdog started a hold, and ticks spent holding.
+   */
+  uint64_t holds;
+  uint64_t hold_ticks;
+  /**
+   * Ticks whose goal motion was clipped by the per-tick bound.
+   */
+  uint64_t goal_clamped;
+  /**
+   * Chunks submitted with tsk_policy_executor_submit.
+   */
+  uint64_t submitted;
+  /**
+   * Policy thread (0 until started): observations handed over, answered, chunks published,
+   * inferences that failed.
+   */
+  uint64_t observations;
+  uint64_t answered;
+  uint64_t published;
+  uint64_t policy_errors;
+  /**
+   * Mean and largest inference time [s] of the policy thread.
+   */
+  double inference_mean;
+  double inference_max;
+} tsk_policy_counters;
+
+/**
  * Options of the loop core (fill with tsk_robot_options_default).
  */
 typedef struct {
@@ -2445,6 +2893,72 @@ typedef struct {
   size_t skill;
   double goal[7];
 } tsk_sequence_item;
+
+/**
+ * Settings of an online correction (start from tsk_online_correction_config_default).
+ */
+typedef struct {
+  /**
+   * Corrected DoFs, bit k for DoF k of (x, y, z, rx, ry, rz) (0x3F all, 0x04 z only); bits
+   * above 5 are invalid. Other DoFs keep H = 0.
+   */
+  uint32_t dof_mask;
+  /**
+   * Maximum number of receptive fields (1 … 4096; default 64), all reserved at construction.
+   */
+  size_t max_fields;
+  /**
+   * Distance metric D [-] of every field over canonical time s: w = exp(−½ D (s − c)²)
+   * (> 0; default 2000).
+   */
+  double metric;
+  /**
+   * Allocation threshold w_gen ∈ (0, 1): a field is added where none is above it (default 0.2).
+   */
+  double w_gen;
+  /**
+   * Forgetting factor λ ∈ (0, 1] of each field's recursive least squares (default 0.999).
+   */
+  double forgetting;
+  /**
+   * Initial covariance of a new field's local model (> 0; default 1e4).
+   */
+  double initial_covariance;
+  /**
+   * Stiffness k_c [1/s²] of the correction dynamics δÿ + b_c δẏ + k_c δy = u (eq. 5.22; > 0; default 100).
+   */
+  double stiffness;
+  /**
+   * Damping b_c [1/s] (≥ 0; default 20).
+   */
+  double damping;
+} tsk_online_correction_config;
+
+/**
+ * What an online correction has learned so far.
+ */
+typedef struct {
+  /**
+   * Receptive fields of the applied H (learned up to the last tsk_online_correction_end_pass).
+   */
+  size_t applied_fields;
+  /**
+   * Receptive fields of the live learner (this pass included).
+   */
+  size_t live_fields;
+  /**
+   * Fields not created because max_fields was reached.
+   */
+  uint64_t refused;
+  /**
+   * Completed passes.
+   */
+  uint32_t passes;
+  /**
+   * Current mode, a tsk_correction_mode value.
+   */
+  int32_t mode;
+} tsk_online_correction_info;
 
 /**
  * Limits of the target bridge; index 0 is translation, 1 rotation.
@@ -2798,6 +3312,53 @@ tsk_status tsk_controller_set_damping_ratio(tsk_controller *controller,
  * `tau_J_d` when a control loop starts), so the first command's rate limit is measured from it.
  */
 tsk_status tsk_controller_set_last_sent(tsk_controller *controller, const double *tau, size_t len);
+
+/**
+ * Fills `out` with the defaults (guarded approach on, 20 mm/s, 0.5 m/s², 0.15 m, 5 mm lead,
+ * 1.5 N / 5σ threshold, 2 ms filter, 0.3 s ramp, release at half the threshold for 30 ms,
+ * re-approach on loss).
+ */
+tsk_status tsk_contact_config_default(tsk_contact_config *out);
+
+/**
+ * Replaces the controller's contact settings. A value out of range gives TSK_ERR_CONFIG with
+ * the field's name in tsk_last_error_message; an unknown `on_loss` TSK_ERR_INVALID_PARAMETER.
+ * Unchanged on error; call between cycles.
+ */
+tsk_status tsk_controller_set_contact_config(tsk_controller *controller,
+                                             const tsk_contact_config *config);
+
+/**
+ * Copies the controller's contact settings into `out`.
+ */
+tsk_status tsk_controller_contact_config_get(const tsk_controller *controller,
+                                             tsk_contact_config *out);
+
+/**
+ * Covariance of the measured wrench, base axes (36 doubles, column-major; e.g.
+ * tsk_wrench_output.cov_base of the F/T pipeline): its force block sets the contact
+ * threshold. Allocation-free; may be called every cycle. TSK_ERR_NON_FINITE for non-finite
+ * values, TSK_ERR_SIZE_MISMATCH unless `len` is 36.
+ */
+tsk_status tsk_controller_set_wrench_covariance(tsk_controller *controller,
+                                                const double *cov,
+                                                size_t len);
+
+/**
+ * The contact state and stop cause as of the last tsk_controller_step.
+ */
+tsk_status tsk_controller_contact_status(const tsk_controller *controller, tsk_contact_status *out);
+
+/**
+ * Read-back of the controller's effective model: the load payload (mass [kg], centre of mass
+ * in the tip frame, 3 doubles [m]) set with tsk_controller_set_load, and the gravity torque
+ * g(q) of its model at the last step (7 doubles [N·m], whether or not the controller adds it).
+ * Any output pointer may be NULL (not written).
+ */
+tsk_status tsk_controller_effective_model(const tsk_controller *controller,
+                                          double *load_mass,
+                                          double *load_com,
+                                          double *gravity);
 
 /**
  * The ideal plant's settings: no mismatch, friction, noise or delay; firmware gravity on.
@@ -3749,6 +4310,117 @@ tsk_status tsk_model_set_load(tsk_model *model,
                               const double *inertia);
 
 /**
+ * Loads the ONNX model at `model_path` and checks it against the spec file at `spec_path`
+ * (JSON, format `teleskill-policy-spec/1`; unknown keys are errors). A model or spec that
+ * cannot be read, parsed or that disagree give TSK_ERR_POLICY_MODEL with the tensor named in
+ * tsk_last_error_message. Slow (loads and optimises the model): never in the 1 kHz loop.
+ */
+tsk_status tsk_policy_load(const char *model_path, const char *spec_path, tsk_policy **out);
+
+/**
+ * Releases a policy. NULL is a no-op.
+ */
+void tsk_policy_free(tsk_policy *policy);
+
+/**
+ * Fills `*out` with what the policy takes and returns.
+ */
+tsk_status tsk_policy_get_info(const tsk_policy *policy, tsk_policy_info *out);
+
+/**
+ * Sets where image inputs come from when tsk_policy_infer is given no pixels, and in the
+ * executor's policy thread: `callback(user, obs, pixels, n)` fills `n` pixels (see
+ * tsk_policy_image_fn). It runs on the thread that runs the inference (the policy thread once
+ * started), so `user` must be safe to use there. NULL `callback` removes the source.
+ */
+tsk_status tsk_policy_set_image_callback(tsk_policy *policy,
+                                         tsk_policy_image_fn callback,
+                                         void *user);
+
+/**
+ * One inference: the observation (and, when `image` is not NULL, `image_len` pixels of every
+ * image input, Σ C·H·W in input order, in [0, 1]; with `image` NULL the image callback is
+ * used) → `*out`, the de-normalised absolute waypoints. Allocates (tract): run it in a policy
+ * thread, never in the 1 kHz loop. A wrong pixel count or a non-finite input gives
+ * TSK_ERR_POLICY_INPUT; `*out` is written only on success.
+ */
+tsk_status tsk_policy_infer(tsk_policy *policy,
+                            const tsk_policy_observation *obs,
+                            const float *image,
+                            size_t image_len,
+                            tsk_policy_action *out);
+
+/**
+ * The defaults for a policy at period `period` [s] with `steps` waypoints per chunk: temporal
+ * ensembling with m = 0.01, hold after 3 periods, a ±0.9 m × ±0.9 m × 0 … 1.2 m workspace, 2 cm
+ * and 0.1 rad per period, the target bridge's default limits. Values are not validated here
+ * (tsk_policy_executor_new does).
+ */
+tsk_status tsk_policy_executor_config_default(double period,
+                                              size_t steps,
+                                              tsk_policy_executor_config *out);
+
+/**
+ * A new executor holding `start_pose` (7 doubles: position [m] then quaternion w x y z; the
+ * robot's current pose) from robot time `t0` [s]. Invalid limits give TSK_ERR_POLICY_CONFIG
+ * (details: tsk_last_error_message).
+ */
+tsk_status tsk_policy_executor_new(const tsk_policy_executor_config *config,
+                                   const double *start_pose,
+                                   double t0,
+                                   tsk_policy_executor **out);
+
+/**
+ * Stops and joins the policy thread (if started) and releases the executor. NULL is a no-op.
+ */
+void tsk_policy_executor_free(tsk_policy_executor *executor);
+
+/**
+ * Hands a chunk computed by the caller's own policy to the executor (any one thread, while
+ * the loop steps). The chunk is checked against the bounds at the next tick, not here: a
+ * refused chunk is counted (tsk_policy_executor_get_counters), never followed. A newer
+ * submit before that tick replaces this one. TSK_ERR_POLICY_BUSY once a policy thread owns the
+ * slot (tsk_policy_executor_start).
+ */
+tsk_status tsk_policy_executor_submit(const tsk_policy_executor *executor,
+                                      const tsk_policy_action *action);
+
+/**
+ * Starts the policy thread: `*policy` is moved into the executor (set to NULL on success; on
+ * failure it stays the caller's). From then on every tsk_policy_executor_step hands its
+ * observation to the thread once per policy period, the thread runs the inference and its
+ * chunk reaches the loop through a lock-free slot. Call from the loop thread, before or
+ * between steps. TSK_ERR_POLICY_BUSY when already started; TSK_ERR_POLICY_CONFIG when the
+ * policy's period or N differs from the executor's.
+ */
+tsk_status tsk_policy_executor_start(tsk_policy_executor *executor, tsk_policy **policy);
+
+/**
+ * One 1 kHz tick: hands `obs` to the policy thread when a policy period has passed since the
+ * last hand-over (only once started), takes a new chunk if one arrived (checked against the
+ * bounds before anything follows it), advances the buffer, watchdog and target bridge by `dt`
+ * [s], and writes the controller target to `*out`. `obs->time` is the robot clock. Never
+ * blocks or allocates. NaN in `obs` gives TSK_ERR_NON_FINITE and changes nothing.
+ */
+tsk_status tsk_policy_executor_step(tsk_policy_executor *executor,
+                                    const tsk_policy_observation *obs,
+                                    double dt,
+                                    tsk_policy_reference *out);
+
+/**
+ * Fills `*out` with the executor's and its policy thread's counters (loop thread).
+ */
+tsk_status tsk_policy_executor_get_counters(const tsk_policy_executor *executor,
+                                            tsk_policy_counters *out);
+
+/**
+ * Checks a chunk against the executor's bounds now, without submitting it: TSK_OK, or
+ * TSK_ERR_POLICY_REFUSED with the reason in tsk_last_error_message (loop thread).
+ */
+tsk_status tsk_policy_executor_check(const tsk_policy_executor *executor,
+                                     const tsk_policy_action *action);
+
+/**
  * The built-in Franka Research 3 (franka_description FR3 inertials and joint limits, flange
  * `fr3_link8`, Franka Hand as end-effector payload, fingers closed). `*out` receives a new handle.
  */
@@ -4347,6 +5019,125 @@ tsk_status tsk_sequence_current(const tsk_sequence *sequence, size_t *current);
  * sequence is unchanged.
  */
 tsk_status tsk_sequence_restart(tsk_sequence *sequence, const double *start);
+
+/**
+ * Learns a force profile and makes its drive: `samples` holds `n_samples` rows of `dims`
+ * doubles (1 … 6, row-major), the desired wrench components every `dt` [s] (base axes, what
+ * the robot applies to the environment: pressing down is negative z); `n_basis` basis functions
+ * (0 = 50). Component i drives wrench axis `axes[i]` (`dims` entries; 0–2 force x, y, z, 3–5
+ * torque x, y, z; distinct). `position_axes` (6 tsk_bool) is the hybrid controller's selection
+ * (`tsk_controller_config.hybrid.position_axes`, non-zero = position): a driven axis the
+ * controller keeps in position control gives TSK_ERR_SKILL_CONFIG (its wrench would be
+ * ignored). `duration` [s] (≤ 0: the demonstration's). The profile's levels are kept as
+ * learned (identity scaling). Fewer than 5 samples or dt ≤ 0: TSK_ERR_SKILL_CONFIG; NaN:
+ * TSK_ERR_NON_FINITE; dims outside 1 … 6: TSK_ERR_SIZE_MISMATCH.
+ */
+tsk_status tsk_wrench_drive_new(const double *samples,
+                                size_t n_samples,
+                                size_t dims,
+                                double dt,
+                                size_t n_basis,
+                                const size_t *axes,
+                                const tsk_bool *position_axes,
+                                double duration,
+                                tsk_wrench_drive **out);
+
+/**
+ * Releases a wrench drive. NULL is a no-op.
+ */
+void tsk_wrench_drive_free(tsk_wrench_drive *drive);
+
+/**
+ * **The call** that drives the hybrid controller from a force skill: one period of the force
+ * DMP, its components written into the driven axes of `input->desired_wrench` (other fields and
+ * axes untouched; then call tsk_controller_step with `input`). `*canonical_time` (may be NULL)
+ * receives s = t/τ (1 at the demonstrated end; the profile then holds its last level).
+ * Allocation-free.
+ */
+tsk_status tsk_wrench_drive_step(tsk_wrench_drive *drive,
+                                 tsk_control_input *input,
+                                 double *canonical_time);
+
+/**
+ * Restarts the profile from the level `start` (at rest) towards `goal` (`dims` doubles each,
+ * the drive's component count; otherwise TSK_ERR_SIZE_MISMATCH; NaN: TSK_ERR_NON_FINITE).
+ */
+tsk_status tsk_wrench_drive_reset(tsk_wrench_drive *drive,
+                                  const double *start,
+                                  const double *goal,
+                                  size_t dims);
+
+/**
+ * Writes the default online-correction settings into `*out`.
+ */
+tsk_status tsk_online_correction_config_default(tsk_online_correction_config *out);
+
+/**
+ * A zero online correction with `config`. Invalid settings give TSK_ERR_SKILL_CONFIG naming the
+ * field (bad mask bits: TSK_ERR_INVALID_PARAMETER, NaN: TSK_ERR_NON_FINITE).
+ */
+tsk_status tsk_online_correction_new(const tsk_online_correction_config *config,
+                                     tsk_online_correction **out);
+
+/**
+ * Releases an online correction. NULL is a no-op.
+ */
+void tsk_online_correction_free(tsk_online_correction *correction);
+
+/**
+ * Switches between autonomous mode (H = 0, nothing learned) and correction mode (eq. 5.11);
+ * `mode` is a tsk_correction_mode value (others: TSK_ERR_INVALID_PARAMETER).
+ */
+tsk_status tsk_online_correction_set_mode(tsk_online_correction *correction, int32_t mode);
+
+/**
+ * H(s) at canonical time `s` (tsk_dmp_output.canonical_time of the rollout, read before the
+ * step) into `h` (6 doubles): the term learned up to the last tsk_online_correction_end_pass,
+ * zero in autonomous mode. Pass it as tsk_dmp_input.coupling. Allocation-free.
+ */
+tsk_status tsk_online_correction_coupling(const tsk_online_correction *correction,
+                                          double s,
+                                          double *h);
+
+/**
+ * One control period of a correction pass at canonical time `s` with the rollout's τ [s] and
+ * α_z (tsk_skill_info.alpha_z): the operator input `u` (6 doubles; non-finite counts as 0)
+ * drives δy (eq. 5.22), and the live learner takes the sample H(s) + H_δ,
+ * H_δ = −(τ² δÿ + α_z τ δẏ + α_z β_z δy). `delta_y` (6 doubles) receives δy: add it to the
+ * rollout's reference (eq. 5.21). `dt` [s] > 0. Allocation-free.
+ */
+tsk_status tsk_online_correction_step(tsk_online_correction *correction,
+                                      const double *u,
+                                      double s,
+                                      double tau,
+                                      double alpha_z,
+                                      double dt,
+                                      double *delta_y);
+
+/**
+ * Ends a pass: what was learned becomes the H applied in the next pass, and the correction
+ * dynamics restart at rest. Allocation-free.
+ */
+tsk_status tsk_online_correction_end_pass(tsk_online_correction *correction);
+
+/**
+ * Fills `*out` with the learner's state.
+ */
+tsk_status tsk_online_correction_get_info(const tsk_online_correction *correction,
+                                          tsk_online_correction_info *out);
+
+/**
+ * The corrected skill as a new tsk_skill named `name`: the applied H(s) projected onto the
+ * skill's basis and added to its weights, `w ← w + S⁻¹ h`, with S_p, S_o the spatial scalings of
+ * the rollout `dmp` the corrections were made on (NULL: S = I, the demonstrated start and
+ * goal). `dmp` must come from `skill` (otherwise TSK_ERR_WRONG_MODEL). Free the result with
+ * tsk_skill_free.
+ */
+tsk_status tsk_online_correction_fold(const tsk_online_correction *correction,
+                                      const tsk_skill *skill,
+                                      const tsk_dmp *dmp,
+                                      const char *name,
+                                      tsk_skill **out);
 
 /**
  * A static, NUL-terminated description of `status` ("unknown status" for unassigned numbers).

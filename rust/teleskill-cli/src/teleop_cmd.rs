@@ -484,7 +484,7 @@ fn join(v: &[f64]) -> String {
 /// at 1 kHz; the start pose is the built-in Panda's ready pose (the robot-side loop takes
 /// the target relative to where it holds the robot). No force feedback.
 fn franka(ctx: &Ctx<'_>, leader: &str) -> Result<(), String> {
-    use teleskill_lcm::{CartesianTarget, Lcm, LcmMessage};
+    use teleskill_lcm::{CartesianTarget, Lcm};
     let channel = ctx.a.get("channel").unwrap_or("TELESKILL_CARTESIAN_TARGET");
     let c_channel = CString::new(channel).map_err(|_| "--channel: contains a NUL byte".to_string())?;
     if channel.is_empty() {

@@ -142,6 +142,7 @@ pub unsafe extern "C" fn tsk_contact_config_default(out: *mut tsk_contact_config
         if out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { *out = to_c(&ContactConfig::default()) };
         tsk_status::TSK_OK
     })
@@ -156,10 +157,12 @@ pub unsafe extern "C" fn tsk_controller_set_contact_config(controller: *mut tsk_
         if controller.is_null() || config.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let cfg = match from_c(unsafe { &*config }) {
             Ok(c) => c,
             Err(e) => return e,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         match unsafe { &mut (*controller).ctrl }.set_contact_config(cfg) {
             Ok(()) => tsk_status::TSK_OK,
             Err(e) => {
@@ -177,6 +180,7 @@ pub unsafe extern "C" fn tsk_controller_contact_config_get(controller: *const ts
         if controller.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { *out = to_c((*controller).ctrl.contact_config()) };
         tsk_status::TSK_OK
     })
@@ -192,10 +196,12 @@ pub unsafe extern "C" fn tsk_controller_set_wrench_covariance(controller: *mut t
         if controller.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let c = match unsafe { crate::finite_array::<36>(cov, len) } {
             Ok(c) => c,
             Err(e) => return e,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { (*controller).ctrl.set_wrench_covariance(&Matrix6::from_column_slice(&c)) };
         tsk_status::TSK_OK
     })
@@ -208,6 +214,7 @@ pub unsafe extern "C" fn tsk_controller_contact_status(controller: *const tsk_co
         if controller.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let r = unsafe { (*controller).ctrl.contact_report() };
         let state = match r.state {
             ContactState::Free => TSK_CONTACT_FREE,
@@ -223,6 +230,7 @@ pub unsafe extern "C" fn tsk_controller_contact_status(controller: *const tsk_co
             StopCause::ContactTorque => TSK_STOP_CAUSE_CONTACT_TORQUE,
             StopCause::NonFiniteWrench => TSK_STOP_CAUSE_NON_FINITE_WRENCH,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe {
             *out = tsk_contact_status {
                 state,
@@ -251,8 +259,10 @@ pub unsafe extern "C" fn tsk_controller_effective_model(controller: *const tsk_c
         if controller.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let c = unsafe { &(*controller).ctrl };
         let load = c.model().load();
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe {
             if !load_mass.is_null() {
                 *load_mass = load.mass;

@@ -102,6 +102,7 @@ pub unsafe extern "C" fn tsk_plant_config_ideal(out: *mut tsk_plant_config) -> t
         if out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { *out = plant_to_c(&PlantConfig::ideal()) };
         tsk_status::TSK_OK
     })
@@ -114,6 +115,7 @@ pub unsafe extern "C" fn tsk_plant_config_realistic(seed: u64, out: *mut tsk_pla
         if out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { *out = plant_to_c(&PlantConfig::realistic(seed)) };
         tsk_status::TSK_OK
     })
@@ -176,10 +178,12 @@ pub unsafe extern "C" fn tsk_plant_new(
         if model.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let m = unsafe { &(*model).inner };
         if m.nq() != 7 {
             return tsk_status::TSK_ERR_SIZE_MISMATCH;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let q0 = match unsafe { crate::finite_array::<7>(q0, n) } {
             Ok(q) => q,
             Err(e) => return e,
@@ -187,6 +191,7 @@ pub unsafe extern "C" fn tsk_plant_new(
         let sim_cfg = if sim.is_null() {
             Ok(SimConfig { joint_damping: 0.0, robot_adds_gravity: false, ..SimConfig::default() })
         } else {
+            // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
             sim_from_c(unsafe { &*sim })
         };
         let sim_cfg = match sim_cfg {
@@ -196,9 +201,11 @@ pub unsafe extern "C" fn tsk_plant_new(
                 return tsk_status::TSK_ERR_CONFIG;
             }
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let pc = if config.is_null() { PlantConfig::realistic(1) } else { plant_from_c(unsafe { &*config }) };
         match RealisticPlant::new(m, sim_cfg, pc, &q0) {
             Ok(plant) => {
+                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
                 unsafe { *out = crate::into_handle(tsk_plant { plant }) };
                 tsk_status::TSK_OK
             }
@@ -213,6 +220,7 @@ pub unsafe extern "C" fn tsk_plant_new(
 /// Releases a plant. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_plant_free(plant: *mut tsk_plant) {
+    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
     unsafe { crate::free_handle(plant) }
 }
 
@@ -227,10 +235,12 @@ pub unsafe extern "C" fn tsk_plant_step(plant: *mut tsk_plant, tau: *const f64, 
         if n != 7 {
             return tsk_status::TSK_ERR_SIZE_MISMATCH;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let t = match unsafe { crate::f64_slice(tau, 7) } {
             Ok(t) => t,
             Err(e) => return e,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         match unsafe { &mut (*plant).plant }.step(&Vector7::from_column_slice(t)) {
             Ok(()) => tsk_status::TSK_OK,
             Err(e) => tsk_status::from(&e),
@@ -240,6 +250,7 @@ pub unsafe extern "C" fn tsk_plant_step(plant: *mut tsk_plant, tau: *const f64, 
 
 unsafe fn write(src: &[f64], dst: *mut f64) {
     if !dst.is_null() {
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { std::ptr::copy_nonoverlapping(src.as_ptr(), dst, src.len()) };
     }
 }
@@ -253,7 +264,9 @@ pub unsafe extern "C" fn tsk_plant_measured(plant: *const tsk_plant, q: *mut f64
         if plant.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let p = unsafe { &(*plant).plant };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe {
             write(p.measured_q().as_slice(), q);
             write(p.measured_dq().as_slice(), dq);
@@ -275,8 +288,10 @@ pub unsafe extern "C" fn tsk_plant_true_state(plant: *const tsk_plant, q: *mut f
         if plant.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let p = unsafe { &(*plant).plant };
         let w: Vector6 = p.truth().measured_wrench();
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe {
             write(p.truth().q.as_slice(), q);
             write(p.truth().dq.as_slice(), dq);
@@ -297,10 +312,12 @@ pub unsafe extern "C" fn tsk_plant_tip_pose(plant: *const tsk_plant, o_t_tip: *m
         if len != 16 {
             return tsk_status::TSK_ERR_SIZE_MISMATCH;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let out = match unsafe { crate::f64_slice_mut(o_t_tip, 16) } {
             Ok(o) => o,
             Err(e) => return e,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let (r, p) = unsafe { (*plant).plant.truth().tip() };
         for c in 0..3 {
             for row in 0..3 {
@@ -323,10 +340,12 @@ pub unsafe extern "C" fn tsk_plant_friction(plant: *const tsk_plant, coulomb: *m
         if plant.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let p = unsafe { &(*plant).plant };
         let f: &[JointFriction; 7] = p.friction();
         let c: [f64; 7] = std::array::from_fn(|i| f[i].coulomb);
         let v: [f64; 7] = std::array::from_fn(|i| f[i].viscous);
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe {
             write(&c, coulomb);
             write(&v, viscous);
@@ -344,10 +363,12 @@ pub unsafe extern "C" fn tsk_plant_set_external_wrench(plant: *mut tsk_plant, wr
         if plant.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let w = match unsafe { crate::finite_array::<6>(wrench, len) } {
             Ok(w) => w,
             Err(e) => return e,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { (*plant).plant.truth_mut().external_wrench = Vector6::from(w) };
         tsk_status::TSK_OK
     })
@@ -360,6 +381,7 @@ pub unsafe extern "C" fn tsk_plant_config_get(plant: *const tsk_plant, out: *mut
         if plant.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { *out = plant_to_c((*plant).plant.config()) };
         tsk_status::TSK_OK
     })

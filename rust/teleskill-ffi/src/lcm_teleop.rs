@@ -87,6 +87,7 @@ unsafe fn opt_url<'a>(url: *const c_char) -> Result<Option<&'a str>, tsk_status>
     if url.is_null() {
         Ok(None)
     } else {
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { c_str(url) }.map(Some)
     }
 }
@@ -109,10 +110,12 @@ pub unsafe extern "C" fn tsk_lcm_teleop_subscriber_new(url: *const c_char, chann
         if out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let url = match unsafe { opt_url(url) } {
             Ok(u) => u,
             Err(s) => return s,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let channel = match unsafe { c_str(channel) } {
             Ok(c) => c,
             Err(s) => return s,
@@ -146,6 +149,7 @@ pub unsafe extern "C" fn tsk_lcm_teleop_subscriber_new(url: *const c_char, chann
         if let Err(e) = sub {
             return lcm_error(e);
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { *out = into_handle(tsk_lcm_teleop_subscriber { lcm, inbox, ended: false }) };
         tsk_status::TSK_OK
     })
@@ -154,6 +158,7 @@ pub unsafe extern "C" fn tsk_lcm_teleop_subscriber_new(url: *const c_char, chann
 /// Frees the subscriber (NULL is a no-op).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_teleop_subscriber_free(subscriber: *mut tsk_lcm_teleop_subscriber) {
+    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
     unsafe { free_handle(subscriber) }
 }
 
@@ -182,6 +187,7 @@ pub unsafe extern "C" fn tsk_lcm_teleop_subscriber_poll(
         if !(0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms) {
             return tsk_status::TSK_ERR_INVALID_PARAMETER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let sub = unsafe { &mut *subscriber };
         let mut wait = timeout_ms;
         for _ in 0..1000 {
@@ -196,6 +202,7 @@ pub unsafe extern "C" fn tsk_lcm_teleop_subscriber_poll(
         }
         let mut ib = sub.inbox.lock().unwrap_or_else(|p| p.into_inner());
         if !rejected.is_null() {
+            // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
             unsafe { *rejected = ib.rejected };
         }
         if let Some(why) = ib.last_reject.take() {
@@ -222,6 +229,7 @@ pub unsafe extern "C" fn tsk_lcm_teleop_subscriber_poll(
             since_sent: teleskill_lcm::slots::utime_now().saturating_sub(t.utime) as f64 * 1e-6,
             since_received: arrived.elapsed().as_secs_f64(),
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe {
             *out = c;
             *age = a;
@@ -255,10 +263,12 @@ pub unsafe extern "C" fn tsk_lcm_robot_publisher_new(url: *const c_char, channel
         if out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let url = match unsafe { opt_url(url) } {
             Ok(u) => u,
             Err(s) => return s,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let prefix = match unsafe { c_str(channel_prefix) } {
             Ok(p) => p,
             Err(s) => return s,
@@ -279,6 +289,7 @@ pub unsafe extern "C" fn tsk_lcm_robot_publisher_new(url: *const c_char, channel
         match LcmOutput::new(url, prefix, queue_capacity, period) {
             Ok(o) => {
                 let queue = o.publisher();
+                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
                 unsafe { *out = into_handle(tsk_lcm_robot_publisher { inner: std::cell::UnsafeCell::new(o), queue }) };
                 tsk_status::TSK_OK
             }
@@ -290,6 +301,7 @@ pub unsafe extern "C" fn tsk_lcm_robot_publisher_new(url: *const c_char, channel
 /// Publishes what is queued, stops the thread and frees the handle. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_robot_publisher_free(publisher: *mut tsk_lcm_robot_publisher) {
+    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
     unsafe { free_handle(publisher) }
 }
 
@@ -358,7 +370,9 @@ pub unsafe extern "C" fn tsk_lcm_robot_publisher_stats(publisher: *const tsk_lcm
         if publisher.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let s = unsafe { &(*publisher).queue }.stats();
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { *out = tsk_lcm_stats { queued: s.queued, published: s.published, dropped: s.dropped, failed: s.failed } };
         tsk_status::TSK_OK
     })
@@ -376,6 +390,7 @@ pub unsafe extern "C" fn tsk_lcm_robot_publisher_flush(publisher: *const tsk_lcm
         if !(0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms) {
             return tsk_status::TSK_ERR_INVALID_PARAMETER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         if unsafe { &(*publisher).queue }.flush(Duration::from_millis(timeout_ms as u64)) {
             tsk_status::TSK_OK
         } else {

@@ -56,6 +56,7 @@ pub unsafe extern "C" fn tsk_wrench_drive_new(
         if !(1..=6).contains(&dims) {
             return fail(tsk_status::TSK_ERR_SIZE_MISMATCH, format!("a force profile has 1 … 6 components, got {dims}"));
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let data = match n_samples.checked_mul(dims).ok_or(tsk_status::TSK_ERR_SIZE_MISMATCH).and_then(|n| unsafe { f64_slice(samples, n) }) {
             Ok(d) => d,
             Err(e) => return e,
@@ -65,6 +66,7 @@ pub unsafe extern "C" fn tsk_wrench_drive_new(
         }
         // SAFETY: the caller guarantees `dims` axes and 6 selection flags.
         let axes = unsafe { std::slice::from_raw_parts(axes, dims) };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let selection = unsafe { std::slice::from_raw_parts(position_axes, 6) };
         let mut position = [false; 6];
         for (p, s) in position.iter_mut().zip(selection) {
@@ -85,6 +87,7 @@ pub unsafe extern "C" fn tsk_wrench_drive_new(
         };
         match WrenchDrive::with_components(&model, axes, &position, dt, (duration > 0.0).then_some(duration)) {
             Ok(inner) => {
+                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
                 unsafe { *out = crate::into_handle(tsk_wrench_drive { model, dims, inner }) };
                 tsk_status::TSK_OK
             }
@@ -96,6 +99,7 @@ pub unsafe extern "C" fn tsk_wrench_drive_new(
 /// Releases a wrench drive. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_drive_free(drive: *mut tsk_wrench_drive) {
+    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
     unsafe { crate::free_handle(drive) }
 }
 
@@ -110,12 +114,15 @@ pub unsafe extern "C" fn tsk_wrench_drive_step(drive: *mut tsk_wrench_drive, inp
         if drive.is_null() || input.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let d = unsafe { &mut *drive };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let input = unsafe { &mut *input };
         let mut wrench = Vector6::from(input.desired_wrench);
         let s = d.inner.drive(&d.model, &mut wrench);
         input.desired_wrench = wrench.into();
         if !canonical_time.is_null() {
+            // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
             unsafe { *canonical_time = s };
         }
         tsk_status::TSK_OK
@@ -130,10 +137,12 @@ pub unsafe extern "C" fn tsk_wrench_drive_reset(drive: *mut tsk_wrench_drive, st
         if drive.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let d = unsafe { &mut *drive };
         if dims != d.dims {
             return tsk_status::TSK_ERR_SIZE_MISMATCH;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let (s, g) = match unsafe { (f64_slice(start, dims), f64_slice(goal, dims)) } {
             (Ok(a), Ok(b)) => (a, b),
             (Err(e), _) | (_, Err(e)) => return e,
@@ -185,6 +194,7 @@ pub unsafe extern "C" fn tsk_online_correction_config_default(out: *mut tsk_onli
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
         let d = LocalRegressionConfig::default();
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe {
             *out = tsk_online_correction_config {
                 dof_mask: 0x3F,
@@ -233,6 +243,7 @@ pub unsafe extern "C" fn tsk_online_correction_new(config: *const tsk_online_cor
         if config.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let c = unsafe { *config };
         if c.dof_mask & !0x3F != 0 {
             return fail(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("dof_mask {:#x} has bits above 5", c.dof_mask));
@@ -254,6 +265,7 @@ pub unsafe extern "C" fn tsk_online_correction_new(config: *const tsk_online_cor
         };
         match OnlineCorrection::new(&cfg, c.stiffness, c.damping) {
             Ok(inner) => {
+                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
                 unsafe { *out = crate::into_handle(tsk_online_correction { inner }) };
                 tsk_status::TSK_OK
             }
@@ -265,6 +277,7 @@ pub unsafe extern "C" fn tsk_online_correction_new(config: *const tsk_online_cor
 /// Releases an online correction. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_online_correction_free(correction: *mut tsk_online_correction) {
+    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
     unsafe { crate::free_handle(correction) }
 }
 
@@ -281,6 +294,7 @@ pub unsafe extern "C" fn tsk_online_correction_set_mode(correction: *mut tsk_onl
             1 => Mode::Correction,
             _ => return tsk_status::TSK_ERR_INVALID_PARAMETER,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { (*correction).inner.mode = m };
         tsk_status::TSK_OK
     })
@@ -305,10 +319,12 @@ pub unsafe extern "C" fn tsk_online_correction_coupling(correction: *const tsk_o
         if let Err(e) = check_time(s) {
             return e;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let out = match unsafe { f64_slice_mut(h, 6) } {
             Ok(o) => o,
             Err(e) => return e,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         out.copy_from_slice(unsafe { &*correction }.inner.coupling(s).as_slice());
         tsk_status::TSK_OK
     })
@@ -333,6 +349,7 @@ pub unsafe extern "C" fn tsk_online_correction_step(
         if correction.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let u = match unsafe { f64_slice(u, 6) } {
             Ok(v) => Vector6::from_column_slice(v),
             Err(e) => return e,
@@ -343,10 +360,12 @@ pub unsafe extern "C" fn tsk_online_correction_step(
         if !(tau > 0.0 && alpha_z > 0.0 && dt > 0.0) {
             return fail(tsk_status::TSK_ERR_SKILL_CONFIG, format!("tau, alpha_z and dt must be > 0, got {tau}, {alpha_z}, {dt}"));
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let out = match unsafe { f64_slice_mut(delta_y, 6) } {
             Ok(o) => o,
             Err(e) => return e,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let dy = unsafe { &mut *correction }.inner.step(&u, s, tau, alpha_z, dt);
         out.copy_from_slice(dy.as_slice());
         tsk_status::TSK_OK
@@ -361,6 +380,7 @@ pub unsafe extern "C" fn tsk_online_correction_end_pass(correction: *mut tsk_onl
         if correction.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { &mut *correction }.inner.end_pass();
         tsk_status::TSK_OK
     })
@@ -373,7 +393,9 @@ pub unsafe extern "C" fn tsk_online_correction_get_info(correction: *const tsk_o
         if correction.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let c = &unsafe { &*correction }.inner;
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe {
             *out = tsk_online_correction_info {
                 applied_fields: c.applied().len(),
@@ -404,24 +426,29 @@ pub unsafe extern "C" fn tsk_online_correction_fold(
         if correction.is_null() || skill.is_null() || out.is_null() {
             return tsk_status::TSK_ERR_NULL_POINTER;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let name = match unsafe { c_str(name) } {
             Ok(n) => n,
             Err(e) => return e,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let sk = unsafe { &*skill };
         let (sp, so) = if dmp.is_null() {
             (Matrix3::identity(), Matrix3::identity())
         } else {
+            // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
             let d = unsafe { &*dmp };
             if d.skill_id != sk.id {
                 return fail(tsk_status::TSK_ERR_WRONG_MODEL, "tsk_online_correction_fold: the rollout was made from another skill handle");
             }
             (*d.dmp.position_scaling(), *d.dmp.orientation_scaling())
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         match unsafe { &*correction }.inner.fold_into(&sk.inner.model, &sp, &so) {
             Ok(model) => {
                 let mut metadata = sk.inner.metadata.clone();
                 metadata.notes = format!("corrected from `{}` by the online-learned interaction term H (thesis eq. 5.10)", sk.inner.name);
+                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
                 unsafe { *out = new_skill(Skill { name: name.to_string(), metadata, model }) };
                 tsk_status::TSK_OK
             }

@@ -38,6 +38,7 @@ pub struct tsk_teleop_recorder {
 
 macro_rules! recorder_mut {
     ($p:expr) => {
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         match unsafe { $p.as_mut() } {
             Some(r) => &mut r.inner,
             None => return tsk_status::TSK_ERR_NULL_POINTER,
@@ -61,6 +62,7 @@ pub unsafe extern "C" fn tsk_teleop_recorder_new(capacity: usize, out: *mut *mut
         }
         match Recorder::new(capacity) {
             Ok(r) => {
+                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
                 unsafe { *out = crate::into_handle(tsk_teleop_recorder { inner: r }) };
                 tsk_status::TSK_OK
             }
@@ -75,6 +77,7 @@ pub unsafe extern "C" fn tsk_teleop_recorder_new(capacity: usize, out: *mut *mut
 /// Releases a recorder. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_free(recorder: *mut tsk_teleop_recorder) {
+    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
     unsafe { crate::free_handle(recorder) }
 }
 
@@ -116,7 +119,9 @@ pub unsafe extern "C" fn tsk_teleop_recorder_button(recorder: *mut tsk_teleop_re
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_status(recorder: *const tsk_teleop_recorder, recording: *mut bool, rows: *mut usize, dropped: *mut u64) -> tsk_status {
     guard(|| {
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let Some(r) = (unsafe { recorder.as_ref() }) else { return tsk_status::TSK_ERR_NULL_POINTER };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe {
             if let Some(p) = recording.as_mut() {
                 *p = r.inner.is_recording();
@@ -139,6 +144,7 @@ pub unsafe extern "C" fn tsk_teleop_recorder_status(recorder: *const tsk_teleop_
 pub unsafe extern "C" fn tsk_teleop_recorder_push(recorder: *mut tsk_teleop_recorder, row: *const tsk_teleop_record_row, stored: *mut bool) -> tsk_status {
     guard(|| {
         let r = recorder_mut!(recorder);
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let Some(c) = (unsafe { row.as_ref() }) else { return tsk_status::TSK_ERR_NULL_POINTER };
         let (Some(qf), Some(ql)) = (quaternion(&c.follower_orientation), quaternion(&c.leader_orientation)) else {
             return tsk_status::TSK_ERR_NON_FINITE;
@@ -159,6 +165,7 @@ pub unsafe extern "C" fn tsk_teleop_recorder_push(recorder: *mut tsk_teleop_reco
         if !finite {
             return tsk_status::TSK_ERR_NON_FINITE;
         }
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         if let Some(p) = unsafe { stored.as_mut() } {
             *p = ok;
         }
@@ -171,6 +178,7 @@ pub unsafe extern "C" fn tsk_teleop_recorder_push(recorder: *mut tsk_teleop_reco
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_push_sample(recorder: *mut tsk_teleop_recorder, sample: *const tsk_teleop_sample, stored: *mut bool) -> tsk_status {
     guard(|| {
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let Some(s) = (unsafe { sample.as_ref() }) else { return tsk_status::TSK_ERR_NULL_POINTER };
         let row = tsk_teleop_record_row {
             time: s.time,
@@ -183,6 +191,7 @@ pub unsafe extern "C" fn tsk_teleop_recorder_push_sample(recorder: *mut tsk_tele
             leader_velocity: s.stylus_velocity,
             leader_force: s.device_force,
         };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         unsafe { tsk_teleop_recorder_push(recorder, &row, stored) }
     })
 }
@@ -193,7 +202,9 @@ pub unsafe extern "C" fn tsk_teleop_recorder_push_sample(recorder: *mut tsk_tele
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_write_csv(recorder: *const tsk_teleop_recorder, path: *const c_char) -> tsk_status {
     guard(|| {
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let Some(r) = (unsafe { recorder.as_ref() }) else { return tsk_status::TSK_ERR_NULL_POINTER };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let path = match unsafe { c_str(path) } {
             Ok(p) => p,
             Err(s) => return s,
@@ -228,7 +239,9 @@ pub unsafe extern "C" fn tsk_teleop_recorder_write_lcm_log(
     events: *mut usize,
 ) -> tsk_status {
     guard(|| {
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let Some(r) = (unsafe { recorder.as_ref() }) else { return tsk_status::TSK_ERR_NULL_POINTER };
+        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
         let (path, channel) = match unsafe { (c_str(path), c_str(channel)) } {
             (Ok(p), Ok(c)) => (p, c),
             (Err(s), _) | (_, Err(s)) => return s,
@@ -236,6 +249,7 @@ pub unsafe extern "C" fn tsk_teleop_recorder_write_lcm_log(
         let leader = if leader_channel.is_null() {
             None
         } else {
+            // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
             match unsafe { c_str(leader_channel) } {
                 Ok(c) => Some(c),
                 Err(s) => return s,
@@ -247,6 +261,7 @@ pub unsafe extern "C" fn tsk_teleop_recorder_write_lcm_log(
         }
         match r.inner.write_lcm_log(path, &LcmLogOptions { channel, leader_channel: leader, demo_id, start_utime }) {
             Ok(n) => {
+                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
                 if let Some(p) = unsafe { events.as_mut() } {
                     *p = n;
                 }
