@@ -33,10 +33,11 @@ def _constants_from_header(text: str) -> dict:
 
 
 _HEADER = (_HERE / "teleskill.h").read_text()
-ffi = FFI()
-ffi.cdef(_cdef_from_header(_HEADER))
-lib = ffi.dlopen(str(_HERE / "libteleskill.so"))
 constants = _constants_from_header(_HEADER)
+ffi = FFI()
+# array sizes written as a header constant (`double x[TSK_POLICY_MAX_STEPS]`): cffi wants the number
+ffi.cdef(re.sub(r"\[(TSK_\w+)\]", lambda m: f"[{constants[m.group(1)]}]", _cdef_from_header(_HEADER)))
+lib = ffi.dlopen(str(_HERE / "libteleskill.so"))
 
 
 class TeleskillError(RuntimeError):

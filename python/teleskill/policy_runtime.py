@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._core import TeleskillError, _check, ffi, lib
+from ._core import TeleskillError, _check, constants, ffi, lib
 
 __all__ = ["Policy", "PolicyExecutor", "POLICY_MAX_STEPS"]
 
-POLICY_MAX_STEPS = int(lib.TSK_POLICY_MAX_STEPS)
+POLICY_MAX_STEPS = constants["TSK_POLICY_MAX_STEPS"]
 _OBS_FIELDS = (("position", 3), ("orientation", 4), ("twist", 6), ("wrench", 6), ("q", 7), ("dq", 7))
 
 
@@ -123,7 +123,7 @@ class PolicyExecutor:
         _check(lib.tsk_policy_executor_config_default(float(period), int(steps), cfg))
         if mode not in ("ensemble", "replace"):
             raise ValueError(f"mode must be 'ensemble' or 'replace', got {mode!r}")
-        cfg.buffer_mode = lib.TSK_POLICY_ENSEMBLE if mode == "ensemble" else lib.TSK_POLICY_REPLACE
+        cfg.buffer_mode = constants["TSK_POLICY_ENSEMBLE"] if mode == "ensemble" else constants["TSK_POLICY_REPLACE"]
         for name, value in limits.items():
             if not hasattr(cfg, name) or name in ("period", "steps", "buffer_mode"):
                 raise TeleskillError(int(lib.TSK_ERR_INVALID_PARAMETER), f"unknown executor limit '{name}'")

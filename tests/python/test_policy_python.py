@@ -193,7 +193,7 @@ def test_faulty_chunks_are_refused_and_a_silent_policy_is_held():
         loop.ex.submit(chunk, t0 + 0.05 * j)
         for _ in range(50):
             ref = loop.tick(loop.observation())
-    assert ref["status"] == teleskill.lib.TSK_POLICY_FOLLOWING
+    assert ref["status"] == teleskill.constants["TSK_POLICY_FOLLOWING"]
     last = ref["position"].copy()
     biggest = 0.0
     for _ in range(600):
@@ -201,7 +201,7 @@ def test_faulty_chunks_are_refused_and_a_silent_policy_is_held():
         biggest = max(biggest, np.linalg.norm(ref["position"] - last))
         last = ref["position"].copy()
     c = loop.ex.counters()
-    assert ref["status"] == teleskill.lib.TSK_POLICY_HOLDING and c["holds"] == 1
+    assert ref["status"] == teleskill.constants["TSK_POLICY_HOLDING"] and c["holds"] == 1
     assert biggest < 1e-4  # < 0.1 m/s: no jump when the hold starts
     with pytest.raises(teleskill.TeleskillError):
         teleskill.PolicyExecutor(0.05, 10, start, max_step=-1.0)
