@@ -65,6 +65,13 @@ int main(void) {
   stored = false;
   CHECK(tsk_teleop_recorder_push(r2, &row, &stored) == TSK_OK && stored);
   CHECK(tsk_teleop_recorder_push(NULL, &row, &stored) == TSK_ERR_NULL_POINTER);
+  /* stop: no more rows are stored, the stored one is kept */
+  CHECK(tsk_teleop_recorder_stop(r2) == TSK_OK);
+  stored = true;
+  CHECK(tsk_teleop_recorder_push(r2, &row, &stored) == TSK_OK && !stored);
+  size_t rows2 = 0;
+  CHECK(tsk_teleop_recorder_status(r2, &recording, &rows2, NULL) == TSK_OK && !recording && rows2 == 1);
+  CHECK(tsk_teleop_recorder_stop(NULL) == TSK_ERR_NULL_POINTER);
   tsk_teleop_recorder_free(r2);
 
   /* CSV: the first data row is the first stored sample, time 0 */

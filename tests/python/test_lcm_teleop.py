@@ -313,21 +313,24 @@ def test_dmp_fit_from_a_log_recorded_by_lcm_logger(tmp_path, gen):
     out = tmp_path / "from_log.json"
     run_teleskill("dmp", "fit", "--log", log, "--channel", "DEMO", "--out", out)
     skill = json.loads(out.read_text())
-    np.testing.assert_allclose(skill["demo"]["start"], [*p[0], *q[0]], atol=1e-12)
-    np.testing.assert_allclose(skill["demo"]["goal"], [*p[-1], *q[-1]], atol=1e-12)
+    # the default fit denoises the demonstration (issue 16), so its start and goal are the
+    # smoothed path's ends: within 0.1 mm / 0.1 mrad of the first and last samples
+    np.testing.assert_allclose(skill["demo"]["start"], [*p[0], *q[0]], atol=1e-4)
+    np.testing.assert_allclose(skill["demo"]["goal"], [*p[-1], *q[-1]], atol=1e-4)
     assert skill["demo"]["duration_s"] == pytest.approx(1.0, abs=1e-12)
     # the same samples given as a CSV fit the same skill
     ref = tmp_path / "from_csv.json"
     run_teleskill("dmp", "fit", "--demo", truth, "--out", ref)
-    assert json.loads(ref.read_text())["weights"] == skill["weights"]
+    from_csv = json.loads(ref.read_text())
+    assert from_csv["weights"] == skill["weights"] and from_csv["demo"] == skill["demo"]
 
     # a window on the demonstration clock
     win = tmp_path / "window.json"
     run_teleskill("dmp", "fit", "--log", log, "--channel", "DEMO", "--from", "0.25", "--to", "0.75", "--out", win)
     w = json.loads(win.read_text())
     inside = np.flatnonzero((t >= 0.25) & (t <= 0.75))
-    np.testing.assert_allclose(w["demo"]["start"][:3], p[inside[0]], atol=1e-12)
-    np.testing.assert_allclose(w["demo"]["goal"][:3], p[inside[-1]], atol=1e-12)
+    np.testing.assert_allclose(w["demo"]["start"][:3], p[inside[0]], atol=1e-4)
+    np.testing.assert_allclose(w["demo"]["goal"][:3], p[inside[-1]], atol=1e-4)
     assert w["demo"]["duration_s"] == pytest.approx(t[inside[-1]] - t[inside[0]], abs=1e-9)
 
     # bad input: a clear error, exit ≠ 0, no skill written

@@ -198,7 +198,7 @@ fn rotation_between(qa: &[f64; 4], qb: &[f64; 4]) -> [f64; 3] {
 /// `policy record`: the synchronised dataset (thesis Ch. 8, `teleskill-dataset/1`) from a recorded
 /// LCM stream. Every `robot_state_t` on the state channel is one candidate sample (pose from
 /// `o_t_ee`, joint state, the external wrench `o_f_ext_hat_k` or, when a wrench channel is given,
-/// the newest `wrench_t.filtered`); the twist is the backward difference of consecutive states'
+/// the newest `wrench_t.filtered` logged at or before the state); the twist is the backward difference of consecutive states'
 /// poses; the commanded pose is the newest `cartesian_target_t` on the target channel (the
 /// measured pose when none is given or none has arrived yet). The recorder keeps one row per
 /// period of `--rate` and labels each with the next N commanded poses. Time is the state's `utime`
@@ -242,7 +242,66 @@ fn record(argv: &[String]) -> Result<(), String> {
     let (mut states, mut rows, mut episodes, mut non_monotonic) = (0u64, 0u64, Vec::new(), 0u64);
     let mut channels = std::collections::BTreeSet::new();
     let mut recording = false;
-    while let Some(e) = log.read_next() {
+    // a state is taken once every event stamped at or before it has been read (the wrench and
+    // target of the same instant are logged after it), so it is held until a later event comes
+    let mut pending: Option<(i64, RobotState)> = None;
+    loop {
+        let next = log.read_next();
+        let flush = match (&pending, &next) {
+            (Some((ts, _)), Some(e)) => e.timestamp > *ts || e.channel == state_ch,
+            (Some(_), None) => true,
+            _ => false,
+        };
+        if flush {
+            let (_, s) = pending.take().unwrap_or_else(|| unreachable!());
+            'state: {
+                let t_abs = (s.utime - *first_utime.get_or_insert(s.utime)) as f64 * 1e-6;
+                if t_abs < from || t_abs > to {
+                    break 'state;
+                }
+                states += 1;
+                if let Some((lt, _, _)) = last {
+                    if t_abs <= lt {
+                        non_monotonic += 1;
+                        break 'state;
+                    }
+                    if t_abs - lt > gap && recording {
+                        episodes.push(rec.stop().map_err(|e| e.to_string())?);
+                        recording = false;
+                        last = None;
+                    }
+                }
+                if !recording {
+                    episode_t0 = t_abs;
+                    rec.start(0.0).map_err(|e| e.to_string())?;
+                    recording = true;
+                }
+                let (p, q) = teleskill_lcm::convert::robot_state_pose(&s);
+                let mut obs = teleskill_policy::Observation {
+                    time: t_abs - episode_t0,
+                    position: p,
+                    orientation: q,
+                    wrench: wrench.unwrap_or(s.o_f_ext_hat_k),
+                    q: s.q,
+                    dq: s.dq,
+                    ..Default::default()
+                };
+                if let Some((lt, lp, lq)) = last {
+                    let dt = t_abs - lt;
+                    let w = rotation_between(&lq, &q);
+                    for k in 0..3 {
+                        obs.twist[k] = (p[k] - lp[k]) / dt;
+                        obs.twist[3 + k] = w[k] / dt;
+                    }
+                }
+                last = Some((t_abs, p, q));
+                let command = target.unwrap_or([p[0], p[1], p[2], q[0], q[1], q[2], q[3]]);
+                if rec.push(&Sample { observation: obs, command, frame: None }) {
+                    rows += 1;
+                }
+            }
+        }
+        let Some(e) = next else { break };
         if wrench_ch == Some(e.channel.as_str()) {
             let w = Wrench::decode(&e.data).map_err(|err| format!("{path}: {} event {}: {err}", e.channel, e.event_number))?;
             wrench = Some(w.filtered);
@@ -260,51 +319,7 @@ fn record(argv: &[String]) -> Result<(), String> {
             channels.insert(e.channel);
             continue;
         }
-        let s = RobotState::decode(&e.data).map_err(|err| format!("{path}: {} event {}: {err}", e.channel, e.event_number))?;
-        let t_abs = (s.utime - *first_utime.get_or_insert(s.utime)) as f64 * 1e-6;
-        if t_abs < from || t_abs > to {
-            continue;
-        }
-        states += 1;
-        if let Some((lt, _, _)) = last {
-            if t_abs <= lt {
-                non_monotonic += 1;
-                continue;
-            }
-            if t_abs - lt > gap && recording {
-                episodes.push(rec.stop().map_err(|e| e.to_string())?);
-                recording = false;
-                last = None;
-            }
-        }
-        if !recording {
-            episode_t0 = t_abs;
-            rec.start(0.0).map_err(|e| e.to_string())?;
-            recording = true;
-        }
-        let (p, q) = teleskill_lcm::convert::robot_state_pose(&s);
-        let mut obs = teleskill_policy::Observation {
-            time: t_abs - episode_t0,
-            position: p,
-            orientation: q,
-            wrench: wrench.unwrap_or(s.o_f_ext_hat_k),
-            q: s.q,
-            dq: s.dq,
-            ..Default::default()
-        };
-        if let Some((lt, lp, lq)) = last {
-            let dt = t_abs - lt;
-            let w = rotation_between(&lq, &q);
-            for k in 0..3 {
-                obs.twist[k] = (p[k] - lp[k]) / dt;
-                obs.twist[3 + k] = w[k] / dt;
-            }
-        }
-        last = Some((t_abs, p, q));
-        let command = target.unwrap_or([p[0], p[1], p[2], q[0], q[1], q[2], q[3]]);
-        if rec.push(&Sample { observation: obs, command, frame: None }) {
-            rows += 1;
-        }
+        pending = Some((e.timestamp, RobotState::decode(&e.data).map_err(|err| format!("{path}: {} event {}: {err}", e.channel, e.event_number))?));
     }
     if recording {
         episodes.push(rec.stop().map_err(|e| e.to_string())?);

@@ -124,7 +124,7 @@ pub struct tsk_policy_info {
     /// Model inputs.
     pub n_inputs: usize,
     /// 1 when actions are deltas relative to the observed pose, 0 when absolute poses.
-    pub delta: u8,
+    pub delta: crate::tsk_bool,
 }
 
 /// Fills the `n` pixels (Σ C·H·W of the image inputs, in [0, 1], input order) for an
@@ -228,7 +228,7 @@ pub unsafe extern "C" fn tsk_policy_get_info(policy: *const tsk_policy, out: *mu
             steps: spec.action.steps,
             image_len: p.image_len(),
             n_inputs: spec.inputs.len(),
-            delta: (spec.action.representation == teleskill_policy::spec::Representation::Delta) as u8,
+            delta: (spec.action.representation == teleskill_policy::spec::Representation::Delta) as crate::tsk_bool,
         };
         // SAFETY: `out` checked non-NULL.
         unsafe { *out = info };

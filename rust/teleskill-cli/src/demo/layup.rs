@@ -1134,8 +1134,9 @@ mod tests {
         // the follower covered the stroke (less its friction lag) and pressed the surface
         assert!((x1 - x0 - DEMO_STROKE).abs() < 0.006, "{x0} {x1}");
         assert!(rec.contact_force > 2.0, "{}", rec.contact_force);
-        // the leader felt the scaled contact force
-        assert!((rec.device_force / rec.contact_force - DEMO_FORCE_SCALE).abs() < 0.02 * DEMO_FORCE_SCALE, "{} {}", rec.device_force, rec.contact_force);
+        // the leader felt about the scaled contact force (the leader's passivity damper takes
+        // off part of it while the tremor moves the stylus against the feedback: ~12 %)
+        assert!((rec.device_force / rec.contact_force - DEMO_FORCE_SCALE).abs() < 0.15 * DEMO_FORCE_SCALE, "{} {}", rec.device_force, rec.contact_force);
         // another seed, another tremor
         let other = teleoperate(&StrokeScript { seed: 8, ..script }).unwrap();
         assert_ne!(rec.csv, other.csv);

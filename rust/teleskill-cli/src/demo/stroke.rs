@@ -64,7 +64,12 @@ fn min_jerk(s: f64) -> (f64, f64) {
 
 /// Runs the rig with the scripted hand and returns the recorded stroke.
 pub(super) fn teleoperate(script: &StrokeScript) -> Result<Recording, String> {
-    let cfg = RigConfig { round_trip: script.round_trip, force_scale: script.force_scale, position_scale: script.position_scale, hand_damping: HAND_DAMPING, seed: script.seed, ..RigConfig::default() };
+    // A sliding stroke spends at the follower (surface friction) what the operator puts in at
+    // the leader, joule for joule (the scaled feedback makes the two powers equal): with the
+    // default split σ = 0.5 half of it stays at the leader and the follower runs out of credit
+    // mid-stroke. σ = 0 (Ryu & Preusche's observer pair) credits all of it to the follower.
+    let passivity = teleskill_teleop::passivity::PassivityConfig { own_share: 0.0, ..Default::default() };
+    let cfg = RigConfig { round_trip: script.round_trip, force_scale: script.force_scale, position_scale: script.position_scale, hand_damping: HAND_DAMPING, seed: script.seed, passivity, ..RigConfig::default() };
     let mut rig = BilateralRig::new(cfg)?;
     if let Some(plane) = rig.sim.cfg.plane.as_mut() {
         plane.friction = script.friction;
