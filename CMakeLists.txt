@@ -43,10 +43,12 @@ set(_a "${_lib_dir}/libteleskill.a")
 # cargo names the files after the crate's lib target (teleskill_ffi, distinct from the core
 # crate `teleskill` so their rlibs do not collide); the SONAME set in build.rs is libteleskill.
 # A custom target always runs: cargo decides what is stale (it is incremental), and the
-# copies below refresh the libraries CMake links.
+# copies below refresh the libraries CMake links. The whole workspace is built, as
+# scripts/test.sh does: `-p teleskill-ffi` alone unifies the dependencies' features differently
+# (tract's above all), so it would rebuild them and replace the library the other tests use.
 add_custom_target(teleskill_cargo ALL
   COMMAND ${CMAKE_COMMAND} -E env CARGO_TARGET_DIR=${TELESKILL_CARGO_TARGET_DIR}
-          ${CARGO} build --release -p teleskill-ffi --manifest-path ${CMAKE_CURRENT_SOURCE_DIR}/Cargo.toml
+          ${CARGO} build --release --workspace --manifest-path ${CMAKE_CURRENT_SOURCE_DIR}/Cargo.toml
   COMMAND ${CMAKE_COMMAND} -E make_directory "${_lib_dir}"
   COMMAND ${CMAKE_COMMAND} -E copy "${_cargo_out}/libteleskill_ffi.so" "${_so_real}"
   COMMAND ${CMAKE_COMMAND} -E copy "${_cargo_out}/libteleskill_ffi.a" "${_a}"
@@ -54,7 +56,7 @@ add_custom_target(teleskill_cargo ALL
   COMMAND ${CMAKE_COMMAND} -E create_symlink "${_so_abi}" "${_lib_dir}/libteleskill.so"
   BYPRODUCTS "${_so_real}" "${_a}"
   WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
-  COMMENT "cargo build -p teleskill-ffi"
+  COMMENT "cargo build --workspace (the C ABI: teleskill-ffi)"
   USES_TERMINAL
   VERBATIM)
 

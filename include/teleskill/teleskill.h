@@ -2431,7 +2431,7 @@ typedef struct {
   /**
    * 1 when actions are deltas relative to the observed pose, 0 when absolute poses.
    */
-  uint8_t delta;
+  tsk_bool delta;
 } tsk_policy_info;
 
 /**

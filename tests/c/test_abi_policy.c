@@ -151,7 +151,8 @@ static void ramp_chunk(tsk_policy_action *a, double t_obs, int n, const double f
 }
 
 static void test_executor(void) {
-  const double p0[3] = {0.45, 0.05, 0.40}, q0[4] = {0.0, 1.0, 0.0, 0.0};
+  /* 2 s at 0.2 m/s plus a chunk's 10 cm look-ahead stays inside the default workspace (x ≤ 0.9 m) */
+  const double p0[3] = {0.25, 0.05, 0.40}, q0[4] = {0.0, 1.0, 0.0, 0.0};
   const double start[7] = {p0[0], p0[1], p0[2], q0[0], q0[1], q0[2], q0[3]};
   tsk_policy_executor_config cfg;
   CHECK(tsk_policy_executor_config_default(0.05, 10, &cfg) == TSK_OK);
@@ -204,7 +205,9 @@ static void test_executor(void) {
    * per-tick velocity change: the bridge's acceleration limit × dt, with margin) */
   CHECK(r.status == TSK_POLICY_FOLLOWING);
   CHECK(fabs(r.velocity[0] - 0.2) < 0.02);
-  CHECK(fabs(r.position[0] - (p0[0] + 0.2 * 2.0)) < 0.03);
+  /* the bridge's position loop (gain 4 /s) trails a ramp by v/k: 0.25 s, 5 cm at 0.2 m/s */
+  CHECK(fabs(r.goal_position[0] - (p0[0] + 0.2 * 2.0)) < 0.011);
+  CHECK(fabs(r.position[0] - (p0[0] + 0.2 * (2.0 - 0.25))) < 0.005);
   CHECK(max_dv < cfg.max_acceleration * dt * 1.5 + 1e-9);
   CHECK(fabs(r.position[1] - p0[1]) < 1e-9 && fabs(r.position[2] - p0[2]) < 1e-9);
 
@@ -238,18 +241,22 @@ static void test_executor(void) {
 
   /* the policy goes silent: hold after stale_periods (3) periods, without a jump */
   double last = r.position[0];
-  double biggest = 0.0;
-  for (int i = 0; i < 400; ++i, ++tick) {
+  double biggest = 0.0, most_back = 0.0;
+  for (int i = 0; i < 1000; ++i, ++tick) {
     obs_at(&o, tick * dt, p0, q0);
     CHECK(tsk_policy_executor_step(ex, &o, dt, &r) == TSK_OK);
     biggest = fmax(biggest, fabs(r.position[0] - last));
+    most_back = fmin(most_back, r.velocity[0]);
     last = r.position[0];
   }
   CHECK(r.status == TSK_POLICY_HOLDING);
   CHECK(tsk_policy_executor_get_counters(ex, &c) == TSK_OK);
   CHECK(c.holds == 1 && c.hold_ticks > 200);
   CHECK(biggest < 0.2 * dt * 1.2);            /* never faster than the ramp was moving */
-  CHECK(fabs(r.velocity[0]) < 1e-6);           /* came to rest */
+  /* comes to rest near the stopping point: the bridge's position loop settles with a small
+   * return (measured −22 mm/s at worst, 1.2 mm/s left after 1 s) */
+  CHECK(fabs(r.velocity[0]) < 3e-3);
+  CHECK(most_back > -0.03);
 
   /* bad tick input changes nothing */
   o.q[3] = NAN;

@@ -74,9 +74,20 @@ int main(int argc, char** argv) {
   tsk_policy_reference r{};
   for (int t = 0; t < 300; ++t) {
     o.time = t * 0.001;
+    if (t > 0 && t % 50 == 0) {
+      // the policy answers every period (else the watchdog holds after 3 periods): the same
+      // 1 mm-per-period ramp, continued from where this period's waypoint is
+      tsk_policy_action next = chunk;
+      next.observation_time = o.time;
+      for (int i = 0; i < 10; ++i) next.waypoints[i].position[0] = 0.4 + 0.001 * (t / 50 + i + 1);
+      CHECK(ex.submit(next) == TSK_OK);
+    }
     CHECK(ex.step(o, 0.001, r) == TSK_OK);
   }
-  CHECK(r.status == TSK_POLICY_FOLLOWING && r.position[0] > 0.4 + 0.003 && r.position[0] < 0.4 + 0.008);
+  // the goal is the ramp at 0.3 s (0.4 + 0.02 m/s · 0.3 s); the reference trails it by the
+  // bridge's v/k (0.25 s at gain 4 /s) and moves the ramp's way
+  CHECK(r.status == TSK_POLICY_FOLLOWING && std::fabs(r.goal_position[0] - 0.406) < 0.0011);
+  CHECK(r.position[0] > 0.4 + 0.0005 && r.position[0] < r.goal_position[0] && r.velocity[0] > 0.005);
   tsk_policy_action jump = chunk;
   jump.waypoints[0].position[0] += 0.2;
   CHECK(ex.check_action(jump) == TSK_ERR_POLICY_REFUSED);
@@ -84,6 +95,6 @@ int main(int argc, char** argv) {
   CHECK(pol.get() == nullptr);            // moved into the executor's thread
   CHECK(ex.start(pol) == TSK_ERR_NULL_POINTER);
   tsk_policy_counters c{};
-  CHECK(ex.counters(c) == TSK_OK && c.accepted == 1 && c.submitted == 1);
+  CHECK(ex.counters(c) == TSK_OK && c.accepted == 6 && c.submitted == 6);
   return tsk_check_summary();
 }

@@ -214,14 +214,19 @@ impl ActionExecutor {
         Ok(())
     }
 
+    /// Latches the goal at the reference's stopping point, p + v·|v|/(2·a_max) (and likewise
+    /// for the rotation), as the bridge does when its input goes stale: the reference comes to
+    /// rest without turning back. (Latching at the reference itself would leave the bridge's
+    /// position loop pulling back a moving reference: an overshoot and a return.)
     fn hold_here(&mut self) {
-        self.goal = Waypoint {
-            position: [self.reference.position.x, self.reference.position.y, self.reference.position.z],
-            orientation: {
-                let c = self.reference.orientation.quaternion().coords;
-                [c[3], c[0], c[1], c[2]]
-            },
-        };
+        let r = &self.reference;
+        let b = &self.cfg.bridge;
+        let v = Vector3::new(r.velocity[0], r.velocity[1], r.velocity[2]);
+        let w = Vector3::new(r.velocity[3], r.velocity[4], r.velocity[5]);
+        let p = r.position + v * (v.norm() / (2.0 * b.max_acceleration[0]));
+        let q = UnitQuaternion::from_scaled_axis(w * (w.norm() / (2.0 * b.max_acceleration[1]))) * r.orientation;
+        let c = q.quaternion().coords;
+        self.goal = Waypoint { position: [p.x, p.y, p.z], orientation: [c[3], c[0], c[1], c[2]] };
         self.buffer.clear();
     }
 
