@@ -166,6 +166,10 @@ pub struct ContactReport {
     pub stop_value: f64,
 }
 
+/// Time over which the approach reference's acceleration ramps between 0 and
+/// `approach_acceleration` [s] (the jerk of its S-curve speed profile is a / this).
+pub const APPROACH_ACCEL_RAMP: f64 = 0.05;
+
 /// How the laws see the force axes this step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceAxes {
@@ -189,6 +193,8 @@ pub struct ContactSupervisor {
     /// Approach reference along the force direction: position [m, base] and speed [m/s].
     ref_position: Vector3<f64>,
     ref_speed: f64,
+    /// Acceleration of the approach reference [m/s²] (ramped, see [`APPROACH_ACCEL_RAMP`]).
+    ref_accel: f64,
     travelled: f64,
     hold_position: Vector3<f64>,
     ramp_time: f64,
@@ -215,6 +221,7 @@ impl ContactSupervisor {
             filter_primed: false,
             ref_position: Vector3::zeros(),
             ref_speed: 0.0,
+            ref_accel: 0.0,
             travelled: 0.0,
             hold_position: Vector3::zeros(),
             ramp_time: 0.0,
@@ -322,25 +329,28 @@ impl ContactSupervisor {
                 } else {
                     // the reference accelerates to the approach speed and never leads the tip by
                     // more than max_lead along u
-                    self.ref_speed = (self.ref_speed + self.cfg.approach_acceleration * dt).min(self.cfg.approach_speed);
+                    // S-curve speed profile: the acceleration itself ramps (jerk a_max / T_j) up and
+                    // back to 0 as the speed reaches approach_speed, so the reference's Λ·a_d
+                    // feed-forward never steps (a step of 0.5 m/s² is ≈1 N·m on a Panda)
+                    let a_max = self.cfg.approach_acceleration;
+                    let jerk = a_max / APPROACH_ACCEL_RAMP;
+                    let v_left = self.cfg.approach_speed - self.ref_speed;
+                    let want = if v_left > self.ref_accel * self.ref_accel / (2.0 * jerk) { a_max } else { 0.0 };
+                    self.ref_accel += (want - self.ref_accel).clamp(-jerk * dt, jerk * dt);
+                    self.ref_speed = (self.ref_speed + self.ref_accel * dt).min(self.cfg.approach_speed);
                     let step = self.ref_speed * dt;
                     self.ref_position += u * step;
                     self.travelled += step;
                     let lead = (self.ref_position - p).dot(&u);
-                    let mut acc = self.cfg.approach_acceleration;
                     if lead > self.cfg.max_lead {
                         self.ref_position -= u * (lead - self.cfg.max_lead);
-                        acc = 0.0;
-                    }
-                    if self.ref_speed >= self.cfg.approach_speed {
-                        acc = 0.0;
                     }
                     if self.travelled > self.cfg.max_approach_distance {
                         self.state = ContactState::NoSurface;
                         self.hold_position = self.ref_position;
                     }
                     let v = u * self.ref_speed;
-                    let a = u * acc;
+                    let a = u * self.ref_accel;
                     self.write_reference(&proj, p_d, v_d, a_d, Some((&v, &a)));
                     ForceAxes { force_law: false, ramp: 0.0, ramp_start: Vector6::zeros() }
                 }
@@ -391,6 +401,7 @@ impl ContactSupervisor {
         let off = (p_d - p).dot(u).clamp(-self.cfg.max_lead, self.cfg.max_lead);
         self.ref_position = p + u * off;
         self.ref_speed = 0.0;
+        self.ref_accel = 0.0;
         self.travelled = 0.0;
     }
 
@@ -469,8 +480,12 @@ mod tests {
             z_prev = p_d.z;
             p = p_d;
         }
-        // 1 s at 0.02 m/s after a 0.04 s ramp at 0.5 m/s²: 0.02 − 0.0004 m
-        assert!((0.5 - p.z - (0.02 - 0.5 * 0.02 * 0.04)).abs() < 1e-4, "{}", p.z);
+        // 1 s of an S-curve to 0.02 m/s at jerk j = 0.5 / APPROACH_ACCEL_RAMP = 10 m/s³: the
+        // speed is reached before the acceleration limit (v < a²/j), in T = 2·√(v/j) with a
+        // symmetric acceleration pulse, so the distance falls short of v·1 s by v·T/2
+        let (v_a, j) = (0.02, 0.5 / APPROACH_ACCEL_RAMP);
+        let short = v_a * (v_a / j).sqrt();
+        assert!((0.5 - p.z - (v_a - short)).abs() < 1e-4, "{} vs {}", 0.5 - p.z, v_a - short);
         // contact: 5 N applied along −z
         for _ in 0..20 {
             s.filter(&Vector3::new(0.0, 0.0, -5.0), dt);
