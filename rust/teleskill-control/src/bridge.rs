@@ -106,6 +106,15 @@ pub struct Reference {
     pub acceleration: Vector6,
 }
 
+/// Where a reference at `position`/`orientation`, moving at `linear`/`angular` velocity (base
+/// axes), comes to rest under the bridge's acceleration limits: p + v·|v|/(2·a_max), and the
+/// rotation likewise. The goal the bridge latches when its input goes stale (and the policy
+/// executor when a policy does), so the reference stops without turning back.
+pub fn stopping_pose(cfg: &BridgeConfig, position: &Vector3<f64>, orientation: &UnitQuaternion<f64>, linear: &Vector3<f64>, angular: &Vector3<f64>) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    let stop = |v: &Vector3<f64>, a: f64| v * (v.norm() / (2.0 * a));
+    (position + stop(linear, cfg.max_acceleration[0]), exp_rotation(&stop(angular, cfg.max_acceleration[1])) * orientation)
+}
+
 /// The bridge state. `set_target` at any rate, `step` at 1 kHz.
 #[derive(Debug, Clone)]
 pub struct TargetBridge {
@@ -170,9 +179,7 @@ impl TargetBridge {
         if !self.stale && self.since_target > self.cfg.input_timeout {
             self.stale = true;
             self.stale_events += 1;
-            let stop = |v: Vector3<f64>, a: f64| v * (v.norm() / (2.0 * a));
-            self.goal_position = self.position + stop(self.lin.v, self.cfg.max_acceleration[0]);
-            self.goal_orientation = exp_rotation(&stop(self.ang.v, self.cfg.max_acceleration[1])) * self.orientation;
+            (self.goal_position, self.goal_orientation) = stopping_pose(&self.cfg, &self.position, &self.orientation, &self.lin.v, &self.ang.v);
         }
         let dp = self.lin.advance(self.goal_position - self.position, &self.cfg, 0, dt);
         self.position += dp;

@@ -21,7 +21,7 @@ use crate::buffer::{ActionBuffer, BufferMode};
 use crate::slot::SlotReader;
 use crate::{ActionChunk, PolicyError, Waypoint};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use teleskill_control::bridge::{BridgeConfig, Reference, TargetBridge};
+use teleskill_control::bridge::{stopping_pose, BridgeConfig, Reference, TargetBridge};
 
 /// Limits and timing of the executor.
 #[derive(Debug, Clone, PartialEq)]
@@ -214,17 +214,15 @@ impl ActionExecutor {
         Ok(())
     }
 
-    /// Latches the goal at the reference's stopping point, p + v·|v|/(2·a_max) (and likewise
-    /// for the rotation), as the bridge does when its input goes stale: the reference comes to
-    /// rest without turning back. (Latching at the reference itself would leave the bridge's
-    /// position loop pulling back a moving reference: an overshoot and a return.)
+    /// Latches the goal at the reference's stopping point ([`stopping_pose`], as the bridge does
+    /// when its input goes stale): the reference comes to rest without turning back. (Latching
+    /// at the reference itself would leave the bridge's position loop pulling back a moving
+    /// reference: an overshoot and a return.)
     fn hold_here(&mut self) {
         let r = &self.reference;
-        let b = &self.cfg.bridge;
         let v = Vector3::new(r.velocity[0], r.velocity[1], r.velocity[2]);
         let w = Vector3::new(r.velocity[3], r.velocity[4], r.velocity[5]);
-        let p = r.position + v * (v.norm() / (2.0 * b.max_acceleration[0]));
-        let q = UnitQuaternion::from_scaled_axis(w * (w.norm() / (2.0 * b.max_acceleration[1]))) * r.orientation;
+        let (p, q) = stopping_pose(&self.cfg.bridge, &r.position, &r.orientation, &v, &w);
         let c = q.quaternion().coords;
         self.goal = Waypoint { position: [p.x, p.y, p.z], orientation: [c[3], c[0], c[1], c[2]] };
         self.buffer.clear();

@@ -5,8 +5,9 @@
 //!
 //! The wrench is the 6-vector `teleskill_control::ControlInput::desired_wrench` (base axes, linear
 //! then angular, what the robot applies to the environment \[N, N·m\]); this crate does not depend
-//! on the controller, it writes into that field:
-//! ```ignore
+//! on the controller, it writes into that field (a sketch, not compiled here: the controller types
+//! live in teleskill-control):
+//! ```text
 //! let mut drive = WrenchDrive::new(&force_model, [2], &cfg.hybrid.position_axes, 1e-3, None)?;
 //! loop {
 //!     drive.drive(&force_model, &mut input.desired_wrench); // the one call
