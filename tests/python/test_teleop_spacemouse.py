@@ -128,6 +128,9 @@ def test_spacemouse_through_spacenavd_on_an_emulated_magellan(tmp_path):
             client.kill()
         daemon.terminate()
         daemon.wait(10)
+        # the emulator must be gone before its fd number can be reused by a later open()
+        emu.join(5)
+        assert not emu.is_alive(), "serial emulator did not stop"
         os.close(master)
         os.close(slave)
     rows = [json.loads(l) for l in lines if l.startswith("{\"t\"")]
@@ -174,7 +177,10 @@ W = (150 / FULL - 0.1) / 0.9 * 0.5          # rad/s for 150 counts (0.5 rad/s fu
 
 
 def start_daemon(tmp_path):
-    """spacenavd on an emulated serial Magellan; returns (daemon, master, slave, stop)."""
+    """spacenavd on an emulated serial Magellan; returns (daemon, master, slave, stop, emulator thread).
+
+    Join the emulator thread before closing `master`: otherwise a later open() may get the same
+    fd number and the still-running emulator reads from that file instead of the pty."""
     need(shutil.which("spacenavd") is not None, "spacenavd")
     need(os.geteuid() == 0, "root (spacenavd binds /var/run/spnav.sock)")
     if Path("/var/run/spnav.sock").exists():
@@ -200,19 +206,20 @@ def start_daemon(tmp_path):
                     probed.set()
                     buf = b""
 
-    threading.Thread(target=emulate, daemon=True).start()
+    emu = threading.Thread(target=emulate, daemon=True)
+    emu.start()
     assert probed.wait(15), "spacenavd never probed the serial line: " + (log.read_text() if log.exists() else "")
     deadline = time.time() + 5
     while not Path("/var/run/spnav.sock").exists() and time.time() < deadline:
         time.sleep(0.05)
     time.sleep(0.3)
-    return daemon, master, slave, stop
+    return daemon, master, slave, stop, emu
 
 
 def test_the_simulated_robot_moves_the_commanded_way(tmp_path):
     from conftest import teleskill_bin
     need(Path("/usr/lib/libspnav.so.0").exists() or shutil.which("ldconfig") is not None, "libspnav0")
-    daemon, master, slave, stop = start_daemon(tmp_path)
+    daemon, master, slave, stop, emu = start_daemon(tmp_path)
     trace, demo = tmp_path / "trace.jsonl", tmp_path / "sm_demo.csv"
     app = None
     sent = {}
@@ -257,6 +264,8 @@ def test_the_simulated_robot_moves_the_commanded_way(tmp_path):
             app.kill()
         daemon.terminate()
         daemon.wait(10)
+        emu.join(5)
+        assert not emu.is_alive(), "serial emulator did not stop"
         os.close(master)
         os.close(slave)
     assert app.returncode == 0, err
