@@ -4044,7 +4044,8 @@ void tsk_lcm_publisher_free(tsk_lcm_publisher *publisher);
  *   measure them); controller_mode MODE_CARTESIAN_IMPEDANCE or MODE_HYBRID_FORCE_POSITION from
  *   `input->mode`; status_code = `output->status`; safety_flags mapped from the TSK_SAFETY_* bits.
  * - `controller_status_t`: status, steps pushed so far, steps with the saturation / rate-limit
- *   bits, messages dropped so far; late/missed cycles 0 and compute times NaN (not measured here).
+ *   bits, messages dropped so far; late/missed cycles 0 and compute times NaN: this call sees no
+ *   controller, so nothing measured them (tsk_lcm_publisher_push_controller fills them).
  * - `wrench_t` (frame "base"): raw = filtered = `input->wrench_ext`, covariance NaN (unknown).
  *
  * Never blocks, never allocates (the messages are encoded into preallocated slots). Returns
@@ -4055,6 +4056,20 @@ tsk_status tsk_lcm_publisher_push_control(tsk_lcm_publisher *publisher,
                                           int64_t utime,
                                           const tsk_control_input *input,
                                           const tsk_control_output *output);
+
+/**
+ * tsk_lcm_publisher_push_control for the step `controller` just made (`input` and `output` as
+ * given to and written by tsk_controller_step): `controller_status_t` then carries the
+ * controller's own loop health from tsk_controller_counters — cycles = steps run, late and
+ * missed cycles, saturated and rate-limited steps, and compute_time_last / compute_time_max [s]
+ * measured by the controller around its step (monotonic clock). Same messages, queueing and
+ * errors otherwise; never blocks, never allocates.
+ */
+tsk_status tsk_lcm_publisher_push_controller(tsk_lcm_publisher *publisher,
+                                             int64_t utime,
+                                             const tsk_controller *controller,
+                                             const tsk_control_input *input,
+                                             const tsk_control_output *output);
 
 /**
  * Copies the publisher's counters into `*out`. Thread-safe, allocation-free.
@@ -4689,6 +4704,24 @@ tsk_status tsk_dmp_step_input(tsk_dmp *dmp,
                               const tsk_dmp_input *input,
                               tsk_dmp_output *output,
                               int32_t *status);
+
+/**
+ * tsk_dmp_step_input with a moving orientation goal: `goal_angular_velocity` (3 doubles
+ * [rad/s], base frame, or NULL for zero) is the rate ω_g of `input->goal`'s quaternion, the
+ * full-pose counterpart of `input->goal_velocity`. The transport's rotation r = 2 log(q_g q̄₀)
+ * then moves with ṙ = J_l⁻¹(r) ω_g and the attractor's angular velocity is fed forward (the
+ * moving-goal quaternion DMP of Ude et al. 2014 written on the logarithmic error as in Koutras &
+ * Doulgeri 2020), so past the demonstrated end the reference turns with the goal at ω_g
+ * without lag, as the position follows a goal moving at ġ. A component that is non-finite or
+ * larger than 1e6 rad/s counts as non-finite input (TSK_DMP_NON_FINITE, nothing advanced).
+ * Everything else as tsk_dmp_step_input. Allocation-free.
+ */
+tsk_status tsk_dmp_step_full_pose(tsk_dmp *dmp,
+                                  const tsk_skill *skill,
+                                  const tsk_dmp_input *input,
+                                  const double *goal_angular_velocity,
+                                  tsk_dmp_output *output,
+                                  int32_t *status);
 
 /**
  * Changes the nominal duration to `duration` [s] (> 0) online: the motion speeds up or slows

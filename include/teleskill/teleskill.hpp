@@ -512,6 +512,12 @@ class DmpRollout {
   tsk_status step(const Skill& skill, const tsk_dmp_input& input, tsk_dmp_output& output, int32_t& status) noexcept {
     return tsk_dmp_step_input(h_.get(), skill.get(), &input, &output, &status);
   }
+  /// One step towards a goal whose orientation turns at `goal_angular_velocity` [rad/s, base
+  /// frame] (full-pose moving goal, tsk_dmp_step_full_pose).
+  tsk_status step(const Skill& skill, const tsk_dmp_input& input, const Vector3& goal_angular_velocity, tsk_dmp_output& output,
+                  int32_t& status) noexcept {
+    return tsk_dmp_step_full_pose(h_.get(), skill.get(), &input, goal_angular_velocity.data(), &output, &status);
+  }
   /// A fixed-goal input (no tracking error, no coupling).
   static tsk_dmp_input fixed_input(const Pose& goal) noexcept {
     tsk_dmp_input in{};
@@ -1373,6 +1379,11 @@ class LcmPublisher {
   /// Queues one step (`utime` [µs since the Unix epoch]); TSK_ERR_LCM_QUEUE_FULL when dropped (counted).
   tsk_status push_control(int64_t utime, const tsk_control_input& in, const tsk_control_output& out) noexcept {
     return tsk_lcm_publisher_push_control(h_.get(), utime, &in, &out);
+  }
+  /// Queues the step `controller` just made; controller_status_t then carries its counters
+  /// (cycles, late/missed cycles, compute times) instead of NaN.
+  tsk_status push_control(int64_t utime, const Controller& controller, const tsk_control_input& in, const tsk_control_output& out) noexcept {
+    return tsk_lcm_publisher_push_controller(h_.get(), utime, controller.get(), &in, &out);
   }
   tsk_status stats(LcmStats& out) const noexcept { return tsk_lcm_publisher_stats(h_.get(), &out); }
   tsk_status flush(int32_t timeout_ms) const noexcept { return tsk_lcm_publisher_flush(h_.get(), timeout_ms); }

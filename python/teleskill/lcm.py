@@ -53,13 +53,18 @@ class LcmPublisher:
         self._push = lib.tsk_lcm_publisher_push_control
 
     def push_control(self, utime: int, control_input, control_output) -> bool:
-        """Queues one controller step: `control_input` a Controller (its current input) or a
-        `tsk_control_input *` cdata, `control_output` a ControlOutput or a `tsk_control_output *`
+        """Queues one controller step: `control_input` a Controller (its current input; its
+        counters fill controller_status_t: cycles, late/missed cycles, compute times) or a
+        `tsk_control_input *` cdata (compute times then NaN), `control_output` a ControlOutput or a `tsk_control_output *`
         cdata. `utime` [µs since the Unix epoch]. False when messages were dropped (the queue was
         full; counted in stats)."""
         ci = control_input._in if hasattr(control_input, "_in") else control_input
         co = control_output._c if hasattr(control_output, "_c") else control_output
-        s = self._push(self._h, int(utime), ci, co)
+        if hasattr(control_input, "_in") and hasattr(control_input, "_h"):
+            # a Controller: its loop health (compute times, late/missed cycles) goes out too
+            s = lib.tsk_lcm_publisher_push_controller(self._h, int(utime), control_input._h, ci, co)
+        else:
+            s = self._push(self._h, int(utime), ci, co)
         if s == lib.TSK_ERR_LCM_QUEUE_FULL:
             return False
         _check(s)

@@ -229,16 +229,24 @@ class Dmp(_Output):
         self.goal = g.copy()
         _check(lib.tsk_dmp_get_output(self._h, self._o))
 
-    def step(self, goal=None, goal_velocity=None, tracking_error: float = 0.0, coupling=None) -> int:
+    def step(self, goal=None, goal_velocity=None, tracking_error: float = 0.0, coupling=None, goal_angular_velocity=None) -> int:
         """One control period; returns 0 while running, 1 past the demonstrated duration. A
-        non-finite input raises TeleskillError (the state is left unchanged)."""
+        non-finite input raises TeleskillError (the state is left unchanged).
+
+        A moving goal is full pose: `goal_velocity` [m/s] is the rate of the goal position and
+        `goal_angular_velocity` [rad/s, base frame] the rate of the goal orientation
+        (tsk_dmp_step_full_pose); past the demonstrated end the reference follows both."""
         new_goal = self.goal if goal is None else _pose(goal, self.goal, "goal").copy()
         i = self._in
         i.goal = new_goal.tolist()
         i.goal_velocity = [0.0, 0.0, 0.0] if goal_velocity is None else _vector(goal_velocity, 3, "goal_velocity").tolist()
         i.tracking_error = float(tracking_error)
         i.coupling = [0.0] * 6 if coupling is None else _vector(coupling, 6, "coupling").tolist()
-        _check(lib.tsk_dmp_step_input(self._h, self.skill._h, i, self._o, self._st))
+        if goal_angular_velocity is None:
+            _check(lib.tsk_dmp_step_input(self._h, self.skill._h, i, self._o, self._st))
+        else:
+            w = _vector(goal_angular_velocity, 3, "goal_angular_velocity")
+            _check(lib.tsk_dmp_step_full_pose(self._h, self.skill._h, i, _ptr(w), self._o, self._st))
         if self._st[0] < 0:
             raise TeleskillError(int(lib.TSK_ERR_NON_FINITE), "non-finite DMP input or state (nothing advanced)")
         self.goal = new_goal  # kept only once the library accepted it

@@ -106,6 +106,8 @@ static void publisher_and_reader(void) {
   CHECK(tsk_lcm_publisher_push_control(NULL, 1, &in, &out) == TSK_ERR_NULL_POINTER);
   CHECK(tsk_lcm_publisher_push_control(pub, 1, NULL, &out) == TSK_ERR_NULL_POINTER);
   CHECK(tsk_lcm_publisher_push_control(pub, 1, &in, NULL) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_lcm_publisher_push_controller(pub, 1, NULL, &in, &out) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_lcm_publisher_push_controller(NULL, 1, NULL, &in, &out) == TSK_ERR_NULL_POINTER);
   for (int i = 0; i < 10; ++i) {
     step(i, &in, &out);
     tsk_status s = tsk_lcm_publisher_push_control(pub, 1700000000000000LL + i * 1000, &in, &out);

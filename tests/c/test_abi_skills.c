@@ -285,6 +285,48 @@ static void test_dmp(const tsk_skill* skill) {
   CHECK(tsk_dmp_get_output(NULL, &o) == TSK_ERR_NULL_POINTER && tsk_dmp_get_output(a, NULL) == TSK_ERR_NULL_POINTER);
   CHECK(tsk_dmp_get_output(a, &o) == TSK_OK && fabs(o.canonical_time - 1.0) < 1e-9); /* nothing advanced */
 
+  /* full pose: a NULL or zero goal angular velocity is tsk_dmp_step_input bit for bit; a non-finite
+   * or absurd rate is refused (status −1, output untouched); a rate turns the reference with the goal */
+  {
+    tsk_dmp *f = NULL, *g = NULL;
+    CHECK(tsk_dmp_new_with_config(skill, &dc, info.demo_start, info.demo_goal, &f) == TSK_OK);
+    CHECK(tsk_dmp_new_with_config(skill, &dc, info.demo_start, info.demo_goal, &g) == TSK_OK);
+    const double zero3[3] = {0, 0, 0};
+    tsk_dmp_output of, og;
+    int32_t sf = 9, sg = 9, equal = 1;
+    for (int k = 0; k < 300; ++k) {
+      CHECK(tsk_dmp_step_full_pose(f, skill, &in, k % 2 ? NULL : zero3, &of, &sf) == TSK_OK);
+      CHECK(tsk_dmp_step_input(g, skill, &in, &og, &sg) == TSK_OK);
+      equal &= memcmp(&of, &og, sizeof of) == 0 && sf == sg;
+    }
+    CHECK(equal);
+    const double nan_w[3] = {0, NAN, 0}, huge_w[3] = {0, 0, 1e7};
+    tsk_dmp_output untouched;
+    memset(&untouched, 0x55, sizeof untouched);
+    of = untouched;
+    CHECK(tsk_dmp_step_full_pose(f, skill, &in, nan_w, &of, &sf) == TSK_OK && sf == TSK_DMP_NON_FINITE && memcmp(&of, &untouched, sizeof of) == 0);
+    CHECK(tsk_dmp_step_full_pose(f, skill, &in, huge_w, &of, &sf) == TSK_OK && sf == TSK_DMP_NON_FINITE && memcmp(&of, &untouched, sizeof of) == 0);
+    CHECK(tsk_dmp_step_full_pose(NULL, skill, &in, zero3, &of, &sf) == TSK_ERR_NULL_POINTER);
+    CHECK(tsk_dmp_step_full_pose(f, skill, NULL, zero3, &of, &sf) == TSK_ERR_NULL_POINTER);
+    /* a goal turning about z at 0.2 rad/s past the demonstrated end: the reference's angular
+     * velocity settles on the goal's (the goal quaternion is integrated here, exactly) */
+    const double wz = 0.2;
+    tsk_dmp_input mv = in;
+    const double w_g[3] = {0, 0, wz};
+    for (int k = 0; k < 3000; ++k) {
+      double h = 0.5 * wz * (k * 1e-3), c = cos(h), sn = sin(h);
+      const double *q = info.demo_goal + 3; /* q_g(t) = exp(ω t / 2) ⊗ q_g(0), ω along z */
+      mv.goal[3] = c * q[0] - sn * q[3];
+      mv.goal[4] = c * q[1] - sn * q[2];
+      mv.goal[5] = c * q[2] + sn * q[1];
+      mv.goal[6] = c * q[3] + sn * q[0];
+      CHECK(tsk_dmp_step_full_pose(g, skill, &mv, w_g, &og, &sg) == TSK_OK && sg != TSK_DMP_NON_FINITE);
+    }
+    CHECK(fabs(og.twist[3]) < 1e-4 && fabs(og.twist[4]) < 1e-4 && fabs(og.twist[5] - wz) < 1e-4);
+    tsk_dmp_free(f);
+    tsk_dmp_free(g);
+  }
+
   /* a constant coupling c on z shifts the rest point by −c/(α_z β_z) = −c/900 (eq. 5.10 at rest) */
   in.coupling[2] = 9.0;
   for (int k = 0; k < 4000; ++k) tsk_dmp_step_input(a, skill, &in, &o, &st);

@@ -1,6 +1,7 @@
 // C++ wrapper test of the skills classes: learning options, DmpRollout controls, Sequence,
 // BehaviorTree (lambda leaves, exceptions contained), Correction, ForceSkill/ForceDmp,
 // SkillLibrary and the coverage plan, with values checked against the equations they implement.
+#include <cstring>
 #include <teleskill/teleskill.hpp>
 
 #include <algorithm>
@@ -93,6 +94,19 @@ int main() {
   for (int k = 0; k < 200; ++k) d.step(reach, in, o, st);
   CHECK(o.tau == 4.0 && std::abs(o.canonical_time - 0.05) < 1e-12 && st == TSK_DMP_RUNNING);
   CHECK(d.set_duration(-1.0) == TSK_ERR_SKILL_CONFIG);
+  {
+    // the full-pose overload: a zero goal rate is the plain step bit for bit, a NaN rate is refused
+    DmpRollout e = DmpRollout::create_or_throw(reach, dc, start, goal), f = DmpRollout::create_or_throw(reach, dc, start, goal);
+    tsk_dmp_output oe{}, of{};
+    int32_t se = 0, sf = 0;
+    bool same = true;
+    for (int k = 0; k < 200; ++k) {
+      CHECK(e.step(reach, in, DmpRollout::Vector3::Zero(), oe, se) == TSK_OK && f.step(reach, in, of, sf) == TSK_OK);
+      same = same && std::memcmp(&oe, &of, sizeof oe) == 0 && se == sf;
+    }
+    CHECK(same);
+    CHECK(e.step(reach, in, DmpRollout::Vector3(0.0, NAN, 0.0), oe, se) == TSK_OK && se == TSK_DMP_NON_FINITE);
+  }
   in.tracking_error = NAN;
   const tsk_dmp_output kept = o;
   CHECK(d.step(reach, in, o, st) == TSK_OK && st == TSK_DMP_NON_FINITE && o.canonical_time == kept.canonical_time);

@@ -47,7 +47,7 @@ def run_controller(pub, steps=40):
                   target_orientation=[0.0, 1.0, 0.0, 0.0], target_time=i * 1e-3, mode=0)
         utime = t0 + i * 1000
         assert pub.push_control(utime, ctrl, out)
-        pushed.append((utime, q.copy(), w.copy(), out.to_dict()))
+        pushed.append((utime, q.copy(), w.copy(), out.to_dict(), ctrl.counters()))
     return pushed
 
 
@@ -67,7 +67,7 @@ def test_publisher_log_decoded_by_lcmgen(gen, tmp_path):
     RS, CS, W = gen["robot_state_t"], gen["controller_status_t"], gen["wrench_t"]
     states = [RS.decode(e.data) for e in by["ABI_ROBOT_STATE"]]
     assert len(states) == len(pushed)
-    for s, (utime, q, w, o) in zip(states, pushed):
+    for s, (utime, q, w, o, _) in zip(states, pushed):
         assert s.utime == utime
         np.testing.assert_array_equal(s.q, q)
         np.testing.assert_array_equal(s.q_d, q)  # no posture given: q_d = q
@@ -84,6 +84,12 @@ def test_publisher_log_decoded_by_lcmgen(gen, tmp_path):
         assert bool(s.safety_flags & RS.SAFETY_TORQUE_SATURATED) == sat
     statuses = [CS.decode(e.data) for e in by["ABI_CONTROLLER_STATUS"]]
     assert [c.cycles for c in statuses] == list(range(1, len(pushed) + 1))
+    # a Controller handed in: its own step timing goes out, not NaN (the counters after each step)
+    for c, (_, _, _, _, k) in zip(statuses, pushed):
+        assert c.compute_time_last == k["last_compute_ns"] * 1e-9 and c.compute_time_max == k["max_compute_ns"] * 1e-9
+        assert 0 < c.compute_time_last <= c.compute_time_max < 0.01
+        assert (c.late_cycles, c.missed_cycles, c.saturated_cycles) == (k["late_cycles"], k["missed_cycles"], k["saturated"])
+    assert [c.compute_time_max for c in statuses] == list(np.maximum.accumulate([c.compute_time_last for c in statuses]))
     assert all(c.dropped_messages == 0 for c in statuses)
     wrenches = [W.decode(e.data) for e in by["ABI_WRENCH"]]
     assert all(x.frame_id == "base" for x in wrenches)

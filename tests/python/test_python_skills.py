@@ -8,6 +8,7 @@ import os
 
 import numpy as np
 import pytest
+import pytransform3d.rotations as pr
 
 import teleskill as ts
 from conftest import run_teleskill
@@ -142,6 +143,67 @@ def test_phase_stopping_and_coupling_follow_the_equations(reach):
         g[:3] += gv * DT * k
         d.step(goal=g, goal_velocity=gv)
     assert np.linalg.norm(d.pose[:3] - g[:3]) < 1e-4 and np.linalg.norm(d.twist[:3] - gv) < 1e-4
+
+
+def _qexp(r):
+    """exp(r/2) as a unit quaternion (w, x, y, z) for a rotation vector r (pytransform3d)."""
+    return pr.quaternion_from_compact_axis_angle(r)
+
+
+def _qangle(a, b):
+    return 2 * np.arccos(min(1.0, abs(float(np.dot(a, b)))))
+
+
+def test_a_goal_moving_in_position_and_orientation_is_followed_like_the_generating_transport():
+    """Full-pose moving goal through tsk_dmp_step_full_pose: the demo is the minimum-jerk
+    transport p0 → pg, q0 → qg (70° about a tilted axis); the goal then moves at v_g and turns
+    at ω_g. Truth (generated here, not by teleskill): p = p0 + m(s)(g(t) − p0),
+    q = exp(m(s) r(t)/2) q0 with r(t) = 2 log(q_g(t) q̄0), m the minimum-jerk profile."""
+    n, T = 2001, 2.0
+    t = np.linspace(0, T, n)
+    p0, pg = np.array([0.4, -0.1, 0.3]), np.array([0.55, 0.1, 0.2])
+    q0 = _qexp(np.array([0.4, 0.0, 0.0]))
+    r = np.array([0.3, -0.5, 1.0]) / np.linalg.norm([0.3, -0.5, 1.0]) * np.deg2rad(70)
+    qg = pr.concatenate_quaternions(_qexp(r), q0)
+    m = min_jerk(t / T)
+    rows = np.column_stack([t, p0 + np.outer(m, pg - p0), np.array([pr.concatenate_quaternions(_qexp(r * mi), q0) for mi in m])])
+    skill = ts.Skill.fit(rows)
+    v_g, w_g = np.array([0.0, 0.05, 0.02]), np.array([0.1, 0.25, -0.3])
+
+    def goal_at(tt):
+        return np.concatenate([pg + v_g * tt, pr.concatenate_quaternions(_qexp(w_g * tt), qg)])
+
+    def truth(tt):
+        g = goal_at(tt)
+        mm = min_jerk(tt / T)
+        rr = pr.compact_axis_angle_from_quaternion(pr.concatenate_quaternions(g[3:], pr.q_conj(q0)))
+        return p0 + mm * (g[:3] - p0), pr.concatenate_quaternions(_qexp(rr * mm), q0)
+
+    def run(feed_forward):
+        d = ts.Dmp(skill)
+        ep = eo = 0.0
+        for k in range(3500):
+            d.step(goal=goal_at(k * DT), goal_velocity=v_g, goal_angular_velocity=w_g if feed_forward else None)
+            p_t, q_t = truth((k + 1) * DT)
+            ep, eo = max(ep, np.linalg.norm(d.pose[:3] - p_t)), max(eo, _qangle(d.pose[3:], q_t))
+        return ep, eo, d.twist[3:]
+
+    ep, eo, w = run(True)
+    _, eo0, _ = run(False)
+    print(f"moving full-pose goal: {ep * 1e3:.4f} mm, {eo * 1e3:.4f} mrad; without ω_g: {eo0 * 1e3:.2f} mrad")
+    assert ep < 0.1e-3 and eo < 0.5e-3, (ep, eo)
+    np.testing.assert_allclose(w, w_g, atol=1e-4)          # past the end the reference turns with the goal
+    assert eo0 > 20 * eo, (eo0, eo)  # without the goal rate the orientation lags behind the goal
+    # Bad rates are refused and nothing advances.
+    d = ts.Dmp(skill)
+    d.step(goal=goal_at(0.0), goal_angular_velocity=w_g)
+    before = d.pose.copy()
+    for bad in ([np.nan, 0, 0], [0, 0, 1e7]):
+        with pytest.raises(ts.TeleskillError):
+            d.step(goal=goal_at(0.0), goal_angular_velocity=bad)
+        np.testing.assert_array_equal(d.pose, before)
+    with pytest.raises(ts.TeleskillError):
+        d.step(goal_angular_velocity=[0.0, 0.0])
 
 
 def test_reset_carries_a_start_velocity(reach):

@@ -9,7 +9,7 @@
 //! publishes. URLs are liblcm's: `udpm://239.255.76.67:7667?ttl=0`, `file:///path.lcmlog?mode=w`,
 //! or NULL for `LCM_DEFAULT_URL` (else LCM's default).
 
-use crate::control::{tsk_control_input, tsk_control_output, TSK_MODE_HYBRID, TSK_MODE_IMPEDANCE};
+use crate::control::{tsk_control_input, tsk_control_output, tsk_controller, tsk_controller_counters, tsk_controller_counters_get, TSK_MODE_HYBRID, TSK_MODE_IMPEDANCE};
 use crate::control::{TSK_SAFETY_CONTACT_FORCE, TSK_SAFETY_JOINT_LIMIT, TSK_SAFETY_NON_FINITE, TSK_SAFETY_RATE_LIMITED, TSK_SAFETY_SATURATED, TSK_SAFETY_STALE_TARGET};
 use crate::boundary::{fail_with, guard, AbiResult, Handle};
 use crate::errors::lcm_error;
@@ -262,7 +262,8 @@ impl tsk_lcm_publisher {
 ///   measure them); controller_mode MODE_CARTESIAN_IMPEDANCE or MODE_HYBRID_FORCE_POSITION from
 ///   `input->mode`; status_code = `output->status`; safety_flags mapped from the TSK_SAFETY_* bits.
 /// - `controller_status_t`: status, steps pushed so far, steps with the saturation / rate-limit
-///   bits, messages dropped so far; late/missed cycles 0 and compute times NaN (not measured here).
+///   bits, messages dropped so far; late/missed cycles 0 and compute times NaN: this call sees no
+///   controller, so nothing measured them (tsk_lcm_publisher_push_controller fills them).
 /// - `wrench_t` (frame "base"): raw = filtered = `input->wrench_ext`, covariance NaN (unknown).
 ///
 /// Never blocks, never allocates (the messages are encoded into preallocated slots). Returns
@@ -274,54 +275,102 @@ pub unsafe extern "C" fn tsk_lcm_publisher_push_control(publisher: *mut tsk_lcm_
         require!(publisher, input, output);
         // inputs are copied out first
         let (p, i, o) = (try_ref!(publisher), *try_ref!(input), *try_ref!(output));
-        // SAFETY: one pushing thread by contract; nothing else reads the scratch buffers.
-        let sc = unsafe { &mut *p.scratch.get() };
-        sc.cycles += 1;
-        sc.saturated += (o.safety_flags & TSK_SAFETY_SATURATED != 0) as i64;
-        sc.rate_limited += (o.safety_flags & TSK_SAFETY_RATE_LIMITED != 0) as i64;
-
-        let s = &mut sc.state;
-        s.utime = utime;
-        s.q = i.q;
-        s.q_d = if i.use_posture != 0 { i.posture } else { i.q };
-        s.dq = i.dq;
-        s.tau_j = [f64::NAN; 7];
-        s.tau_j_d = o.tau;
-        s.tau_ext_hat = [f64::NAN; 7];
-        s.o_t_ee = pose_column_major(&o.position, &o.orientation);
-        s.o_f_ext_hat_k = i.wrench_ext;
-        s.controller_mode = match i.mode {
-            TSK_MODE_IMPEDANCE => RobotState::MODE_CARTESIAN_IMPEDANCE,
-            TSK_MODE_HYBRID => RobotState::MODE_HYBRID_FORCE_POSITION,
-            _ => RobotState::MODE_IDLE,
-        };
-        s.status_code = o.status;
-        s.safety_flags = safety_bits(o.safety_flags);
-
-        let st = &mut sc.status;
-        st.utime = utime;
-        st.status = o.status;
-        st.cycles = sc.cycles;
-        st.late_cycles = 0;
-        st.missed_cycles = 0;
-        st.saturated_cycles = sc.saturated;
-        st.rate_limited_cycles = sc.rate_limited;
-        st.dropped_messages = p.counters.dropped.load(Ordering::Relaxed) as i64;
-        st.compute_time_last = f64::NAN;
-        st.compute_time_max = f64::NAN;
-
-        let w = &mut sc.wrench;
-        w.utime = utime;
-        w.raw = i.wrench_ext;
-        w.filtered = i.wrench_ext;
-        w.covariance_diagonal = [f64::NAN; 6];
-
-        let a = p.queue(0, &sc.state);
-        let b = p.queue(1, &sc.status);
-        let c = p.queue(2, &sc.wrench);
-        ensure!(a && b && c, TSK_ERR_LCM_QUEUE_FULL);
-        Ok(())
+        push_step(p, utime, &i, &o, None)
     })
+}
+
+/// tsk_lcm_publisher_push_control for the step `controller` just made (`input` and `output` as
+/// given to and written by tsk_controller_step): `controller_status_t` then carries the
+/// controller's own loop health from tsk_controller_counters — cycles = steps run, late and
+/// missed cycles, saturated and rate-limited steps, and compute_time_last / compute_time_max [s]
+/// measured by the controller around its step (monotonic clock). Same messages, queueing and
+/// errors otherwise; never blocks, never allocates.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_publisher_push_controller(
+    publisher: *mut tsk_lcm_publisher,
+    utime: i64,
+    controller: *const tsk_controller,
+    input: *const tsk_control_input,
+    output: *const tsk_control_output,
+) -> tsk_status {
+    guard(|| {
+        require!(publisher, controller, input, output);
+        let (p, i, o) = (try_ref!(publisher), *try_ref!(input), *try_ref!(output));
+        let mut c = tsk_controller_counters::default();
+        // SAFETY: forwarded ABI contract (a live controller handle); `c` is a local.
+        let st = unsafe { tsk_controller_counters_get(controller, &mut c) };
+        if st != tsk_status::TSK_OK {
+            return Err(st);
+        }
+        push_step(p, utime, &i, &o, Some(&c))
+    })
+}
+
+/// The body of both push calls: fills the three scratch messages and queues them.
+fn push_step(p: &tsk_lcm_publisher, utime: i64, i: &tsk_control_input, o: &tsk_control_output, counters: Option<&tsk_controller_counters>) -> AbiResult<()> {
+    // SAFETY: one pushing thread by contract; nothing else reads the scratch buffers.
+    let sc = unsafe { &mut *p.scratch.get() };
+    sc.cycles += 1;
+    sc.saturated += (o.safety_flags & TSK_SAFETY_SATURATED != 0) as i64;
+    sc.rate_limited += (o.safety_flags & TSK_SAFETY_RATE_LIMITED != 0) as i64;
+
+    let s = &mut sc.state;
+    s.utime = utime;
+    s.q = i.q;
+    s.q_d = if i.use_posture != 0 { i.posture } else { i.q };
+    s.dq = i.dq;
+    s.tau_j = [f64::NAN; 7];
+    s.tau_j_d = o.tau;
+    s.tau_ext_hat = [f64::NAN; 7];
+    s.o_t_ee = pose_column_major(&o.position, &o.orientation);
+    s.o_f_ext_hat_k = i.wrench_ext;
+    s.controller_mode = match i.mode {
+        TSK_MODE_IMPEDANCE => RobotState::MODE_CARTESIAN_IMPEDANCE,
+        TSK_MODE_HYBRID => RobotState::MODE_HYBRID_FORCE_POSITION,
+        _ => RobotState::MODE_IDLE,
+    };
+    s.status_code = o.status;
+    s.safety_flags = safety_bits(o.safety_flags);
+
+    let st = &mut sc.status;
+    st.utime = utime;
+    st.status = o.status;
+    st.dropped_messages = p.counters.dropped.load(Ordering::Relaxed) as i64;
+    match counters {
+        Some(c) => {
+            let count = |v: u64| v.min(i64::MAX as u64) as i64;
+            st.cycles = count(c.steps);
+            st.late_cycles = count(c.late_cycles);
+            st.missed_cycles = count(c.missed_cycles);
+            st.saturated_cycles = count(c.saturated);
+            st.rate_limited_cycles = count(c.rate_limited);
+            // Before the first step the controller has measured nothing.
+            let (last, max) = if c.steps == 0 { (f64::NAN, f64::NAN) } else { (c.last_compute_ns as f64 * 1e-9, c.max_compute_ns as f64 * 1e-9) };
+            st.compute_time_last = last;
+            st.compute_time_max = max;
+        }
+        None => {
+            st.cycles = sc.cycles;
+            st.late_cycles = 0;
+            st.missed_cycles = 0;
+            st.saturated_cycles = sc.saturated;
+            st.rate_limited_cycles = sc.rate_limited;
+            st.compute_time_last = f64::NAN;
+            st.compute_time_max = f64::NAN;
+        }
+    }
+
+    let w = &mut sc.wrench;
+    w.utime = utime;
+    w.raw = i.wrench_ext;
+    w.filtered = i.wrench_ext;
+    w.covariance_diagonal = [f64::NAN; 6];
+
+    let a = p.queue(0, &sc.state);
+    let b = p.queue(1, &sc.status);
+    let c = p.queue(2, &sc.wrench);
+    ensure!(a && b && c, TSK_ERR_LCM_QUEUE_FULL);
+    Ok(())
 }
 
 /// Copies the publisher's counters into `*out`. Thread-safe, allocation-free.

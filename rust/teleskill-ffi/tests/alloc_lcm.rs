@@ -120,3 +120,63 @@ fn a_full_queue_drops_counts_and_does_not_allocate() {
         tsk_lcm_publisher_free(publisher);
     }
 }
+
+/// tsk_lcm_publisher_push_controller: a real Panda controller steps at 1 kHz and every step is
+/// pushed with its handle; nothing allocates, and each `controller_status_t` carries the
+/// controller's own counters after that step (compute time in seconds, not NaN).
+#[test]
+fn push_controller_carries_the_controllers_timing_and_allocates_nothing() {
+    let dir = scratch("ctrl");
+    let path = dir.join("ctrl.lcmlog");
+    let url = CString::new(format!("file://{}?mode=w", path.display())).unwrap();
+    let prefix = CString::new("C_").unwrap();
+    const READY: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+    unsafe {
+        let mut model: *mut tsk_model = ptr::null_mut();
+        assert_eq!(tsk_model_new_panda(&mut model), tsk_status::TSK_OK);
+        let mut ctrl: *mut tsk_controller = ptr::null_mut();
+        assert_eq!(tsk_controller_new_panda(model, &mut ctrl), tsk_status::TSK_OK);
+        let mut publisher = ptr::null_mut();
+        assert_eq!(tsk_lcm_publisher_new(url.as_ptr(), prefix.as_ptr(), 4096, &mut publisher), tsk_status::TSK_OK);
+        let mut input: tsk_control_input = std::mem::zeroed();
+        let mut output: tsk_control_output = std::mem::zeroed();
+        input.q = READY;
+        input.target_position = [0.31, 0.0, 0.49];
+        input.target_orientation = [0.0, 1.0, 0.0, 0.0];
+        // before any step the controller measured nothing: NaN compute times go out
+        assert_eq!(tsk_lcm_publisher_push_controller(publisher, 1, ctrl, &input, &output), tsk_status::TSK_OK);
+        assert_eq!(tsk_lcm_publisher_push_controller(publisher, 1, ptr::null(), &input, &output), tsk_status::TSK_ERR_NULL_POINTER);
+        let mut counters = vec![tsk_controller_counters::default(); 300];
+        let mut bad = 0;
+        let n = allocations_during(|| {
+            for (k, c) in counters.iter_mut().enumerate() {
+                input.time = k as f64 * 1e-3;
+                input.target_time = input.time;
+                input.q[0] = 0.01 * (0.01 * k as f64).sin();
+                bad += (tsk_controller_step(ctrl, &input, &mut output) != tsk_status::TSK_OK) as usize;
+                bad += (tsk_lcm_publisher_push_controller(publisher, 2 + k as i64, ctrl, &input, &output) != tsk_status::TSK_OK) as usize;
+                bad += (tsk_controller_counters_get(ctrl, c) != tsk_status::TSK_OK) as usize;
+            }
+        });
+        assert_eq!((n, bad), (0, 0), "push_controller allocated or failed");
+        assert_eq!(tsk_lcm_publisher_flush(publisher, 10_000), tsk_status::TSK_OK);
+        tsk_lcm_publisher_free(publisher);
+        tsk_controller_free(ctrl);
+        tsk_model_free(model);
+        let statuses: Vec<ControllerStatus> = Log::open_read(path.to_str().unwrap())
+            .unwrap()
+            .filter(|e| e.channel == "C_CONTROLLER_STATUS")
+            .map(|e| ControllerStatus::decode(&e.data).unwrap())
+            .collect();
+        assert_eq!(statuses.len(), 301);
+        assert!(statuses[0].compute_time_last.is_nan() && statuses[0].cycles == 0);
+        for (s, c) in statuses[1..].iter().zip(&counters) {
+            assert_eq!(s.cycles as u64, c.steps);
+            assert_eq!(s.compute_time_last, c.last_compute_ns as f64 * 1e-9);
+            assert_eq!(s.compute_time_max, c.max_compute_ns as f64 * 1e-9);
+            assert_eq!((s.late_cycles as u64, s.missed_cycles as u64), (c.late_cycles, c.missed_cycles));
+            assert!(s.compute_time_last > 0.0 && s.compute_time_last <= s.compute_time_max && s.compute_time_max < 0.01);
+        }
+        assert_eq!(statuses.last().unwrap().cycles, 300);
+    }
+}

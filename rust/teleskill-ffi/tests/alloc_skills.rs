@@ -135,6 +135,11 @@ fn skill_steps_do_not_allocate() {
                     bad += (tsk_dmp_set_duration(dmp, 1.5) != tsk_status::TSK_OK) as usize;
                 }
             }
+            // The full-pose step (a goal turning at ω_g) allocates nothing either.
+            let w_g = [0.0, 0.0, 0.2];
+            for _ in 0..100 {
+                bad += (tsk_dmp_step_full_pose(dmp, skill, &input, w_g.as_ptr(), &mut out, &mut status) != tsk_status::TSK_OK || status < 0) as usize;
+            }
             // The reset and the NaN rejection path allocate nothing either.
             bad += (tsk_dmp_reset(dmp, skill, si.demo_start.as_ptr(), [0.1, 0.0, 0.0].as_ptr(), ptr::null(), si.demo_goal.as_ptr()) != tsk_status::TSK_OK) as usize;
             input.tracking_error = f64::NAN;

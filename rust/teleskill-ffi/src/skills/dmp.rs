@@ -280,9 +280,33 @@ pub(crate) fn output_from(o: &CartesianOutput) -> tsk_dmp_output {
 /// is written. Allocation-free.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_dmp_step_input(dmp: *mut tsk_dmp, skill: *const tsk_skill, input: *const tsk_dmp_input, output: *mut tsk_dmp_output, status: *mut i32) -> tsk_status {
+    // SAFETY: forwarded ABI contract; a NULL angular velocity means a goal orientation at rest.
+    unsafe { tsk_dmp_step_full_pose(dmp, skill, input, std::ptr::null(), output, status) }
+}
+
+/// tsk_dmp_step_input with a moving orientation goal: `goal_angular_velocity` (3 doubles
+/// [rad/s], base frame, or NULL for zero) is the rate ω_g of `input->goal`'s quaternion, the
+/// full-pose counterpart of `input->goal_velocity`. The transport's rotation r = 2 log(q_g q̄₀)
+/// then moves with ṙ = J_l⁻¹(r) ω_g and the attractor's angular velocity is fed forward (the
+/// moving-goal quaternion DMP of Ude et al. 2014 written on the logarithmic error as in Koutras &
+/// Doulgeri 2020), so past the demonstrated end the reference turns with the goal at ω_g
+/// without lag, as the position follows a goal moving at ġ. A component that is non-finite or
+/// larger than 1e6 rad/s counts as non-finite input (TSK_DMP_NON_FINITE, nothing advanced).
+/// Everything else as tsk_dmp_step_input. Allocation-free.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_dmp_step_full_pose(
+    dmp: *mut tsk_dmp,
+    skill: *const tsk_skill,
+    input: *const tsk_dmp_input,
+    goal_angular_velocity: *const f64,
+    output: *mut tsk_dmp_output,
+    status: *mut i32,
+) -> tsk_status {
     guard(|| {
         require!(dmp, skill, input, output, status);
         let i = *try_ref!(input); // copied before any output is written
+        // SAFETY: forwarded ABI contract (NULL or 3 doubles).
+        let w_g = unsafe { vec3_or_zero(goal_angular_velocity) }?;
         let g = &i.goal;
         let input = CartesianInput {
             goal_position: Vector3::new(g[0], g[1], g[2]),
@@ -293,7 +317,7 @@ pub unsafe extern "C" fn tsk_dmp_step_input(dmp: *mut tsk_dmp, skill: *const tsk
         };
         // SAFETY: forwarded ABI contract (live handles).
         let (h, model) = unsafe { dmp_with_skill(dmp, skill) }?;
-        let s = h.dmp.step(model, &input, &mut h.output);
+        let s = h.dmp.step_with_goal_rate(model, &input, &w_g, &mut h.output);
         let o = output_from(&h.output);
         try_out!(status).write(dmp_status(s));
         if s != Status::NonFinite {
