@@ -479,28 +479,70 @@ fn bench(argv: &[String]) -> Result<(), String> {
     let rate = n as f64 / t.elapsed().as_secs_f64();
     println!("encode+publish robot_state_t: {rate:.0} msg/s");
     if stream_s > 0.0 {
-        // a 1 kHz control loop handing robot_state_t to the publisher thread; push time per tick measured
-        let publisher = teleskill_lcm::Publisher::spawn(Some(&url), &["TELESKILL_BENCH_STREAM"], 1024).map_err(|e| e.to_string())?;
-        let ticks = (stream_s * 1000.0) as i64;
-        let start = Instant::now();
-        let mut push_ns = Vec::with_capacity(ticks as usize);
-        for i in 0..ticks {
-            let deadline = start + Duration::from_micros(i as u64 * 1000);
-            while Instant::now() < deadline {
-                std::hint::spin_loop();
-            }
-            let m = AnyMessage::RobotState(bench_state(i));
-            let t = Instant::now();
-            publisher.push(0, m);
-            push_ns.push(t.elapsed().as_nanos() as f64);
-        }
-        let stats = publisher.shutdown();
-        push_ns.sort_by(|a, b| a.total_cmp(b));
-        let pct = |p: f64| push_ns[((push_ns.len() - 1) as f64 * p) as usize];
-        println!(
-            "1 kHz stream {stream_s} s: {} ticks, published {}, dropped {}, failed {}; push median {:.0} ns, p99 {:.0} ns, max {:.0} ns",
-            ticks, stats.published, stats.dropped, stats.failed, pct(0.5), pct(0.99), pct(1.0)
-        );
+        stream(&url, stream_s)?;
     }
+    Ok(())
+}
+
+/// The 1 kHz stream of `lcm bench --stream-seconds S`: every tick runs the Panda's dynamics
+/// pipeline twice (the work of a control step) and hands one `robot_state_t` to the publisher
+/// thread. The push's cost to the loop is not only the call: the message's cache lines, last read
+/// by the publisher thread on the other core, have to come back, and a later locked instruction
+/// waits for those stores. So ticks alternate: even ticks push between the two pipelines (timed
+/// together), odd ticks time the two pipelines and push after the timed region. The difference of
+/// the medians is what a push adds to a control step; the call's own time is printed too.
+fn stream(url: &str, seconds: f64) -> Result<(), String> {
+    use teleskill::dynamics::{self, DynamicsData7};
+    let model = teleskill::panda::panda();
+    let mut data = DynamicsData7::new(&model).map_err(|e| e.to_string())?;
+    let publisher = teleskill_lcm::Publisher::spawn(Some(url), &["TELESKILL_BENCH_STREAM"], 1024).map_err(|e| e.to_string())?;
+    let ticks = (seconds * 1000.0) as i64;
+    let n = ticks as usize / 2 + 1;
+    let (mut call_ns, mut with_ns, mut without_ns) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let dq = [0.2, -0.3, 0.1, 0.4, -0.2, 0.5, -0.1];
+    let mut work = |i: i64| -> Result<(), String> {
+        let q = [0.3 + 1e-4 * (i % 100) as f64, -0.5, 0.2, -2.0, 0.4, 1.6, 0.7];
+        dynamics::pipeline(&model, &mut data, std::hint::black_box(&q), &dq).map_err(|e| e.to_string())?;
+        std::hint::black_box(&data.nullspace_t);
+        Ok(())
+    };
+    let start = Instant::now();
+    for i in 0..ticks {
+        let deadline = start + Duration::from_micros(i as u64 * 1000);
+        while Instant::now() < deadline {
+            std::hint::spin_loop();
+        }
+        let m = AnyMessage::RobotState(bench_state(i));
+        let t0 = Instant::now();
+        work(i)?;
+        if i % 2 == 0 {
+            let t1 = Instant::now();
+            publisher.push(0, m);
+            call_ns.push((Instant::now() - t1).as_nanos() as f64);
+            work(i)?;
+            with_ns.push((Instant::now() - t0).as_nanos() as f64);
+        } else {
+            work(i)?;
+            without_ns.push((Instant::now() - t0).as_nanos() as f64);
+            publisher.push(0, m);
+        }
+    }
+    let stats = publisher.shutdown();
+    let pct = |v: &mut Vec<f64>, p: f64| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[((v.len() - 1) as f64 * p) as usize]
+    };
+    let (with, without) = (pct(&mut with_ns, 0.5), pct(&mut without_ns, 0.5));
+    println!(
+        "1 kHz stream {seconds} s: {ticks} ticks, published {}, dropped {}, failed {}; push call median {:.0} ns, p99 {:.0} ns, max {:.0} ns; \
+         step with push median {with:.0} ns, without {without:.0} ns: added {:.0} ns",
+        stats.published,
+        stats.dropped,
+        stats.failed,
+        pct(&mut call_ns, 0.5),
+        pct(&mut call_ns, 0.99),
+        pct(&mut call_ns, 1.0),
+        with - without
+    );
     Ok(())
 }

@@ -14,14 +14,11 @@ use crate::control::{TSK_SAFETY_CONTACT_FORCE, TSK_SAFETY_JOINT_LIMIT, TSK_SAFET
 use crate::boundary::{fail_with, guard, AbiResult, Handle};
 use crate::errors::lcm_error;
 use crate::{set_last_error, tsk_status};
-use crossbeam_queue::ArrayQueue;
 use std::cell::UnsafeCell;
 use std::ffi::{c_char, CString};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
-use teleskill_lcm::{CartesianTarget, ControllerStatus, Lcm, LcmMessage, Log, LogEvent, RobotState, Wrench};
+use std::time::Duration;
+use teleskill_lcm::{CartesianTarget, ControllerStatus, Lcm, Log, LogEvent, RobotState, SlotPublisher, Wrench};
 
 /// Longest channel name LCM accepts (`LCM_MAX_CHANNEL_NAME_LENGTH` in lcm.h), without the NUL.
 pub const TSK_LCM_MAX_CHANNEL: usize = 63;
@@ -34,25 +31,6 @@ pub const TSK_LCM_MAX_TIMEOUT_MS: i32 = 60_000;
 
 /// Channel suffixes of tsk_lcm_publisher (appended to the prefix given at construction).
 const SUFFIXES: [&str; 3] = ["ROBOT_STATE", "CONTROLLER_STATUS", "WRENCH"];
-/// Bytes per queue slot: robot_state_t encodes to 537 bytes, controller_status_t to 84,
-/// wrench_t with the frame id "base" to 169.
-const SLOT_BYTES: usize = 1024;
-
-struct Slot {
-    channel: u8,
-    len: usize,
-    buf: [u8; SLOT_BYTES],
-}
-
-#[derive(Default)]
-struct Counters {
-    queued: AtomicU64,
-    published: AtomicU64,
-    dropped: AtomicU64,
-    failed: AtomicU64,
-    stop: AtomicBool,
-}
-
 /// Counters of a tsk_lcm_publisher (messages, not controller steps: one step makes three).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default)]
@@ -72,13 +50,12 @@ pub struct tsk_lcm_stats {
 /// tsk_lcm_publisher_push_control is for one thread (the control loop); stats and flush may be
 /// called from any thread.
 pub struct tsk_lcm_publisher {
-    free: Arc<ArrayQueue<Box<Slot>>>,
-    full: Arc<ArrayQueue<Box<Slot>>>,
-    counters: Arc<Counters>,
-    thread: Option<JoinHandle<()>>,
+    /// The slot queues and the publisher thread (teleskill-lcm's SlotPublisher: messages encoded
+    /// into preallocated 1 KiB slots on the calling thread, published by its own thread).
+    queue: SlotPublisher,
     /// The control thread's message buffers. Only tsk_lcm_publisher_push_control (one thread)
-    /// touches them; stats/flush from other threads read only `counters`, so no `&mut` to the
-    /// whole handle is ever formed while they run.
+    /// touches them; stats/flush from other threads read only the queue's counters, so no `&mut`
+    /// to the whole handle is ever formed while they run.
     scratch: UnsafeCell<Scratch>,
 }
 
@@ -129,33 +106,11 @@ pub unsafe extern "C" fn tsk_lcm_publisher_new(url: *const c_char, channel_prefi
             channel_ok(&name)?;
             names.push(CString::new(name).map_err(|_| tsk_status::TSK_ERR_INVALID_PARAMETER)?);
         }
-        let lcm = Lcm::new(url).map_err(lcm_error)?;
-        let free = Arc::new(ArrayQueue::new(queue_capacity));
-        for _ in 0..queue_capacity {
-            let _ = free.push(Box::new(Slot { channel: 0, len: 0, buf: [0; SLOT_BYTES] }));
-        }
-        let full: Arc<ArrayQueue<Box<Slot>>> = Arc::new(ArrayQueue::new(queue_capacity));
-        let counters = Arc::new(Counters::default());
-        let (f, q, c) = (free.clone(), full.clone(), counters.clone());
-        let thread = std::thread::Builder::new().name("tsk-lcm-publisher".into()).spawn(move || loop {
-            match q.pop() {
-                Some(slot) => {
-                    let ok = lcm.publish(&names[slot.channel as usize], &slot.buf[..slot.len]).is_ok();
-                    // count before the slot goes back, so flush sees published + failed == queued
-                    (if ok { &c.published } else { &c.failed }).fetch_add(1, Ordering::Release);
-                    let _ = f.push(slot);
-                }
-                None if c.stop.load(Ordering::Acquire) => break,
-                None => std::thread::sleep(Duration::from_micros(100)),
-            }
-        });
-        let thread = thread.or_else(|e| fail_with(tsk_status::TSK_ERR_LCM, format!("LCM publisher thread: {e}")))?;
+        let names: Vec<&str> = names.iter().map(|n| n.to_str().unwrap_or_default()).collect();
+        let queue = SlotPublisher::spawn(url, &names, queue_capacity).map_err(lcm_error)?;
         let wrench = Wrench { frame_id: "base".into(), ..Default::default() };
         let p = tsk_lcm_publisher {
-            free,
-            full,
-            counters,
-            thread: Some(thread),
+            queue,
             scratch: UnsafeCell::new(Scratch {
                 state: RobotState::default(),
                 status: ControllerStatus::default(),
@@ -175,15 +130,6 @@ pub unsafe extern "C" fn tsk_lcm_publisher_new(url: *const c_char, channel_prefi
 pub unsafe extern "C" fn tsk_lcm_publisher_free(publisher: *mut tsk_lcm_publisher) {
     // SAFETY: forwarded contract (NULL or a handle from tsk_lcm_publisher_new / _open_*).
     unsafe { tsk_lcm_publisher::free(publisher) }
-}
-
-impl Drop for tsk_lcm_publisher {
-    fn drop(&mut self) {
-        self.counters.stop.store(true, Ordering::Release);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
 }
 
 /// Homogeneous 4×4 pose, column-major (libfranka's O_T_EE layout), of position p and unit
@@ -221,38 +167,6 @@ fn safety_bits(tsk: u32) -> i32 {
         (TSK_SAFETY_NON_FINITE, RobotState::SAFETY_NON_FINITE_INPUT),
     ];
     map.iter().filter(|(t, _)| tsk & t != 0).fold(0, |acc, (_, b)| acc | b)
-}
-
-impl tsk_lcm_publisher {
-    /// Takes a free slot, encodes `msg` into it and queues it; a drop is counted when no slot is
-    /// free. Allocation-free: the slots were made by the constructor.
-    fn queue<T: LcmMessage>(&self, channel: u8, msg: &T) -> bool {
-        let Some(mut slot) = self.free.pop() else {
-            self.counters.dropped.fetch_add(1, Ordering::Relaxed);
-            return false;
-        };
-        match msg.encode(&mut slot.buf) {
-            Ok(n) => {
-                slot.channel = channel;
-                slot.len = n;
-                // count first: the publisher thread may publish it at once
-                self.counters.queued.fetch_add(1, Ordering::Release);
-                if let Err(slot) = self.full.push(slot) {
-                    // cannot happen (both queues hold capacity slots), but never lose a slot
-                    self.counters.queued.fetch_sub(1, Ordering::Release);
-                    self.counters.dropped.fetch_add(1, Ordering::Relaxed);
-                    let _ = self.free.push(slot);
-                    return false;
-                }
-                true
-            }
-            Err(_) => {
-                self.counters.failed.fetch_add(1, Ordering::Relaxed);
-                let _ = self.free.push(slot);
-                false
-            }
-        }
-    }
 }
 
 /// Queues one controller step as three messages, `utime` [µs since the Unix epoch] in each:
@@ -335,7 +249,7 @@ fn push_step(p: &tsk_lcm_publisher, utime: i64, i: &tsk_control_input, o: &tsk_c
     let st = &mut sc.status;
     st.utime = utime;
     st.status = o.status;
-    st.dropped_messages = p.counters.dropped.load(Ordering::Relaxed) as i64;
+    st.dropped_messages = p.queue.stats().dropped as i64;
     match counters {
         Some(c) => {
             let count = |v: u64| v.min(i64::MAX as u64) as i64;
@@ -366,9 +280,9 @@ fn push_step(p: &tsk_lcm_publisher, utime: i64, i: &tsk_control_input, o: &tsk_c
     w.filtered = i.wrench_ext;
     w.covariance_diagonal = [f64::NAN; 6];
 
-    let a = p.queue(0, &sc.state);
-    let b = p.queue(1, &sc.status);
-    let c = p.queue(2, &sc.wrench);
+    let a = p.queue.push(0, &sc.state);
+    let b = p.queue.push(1, &sc.status);
+    let c = p.queue.push(2, &sc.wrench);
     ensure!(a && b && c, TSK_ERR_LCM_QUEUE_FULL);
     Ok(())
 }
@@ -378,13 +292,8 @@ fn push_step(p: &tsk_lcm_publisher, utime: i64, i: &tsk_control_input, o: &tsk_c
 pub unsafe extern "C" fn tsk_lcm_publisher_stats(publisher: *const tsk_lcm_publisher, out: *mut tsk_lcm_stats) -> tsk_status {
     guard(|| {
         require!(publisher, out);
-        let c = &try_ref!(publisher).counters;
-        try_out!(out).write(tsk_lcm_stats {
-            queued: c.queued.load(Ordering::Acquire),
-            published: c.published.load(Ordering::Acquire),
-            dropped: c.dropped.load(Ordering::Relaxed),
-            failed: c.failed.load(Ordering::Relaxed),
-        });
+        let c = try_ref!(publisher).queue.stats();
+        try_out!(out).write(tsk_lcm_stats { queued: c.queued, published: c.published, dropped: c.dropped, failed: c.failed });
         Ok(())
     })
 }
@@ -397,16 +306,9 @@ pub unsafe extern "C" fn tsk_lcm_publisher_flush(publisher: *const tsk_lcm_publi
     guard(|| {
         require!(publisher);
         ensure!((0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms), TSK_ERR_INVALID_PARAMETER);
-        let c = &try_ref!(publisher).counters;
-        let deadline = Instant::now() + Duration::from_millis(timeout_ms as u64);
-        loop {
-            let done = c.published.load(Ordering::Acquire) + c.failed.load(Ordering::Acquire);
-            if done >= c.queued.load(Ordering::Acquire) {
-                return Ok(());
-            }
-            ensure!(Instant::now() < deadline, TSK_ERR_LCM_TIMEOUT);
-            std::thread::sleep(Duration::from_micros(200));
-        }
+        let q = &try_ref!(publisher).queue;
+        ensure!(q.flush(Duration::from_millis(timeout_ms as u64)), TSK_ERR_LCM_TIMEOUT);
+        Ok(())
     })
 }
 
