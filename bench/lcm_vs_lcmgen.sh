@@ -78,4 +78,6 @@ print(f"median encode+publish: teleskill {m(rp):.0f} msg/s, liblcm C {m(cp):.0f}
 PY
 if [ "$STREAM" != "0" ]; then
   ip netns exec "$NS" "$BIN" lcm bench --stream-seconds "$STREAM" | grep "1 kHz stream"
+  # the same with the publisher thread on the loop's core (tsk_lcm_publisher_pin_cpu)
+  ip netns exec "$NS" "$BIN" lcm bench --stream-seconds "$STREAM" --publisher-cpu same | grep "1 kHz stream"
 fi

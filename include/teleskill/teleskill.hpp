@@ -1385,6 +1385,9 @@ class LcmPublisher {
   tsk_status push_control(int64_t utime, const Controller& controller, const tsk_control_input& in, const tsk_control_output& out) noexcept {
     return tsk_lcm_publisher_push_controller(h_.get(), utime, controller.get(), &in, &out);
   }
+  /// Pins the publisher thread to CPU `cpu` (-1: the calling thread's current CPU; see
+  /// tsk_lcm_publisher_pin_cpu for why sharing the control core makes a push cheaper).
+  tsk_status pin_cpu(int32_t cpu = -1) noexcept { return tsk_lcm_publisher_pin_cpu(h_.get(), cpu); }
   tsk_status stats(LcmStats& out) const noexcept { return tsk_lcm_publisher_stats(h_.get(), &out); }
   tsk_status flush(int32_t timeout_ms) const noexcept { return tsk_lcm_publisher_flush(h_.get(), timeout_ms); }
   void flush_or_throw(int32_t timeout_ms = 5000) const { check(flush(timeout_ms)); }

@@ -70,6 +70,11 @@ class LcmPublisher:
         _check(s)
         return True
 
+    def pin_cpu(self, cpu: int = -1) -> None:
+        """Pins the publisher thread to CPU `cpu` (-1: the CPU the calling thread runs on now).
+        Sharing the control thread's core makes a push cheaper (tsk_lcm_publisher_pin_cpu)."""
+        _check(lib.tsk_lcm_publisher_pin_cpu(self._h, int(cpu)))
+
     def stats(self) -> dict:
         _check(lib.tsk_lcm_publisher_stats(self._h, self._stats))
         s = self._stats

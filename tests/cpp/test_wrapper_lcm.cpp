@@ -129,6 +129,7 @@ void controller_publisher() {
   in.mode = TSK_MODE_IMPEDANCE;
   out.orientation[0] = 1.0;
   CHECK(pub.push_control(42, in, out) == TSK_OK);
+  CHECK(pub.pin_cpu(-1) == TSK_OK && pub.pin_cpu(-5) == TSK_ERR_INVALID_PARAMETER);
   pub.flush_or_throw();
   pub = teleskill::LcmPublisher();
   auto by = read_with_liblcm(path);

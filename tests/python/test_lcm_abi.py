@@ -12,6 +12,7 @@ import sys
 import textwrap
 import time
 import uuid
+from pathlib import Path
 
 import lcm
 import numpy as np
@@ -257,3 +258,42 @@ def test_live_multicast_in_a_network_namespace(gen, tmp_path):
         assert [int(x) for x in line.split()] == [1000 + i for i in range(n)]
     finally:
         subprocess.run(["ip", "netns", "del", ns], check=False)
+
+
+def _threads_named(name):
+    """(tid, Cpus_allowed_list) of this process's threads called `name`, read from /proc."""
+    out = []
+    for task in Path("/proc/self/task").iterdir():
+        if (task / "comm").read_text().strip() == name:
+            fields = dict(l.split(":\t", 1) for l in (task / "status").read_text().splitlines() if ":\t" in l)
+            out.append((int(task.name), fields["Cpus_allowed_list"].strip()))
+    return out
+
+
+def test_publisher_thread_pins_to_the_callers_cpu(tmp_path):
+    """tsk_lcm_publisher_pin_cpu: the kernel's affinity of the publisher thread (from /proc) is
+    the CPU asked for, or the caller's own with -1; bad CPUs are refused and change nothing."""
+    before = {tid for tid, _ in _threads_named("tsk-lcm-slots")}
+    pub = teleskill.LcmPublisher(f"file://{tmp_path / 'pin.lcmlog'}?mode=w", prefix="PIN_", queue_capacity=16)
+    try:
+        mine = [(tid, cpus) for tid, cpus in _threads_named("tsk-lcm-slots") if tid not in before]
+        assert len(mine) == 1, mine
+        tid = mine[0][0]
+        allowed = lambda: dict(_threads_named("tsk-lcm-slots"))[tid]
+        cpus = sorted(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpus[-1]})
+        try:
+            pub.pin_cpu(-1)
+            assert allowed() == str(cpus[-1])
+            pub.pin_cpu(cpus[0])
+            assert allowed() == str(cpus[0])
+            for bad in (-2, 1 << 20):
+                with pytest.raises(teleskill.TeleskillError) as e:
+                    pub.pin_cpu(bad)
+                assert e.value.status == teleskill.lib.TSK_ERR_INVALID_PARAMETER
+                assert allowed() == str(cpus[0])
+        finally:
+            os.sched_setaffinity(0, set(cpus))
+        assert teleskill.lib.tsk_lcm_publisher_pin_cpu(teleskill.ffi.NULL, 0) == teleskill.lib.TSK_ERR_NULL_POINTER
+    finally:
+        pub.close()

@@ -278,6 +278,16 @@ pub fn bench() -> Result<(), String> {
         std::hint::black_box(&m);
     }
     let learn_ms = median(&mut learn);
+    // The same learn with the buffers kept between calls (a skill re-fitted again and again).
+    let mut ws = teleskill_skills::learn::LearnWorkspace::default();
+    let mut reused = Vec::new();
+    for _ in 0..11 {
+        let t0 = std::time::Instant::now();
+        let m = teleskill_skills::learn::fit_cartesian_with(&demo, &cfg, &mut ws).map_err(|e| e.to_string())?;
+        reused.push(t0.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(&m);
+    }
+    let reused_ms = median(&mut reused);
     let model = fit_cartesian(&bench_demo(2001), &cfg).map_err(|e| e.to_string())?;
     let mut dmp = CartesianDmp::new(&model, &DmpConfig::default()).map_err(|e| e.to_string())?;
     let goal = Pose { position: model.demo_goal.position + Vector3::new(0.05, -0.02, 0.03), orientation: model.demo_goal.orientation };
@@ -296,7 +306,7 @@ pub fn bench() -> Result<(), String> {
         2000,
     );
     println!(
-        "{{\"cartesian_step_ns\": {step_ns:.1}, \"learn_10000_ms\": {learn_ms:.3}, \"basis\": {}, \"learn_samples\": 10000}}",
+        "{{\"cartesian_step_ns\": {step_ns:.1}, \"learn_10000_ms\": {learn_ms:.3}, \"learn_10000_reused_workspace_ms\": {reused_ms:.3}, \"basis\": {}, \"learn_samples\": 10000}}",
         cfg.n_basis
     );
     Ok(())

@@ -20,7 +20,7 @@ usage:
   teleskill lcm spy [--url URL] [--jar-dir DIR] [--build-jar-only]
                                             lcm-spy with a jar of teleskill's types (lcm-gen -j + javac)
   teleskill lcm types                       teleskill's LCM types and fingerprints
-  teleskill lcm bench [--url URL] [--stream-seconds S]
+  teleskill lcm bench [--url URL] [--stream-seconds S] [--publisher-cpu same|N]
                                             encode / queue push / publish timings (bench/lcm_vs_lcmgen.sh
                                             runs it beside lcm-gen's C encoder and liblcm's C publisher)
 ";
@@ -442,7 +442,7 @@ fn bench_state(i: i64) -> RobotState {
 }
 
 fn bench(argv: &[String]) -> Result<(), String> {
-    let o = Opts::parse(argv, &["url", "stream-seconds"], &[])?;
+    let o = Opts::parse(argv, &["url", "stream-seconds", "publisher-cpu"], &[])?;
     let url = o.get("url").unwrap_or(DEFAULT_URL).to_string();
     let stream_s = o.seconds("stream-seconds")?.unwrap_or(0.0);
     let mut state = bench_state(1);
@@ -478,8 +478,13 @@ fn bench(argv: &[String]) -> Result<(), String> {
     }
     let rate = n as f64 / t.elapsed().as_secs_f64();
     println!("encode+publish robot_state_t: {rate:.0} msg/s");
+    let cpu = match o.get("publisher-cpu") {
+        None => None,
+        Some("same") => Some(None),
+        Some(v) => Some(Some(v.parse::<usize>().map_err(|_| format!("--publisher-cpu {v}: expected `same` or a CPU number"))?)),
+    };
     if stream_s > 0.0 {
-        stream(&url, stream_s)?;
+        stream(&url, stream_s, cpu)?;
     }
     Ok(())
 }
@@ -491,11 +496,22 @@ fn bench(argv: &[String]) -> Result<(), String> {
 /// waits for those stores. So ticks alternate: even ticks push between the two pipelines (timed
 /// together), odd ticks time the two pipelines and push after the timed region. The difference of
 /// the medians is what a push adds to a control step; the call's own time is printed too.
-fn stream(url: &str, seconds: f64) -> Result<(), String> {
+/// Between ticks the loop sleeps (as a libfranka loop blocks in its read) and spins only the
+/// last 100 µs. `cpu`: `Some(c)` pins this thread and the publisher thread to one core (`c`, or
+/// `None` for the one this thread is on).
+fn stream(url: &str, seconds: f64, cpu: Option<Option<usize>>) -> Result<(), String> {
     use teleskill::dynamics::{self, DynamicsData7};
     let model = teleskill::panda::panda();
     let mut data = DynamicsData7::new(&model).map_err(|e| e.to_string())?;
     let publisher = teleskill_lcm::Publisher::spawn(Some(url), &["TELESKILL_BENCH_STREAM"], 1024).map_err(|e| e.to_string())?;
+    let shared = match cpu {
+        Some(c) => {
+            let c = c.or_else(teleskill_lcm::affinity::current_cpu).ok_or("the current CPU is unknown")?;
+            teleskill_lcm::affinity::pin_current(c)?;
+            format!("publisher thread and loop on CPU {}", publisher.pin_to_cpu(Some(c))?)
+        }
+        None => "publisher thread unpinned".to_string(),
+    };
     let ticks = (seconds * 1000.0) as i64;
     let n = ticks as usize / 2 + 1;
     let (mut call_ns, mut with_ns, mut without_ns) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
@@ -509,6 +525,9 @@ fn stream(url: &str, seconds: f64) -> Result<(), String> {
     let start = Instant::now();
     for i in 0..ticks {
         let deadline = start + Duration::from_micros(i as u64 * 1000);
+        if let Some(idle) = deadline.checked_duration_since(Instant::now()).and_then(|d| d.checked_sub(Duration::from_micros(100))) {
+            std::thread::sleep(idle);
+        }
         while Instant::now() < deadline {
             std::hint::spin_loop();
         }
@@ -534,7 +553,7 @@ fn stream(url: &str, seconds: f64) -> Result<(), String> {
     };
     let (with, without) = (pct(&mut with_ns, 0.5), pct(&mut without_ns, 0.5));
     println!(
-        "1 kHz stream {seconds} s: {ticks} ticks, published {}, dropped {}, failed {}; push call median {:.0} ns, p99 {:.0} ns, max {:.0} ns; \
+        "1 kHz stream {seconds} s ({shared}): {ticks} ticks, published {}, dropped {}, failed {}; push call median {:.0} ns, p99 {:.0} ns, max {:.0} ns; \
          step with push median {with:.0} ns, without {without:.0} ns: added {:.0} ns",
         stats.published,
         stats.dropped,

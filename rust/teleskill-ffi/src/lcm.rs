@@ -287,6 +287,29 @@ fn push_step(p: &tsk_lcm_publisher, utime: i64, i: &tsk_control_input, o: &tsk_c
     Ok(())
 }
 
+/// Pins the publisher thread to CPU `cpu` (0-based), or with `cpu` = −1 to the CPU the calling
+/// thread runs on now (call it from the control thread once that is pinned). A push hands the
+/// encoded message's cache lines to the publisher thread; on another core the control thread
+/// waits for them to come back (≈ 0.45 µs per robot_state_t measured, BENCHMARKS.md), on the same
+/// core it does not (≈ 0.14 µs). A loop that sleeps between cycles leaves its core idle enough for
+/// the publisher, and a SCHED_FIFO control thread preempts it. Errors: TSK_ERR_NULL_POINTER,
+/// TSK_ERR_INVALID_PARAMETER (cpu < −1, beyond the kernel's CPU set, or refused by the OS: the
+/// message says why). On error the affinity is unchanged.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_lcm_publisher_pin_cpu(publisher: *mut tsk_lcm_publisher, cpu: i32) -> tsk_status {
+    guard(|| {
+        require!(publisher);
+        if cpu < -1 {
+            return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("cpu {cpu}: expected -1 (the caller's CPU) or a CPU number"));
+        }
+        let p = try_ref!(publisher);
+        match p.queue.pin_to_cpu(if cpu == -1 { None } else { Some(cpu as usize) }) {
+            Ok(_) => Ok(()),
+            Err(e) => fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("LCM publisher thread: {e}")),
+        }
+    })
+}
+
 /// Copies the publisher's counters into `*out`. Thread-safe, allocation-free.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_publisher_stats(publisher: *const tsk_lcm_publisher, out: *mut tsk_lcm_stats) -> tsk_status {

@@ -12,6 +12,7 @@ pub mod publisher;
 pub mod convert;
 pub mod slots;
 pub mod observer;
+pub mod affinity;
 
 include!(concat!(env!("OUT_DIR"), "/lcm_types.rs"));
 

@@ -46,6 +46,16 @@ pub struct Publisher {
 }
 
 impl Publisher {
+    /// Pins the publisher thread to CPU `cpu` (`None`: the CPU the caller runs on now, e.g.
+    /// called from the control thread after it pinned itself). See [`crate::affinity`] for why a
+    /// shared core makes the push cheaper. Returns the CPU; on error nothing changes.
+    pub fn pin_to_cpu(&self, cpu: Option<usize>) -> Result<usize, String> {
+        match &self.thread {
+            Some(t) => crate::affinity::pin(t, cpu),
+            None => Err("the publisher thread has stopped".into()),
+        }
+    }
+
     /// Starts liblcm on `url` (see [`Lcm::new`]) and a thread publishing on `channels` (indexed by
     /// position in `push`), with room for `capacity` queued messages (allocated now, once).
     pub fn spawn(url: Option<&str>, channels: &[&str], capacity: usize) -> Result<Publisher, LcmError> {

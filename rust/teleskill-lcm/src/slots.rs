@@ -62,6 +62,16 @@ pub struct SlotPublisher {
 }
 
 impl SlotPublisher {
+    /// Pins the publisher thread to CPU `cpu` (`None`: the CPU the caller runs on now, e.g.
+    /// called from the control thread after it pinned itself). See [`crate::affinity`] for why a
+    /// shared core makes the push cheaper. Returns the CPU; on error nothing changes.
+    pub fn pin_to_cpu(&self, cpu: Option<usize>) -> Result<usize, String> {
+        match &self.thread {
+            Some(t) => crate::affinity::pin(t, cpu),
+            None => Err("the publisher thread has stopped".into()),
+        }
+    }
+
     /// Starts liblcm on `url` ([`Lcm::new`]: `None` uses `LCM_DEFAULT_URL`, else LCM's default)
     /// and a publisher thread for `channels` (indexed by position in [`Self::push`], at most
     /// 255), with `capacity` slots (1..=[`MAX_SLOTS`]) allocated now, once.

@@ -168,15 +168,17 @@ pub fn differentiate(y: &[f64], dt: f64, yd: &mut [f64], ydd: &mut [f64]) {
     ydd[n - 1] = if n > 3 { 2.0 * ydd[n - 2] - ydd[n - 3] } else { ydd[n - 2] };
 }
 
-/// Linear resampling of vector channels onto a uniform grid with the same number of samples.
-fn resample_uniform(t: &[f64], channels: Vec<[f64; 6]>) -> Vec<[f64; 6]> {
+/// Linear resampling of vector channels onto a uniform grid with the same number of samples:
+/// `channels` is replaced by its resampled copy (made in `scratch`, then swapped in) unless the
+/// grid is already uniform.
+fn resample_uniform(t: &[f64], channels: &mut Vec<[f64; 6]>, scratch: &mut Vec<[f64; 6]>) {
     let n = t.len();
     let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
     let uniform = t.windows(2).all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-6 * dt);
     if uniform {
-        return channels;
+        return;
     }
-    let mut out = Vec::with_capacity(n);
+    scratch.clear();
     let mut j = 0;
     for k in 0..n {
         let tk = t[0] + dt * k as f64;
@@ -188,9 +190,9 @@ fn resample_uniform(t: &[f64], channels: Vec<[f64; 6]>) -> Vec<[f64; 6]> {
         for c in 0..6 {
             v[c] = channels[j][c] * (1.0 - a) + channels[j + 1][c] * a;
         }
-        out.push(v);
+        scratch.push(v);
     }
-    out
+    std::mem::swap(channels, scratch);
 }
 
 /// Makes a sequence of rotation vectors (channels 3..6, relative to the final orientation)
@@ -217,14 +219,46 @@ fn unwrap_rotation_vectors(v: &mut [[f64; 6]]) {
 
 /// Learns a composite Cartesian DMP from `demo` (batch regression with a smoothing differentiator).
 pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, Error> {
+    fit_cartesian_with(demo, cfg, &mut LearnWorkspace::default())
+}
+
+/// The per-sample buffers of [`fit_cartesian_with`] (about 350 bytes per demonstrated sample).
+/// Kept by a caller that learns again and again (the passes of an iterative correction, a
+/// skill library re-fitted online), they are reused: no buffer is allocated, and no fresh
+/// memory is faulted in, once they have grown to the longest demo. `Default` is empty.
+#[derive(Debug, Default, Clone)]
+pub struct LearnWorkspace {
+    raw: Vec<[f64; 6]>,
+    resampled: Vec<[f64; 6]>,
+    col: Vec<f64>,
+    pad: Vec<f64>,
+    q_s: Vec<Quaternion<f64>>,
+    to_goal: Vec<[f64; 6]>,
+    e: Vec<[f64; 6]>,
+    d1: Vec<[f64; 6]>,
+    d2: Vec<[f64; 6]>,
+    yd: Vec<f64>,
+    ydd: Vec<f64>,
+    transport: Vec<Vector3<f64>>,
+    targets: Vec<Vector6<f64>>,
+}
+
+fn refill<T: Clone>(v: &mut Vec<T>, n: usize, value: T) {
+    v.clear();
+    v.resize(n, value);
+}
+
+/// [`fit_cartesian`] with caller-kept buffers (same result, bit for bit).
+pub fn fit_cartesian_with(demo: &Demo, cfg: &LearnConfig, ws: &mut LearnWorkspace) -> Result<CartesianModel, Error> {
     cfg.validate()?;
     let n = demo.len();
     let duration = demo.duration();
     let basis = Basis::new(cfg.n_basis, cfg.gains.alpha_x)?;
     let q_last = demo.orientation.as_ref().map(|q| q[n - 1]).unwrap_or_else(Quaternion::identity);
 
+    let LearnWorkspace { raw, resampled, col, pad: pad_buf, q_s, to_goal, e, d1, d2, yd, ydd, transport: transport_rotation, targets } = ws;
     // Raw channels: position and orientation relative to the last sample, 2 log(q_last q̄).
-    let mut raw = Vec::with_capacity(n);
+    raw.clear();
     for i in 0..n {
         let p = demo.position[i];
         let e = match &demo.orientation {
@@ -233,42 +267,42 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         };
         raw.push([p.x, p.y, p.z, e.x, e.y, e.z]);
     }
-    unwrap_rotation_vectors(&mut raw);
+    unwrap_rotation_vectors(raw);
     // Resampled (a uniform demo is kept as it is) and smoothed in place, channel by channel,
     // through one column buffer and one padding buffer.
-    let mut smooth = resample_uniform(&demo.t, raw);
+    resample_uniform(&demo.t, raw, resampled);
+    let smooth = raw;
     let dt = duration / (n - 1) as f64;
     let cutoff = cfg.cutoff_hz.unwrap_or(DEFAULT_CUTOFF_PER_BASIS_RATE * cfg.n_basis as f64 / duration);
-    let mut col = vec![0.0; n];
-    let mut pad_buf = Vec::new();
+    refill(col, n, 0.0);
     for c in 0..6 {
-        for (v, s) in col.iter_mut().zip(&smooth) {
+        for (v, s) in col.iter_mut().zip(smooth.iter()) {
             *v = s[c];
         }
-        zero_phase_lowpass_with(&mut col, cutoff, 1.0 / dt, &mut pad_buf);
-        for (s, v) in smooth.iter_mut().zip(&col) {
+        zero_phase_lowpass_with(col, cutoff, 1.0 / dt, pad_buf);
+        for (s, v) in smooth.iter_mut().zip(col.iter()) {
             s[c] = *v;
         }
     }
-    drop(pad_buf);
 
     // Smoothed orientation, its goal/start, and the orientation error to the smoothed goal.
-    let q_s: Vec<Quaternion<f64>> =
-        smooth.iter().map(|s| quat::orientation_from_error(&Vector3::new(s[3], s[4], s[5]), &q_last)).collect();
+    q_s.clear();
+    q_s.extend(smooth.iter().map(|s| quat::orientation_from_error(&Vector3::new(s[3], s[4], s[5]), &q_last)));
     let q_goal = q_s[n - 1];
     let q_start = q_s[0];
-    let mut e = vec![[0.0f64; 6]; n];
+    refill(e, n, [0.0f64; 6]);
     let p_start = Vector3::new(smooth[0][0], smooth[0][1], smooth[0][2]);
     let p_goal = Vector3::new(smooth[n - 1][0], smooth[n - 1][1], smooth[n - 1][2]);
 
-    let mut d1 = vec![[0.0f64; 6]; n];
-    let mut d2 = vec![[0.0f64; 6]; n];
-    let (mut yd, mut ydd) = (vec![0.0; n], vec![0.0; n]);
+    refill(d1, n, [0.0f64; 6]);
+    refill(d2, n, [0.0f64; 6]);
+    refill(yd, n, 0.0);
+    refill(ydd, n, 0.0);
     for c in 0..3 {
         for i in 0..n {
             col[i] = smooth[i][c];
         }
-        differentiate(&col, dt, &mut yd, &mut ydd);
+        differentiate(col, dt, yd, ydd);
         for i in 0..n {
             d1[i][c] = yd[i];
             d2[i][c] = ydd[i];
@@ -304,17 +338,13 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
     // Demonstrated rotation on the branch the demo took: the unwrapped error to the goal at s = 0.
     // Unwrapping only needs successive samples less than π apart, so ~1000 of them suffice.
     let stride = (n / 1000).max(1);
-    let mut to_goal: Vec<[f64; 6]> = q_s
-        .iter()
-        .step_by(stride)
-        .map(|q| {
-            let eo = quat::orientation_error(&q_goal, q);
-            [0.0, 0.0, 0.0, eo.x, eo.y, eo.z]
-        })
-        .collect();
-    unwrap_rotation_vectors(&mut to_goal);
+    to_goal.clear();
+    to_goal.extend(q_s.iter().step_by(stride).map(|q| {
+        let eo = quat::orientation_error(&q_goal, q);
+        [0.0, 0.0, 0.0, eo.x, eo.y, eo.z]
+    }));
+    unwrap_rotation_vectors(to_goal);
     let demo_rot = Vector3::new(to_goal[0][3], to_goal[0][4], to_goal[0][5]);
-    drop(to_goal);
 
     // Error to the minimum-jerk transport (the rollout's attractor, see `CartesianDmp::step`):
     // position e = g_v − y with g_v = p₀ + m(s)(g_m − p₀), g_m = g + v_f (t − T); orientation
@@ -322,7 +352,7 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
     // goal q_m = exp(ω_f (t − T)/2) q_g (r = demo_rot when the demo ends at rest), on the branch
     // the demo took: walked back from the end, each r stays next to its successor.
     let tau = duration;
-    let mut transport_rotation = vec![demo_rot; if omega_f == Vector3::zeros() { 0 } else { n }];
+    refill(transport_rotation, if omega_f == Vector3::zeros() { 0 } else { n }, demo_rot);
     let mut reference = demo_rot;
     for i in (0..transport_rotation.len()).rev() {
         let q_m = quat::exp_half(&(omega_f * (0.5 * (dt * i as f64 - duration)))) * q_goal;
@@ -349,12 +379,12 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         e[i][4] = eo.y;
         e[i][5] = eo.z;
     }
-    unwrap_rotation_vectors(&mut e);
+    unwrap_rotation_vectors(e);
     for c in 3..6 {
         for i in 0..n {
             col[i] = e[i][c];
         }
-        differentiate(&col, dt, &mut yd, &mut ydd);
+        differentiate(col, dt, yd, ydd);
         for i in 0..n {
             d1[i][c] = yd[i];
             d2[i][c] = ydd[i];
@@ -381,10 +411,9 @@ pub fn fit_cartesian(demo: &Demo, cfg: &LearnConfig) -> Result<CartesianModel, E
         }
     }
 
-    let targets: Vec<Vector6<f64>> = (0..n)
-        .map(|i| Vector6::from_fn(|c, _| (tau * tau * d2[i][c] + alpha * (beta * e[i][c] + tau * d1[i][c])) / divisor[c]))
-        .collect();
-    let weights = ridge_fit(&basis, cfg.gains.alpha_x, &targets, cfg.ridge)?;
+    targets.clear();
+    targets.extend((0..n).map(|i| Vector6::from_fn(|c, _| (tau * tau * d2[i][c] + alpha * (beta * e[i][c] + tau * d1[i][c])) / divisor[c])));
+    let weights = ridge_fit(&basis, cfg.gains.alpha_x, targets, cfg.ridge)?;
     if weights.iter().any(|w| !w.iter().all(|v| v.is_finite())) {
         return Err(Error::InvalidDemo { reason: "learning produced non-finite weights".into() });
     }

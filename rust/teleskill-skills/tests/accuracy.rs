@@ -77,3 +77,24 @@ fn rotations_of_exactly_180_degrees_are_learned_without_jumps() {
         assert!(ep < 0.3e-3 && eo < 1.5e-3, "{deg}°: {ep} {eo}");
     }
 }
+
+/// A kept learn workspace gives the fresh learn's model bit for bit, whatever it learned before:
+/// a longer demo, a non-uniformly sampled one (the resampling path), a translation-only one.
+#[test]
+fn a_reused_learn_workspace_learns_exactly_what_a_fresh_one_does() {
+    use teleskill_skills::demo::Demo;
+    use teleskill_skills::learn::{fit_cartesian_with, LearnWorkspace};
+    let cfg = LearnConfig::default();
+    let (long, noisy) = common::curved_demo(4001, 4.0, 1e-3, 2e-3, 3);
+    let (short, _) = common::curved_demo(1201, 1.2, 0.0, 0.0, 5);
+    // the same motion with jittered sample times (resampled inside the learner)
+    let t: Vec<f64> = short.t.iter().enumerate().map(|(i, t)| if i == 0 || i + 1 == short.len() { *t } else { t + 3e-4 * ((i * 7919) % 13) as f64 / 13.0 }).collect();
+    let jittered = Demo::new(t, short.position.clone(), short.orientation.clone()).unwrap();
+    let translation = Demo::new(short.t.clone(), short.position.clone(), None).unwrap();
+    let mut ws = LearnWorkspace::default();
+    for demo in [&long, &short, &jittered, &noisy, &translation, &short] {
+        let fresh = fit_cartesian(demo, &cfg).unwrap();
+        let kept = fit_cartesian_with(demo, &cfg, &mut ws).unwrap();
+        assert_eq!(fresh, kept);
+    }
+}
