@@ -276,7 +276,10 @@ def test_publisher_thread_pins_to_the_callers_cpu(tmp_path):
     before = {tid for tid, _ in _threads_named("tsk-lcm-slots")}
     pub = teleskill.LcmPublisher(f"file://{tmp_path / 'pin.lcmlog'}?mode=w", prefix="PIN_", queue_capacity=16)
     try:
-        mine = [(tid, cpus) for tid, cpus in _threads_named("tsk-lcm-slots") if tid not in before]
+        # the new thread names itself once it runs: wait for it
+        deadline = time.time() + 5
+        while not (mine := [(tid, cpus) for tid, cpus in _threads_named("tsk-lcm-slots") if tid not in before]) and time.time() < deadline:
+            time.sleep(0.01)
         assert len(mine) == 1, mine
         tid = mine[0][0]
         allowed = lambda: dict(_threads_named("tsk-lcm-slots"))[tid]

@@ -68,7 +68,7 @@ struct Scratch {
     rate_limited: i64,
 }
 
-fn channel_ok(name: &str) -> Result<(), tsk_status> {
+pub(crate) fn channel_ok(name: &str) -> Result<(), tsk_status> {
     if name.is_empty() || name.len() > TSK_LCM_MAX_CHANNEL {
         set_last_error(format!("LCM channel '{name}': length {} (1..={TSK_LCM_MAX_CHANNEL} bytes)", name.len()));
         return Err(tsk_status::TSK_ERR_SIZE_MISMATCH);
@@ -77,7 +77,7 @@ fn channel_ok(name: &str) -> Result<(), tsk_status> {
 }
 
 /// Borrows an optional URL (NULL: LCM_DEFAULT_URL or LCM's default).
-unsafe fn opt_url<'a>(url: *const c_char) -> AbiResult<Option<&'a str>> {
+pub(crate) unsafe fn opt_url<'a>(url: *const c_char) -> AbiResult<Option<&'a str>> {
     Ok(if url.is_null() { None } else { Some(try_str!(url)) })
 }
 
@@ -335,6 +335,23 @@ pub unsafe extern "C" fn tsk_lcm_publisher_flush(publisher: *const tsk_lcm_publi
     })
 }
 
+/// Lets liblcm deliver: waits up to `timeout_ms` for a first message, then takes what else is
+/// pending (at most 1000 messages). `ended` latches when liblcm stops handling (the end of a
+/// `file://` replay, or a broken socket); after that nothing waits.
+pub(crate) fn pump(lcm: &mut Lcm, ended: &mut bool, timeout_ms: i32) {
+    let mut wait = timeout_ms;
+    for _ in 0..1000 {
+        if *ended {
+            break;
+        }
+        match lcm.handle_timeout(wait) {
+            Ok(true) => wait = 0,
+            Ok(false) => break,
+            Err(_) => *ended = true,
+        }
+    }
+}
+
 /// A Cartesian target received over LCM (`cartesian_target_t`; fields as in lcm_types/).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default)]
@@ -440,18 +457,7 @@ pub unsafe extern "C" fn tsk_lcm_target_subscriber_poll(subscriber: *mut tsk_lcm
         require!(subscriber, out, age_s);
         ensure!((0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms), TSK_ERR_INVALID_PARAMETER);
         let sub = try_mut!(subscriber);
-        let mut wait = timeout_ms;
-        for _ in 0..1000 {
-            if sub.ended {
-                break;
-            }
-            match sub.lcm.handle_timeout(wait) {
-                Ok(true) => wait = 0,
-                Ok(false) => break,
-                // liblcm stops handling at the end of a file:// replay (or on a broken socket)
-                Err(_) => sub.ended = true,
-            }
-        }
+        pump(&mut sub.lcm, &mut sub.ended, timeout_ms);
         let mut ib = sub.inbox.lock().unwrap_or_else(|p| p.into_inner());
         if sub.ended && ib.latest.is_none() {
             return fail_with(

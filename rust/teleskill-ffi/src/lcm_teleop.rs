@@ -10,8 +10,10 @@
 //!
 //! Transport is liblcm's own (crate `teleskill-lcm`), so any LCM peer reads and writes these.
 
-use crate::{tsk_lcm_stats, tsk_robot_output, tsk_robot_state, TSK_LCM_MAX_CHANNEL, TSK_LCM_MAX_QUEUE, TSK_LCM_MAX_TIMEOUT_MS};
-use crate::{c_str, free_handle, guard, into_handle, set_last_error, tsk_bool, tsk_status};
+use crate::boundary::{fail_with, guard, Handle};
+use crate::errors::lcm_error;
+use crate::lcm::{channel_ok, opt_url, pump};
+use crate::{set_last_error, tsk_bool, tsk_lcm_stats, tsk_robot_output, tsk_robot_state, tsk_status, TSK_LCM_MAX_QUEUE, TSK_LCM_MAX_TIMEOUT_MS};
 use std::ffi::c_char;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -66,11 +68,6 @@ pub struct tsk_lcm_teleop_subscriber {
     ended: bool,
 }
 
-fn lcm_error(e: teleskill_lcm::LcmError) -> tsk_status {
-    set_last_error(e.to_string());
-    tsk_status::TSK_ERR_LCM
-}
-
 /// Why a decoded teleop state is refused (NaN / infinity, an unknown mode).
 fn teleop_invalid(t: &TeleopState) -> Option<String> {
     let finite = t.leader_position.iter().chain(&t.leader_orientation).chain(&t.leader_twist).chain(&t.force_feedback).all(|v| v.is_finite());
@@ -83,22 +80,7 @@ fn teleop_invalid(t: &TeleopState) -> Option<String> {
     None
 }
 
-unsafe fn opt_url<'a>(url: *const c_char) -> Result<Option<&'a str>, tsk_status> {
-    if url.is_null() {
-        Ok(None)
-    } else {
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { c_str(url) }.map(Some)
-    }
-}
-
-fn channel_len_ok(name: &str) -> Result<(), tsk_status> {
-    if name.is_empty() || name.len() > TSK_LCM_MAX_CHANNEL {
-        set_last_error(format!("LCM channel '{name}': length {} (1..={TSK_LCM_MAX_CHANNEL} bytes)", name.len()));
-        return Err(tsk_status::TSK_ERR_SIZE_MISMATCH);
-    }
-    Ok(())
-}
+impl_handle!(tsk_lcm_teleop_subscriber, tsk_lcm_robot_publisher);
 
 /// Starts liblcm on `url` (NULL: LCM_DEFAULT_URL, else LCM's default; `file:///x.lcmlog?speed=0`
 /// replays a log) and subscribes to `channel` (an exact name or an LCM regular expression, at
@@ -107,59 +89,43 @@ fn channel_len_ok(name: &str) -> Result<(), tsk_status> {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_teleop_subscriber_new(url: *const c_char, channel: *const c_char, out: *mut *mut tsk_lcm_teleop_subscriber) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let url = match unsafe { opt_url(url) } {
-            Ok(u) => u,
-            Err(s) => return s,
-        };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let channel = match unsafe { c_str(channel) } {
-            Ok(c) => c,
-            Err(s) => return s,
-        };
-        if let Err(s) = channel_len_ok(channel) {
-            return s;
-        }
-        let mut lcm = match Lcm::new(url) {
-            Ok(l) => l,
-            Err(e) => return lcm_error(e),
-        };
+        let out = try_out!(out);
+        // SAFETY: forwarded ABI contract (NULL or a NUL-terminated URL).
+        let url = unsafe { opt_url(url) }?;
+        let channel = try_str!(channel);
+        channel_ok(channel)?;
+        let mut lcm = Lcm::new(url).map_err(lcm_error)?;
         let inbox = Arc::new(Mutex::new(Inbox { latest: None, rejected: 0, last_reject: None }));
         let ib = inbox.clone();
         let sub = lcm.subscribe_message::<TeleopState, _>(channel, move |_, msg: Result<TeleopState, DecodeError>, _| {
             let arrived = Instant::now();
             let mut ib = ib.lock().unwrap_or_else(|p| p.into_inner());
-            match msg {
+            let refused = match msg {
                 Ok(t) => match teleop_invalid(&t) {
-                    None => ib.latest = Some((t, arrived)),
-                    Some(why) => {
-                        ib.rejected += 1;
-                        ib.last_reject = Some(why);
+                    None => {
+                        ib.latest = Some((t, arrived));
+                        None
                     }
+                    Some(why) => Some(why),
                 },
-                Err(e) => {
-                    ib.rejected += 1;
-                    ib.last_reject = Some(format!("refused an LCM message: {e}"));
-                }
+                Err(e) => Some(format!("refused an LCM message: {e}")),
+            };
+            if let Some(why) = refused {
+                ib.rejected += 1;
+                ib.last_reject = Some(why);
             }
         });
-        if let Err(e) = sub {
-            return lcm_error(e);
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { *out = into_handle(tsk_lcm_teleop_subscriber { lcm, inbox, ended: false }) };
-        tsk_status::TSK_OK
+        sub.map_err(lcm_error)?;
+        out.write(tsk_lcm_teleop_subscriber { lcm, inbox, ended: false }.into_raw());
+        Ok(())
     })
 }
 
 /// Frees the subscriber (NULL is a no-op).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_teleop_subscriber_free(subscriber: *mut tsk_lcm_teleop_subscriber) {
-    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-    unsafe { free_handle(subscriber) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_lcm_teleop_subscriber_new).
+    unsafe { tsk_lcm_teleop_subscriber::free(subscriber) }
 }
 
 /// Waits up to `timeout_ms` (0..=TSK_LCM_MAX_TIMEOUT_MS) for a message, handles what else is
@@ -181,39 +147,25 @@ pub unsafe extern "C" fn tsk_lcm_teleop_subscriber_poll(
     rejected: *mut u64,
 ) -> tsk_status {
     guard(|| {
-        if subscriber.is_null() || out.is_null() || age.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if !(0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms) {
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let sub = unsafe { &mut *subscriber };
-        let mut wait = timeout_ms;
-        for _ in 0..1000 {
-            if sub.ended {
-                break;
-            }
-            match sub.lcm.handle_timeout(wait) {
-                Ok(true) => wait = 0,
-                Ok(false) => break,
-                Err(_) => sub.ended = true,
-            }
-        }
+        require!(subscriber, out, age);
+        ensure!((0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms), TSK_ERR_INVALID_PARAMETER);
+        let sub = try_mut!(subscriber);
+        pump(&mut sub.lcm, &mut sub.ended, timeout_ms);
         let mut ib = sub.inbox.lock().unwrap_or_else(|p| p.into_inner());
-        if !rejected.is_null() {
-            // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-            unsafe { *rejected = ib.rejected };
+        if let Some(r) = opt_out!(rejected) {
+            r.write(ib.rejected);
         }
         if let Some(why) = ib.last_reject.take() {
             set_last_error(why);
         }
         let Some((t, arrived)) = ib.latest.as_ref() else {
             if sub.ended {
-                set_last_error("liblcm stopped handling messages (end of a replayed log, or a transport failure) before any valid teleop state arrived".into());
-                return tsk_status::TSK_ERR_LCM;
+                return fail_with(
+                    tsk_status::TSK_ERR_LCM,
+                    "liblcm stopped handling messages (end of a replayed log, or a transport failure) before any valid teleop state arrived",
+                );
             }
-            return tsk_status::TSK_ERR_LCM_NO_MESSAGE;
+            return Err(tsk_status::TSK_ERR_LCM_NO_MESSAGE);
         };
         let c = tsk_lcm_teleop_state {
             utime: t.utime,
@@ -229,12 +181,9 @@ pub unsafe extern "C" fn tsk_lcm_teleop_subscriber_poll(
             since_sent: teleskill_lcm::slots::utime_now().saturating_sub(t.utime) as f64 * 1e-6,
             since_received: arrived.elapsed().as_secs_f64(),
         };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe {
-            *out = c;
-            *age = a;
-        }
-        tsk_status::TSK_OK
+        try_out!(out).write(c);
+        try_out!(age).write(a);
+        Ok(())
     })
 }
 
@@ -260,49 +209,31 @@ pub struct tsk_lcm_robot_publisher {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_robot_publisher_new(url: *const c_char, channel_prefix: *const c_char, queue_capacity: usize, period: f64, out: *mut *mut tsk_lcm_robot_publisher) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let url = match unsafe { opt_url(url) } {
-            Ok(u) => u,
-            Err(s) => return s,
-        };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let prefix = match unsafe { c_str(channel_prefix) } {
-            Ok(p) => p,
-            Err(s) => return s,
-        };
+        let out = try_out!(out);
+        // SAFETY: forwarded ABI contract (NULL or a NUL-terminated URL).
+        let url = unsafe { opt_url(url) }?;
+        let prefix = try_str!(channel_prefix);
         if queue_capacity == 0 || queue_capacity > TSK_LCM_MAX_QUEUE {
-            set_last_error(format!("queue_capacity {queue_capacity}: must be 1..={TSK_LCM_MAX_QUEUE}"));
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
+            return fail_with(tsk_status::TSK_ERR_SIZE_MISMATCH, format!("queue_capacity {queue_capacity}: must be 1..={TSK_LCM_MAX_QUEUE}"));
         }
         if !(period.is_finite() && period > 0.0 && period <= 1.0) {
-            set_last_error(format!("period {period} s: must be in (0, 1]"));
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
+            return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("period {period} s: must be in (0, 1]"));
         }
         for s in teleskill_robot::lcm_out::CHANNEL_SUFFIXES {
-            if let Err(st) = channel_len_ok(&format!("{prefix}{s}")) {
-                return st;
-            }
+            channel_ok(&format!("{prefix}{s}"))?;
         }
-        match LcmOutput::new(url, prefix, queue_capacity, period) {
-            Ok(o) => {
-                let queue = o.publisher();
-                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-                unsafe { *out = into_handle(tsk_lcm_robot_publisher { inner: std::cell::UnsafeCell::new(o), queue }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => lcm_error(e),
-        }
+        let o = LcmOutput::new(url, prefix, queue_capacity, period).map_err(lcm_error)?;
+        let queue = o.publisher();
+        out.write(tsk_lcm_robot_publisher { inner: std::cell::UnsafeCell::new(o), queue }.into_raw());
+        Ok(())
     })
 }
 
 /// Publishes what is queued, stops the thread and frees the handle. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_robot_publisher_free(publisher: *mut tsk_lcm_robot_publisher) {
-    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-    unsafe { free_handle(publisher) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_lcm_robot_publisher_new).
+    unsafe { tsk_lcm_robot_publisher::free(publisher) }
 }
 
 fn phase_of(v: i32) -> Option<Phase> {
@@ -342,24 +273,19 @@ fn mode_of(v: i32) -> Option<ModeKind> {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_robot_publisher_push(publisher: *mut tsk_lcm_robot_publisher, utime: i64, state: *const tsk_robot_state, output: *const tsk_robot_output) -> tsk_status {
     guard(|| {
-        if publisher.is_null() || state.is_null() || output.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: valid structs by the caller's contract, copied out first.
-        let (s, o) = unsafe { (*state, *output) };
+        require!(publisher, state, output);
+        let (s, o) = (*try_ref!(state), *try_ref!(output)); // copied out first
         let (Some(phase), Some(mode)) = (phase_of(o.phase), mode_of(o.mode)) else {
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
+            return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("phase {} / mode {}: not TSK_ROBOT_* values", o.phase, o.mode));
         };
         let rs = RobotState { time: s.time, q: s.q, dq: s.dq, tau_j: s.tau_J, tau_j_d: s.tau_J_d, o_t_ee: s.O_T_EE, o_f_ext_hat_k: s.O_F_ext_hat_K };
         let report = CycleReport { tau: o.tau, phase, mode, controller_status: o.controller_status, safety_flags: o.safety_flags, compute_ns: o.compute_ns };
+        let h = try_ref!(publisher);
         // SAFETY: one pushing thread by contract; stats and flush use `queue`, never `inner`.
-        let p = unsafe { &mut *(*publisher).inner.get() };
+        let p = unsafe { &mut *h.inner.get() };
         p.set_utime(if utime == 0 { None } else { Some(utime) });
-        if p.publish(&rs, &report) {
-            tsk_status::TSK_OK
-        } else {
-            tsk_status::TSK_ERR_LCM_QUEUE_FULL
-        }
+        ensure!(p.publish(&rs, &report), TSK_ERR_LCM_QUEUE_FULL);
+        Ok(())
     })
 }
 
@@ -367,14 +293,10 @@ pub unsafe extern "C" fn tsk_lcm_robot_publisher_push(publisher: *mut tsk_lcm_ro
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_robot_publisher_stats(publisher: *const tsk_lcm_robot_publisher, out: *mut tsk_lcm_stats) -> tsk_status {
     guard(|| {
-        if publisher.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let s = unsafe { &(*publisher).queue }.stats();
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { *out = tsk_lcm_stats { queued: s.queued, published: s.published, dropped: s.dropped, failed: s.failed } };
-        tsk_status::TSK_OK
+        require!(publisher, out);
+        let s = try_ref!(publisher).queue.stats();
+        try_out!(out).write(tsk_lcm_stats { queued: s.queued, published: s.published, dropped: s.dropped, failed: s.failed });
+        Ok(())
     })
 }
 
@@ -384,17 +306,9 @@ pub unsafe extern "C" fn tsk_lcm_robot_publisher_stats(publisher: *const tsk_lcm
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_robot_publisher_flush(publisher: *const tsk_lcm_robot_publisher, timeout_ms: i32) -> tsk_status {
     guard(|| {
-        if publisher.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if !(0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms) {
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        if unsafe { &(*publisher).queue }.flush(Duration::from_millis(timeout_ms as u64)) {
-            tsk_status::TSK_OK
-        } else {
-            tsk_status::TSK_ERR_LCM_TIMEOUT
-        }
+        require!(publisher);
+        ensure!((0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms), TSK_ERR_INVALID_PARAMETER);
+        ensure!(try_ref!(publisher).queue.flush(Duration::from_millis(timeout_ms as u64)), TSK_ERR_LCM_TIMEOUT);
+        Ok(())
     })
 }
