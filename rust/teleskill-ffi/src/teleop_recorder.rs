@@ -5,7 +5,8 @@
 //! `teleskill.teleop_state_t` for the leader; `teleskill lcm log-to-csv` reads it back).
 
 use crate::teleop_loop::tsk_teleop_sample;
-use crate::{c_str, guard, set_last_error, tsk_bool, tsk_status};
+use crate::boundary::{fail_with, guard, Handle};
+use crate::{tsk_bool, tsk_status};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector6};
 use std::ffi::c_char;
 use teleskill_teleop::recorder::{LcmLogOptions, RecordRow, Recorder};
@@ -36,15 +37,7 @@ pub struct tsk_teleop_recorder {
     inner: Recorder,
 }
 
-macro_rules! recorder_mut {
-    ($p:expr) => {
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        match unsafe { $p.as_mut() } {
-            Some(r) => &mut r.inner,
-            None => return tsk_status::TSK_ERR_NULL_POINTER,
-        }
-    };
-}
+impl_handle!(tsk_teleop_recorder);
 
 fn quaternion(q: &[f64; 4]) -> Option<UnitQuaternion<f64>> {
     let q = Quaternion::new(q[0], q[1], q[2], q[3]);
@@ -57,36 +50,28 @@ fn quaternion(q: &[f64; 4]) -> Option<UnitQuaternion<f64>> {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_new(capacity: usize, out: *mut *mut tsk_teleop_recorder) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        let out = try_out!(out);
         match Recorder::new(capacity) {
-            Ok(r) => {
-                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-                unsafe { *out = crate::into_handle(tsk_teleop_recorder { inner: r }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => {
-                set_last_error(e);
-                tsk_status::TSK_ERR_INVALID_PARAMETER
-            }
+            Ok(r) => out.write(tsk_teleop_recorder { inner: r }.into_raw()),
+            Err(e) => return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, e),
         }
+        Ok(())
     })
 }
 
 /// Releases a recorder. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_free(recorder: *mut tsk_teleop_recorder) {
-    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-    unsafe { crate::free_handle(recorder) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_teleop_recorder_new).
+    unsafe { tsk_teleop_recorder::free(recorder) }
 }
 
 /// Starts a new recording (the previous rows are discarded).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_start(recorder: *mut tsk_teleop_recorder) -> tsk_status {
     guard(|| {
-        recorder_mut!(recorder).start();
-        tsk_status::TSK_OK
+        try_mut!(recorder).inner.start();
+        Ok(())
     })
 }
 
@@ -94,8 +79,8 @@ pub unsafe extern "C" fn tsk_teleop_recorder_start(recorder: *mut tsk_teleop_rec
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_stop(recorder: *mut tsk_teleop_recorder) -> tsk_status {
     guard(|| {
-        recorder_mut!(recorder).stop();
-        tsk_status::TSK_OK
+        try_mut!(recorder).inner.stop();
+        Ok(())
     })
 }
 
@@ -105,12 +90,10 @@ pub unsafe extern "C" fn tsk_teleop_recorder_stop(recorder: *mut tsk_teleop_reco
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_button(recorder: *mut tsk_teleop_recorder, pressed: tsk_bool, now: f64) -> tsk_status {
     guard(|| {
-        let r = recorder_mut!(recorder);
-        if !now.is_finite() {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
+        let r = &mut try_mut!(recorder).inner;
+        ensure!(now.is_finite(), TSK_ERR_NON_FINITE);
         r.button(pressed != 0, now);
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -119,21 +102,17 @@ pub unsafe extern "C" fn tsk_teleop_recorder_button(recorder: *mut tsk_teleop_re
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_status(recorder: *const tsk_teleop_recorder, recording: *mut bool, rows: *mut usize, dropped: *mut u64) -> tsk_status {
     guard(|| {
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let Some(r) = (unsafe { recorder.as_ref() }) else { return tsk_status::TSK_ERR_NULL_POINTER };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe {
-            if let Some(p) = recording.as_mut() {
-                *p = r.inner.is_recording();
-            }
-            if let Some(p) = rows.as_mut() {
-                *p = r.inner.rows().len();
-            }
-            if let Some(p) = dropped.as_mut() {
-                *p = r.inner.dropped;
-            }
+        let r = &try_ref!(recorder).inner;
+        if let Some(p) = opt_out!(recording) {
+            p.write(r.is_recording());
         }
-        tsk_status::TSK_OK
+        if let Some(p) = opt_out!(rows) {
+            p.write(r.rows().len());
+        }
+        if let Some(p) = opt_out!(dropped) {
+            p.write(r.dropped);
+        }
+        Ok(())
     })
 }
 
@@ -143,11 +122,11 @@ pub unsafe extern "C" fn tsk_teleop_recorder_status(recorder: *const tsk_teleop_
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_push(recorder: *mut tsk_teleop_recorder, row: *const tsk_teleop_record_row, stored: *mut bool) -> tsk_status {
     guard(|| {
-        let r = recorder_mut!(recorder);
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let Some(c) = (unsafe { row.as_ref() }) else { return tsk_status::TSK_ERR_NULL_POINTER };
+        require!(recorder, row);
+        let c = *try_ref!(row); // copied before the recorder is borrowed
+        let r = &mut try_mut!(recorder).inner;
         let (Some(qf), Some(ql)) = (quaternion(&c.follower_orientation), quaternion(&c.leader_orientation)) else {
-            return tsk_status::TSK_ERR_NON_FINITE;
+            return Err(tsk_status::TSK_ERR_NON_FINITE);
         };
         let rr = RecordRow {
             time: c.time,
@@ -162,14 +141,11 @@ pub unsafe extern "C" fn tsk_teleop_recorder_push(recorder: *mut tsk_teleop_reco
         };
         let finite = [c.time].iter().chain(&c.follower_position).chain(&c.follower_twist).chain(&c.follower_wrench).chain(&c.leader_position).chain(&c.leader_velocity).chain(&c.leader_force).all(|v| v.is_finite());
         let ok = r.push(&rr); // a non-finite row is refused (and counted as dropped) by the recorder
-        if !finite {
-            return tsk_status::TSK_ERR_NON_FINITE;
+        ensure!(finite, TSK_ERR_NON_FINITE);
+        if let Some(p) = opt_out!(stored) {
+            p.write(ok);
         }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        if let Some(p) = unsafe { stored.as_mut() } {
-            *p = ok;
-        }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -178,8 +154,7 @@ pub unsafe extern "C" fn tsk_teleop_recorder_push(recorder: *mut tsk_teleop_reco
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_push_sample(recorder: *mut tsk_teleop_recorder, sample: *const tsk_teleop_sample, stored: *mut bool) -> tsk_status {
     guard(|| {
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let Some(s) = (unsafe { sample.as_ref() }) else { return tsk_status::TSK_ERR_NULL_POINTER };
+        let s = try_ref!(sample);
         let row = tsk_teleop_record_row {
             time: s.time,
             follower_position: s.follower_position,
@@ -191,8 +166,12 @@ pub unsafe extern "C" fn tsk_teleop_recorder_push_sample(recorder: *mut tsk_tele
             leader_velocity: s.stylus_velocity,
             leader_force: s.device_force,
         };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { tsk_teleop_recorder_push(recorder, &row, stored) }
+        // SAFETY: forwarded ABI contract; `row` is a local.
+        let st = unsafe { tsk_teleop_recorder_push(recorder, &row, stored) };
+        if st != tsk_status::TSK_OK {
+            return Err(st);
+        }
+        Ok(())
     })
 }
 
@@ -202,23 +181,15 @@ pub unsafe extern "C" fn tsk_teleop_recorder_push_sample(recorder: *mut tsk_tele
 #[no_mangle]
 pub unsafe extern "C" fn tsk_teleop_recorder_write_csv(recorder: *const tsk_teleop_recorder, path: *const c_char) -> tsk_status {
     guard(|| {
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let Some(r) = (unsafe { recorder.as_ref() }) else { return tsk_status::TSK_ERR_NULL_POINTER };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let path = match unsafe { c_str(path) } {
-            Ok(p) => p,
-            Err(s) => return s,
-        };
+        let r = &try_ref!(recorder).inner;
+        let path = try_str!(path);
         let tmp = format!("{path}.part");
-        let res = std::fs::File::create(&tmp).and_then(|f| r.inner.write_csv(std::io::BufWriter::new(f))).and_then(|_| std::fs::rename(&tmp, path));
-        match res {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => {
-                let _ = std::fs::remove_file(&tmp);
-                set_last_error(format!("{path}: {e}"));
-                tsk_status::TSK_ERR_IO
-            }
+        let res = std::fs::File::create(&tmp).and_then(|f| r.write_csv(std::io::BufWriter::new(f))).and_then(|_| std::fs::rename(&tmp, path));
+        if let Err(e) = res {
+            let _ = std::fs::remove_file(&tmp);
+            return fail_with(tsk_status::TSK_ERR_IO, format!("{path}: {e}"));
         }
+        Ok(())
     })
 }
 
@@ -239,38 +210,21 @@ pub unsafe extern "C" fn tsk_teleop_recorder_write_lcm_log(
     events: *mut usize,
 ) -> tsk_status {
     guard(|| {
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let Some(r) = (unsafe { recorder.as_ref() }) else { return tsk_status::TSK_ERR_NULL_POINTER };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let (path, channel) = match unsafe { (c_str(path), c_str(channel)) } {
-            (Ok(p), Ok(c)) => (p, c),
-            (Err(s), _) | (_, Err(s)) => return s,
-        };
-        let leader = if leader_channel.is_null() {
-            None
-        } else {
-            // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-            match unsafe { c_str(leader_channel) } {
-                Ok(c) => Some(c),
-                Err(s) => return s,
-            }
-        };
+        let r = &try_ref!(recorder).inner;
+        let path = try_str!(path);
+        let channel = try_str!(channel);
+        let leader = if leader_channel.is_null() { None } else { Some(try_str!(leader_channel)) };
         if channel.is_empty() || leader.is_some_and(str::is_empty) {
-            set_last_error("recorder LCM log: empty channel name".into());
-            return tsk_status::TSK_ERR_INVALID_PARAMETER;
+            return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, "recorder LCM log: empty channel name");
         }
-        match r.inner.write_lcm_log(path, &LcmLogOptions { channel, leader_channel: leader, demo_id, start_utime }) {
+        match r.write_lcm_log(path, &LcmLogOptions { channel, leader_channel: leader, demo_id, start_utime }) {
             Ok(n) => {
-                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-                if let Some(p) = unsafe { events.as_mut() } {
-                    *p = n;
+                if let Some(p) = opt_out!(events) {
+                    p.write(n);
                 }
-                tsk_status::TSK_OK
+                Ok(())
             }
-            Err(e) => {
-                set_last_error(format!("{path}: {e}"));
-                tsk_status::TSK_ERR_LCM
-            }
+            Err(e) => fail_with(tsk_status::TSK_ERR_LCM, format!("{path}: {e}")),
         }
     })
 }
