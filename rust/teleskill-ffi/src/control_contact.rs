@@ -4,7 +4,8 @@
 //! and `tsk_controller_config` are unchanged.
 
 use crate::control::tsk_controller;
-use crate::{guard, set_last_error, tsk_status};
+use crate::boundary::{fail_with, guard};
+use crate::tsk_status;
 use nalgebra::Matrix6;
 use teleskill_control::{ContactConfig, ContactState, LossAction, StopCause};
 
@@ -112,10 +113,7 @@ fn from_c(c: &tsk_contact_config) -> Result<ContactConfig, tsk_status> {
     let on_loss = match c.on_loss {
         TSK_CONTACT_LOSS_REAPPROACH => LossAction::Reapproach,
         TSK_CONTACT_LOSS_HOLD => LossAction::Hold,
-        v => {
-            set_last_error(format!("contact.on_loss: unknown value {v}"));
-            return Err(tsk_status::TSK_ERR_INVALID_PARAMETER);
-        }
+        v => return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("contact.on_loss: unknown value {v}")),
     };
     Ok(ContactConfig {
         guarded_approach: c.guarded_approach != 0,
@@ -139,12 +137,8 @@ fn from_c(c: &tsk_contact_config) -> Result<ContactConfig, tsk_status> {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_contact_config_default(out: *mut tsk_contact_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { *out = to_c(&ContactConfig::default()) };
-        tsk_status::TSK_OK
+        try_out!(out).write(to_c(&ContactConfig::default()));
+        Ok(())
     })
 }
 
@@ -154,22 +148,10 @@ pub unsafe extern "C" fn tsk_contact_config_default(out: *mut tsk_contact_config
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_set_contact_config(controller: *mut tsk_controller, config: *const tsk_contact_config) -> tsk_status {
     guard(|| {
-        if controller.is_null() || config.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let cfg = match from_c(unsafe { &*config }) {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        match unsafe { &mut (*controller).ctrl }.set_contact_config(cfg) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => {
-                set_last_error(e.to_string());
-                tsk_status::TSK_ERR_CONFIG
-            }
-        }
+        require!(controller, config);
+        let cfg = from_c(try_ref!(config))?;
+        let c = try_mut!(controller);
+        c.ctrl.set_contact_config(cfg).or_else(|e| fail_with(tsk_status::TSK_ERR_CONFIG, e.to_string()))
     })
 }
 
@@ -177,12 +159,9 @@ pub unsafe extern "C" fn tsk_controller_set_contact_config(controller: *mut tsk_
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_contact_config_get(controller: *const tsk_controller, out: *mut tsk_contact_config) -> tsk_status {
     guard(|| {
-        if controller.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { *out = to_c((*controller).ctrl.contact_config()) };
-        tsk_status::TSK_OK
+        require!(controller, out);
+        try_out!(out).write(to_c(try_ref!(controller).ctrl.contact_config()));
+        Ok(())
     })
 }
 
@@ -193,17 +172,10 @@ pub unsafe extern "C" fn tsk_controller_contact_config_get(controller: *const ts
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_set_wrench_covariance(controller: *mut tsk_controller, cov: *const f64, len: usize) -> tsk_status {
     guard(|| {
-        if controller.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let c = match unsafe { crate::finite_array::<36>(cov, len) } {
-            Ok(c) => c,
-            Err(e) => return e,
-        };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { (*controller).ctrl.set_wrench_covariance(&Matrix6::from_column_slice(&c)) };
-        tsk_status::TSK_OK
+        require!(controller);
+        let c: [f64; 36] = try_finite!(cov, len);
+        try_mut!(controller).ctrl.set_wrench_covariance(&Matrix6::from_column_slice(&c));
+        Ok(())
     })
 }
 
@@ -211,11 +183,8 @@ pub unsafe extern "C" fn tsk_controller_set_wrench_covariance(controller: *mut t
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_contact_status(controller: *const tsk_controller, out: *mut tsk_contact_status) -> tsk_status {
     guard(|| {
-        if controller.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let r = unsafe { (*controller).ctrl.contact_report() };
+        require!(controller, out);
+        let r = try_ref!(controller).ctrl.contact_report();
         let state = match r.state {
             ContactState::Free => TSK_CONTACT_FREE,
             ContactState::Approaching => TSK_CONTACT_APPROACHING,
@@ -230,22 +199,19 @@ pub unsafe extern "C" fn tsk_controller_contact_status(controller: *const tsk_co
             StopCause::ContactTorque => TSK_STOP_CAUSE_CONTACT_TORQUE,
             StopCause::NonFiniteWrench => TSK_STOP_CAUSE_NON_FINITE_WRENCH,
         };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe {
-            *out = tsk_contact_status {
-                state,
-                stop_cause,
-                stop_value: r.stop_value,
-                force: r.force,
-                threshold: r.threshold,
-                peak_force: r.peak_force,
-                ramp: r.ramp,
-                approach_distance: r.approach_distance,
-                contacts: r.contacts,
-                losses: r.losses,
-            }
-        };
-        tsk_status::TSK_OK
+        try_out!(out).write(tsk_contact_status {
+            state,
+            stop_cause,
+            stop_value: r.stop_value,
+            force: r.force,
+            threshold: r.threshold,
+            peak_force: r.peak_force,
+            ramp: r.ramp,
+            approach_distance: r.approach_distance,
+            contacts: r.contacts,
+            losses: r.losses,
+        });
+        Ok(())
     })
 }
 
@@ -256,25 +222,14 @@ pub unsafe extern "C" fn tsk_controller_contact_status(controller: *const tsk_co
 #[no_mangle]
 pub unsafe extern "C" fn tsk_controller_effective_model(controller: *const tsk_controller, load_mass: *mut f64, load_com: *mut f64, gravity: *mut f64) -> tsk_status {
     guard(|| {
-        if controller.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let c = unsafe { &(*controller).ctrl };
+        let c = &try_ref!(controller).ctrl;
         let load = c.model().load();
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe {
-            if !load_mass.is_null() {
-                *load_mass = load.mass;
-            }
-            if !load_com.is_null() {
-                std::ptr::copy_nonoverlapping(load.com.as_ptr(), load_com, 3);
-            }
-            if !gravity.is_null() {
-                std::ptr::copy_nonoverlapping(c.gravity_torque().as_ptr(), gravity, 7);
-            }
+        if let Some(p) = opt_out!(load_mass) {
+            p.write(load.mass);
         }
-        tsk_status::TSK_OK
+        write_to!(load_com, load.com.as_slice());
+        write_to!(gravity, c.gravity_torque().as_slice());
+        Ok(())
     })
 }
 
