@@ -3,7 +3,8 @@
 //! filtered-difference velocity, a noisy F/T sensor through the wrench pipeline, actuation
 //! delay — seeded and reproducible. 7-DoF.
 
-use crate::{guard, set_last_error, tsk_bool, tsk_model, tsk_simulator_config, tsk_status};
+use crate::boundary::{fail_with, guard, Handle};
+use crate::{tsk_bool, tsk_model, tsk_simulator_config, tsk_status};
 use nalgebra::Vector3;
 use teleskill_control::friction::JointFriction;
 use teleskill_control::{PlaneContact, PlantConfig, RealisticPlant, SimConfig, Vector6, Vector7};
@@ -99,12 +100,8 @@ fn plant_from_c(c: &tsk_plant_config) -> PlantConfig {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_plant_config_ideal(out: *mut tsk_plant_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { *out = plant_to_c(&PlantConfig::ideal()) };
-        tsk_status::TSK_OK
+        try_out!(out).write(plant_to_c(&PlantConfig::ideal()));
+        Ok(())
     })
 }
 
@@ -112,12 +109,8 @@ pub unsafe extern "C" fn tsk_plant_config_ideal(out: *mut tsk_plant_config) -> t
 #[no_mangle]
 pub unsafe extern "C" fn tsk_plant_config_realistic(seed: u64, out: *mut tsk_plant_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { *out = plant_to_c(&PlantConfig::realistic(seed)) };
-        tsk_status::TSK_OK
+        try_out!(out).write(plant_to_c(&PlantConfig::realistic(seed)));
+        Ok(())
     })
 }
 
@@ -161,6 +154,8 @@ pub struct tsk_plant {
     plant: RealisticPlant,
 }
 
+impl_handle!(tsk_plant);
+
 /// A plant around `model` (the controller's model; the plant perturbs its own copy), at rest at
 /// `q0` (7 doubles). `sim` gives the step, contact plane and extra viscous damping (NULL: 1 ms,
 /// no plane, no extra damping); `config` the realism (NULL: tsk_plant_config_realistic(1)).
@@ -175,53 +170,24 @@ pub unsafe extern "C" fn tsk_plant_new(
     out: *mut *mut tsk_plant,
 ) -> tsk_status {
     guard(|| {
-        if model.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let m = unsafe { &(*model).inner };
-        if m.nq() != 7 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let q0 = match unsafe { crate::finite_array::<7>(q0, n) } {
-            Ok(q) => q,
-            Err(e) => return e,
-        };
-        let sim_cfg = if sim.is_null() {
-            Ok(SimConfig { joint_damping: 0.0, robot_adds_gravity: false, ..SimConfig::default() })
-        } else {
-            // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-            sim_from_c(unsafe { &*sim })
-        };
-        let sim_cfg = match sim_cfg {
-            Ok(s) => s,
-            Err(why) => {
-                set_last_error(format!("simulator config: {why}"));
-                return tsk_status::TSK_ERR_CONFIG;
-            }
-        };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let pc = if config.is_null() { PlantConfig::realistic(1) } else { plant_from_c(unsafe { &*config }) };
-        match RealisticPlant::new(m, sim_cfg, pc, &q0) {
-            Ok(plant) => {
-                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-                unsafe { *out = crate::into_handle(tsk_plant { plant }) };
-                tsk_status::TSK_OK
-            }
-            Err(why) => {
-                set_last_error(why);
-                tsk_status::TSK_ERR_CONFIG
-            }
-        }
+        require!(model, out);
+        let m = &try_ref!(model).inner;
+        ensure!(m.nq() == 7, TSK_ERR_SIZE_MISMATCH);
+        let q0: [f64; 7] = try_finite!(q0, n);
+        let sim_cfg = if sim.is_null() { Ok(SimConfig { joint_damping: 0.0, robot_adds_gravity: false, ..SimConfig::default() }) } else { sim_from_c(try_ref!(sim)) };
+        let sim_cfg = sim_cfg.or_else(|why| fail_with(tsk_status::TSK_ERR_CONFIG, format!("simulator config: {why}")))?;
+        let pc = if config.is_null() { PlantConfig::realistic(1) } else { plant_from_c(try_ref!(config)) };
+        let plant = RealisticPlant::new(m, sim_cfg, pc, &q0).or_else(|why| fail_with(tsk_status::TSK_ERR_CONFIG, why))?;
+        try_out!(out).write(tsk_plant { plant }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a plant. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_plant_free(plant: *mut tsk_plant) {
-    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-    unsafe { crate::free_handle(plant) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_plant_new).
+    unsafe { tsk_plant::free(plant) }
 }
 
 /// Advances one cycle with the controller's command `tau` (7 doubles [N·m], without gravity when
@@ -229,30 +195,10 @@ pub unsafe extern "C" fn tsk_plant_free(plant: *mut tsk_plant) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_plant_step(plant: *mut tsk_plant, tau: *const f64, n: usize) -> tsk_status {
     guard(|| {
-        if plant.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if n != 7 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let t = match unsafe { crate::f64_slice(tau, 7) } {
-            Ok(t) => t,
-            Err(e) => return e,
-        };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        match unsafe { &mut (*plant).plant }.step(&Vector7::from_column_slice(t)) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => tsk_status::from(&e),
-        }
+        require!(plant);
+        let t: [f64; 7] = try_array!(tau, n);
+        try_mut!(plant).plant.step(&Vector7::from(t)).map_err(|e| tsk_status::from(&e))
     })
-}
-
-unsafe fn write(src: &[f64], dst: *mut f64) {
-    if !dst.is_null() {
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { std::ptr::copy_nonoverlapping(src.as_ptr(), dst, src.len()) };
-    }
 }
 
 /// What a controller may read: measured q (quantised), dq (filtered differences) — 7 doubles
@@ -261,21 +207,14 @@ unsafe fn write(src: &[f64], dst: *mut f64) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_plant_measured(plant: *const tsk_plant, q: *mut f64, dq: *mut f64, wrench: *mut f64, time: *mut f64) -> tsk_status {
     guard(|| {
-        if plant.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
+        let p = &try_ref!(plant).plant;
+        write_to!(q, p.measured_q().as_slice());
+        write_to!(dq, p.measured_dq().as_slice());
+        write_to!(wrench, p.measured_wrench().as_slice());
+        if let Some(t) = opt_out!(time) {
+            t.write(p.time());
         }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let p = unsafe { &(*plant).plant };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe {
-            write(p.measured_q().as_slice(), q);
-            write(p.measured_dq().as_slice(), dq);
-            write(p.measured_wrench().as_slice(), wrench);
-            if !time.is_null() {
-                *time = p.time();
-            }
-        }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -285,20 +224,13 @@ pub unsafe extern "C" fn tsk_plant_measured(plant: *const tsk_plant, q: *mut f64
 #[no_mangle]
 pub unsafe extern "C" fn tsk_plant_true_state(plant: *const tsk_plant, q: *mut f64, dq: *mut f64, wrench: *mut f64, applied_torque: *mut f64) -> tsk_status {
     guard(|| {
-        if plant.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let p = unsafe { &(*plant).plant };
+        let p = &try_ref!(plant).plant;
         let w: Vector6 = p.truth().measured_wrench();
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe {
-            write(p.truth().q.as_slice(), q);
-            write(p.truth().dq.as_slice(), dq);
-            write(w.as_slice(), wrench);
-            write(p.applied_torque().as_slice(), applied_torque);
-        }
-        tsk_status::TSK_OK
+        write_to!(q, p.truth().q.as_slice());
+        write_to!(dq, p.truth().dq.as_slice());
+        write_to!(wrench, w.as_slice());
+        write_to!(applied_torque, p.applied_torque().as_slice());
+        Ok(())
     })
 }
 
@@ -306,28 +238,19 @@ pub unsafe extern "C" fn tsk_plant_true_state(plant: *const tsk_plant, q: *mut f
 #[no_mangle]
 pub unsafe extern "C" fn tsk_plant_tip_pose(plant: *const tsk_plant, o_t_tip: *mut f64, len: usize) -> tsk_status {
     guard(|| {
-        if plant.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if len != 16 {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let out = match unsafe { crate::f64_slice_mut(o_t_tip, 16) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let (r, p) = unsafe { (*plant).plant.truth().tip() };
+        require!(plant);
+        ensure!(len == 16, TSK_ERR_SIZE_MISMATCH);
+        let (r, p) = try_ref!(plant).plant.truth().tip();
+        let mut t = [0.0; 16];
         for c in 0..3 {
             for row in 0..3 {
-                out[4 * c + row] = r[(row, c)];
+                t[4 * c + row] = r[(row, c)];
             }
-            out[4 * c + 3] = 0.0;
         }
-        out[12..15].copy_from_slice(p.as_slice());
-        out[15] = 1.0;
-        tsk_status::TSK_OK
+        t[12..15].copy_from_slice(p.as_slice());
+        t[15] = 1.0;
+        try_out!(o_t_tip as *mut [f64; 16]).write(t);
+        Ok(())
     })
 }
 
@@ -337,21 +260,14 @@ pub unsafe extern "C" fn tsk_plant_tip_pose(plant: *const tsk_plant, o_t_tip: *m
 #[no_mangle]
 pub unsafe extern "C" fn tsk_plant_friction(plant: *const tsk_plant, coulomb: *mut f64, viscous: *mut f64, friction_torque: *mut f64) -> tsk_status {
     guard(|| {
-        if plant.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let p = unsafe { &(*plant).plant };
+        let p = &try_ref!(plant).plant;
         let f: &[JointFriction; 7] = p.friction();
         let c: [f64; 7] = std::array::from_fn(|i| f[i].coulomb);
         let v: [f64; 7] = std::array::from_fn(|i| f[i].viscous);
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe {
-            write(&c, coulomb);
-            write(&v, viscous);
-            write(p.truth().friction_torque().as_slice(), friction_torque);
-        }
-        tsk_status::TSK_OK
+        write_to!(coulomb, &c);
+        write_to!(viscous, &v);
+        write_to!(friction_torque, p.truth().friction_torque().as_slice());
+        Ok(())
     })
 }
 
@@ -360,17 +276,10 @@ pub unsafe extern "C" fn tsk_plant_friction(plant: *const tsk_plant, coulomb: *m
 #[no_mangle]
 pub unsafe extern "C" fn tsk_plant_set_external_wrench(plant: *mut tsk_plant, wrench: *const f64, len: usize) -> tsk_status {
     guard(|| {
-        if plant.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let w = match unsafe { crate::finite_array::<6>(wrench, len) } {
-            Ok(w) => w,
-            Err(e) => return e,
-        };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { (*plant).plant.truth_mut().external_wrench = Vector6::from(w) };
-        tsk_status::TSK_OK
+        require!(plant);
+        let w: [f64; 6] = try_finite!(wrench, len);
+        try_mut!(plant).plant.truth_mut().external_wrench = Vector6::from(w);
+        Ok(())
     })
 }
 
@@ -378,11 +287,8 @@ pub unsafe extern "C" fn tsk_plant_set_external_wrench(plant: *mut tsk_plant, wr
 #[no_mangle]
 pub unsafe extern "C" fn tsk_plant_config_get(plant: *const tsk_plant, out: *mut tsk_plant_config) -> tsk_status {
     guard(|| {
-        if plant.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { *out = plant_to_c((*plant).plant.config()) };
-        tsk_status::TSK_OK
+        require!(plant, out);
+        try_out!(out).write(plant_to_c(try_ref!(plant).plant.config()));
+        Ok(())
     })
 }
