@@ -7,8 +7,9 @@
 //!   weighted regression that adds receptive fields where corrections arrive (LWPR-style:
 //!   Schaal & Atkeson 1998; Vijayakumar & Schaal 2000/2005), bounded in size.
 
-use crate::skills::{fail, new_skill, skill_error, tsk_dmp, tsk_skill};
-use crate::{c_str, f64_slice, f64_slice_mut, guard, tsk_bool, tsk_control_input, tsk_status};
+use crate::boundary::{fail_with, guard, Handle};
+use crate::skills::{new_skill, skill_error, tsk_dmp, tsk_skill};
+use crate::{tsk_bool, tsk_control_input, tsk_status};
 use nalgebra::{Matrix3, Vector6};
 use std::ffi::c_char;
 use teleskill_skills::correction::Mode;
@@ -26,6 +27,8 @@ pub struct tsk_wrench_drive {
     dims: usize,
     inner: WrenchDrive<6>,
 }
+
+impl_handle!(tsk_wrench_drive, tsk_online_correction);
 
 /// Learns a force profile and makes its drive: `samples` holds `n_samples` rows of `dims`
 /// doubles (1 … 6, row-major), the desired wrench components every `dt` [s] (base axes, what
@@ -50,28 +53,16 @@ pub unsafe extern "C" fn tsk_wrench_drive_new(
     out: *mut *mut tsk_wrench_drive,
 ) -> tsk_status {
     guard(|| {
-        if out.is_null() || axes.is_null() || position_axes.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        require!(out, axes, position_axes);
         if !(1..=6).contains(&dims) {
-            return fail(tsk_status::TSK_ERR_SIZE_MISMATCH, format!("a force profile has 1 … 6 components, got {dims}"));
+            return fail_with(tsk_status::TSK_ERR_SIZE_MISMATCH, format!("a force profile has 1 … 6 components, got {dims}"));
         }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let data = match n_samples.checked_mul(dims).ok_or(tsk_status::TSK_ERR_SIZE_MISMATCH).and_then(|n| unsafe { f64_slice(samples, n) }) {
-            Ok(d) => d,
-            Err(e) => return e,
-        };
-        if !dt.is_finite() || !duration.is_finite() || !data.iter().all(|v| v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
-        // SAFETY: the caller guarantees `dims` axes and 6 selection flags.
-        let axes = unsafe { std::slice::from_raw_parts(axes, dims) };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let selection = unsafe { std::slice::from_raw_parts(position_axes, 6) };
-        let mut position = [false; 6];
-        for (p, s) in position.iter_mut().zip(selection) {
-            *p = *s != 0;
-        }
+        let n = n_samples.checked_mul(dims).ok_or(tsk_status::TSK_ERR_SIZE_MISMATCH)?;
+        let data = try_slice!(samples, n);
+        ensure!(dt.is_finite() && duration.is_finite() && data.iter().all(|v| v.is_finite()), TSK_ERR_NON_FINITE);
+        let axes = try_slice!(axes, dims);
+        let selection: [tsk_bool; 6] = try_array!(position_axes);
+        let position = selection.map(|s| s != 0);
         let rows: Vec<Vector6<f64>> = data
             .chunks_exact(dims)
             .map(|r| {
@@ -81,26 +72,18 @@ pub unsafe extern "C" fn tsk_wrench_drive_new(
             })
             .collect();
         let n_basis = if n_basis == 0 { teleskill_skills::learn::DEFAULT_BASIS } else { n_basis };
-        let model = match fit_force(&rows, dt, n_basis, ScalingMode::Identity) {
-            Ok(m) => m,
-            Err(e) => return skill_error(e),
-        };
-        match WrenchDrive::with_components(&model, axes, &position, dt, (duration > 0.0).then_some(duration)) {
-            Ok(inner) => {
-                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-                unsafe { *out = crate::into_handle(tsk_wrench_drive { model, dims, inner }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => skill_error(e),
-        }
+        let model = fit_force(&rows, dt, n_basis, ScalingMode::Identity).map_err(skill_error)?;
+        let inner = WrenchDrive::with_components(&model, axes, &position, dt, (duration > 0.0).then_some(duration)).map_err(skill_error)?;
+        try_out!(out).write(tsk_wrench_drive { model, dims, inner }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases a wrench drive. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_drive_free(drive: *mut tsk_wrench_drive) {
-    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-    unsafe { crate::free_handle(drive) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_wrench_drive_new).
+    unsafe { tsk_wrench_drive::free(drive) }
 }
 
 /// **The call** that drives the hybrid controller from a force skill: one period of the force
@@ -111,21 +94,16 @@ pub unsafe extern "C" fn tsk_wrench_drive_free(drive: *mut tsk_wrench_drive) {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_drive_step(drive: *mut tsk_wrench_drive, input: *mut tsk_control_input, canonical_time: *mut f64) -> tsk_status {
     guard(|| {
-        if drive.is_null() || input.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let d = unsafe { &mut *drive };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let input = unsafe { &mut *input };
+        require!(drive, input);
+        let d = try_mut!(drive);
+        let input = try_mut!(input);
         let mut wrench = Vector6::from(input.desired_wrench);
         let s = d.inner.drive(&d.model, &mut wrench);
         input.desired_wrench = wrench.into();
-        if !canonical_time.is_null() {
-            // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-            unsafe { *canonical_time = s };
+        if let Some(c) = opt_out!(canonical_time) {
+            c.write(s);
         }
-        tsk_status::TSK_OK
+        Ok(())
     })
 }
 
@@ -134,31 +112,16 @@ pub unsafe extern "C" fn tsk_wrench_drive_step(drive: *mut tsk_wrench_drive, inp
 #[no_mangle]
 pub unsafe extern "C" fn tsk_wrench_drive_reset(drive: *mut tsk_wrench_drive, start: *const f64, goal: *const f64, dims: usize) -> tsk_status {
     guard(|| {
-        if drive.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let d = unsafe { &mut *drive };
-        if dims != d.dims {
-            return tsk_status::TSK_ERR_SIZE_MISMATCH;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let (s, g) = match unsafe { (f64_slice(start, dims), f64_slice(goal, dims)) } {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        if !s.iter().chain(g).all(|v| v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
+        let d = try_mut!(drive);
+        ensure!(dims == d.dims, TSK_ERR_SIZE_MISMATCH);
+        let (s, g) = (try_slice!(start, dims), try_slice!(goal, dims));
+        ensure!(s.iter().chain(g).all(|v| v.is_finite()), TSK_ERR_NON_FINITE);
         let pad = |v: &[f64]| {
             let mut o = Vector6::zeros();
             o.as_mut_slice()[..v.len()].copy_from_slice(v);
             o
         };
-        match d.inner.reset(&d.model, &pad(s), &pad(g)) {
-            Ok(()) => tsk_status::TSK_OK,
-            Err(e) => skill_error(e),
-        }
+        d.inner.reset(&d.model, &pad(s), &pad(g)).map_err(skill_error)
     })
 }
 
@@ -190,24 +153,19 @@ pub struct tsk_online_correction_config {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_online_correction_config_default(out: *mut tsk_online_correction_config) -> tsk_status {
     guard(|| {
-        if out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        let out = try_out!(out);
         let d = LocalRegressionConfig::default();
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe {
-            *out = tsk_online_correction_config {
-                dof_mask: 0x3F,
-                max_fields: d.max_fields,
-                metric: d.metric,
-                w_gen: d.w_gen,
-                forgetting: d.forgetting,
-                initial_covariance: d.initial_covariance,
-                stiffness: 100.0,
-                damping: 20.0,
-            }
-        };
-        tsk_status::TSK_OK
+        out.write(tsk_online_correction_config {
+            dof_mask: 0x3F,
+            max_fields: d.max_fields,
+            metric: d.metric,
+            w_gen: d.w_gen,
+            forgetting: d.forgetting,
+            initial_covariance: d.initial_covariance,
+            stiffness: 100.0,
+            damping: 20.0,
+        });
+        Ok(())
     })
 }
 
@@ -240,17 +198,12 @@ pub struct tsk_online_correction {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_online_correction_new(config: *const tsk_online_correction_config, out: *mut *mut tsk_online_correction) -> tsk_status {
     guard(|| {
-        if config.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let c = unsafe { *config };
+        require!(config, out);
+        let c = *try_ref!(config);
         if c.dof_mask & !0x3F != 0 {
-            return fail(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("dof_mask {:#x} has bits above 5", c.dof_mask));
+            return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("dof_mask {:#x} has bits above 5", c.dof_mask));
         }
-        if ![c.metric, c.w_gen, c.forgetting, c.initial_covariance, c.stiffness, c.damping].iter().all(|v| v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
+        ensure!([c.metric, c.w_gen, c.forgetting, c.initial_covariance, c.stiffness, c.damping].iter().all(|v| v.is_finite()), TSK_ERR_NON_FINITE);
         let mut mask = [false; 6];
         for (k, m) in mask.iter_mut().enumerate() {
             *m = c.dof_mask & (1 << k) != 0;
@@ -263,22 +216,17 @@ pub unsafe extern "C" fn tsk_online_correction_new(config: *const tsk_online_cor
             initial_covariance: c.initial_covariance,
             mask,
         };
-        match OnlineCorrection::new(&cfg, c.stiffness, c.damping) {
-            Ok(inner) => {
-                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-                unsafe { *out = crate::into_handle(tsk_online_correction { inner }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => skill_error(e),
-        }
+        let inner = OnlineCorrection::new(&cfg, c.stiffness, c.damping).map_err(skill_error)?;
+        try_out!(out).write(tsk_online_correction { inner }.into_raw());
+        Ok(())
     })
 }
 
 /// Releases an online correction. NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_online_correction_free(correction: *mut tsk_online_correction) {
-    // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-    unsafe { crate::free_handle(correction) }
+    // SAFETY: forwarded contract (NULL or a handle from tsk_online_correction_new).
+    unsafe { tsk_online_correction::free(correction) }
 }
 
 /// Switches between autonomous mode (H = 0, nothing learned) and correction mode (eq. 5.11);
@@ -286,25 +234,15 @@ pub unsafe extern "C" fn tsk_online_correction_free(correction: *mut tsk_online_
 #[no_mangle]
 pub unsafe extern "C" fn tsk_online_correction_set_mode(correction: *mut tsk_online_correction, mode: i32) -> tsk_status {
     guard(|| {
-        if correction.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
+        require!(correction);
         let m = match mode {
             0 => Mode::Autonomous,
             1 => Mode::Correction,
-            _ => return tsk_status::TSK_ERR_INVALID_PARAMETER,
+            _ => return Err(tsk_status::TSK_ERR_INVALID_PARAMETER),
         };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { (*correction).inner.mode = m };
-        tsk_status::TSK_OK
+        try_mut!(correction).inner.mode = m;
+        Ok(())
     })
-}
-
-fn check_time(s: f64) -> Result<(), tsk_status> {
-    if !s.is_finite() {
-        return Err(tsk_status::TSK_ERR_NON_FINITE);
-    }
-    Ok(())
 }
 
 /// H(s) at canonical time `s` (tsk_dmp_output.canonical_time of the rollout, read before the
@@ -313,20 +251,11 @@ fn check_time(s: f64) -> Result<(), tsk_status> {
 #[no_mangle]
 pub unsafe extern "C" fn tsk_online_correction_coupling(correction: *const tsk_online_correction, s: f64, h: *mut f64) -> tsk_status {
     guard(|| {
-        if correction.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        if let Err(e) = check_time(s) {
-            return e;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let out = match unsafe { f64_slice_mut(h, 6) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        out.copy_from_slice(unsafe { &*correction }.inner.coupling(s).as_slice());
-        tsk_status::TSK_OK
+        require!(correction);
+        ensure!(s.is_finite(), TSK_ERR_NON_FINITE);
+        let h_s = try_ref!(correction).inner.coupling(s);
+        try_out!(h as *mut [f64; 6]).write(std::array::from_fn(|k| h_s[k]));
+        Ok(())
     })
 }
 
@@ -346,29 +275,16 @@ pub unsafe extern "C" fn tsk_online_correction_step(
     delta_y: *mut f64,
 ) -> tsk_status {
     guard(|| {
-        if correction.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let u = match unsafe { f64_slice(u, 6) } {
-            Ok(v) => Vector6::from_column_slice(v),
-            Err(e) => return e,
-        };
-        if ![s, tau, alpha_z, dt].iter().all(|v| v.is_finite()) {
-            return tsk_status::TSK_ERR_NON_FINITE;
-        }
+        require!(correction);
+        let u = Vector6::from(try_array!(u; 6));
+        ensure!([s, tau, alpha_z, dt].iter().all(|v| v.is_finite()), TSK_ERR_NON_FINITE);
         if !(tau > 0.0 && alpha_z > 0.0 && dt > 0.0) {
-            return fail(tsk_status::TSK_ERR_SKILL_CONFIG, format!("tau, alpha_z and dt must be > 0, got {tau}, {alpha_z}, {dt}"));
+            return fail_with(tsk_status::TSK_ERR_SKILL_CONFIG, format!("tau, alpha_z and dt must be > 0, got {tau}, {alpha_z}, {dt}"));
         }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let out = match unsafe { f64_slice_mut(delta_y, 6) } {
-            Ok(o) => o,
-            Err(e) => return e,
-        };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let dy = unsafe { &mut *correction }.inner.step(&u, s, tau, alpha_z, dt);
-        out.copy_from_slice(dy.as_slice());
-        tsk_status::TSK_OK
+        require!(delta_y);
+        let dy = try_mut!(correction).inner.step(&u, s, tau, alpha_z, dt);
+        try_out!(delta_y as *mut [f64; 6]).write(std::array::from_fn(|k| dy[k]));
+        Ok(())
     })
 }
 
@@ -377,12 +293,8 @@ pub unsafe extern "C" fn tsk_online_correction_step(
 #[no_mangle]
 pub unsafe extern "C" fn tsk_online_correction_end_pass(correction: *mut tsk_online_correction) -> tsk_status {
     guard(|| {
-        if correction.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe { &mut *correction }.inner.end_pass();
-        tsk_status::TSK_OK
+        try_mut!(correction).inner.end_pass();
+        Ok(())
     })
 }
 
@@ -390,22 +302,16 @@ pub unsafe extern "C" fn tsk_online_correction_end_pass(correction: *mut tsk_onl
 #[no_mangle]
 pub unsafe extern "C" fn tsk_online_correction_get_info(correction: *const tsk_online_correction, out: *mut tsk_online_correction_info) -> tsk_status {
     guard(|| {
-        if correction.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let c = &unsafe { &*correction }.inner;
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        unsafe {
-            *out = tsk_online_correction_info {
-                applied_fields: c.applied().len(),
-                live_fields: c.live().len(),
-                refused: c.live().refused(),
-                passes: c.passes(),
-                mode: if c.mode == Mode::Autonomous { 0 } else { 1 },
-            }
-        };
-        tsk_status::TSK_OK
+        require!(correction, out);
+        let c = &try_ref!(correction).inner;
+        try_out!(out).write(tsk_online_correction_info {
+            applied_fields: c.applied().len(),
+            live_fields: c.live().len(),
+            refused: c.live().refused(),
+            passes: c.passes(),
+            mode: if c.mode == Mode::Autonomous { 0 } else { 1 },
+        });
+        Ok(())
     })
 }
 
@@ -423,36 +329,22 @@ pub unsafe extern "C" fn tsk_online_correction_fold(
     out: *mut *mut tsk_skill,
 ) -> tsk_status {
     guard(|| {
-        if correction.is_null() || skill.is_null() || out.is_null() {
-            return tsk_status::TSK_ERR_NULL_POINTER;
-        }
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let name = match unsafe { c_str(name) } {
-            Ok(n) => n,
-            Err(e) => return e,
-        };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        let sk = unsafe { &*skill };
+        require!(correction, skill, out);
+        let name = try_str!(name);
+        let sk = try_ref!(skill);
         let (sp, so) = if dmp.is_null() {
             (Matrix3::identity(), Matrix3::identity())
         } else {
-            // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-            let d = unsafe { &*dmp };
+            let d = try_ref!(dmp);
             if d.skill_id != sk.id {
-                return fail(tsk_status::TSK_ERR_WRONG_MODEL, "tsk_online_correction_fold: the rollout was made from another skill handle");
+                return fail_with(tsk_status::TSK_ERR_WRONG_MODEL, "tsk_online_correction_fold: the rollout was made from another skill handle");
             }
             (*d.dmp.position_scaling(), *d.dmp.orientation_scaling())
         };
-        // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-        match unsafe { &*correction }.inner.fold_into(&sk.inner.model, &sp, &so) {
-            Ok(model) => {
-                let mut metadata = sk.inner.metadata.clone();
-                metadata.notes = format!("corrected from `{}` by the online-learned interaction term H (thesis eq. 5.10)", sk.inner.name);
-                // SAFETY: caller's contract: pointers checked non-NULL here point at valid, live objects for this call.
-                unsafe { *out = new_skill(Skill { name: name.to_string(), metadata, model }) };
-                tsk_status::TSK_OK
-            }
-            Err(e) => skill_error(e),
-        }
+        let model = try_ref!(correction).inner.fold_into(&sk.inner.model, &sp, &so).map_err(skill_error)?;
+        let mut metadata = sk.inner.metadata.clone();
+        metadata.notes = format!("corrected from `{}` by the online-learned interaction term H (thesis eq. 5.10)", sk.inner.name);
+        try_out!(out).write(new_skill(Skill { name: name.to_string(), metadata, model }));
+        Ok(())
     })
 }
