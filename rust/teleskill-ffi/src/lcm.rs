@@ -310,13 +310,26 @@ pub unsafe extern "C" fn tsk_lcm_publisher_pin_cpu(publisher: *mut tsk_lcm_publi
     })
 }
 
+impl From<teleskill_lcm::SlotStats> for tsk_lcm_stats {
+    fn from(c: teleskill_lcm::SlotStats) -> Self {
+        tsk_lcm_stats { queued: c.queued, published: c.published, dropped: c.dropped, failed: c.failed }
+    }
+}
+
+/// The flush of both slot publishers: waits for `q` at most `timeout_ms`
+/// (0..=TSK_LCM_MAX_TIMEOUT_MS, else TSK_ERR_INVALID_PARAMETER; TSK_ERR_LCM_TIMEOUT when it runs out).
+pub(crate) fn flush_slots(q: &SlotPublisher, timeout_ms: i32) -> AbiResult<()> {
+    ensure!((0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms), TSK_ERR_INVALID_PARAMETER);
+    ensure!(q.flush(Duration::from_millis(timeout_ms as u64)), TSK_ERR_LCM_TIMEOUT);
+    Ok(())
+}
+
 /// Copies the publisher's counters into `*out`. Thread-safe, allocation-free.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_lcm_publisher_stats(publisher: *const tsk_lcm_publisher, out: *mut tsk_lcm_stats) -> tsk_status {
     guard(|| {
         require!(publisher, out);
-        let c = try_ref!(publisher).queue.stats();
-        try_out!(out).write(tsk_lcm_stats { queued: c.queued, published: c.published, dropped: c.dropped, failed: c.failed });
+        try_out!(out).write(try_ref!(publisher).queue.stats().into());
         Ok(())
     })
 }
@@ -328,10 +341,7 @@ pub unsafe extern "C" fn tsk_lcm_publisher_stats(publisher: *const tsk_lcm_publi
 pub unsafe extern "C" fn tsk_lcm_publisher_flush(publisher: *const tsk_lcm_publisher, timeout_ms: i32) -> tsk_status {
     guard(|| {
         require!(publisher);
-        ensure!((0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms), TSK_ERR_INVALID_PARAMETER);
-        let q = &try_ref!(publisher).queue;
-        ensure!(q.flush(Duration::from_millis(timeout_ms as u64)), TSK_ERR_LCM_TIMEOUT);
-        Ok(())
+        flush_slots(&try_ref!(publisher).queue, timeout_ms)
     })
 }
 

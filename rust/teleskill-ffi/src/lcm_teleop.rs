@@ -12,11 +12,11 @@
 
 use crate::boundary::{fail_with, guard, Handle};
 use crate::errors::lcm_error;
-use crate::lcm::{channel_ok, opt_url, pump};
+use crate::lcm::{channel_ok, flush_slots, opt_url, pump};
 use crate::{set_last_error, tsk_bool, tsk_lcm_stats, tsk_robot_output, tsk_robot_state, tsk_status, TSK_LCM_MAX_QUEUE, TSK_LCM_MAX_TIMEOUT_MS};
 use std::ffi::c_char;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 use teleskill_lcm::{DecodeError, Lcm, SlotPublisher, TeleopState};
 use teleskill_robot::lcm_out::{CycleReport, LcmOutput};
 use teleskill_robot::{ModeKind, Phase, RobotState};
@@ -294,8 +294,7 @@ pub unsafe extern "C" fn tsk_lcm_robot_publisher_push(publisher: *mut tsk_lcm_ro
 pub unsafe extern "C" fn tsk_lcm_robot_publisher_stats(publisher: *const tsk_lcm_robot_publisher, out: *mut tsk_lcm_stats) -> tsk_status {
     guard(|| {
         require!(publisher, out);
-        let s = try_ref!(publisher).queue.stats();
-        try_out!(out).write(tsk_lcm_stats { queued: s.queued, published: s.published, dropped: s.dropped, failed: s.failed });
+        try_out!(out).write(try_ref!(publisher).queue.stats().into());
         Ok(())
     })
 }
@@ -307,8 +306,6 @@ pub unsafe extern "C" fn tsk_lcm_robot_publisher_stats(publisher: *const tsk_lcm
 pub unsafe extern "C" fn tsk_lcm_robot_publisher_flush(publisher: *const tsk_lcm_robot_publisher, timeout_ms: i32) -> tsk_status {
     guard(|| {
         require!(publisher);
-        ensure!((0..=TSK_LCM_MAX_TIMEOUT_MS).contains(&timeout_ms), TSK_ERR_INVALID_PARAMETER);
-        ensure!(try_ref!(publisher).queue.flush(Duration::from_millis(timeout_ms as u64)), TSK_ERR_LCM_TIMEOUT);
-        Ok(())
+        flush_slots(&try_ref!(publisher).queue, timeout_ms)
     })
 }
