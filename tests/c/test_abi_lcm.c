@@ -108,6 +108,11 @@ static void publisher_and_reader(void) {
   CHECK(tsk_lcm_publisher_push_control(pub, 1, &in, NULL) == TSK_ERR_NULL_POINTER);
   CHECK(tsk_lcm_publisher_push_controller(pub, 1, NULL, &in, &out) == TSK_ERR_NULL_POINTER);
   CHECK(tsk_lcm_publisher_push_controller(NULL, 1, NULL, &in, &out) == TSK_ERR_NULL_POINTER);
+  /* the publisher thread moves to the caller's CPU (-1) or a given one; bad CPUs are refused */
+  CHECK(tsk_lcm_publisher_pin_cpu(NULL, 0) == TSK_ERR_NULL_POINTER);
+  CHECK(tsk_lcm_publisher_pin_cpu(pub, -1) == TSK_OK && tsk_lcm_publisher_pin_cpu(pub, 0) == TSK_OK);
+  CHECK(tsk_lcm_publisher_pin_cpu(pub, -2) == TSK_ERR_INVALID_PARAMETER);
+  CHECK(tsk_lcm_publisher_pin_cpu(pub, 1 << 20) == TSK_ERR_INVALID_PARAMETER);
   for (int i = 0; i < 10; ++i) {
     step(i, &in, &out);
     tsk_status s = tsk_lcm_publisher_push_control(pub, 1700000000000000LL + i * 1000, &in, &out);
