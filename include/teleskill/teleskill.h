@@ -4075,9 +4075,9 @@ tsk_status tsk_lcm_publisher_push_controller(tsk_lcm_publisher *publisher,
  * Pins the publisher thread to CPU `cpu` (0-based), or with `cpu` = −1 to the CPU the calling
  * thread runs on now (call it from the control thread once that is pinned). A push hands the
  * encoded message's cache lines to the publisher thread; on another core the control thread
- * waits for them to come back (≈ 0.45 µs per robot_state_t measured, BENCHMARKS.md), on the same
- * core it does not (≈ 0.14 µs). A loop that sleeps between cycles leaves its core idle enough for
- * the publisher, and a SCHED_FIFO control thread preempts it. Errors: TSK_ERR_NULL_POINTER,
+ * waits for them to come back, on the same core it does not (measured in BENCHMARKS.md: a push
+ * pinned this way added 0.4–0.7× the time it added unpinned). A loop that sleeps between cycles
+ * leaves its core idle enough for the publisher, and a SCHED_FIFO control thread preempts it. Errors: TSK_ERR_NULL_POINTER,
  * TSK_ERR_INVALID_PARAMETER (cpu < −1, beyond the kernel's CPU set, or refused by the OS: the
  * message says why). On error the affinity is unchanged.
  */

@@ -1,8 +1,8 @@
 //! CPU affinity of the publisher threads (Linux `pthread_setaffinity_np`).
 //!
 //! Handing a message to a publisher thread on *another* core costs the control thread the
-//! round trip of the message's cache lines (measured in BENCHMARKS.md: ≈ 0.45 µs added to a step
-//! for a `robot_state_t`, against ≈ 0.14 µs when both threads share a core). A real-time loop
+//! round trip of the message's cache lines (measured in BENCHMARKS.md: with both threads on one
+//! core a `robot_state_t` push added 0.4–0.7× the time it added across cores). A real-time loop
 //! that sleeps between cycles (libfranka blocks in its read) leaves most of its core idle, so a
 //! publisher thread pinned to that core at normal priority runs in those gaps and is preempted by
 //! the SCHED_FIFO control thread whenever that wakes.
