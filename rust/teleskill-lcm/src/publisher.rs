@@ -50,10 +50,7 @@ impl Publisher {
     /// called from the control thread after it pinned itself). See [`crate::affinity`] for why a
     /// shared core makes the push cheaper. Returns the CPU; on error nothing changes.
     pub fn pin_to_cpu(&self, cpu: Option<usize>) -> Result<usize, String> {
-        match &self.thread {
-            Some(t) => crate::affinity::pin(t, cpu),
-            None => Err("the publisher thread has stopped".into()),
-        }
+        crate::affinity::pin(self.thread.as_ref(), cpu)
     }
 
     /// Starts liblcm on `url` (see [`Lcm::new`]) and a thread publishing on `channels` (indexed by
