@@ -445,6 +445,10 @@ fn bench(argv: &[String]) -> Result<(), String> {
     let o = Opts::parse(argv, &["url", "stream-seconds", "publisher-cpu"], &[])?;
     let url = o.get("url").unwrap_or(DEFAULT_URL).to_string();
     let stream_s = o.seconds("stream-seconds")?.unwrap_or(0.0);
+    // bounded before anything is sized from it: both tick kinds need samples, and an hour is plenty
+    if stream_s != 0.0 && !(0.002..=3600.0).contains(&stream_s) {
+        return Err(format!("--stream-seconds {stream_s}: expected 0 (no stream) or 0.002 … 3600 s"));
+    }
     let mut state = bench_state(1);
     let mut buf = vec![0u8; 4096];
     let encode = median_ns(
