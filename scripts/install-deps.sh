@@ -13,6 +13,7 @@ APT_PACKAGES=(
   libclang-dev iproute2 xvfb xauth
   doxygen
   spacenavd libspnav-dev   # SpaceMouse daemon + client library (teleop tests)
+  chromium chromium-driver  # the operator console's browser tests (Selenium, headless)
 )
 missing=()
 for p in "${APT_PACKAGES[@]}"; do

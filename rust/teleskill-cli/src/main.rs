@@ -12,6 +12,8 @@ mod filters_cmd;
 mod lcm_cmd;
 mod teleop_cmd;
 mod policy_cmd;
+mod robot_cmd;
+mod console_cmd;
 
 use std::process::ExitCode;
 
@@ -33,6 +35,10 @@ usage:
   teleskill teleop [--script press|reach] [--round-trip S] [--record OUT.csv] ...
                                     bilateral loop: simulated Touch → built-in Panda (`teleop --help`)
   teleskill policy (check | infer | demo | run) --model M.onnx --spec S.json ...   learned policies
+  teleskill robot sim [--duration S] [--lcm-url URL]   the robot loop core on the simulated Panda,
+                                    in real time over LCM (takes the console's commands)
+  teleskill console [--lcm URL | --log FILE] [--listen ADDR] [--token T]
+                                    the operator's web console (`teleskill console --help`)
   teleskill bench (dynamics | control | dmp | filters)
   teleskill lcm (doctor | log-to-csv | spy | types)   LCM tools (see `teleskill lcm help`)
   teleskill --version               print the version
@@ -74,6 +80,8 @@ fn main() -> ExitCode {
         Some("lcm") => lcm_cmd::run(&argv[1..]),
         Some("teleop") => teleop_cmd::run(&argv[1..]),
         Some("policy") => policy_cmd::run(&argv[1..]),
+        Some("robot") => robot_cmd::run(&argv[1..]),
+        Some("console") => console_cmd::run(&argv[1..]),
         Some("metrics") => filters_cmd::run_metrics(&argv[1..]),
         Some("bench") => bench(&argv[1..]),
         Some("-h") | Some("--help") | Some("help") => {

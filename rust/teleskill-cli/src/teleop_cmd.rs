@@ -60,7 +60,7 @@ const HD_BUTTON_CLUTCH: i32 = 1;
 const HD_BUTTON_RECORD: i32 = 2;
 const SPACEMOUSE_RECORD_BUTTON: i32 = 2;
 
-fn number(a: &Args, flag: &str, default: f64, lo: f64, hi: f64) -> Result<f64, String> {
+pub(crate) fn number(a: &Args, flag: &str, default: f64, lo: f64, hi: f64) -> Result<f64, String> {
     match a.get(flag) {
         None => Ok(default),
         Some(s) => {

@@ -35,6 +35,7 @@
 
 pub mod frame;
 pub mod lcm_out;
+pub mod operator;
 pub mod state;
 
 pub use frame::{model_with_controlled_frame, ControlledFrame, FrameError};
@@ -356,6 +357,12 @@ impl RobotLoop {
     /// The controller (read-only: gains, dynamics of the last step).
     pub fn controller(&self) -> &TaskController {
         &self.controller
+    }
+
+    /// Changes the controller's stiffness online ([`TaskController::set_stiffness`]: validated,
+    /// then filtered, so the torque never steps). Allocation-free.
+    pub fn set_stiffness(&mut self, stiffness: [f64; 6]) -> Result<(), LoopError> {
+        self.controller.set_stiffness(stiffness).map_err(|_| LoopError::InvalidInput("stiffness must be finite and >= 0"))
     }
 
     pub fn phase(&self) -> Phase {

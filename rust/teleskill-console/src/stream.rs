@@ -1,0 +1,303 @@
+//! The console's view of the LCM stream: the latest message of each channel it shows, fed by a
+//! live subscription or by a log player, and the JSON snapshot the page draws.
+
+use serde_json::{json, Value};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use teleskill_lcm::{ControllerStatus, LcmMessage, OperatorStatus, RobotState, SkillStatus, TeleopState, Wrench};
+
+/// The channel suffixes the console reads, after the prefix (`TELESKILL_`).
+pub const SUFFIXES: [&str; 6] = ["ROBOT_STATE", "WRENCH", "CONTROLLER_STATUS", "SKILL_STATUS", "TELEOP_STATE", "OPERATOR_STATUS"];
+
+/// A live stream with no message for longer than this is stale: the page greys out and no
+/// command is forwarded [s].
+pub const STALE_AFTER: f64 = 0.5;
+
+/// Names of `robot_state_t.SAFETY_*` bits, in bit order.
+const SAFETY_NAMES: [(i32, &str); 6] = [
+    (RobotState::SAFETY_JOINT_LIMIT_REPULSION, "joint limit"),
+    (RobotState::SAFETY_TORQUE_SATURATED, "torque saturated"),
+    (RobotState::SAFETY_TORQUE_RATE_LIMITED, "torque rate limited"),
+    (RobotState::SAFETY_WATCHDOG_EXPIRED, "watchdog expired"),
+    (RobotState::SAFETY_FORCE_LIMITED, "force limited"),
+    (RobotState::SAFETY_NON_FINITE_INPUT, "non-finite input"),
+];
+
+fn mode_name(m: i8) -> &'static str {
+    match m {
+        RobotState::MODE_IDLE => "idle",
+        RobotState::MODE_JOINT_IMPEDANCE => "joint impedance",
+        RobotState::MODE_CARTESIAN_IMPEDANCE => "Cartesian impedance",
+        RobotState::MODE_HYBRID_FORCE_POSITION => "hybrid force/position",
+        RobotState::MODE_TELEOPERATION => "teleoperation",
+        RobotState::MODE_SKILL => "skill",
+        RobotState::MODE_GRAVITY_COMPENSATION => "gravity compensation",
+        _ => "unknown",
+    }
+}
+
+/// `operator_command_t.MODE_*` names, as the page spells them.
+pub const OPERATOR_MODES: [&str; 3] = ["teleoperation", "autonomous", "collaboration"];
+
+/// The latest message of every channel, and when the stream last spoke.
+#[derive(Default)]
+pub struct Latest {
+    pub robot: Option<RobotState>,
+    pub wrench: Option<Wrench>,
+    pub controller: Option<ControllerStatus>,
+    pub skill: Option<SkillStatus>,
+    pub teleop: Option<TeleopState>,
+    pub operator: Option<OperatorStatus>,
+    /// Stream time of the newest message [µs since the epoch]: its event time (log) or `utime`.
+    pub time_us: Option<i64>,
+    /// When the newest message arrived (live streams).
+    pub received: Option<Instant>,
+    /// Messages that did not decode (counted, not shown).
+    pub bad_messages: u64,
+}
+
+impl Latest {
+    /// Takes one message of channel suffix number `which` (into [`SUFFIXES`]); `time_us` is the
+    /// stream time to show for it.
+    pub fn take(&mut self, which: usize, data: &[u8], time_us: i64) {
+        let ok = match which {
+            0 => RobotState::decode(data).map(|m| self.robot = Some(m)).is_ok(),
+            1 => Wrench::decode(data).map(|m| self.wrench = Some(m)).is_ok(),
+            2 => ControllerStatus::decode(data).map(|m| self.controller = Some(m)).is_ok(),
+            3 => SkillStatus::decode(data).map(|m| self.skill = Some(m)).is_ok(),
+            4 => TeleopState::decode(data).map(|m| self.teleop = Some(m)).is_ok(),
+            5 => OperatorStatus::decode(data).map(|m| self.operator = Some(m)).is_ok(),
+            _ => false,
+        };
+        if ok {
+            self.time_us = Some(self.time_us.map_or(time_us, |t| t.max(time_us)));
+        } else {
+            self.bad_messages += 1;
+        }
+    }
+
+    /// Seconds since the newest message arrived (`None` before any).
+    pub fn age(&self, now: Instant) -> Option<f64> {
+        self.received.map(|r| now.saturating_duration_since(r).as_secs_f64())
+    }
+
+    /// The snapshot's stream part (no session fields), as a JSON object.
+    pub fn to_json(&self) -> Value {
+        let robot = self.robot.as_ref().map(|r| {
+            let safety: Vec<&str> = SAFETY_NAMES.iter().filter(|(bit, _)| r.safety_flags & bit != 0).map(|(_, n)| *n).collect();
+            json!({
+                "position": [r.o_t_ee[12], r.o_t_ee[13], r.o_t_ee[14]],
+                "force_ext": r.o_f_ext_hat_k,
+                "mode": r.controller_mode,
+                "mode_name": mode_name(r.controller_mode),
+                "status_code": r.status_code,
+                "safety": safety,
+            })
+        });
+        let wrench = self.wrench.as_ref().map(|w| json!({"filtered": w.filtered, "raw": w.raw, "frame": w.frame_id}));
+        let controller = self.controller.as_ref().map(|c| {
+            json!({
+                "cycles": c.cycles, "late": c.late_cycles, "missed": c.missed_cycles, "saturated": c.saturated_cycles,
+                "rate_limited": c.rate_limited_cycles, "dropped": c.dropped_messages,
+                "compute_last": c.compute_time_last, "compute_max": c.compute_time_max, "status": c.status,
+            })
+        });
+        let skill = self.skill.as_ref().map(|s| {
+            json!({"name": s.skill_name, "phase": s.phase, "tau": s.tau, "correction": s.correction_active, "index": s.sequence_index, "length": s.sequence_length})
+        });
+        let teleop = self.teleop.as_ref().map(|t| json!({"clutch": t.clutch_engaged, "buttons": t.buttons, "force_feedback": t.force_feedback, "mode": t.mode}));
+        let operator = self.operator.as_ref().map(|o| {
+            json!({
+                "stiffness": o.stiffness, "stiffness_target": o.stiffness_target, "force_scale": o.force_scale,
+                "mode": OPERATOR_MODES.get(o.mode as usize).copied().unwrap_or("unknown"),
+                "recording": o.recording, "stopped": o.stopped,
+                "bounds": {"stiffness": o.stiffness_bounds, "force_scale": o.force_scale_bounds},
+                "force_limit": o.force_limit, "commanded_force": o.commanded_wrench, "tracking_error": o.tracking_error,
+                "delay": o.teleop_delay, "energy": o.passivity_energy,
+                "last": {"seq": o.last_seq, "accepted": o.last_accepted, "reason": o.last_reason},
+            })
+        });
+        json!({
+            "t": self.time_us.map(|t| t as f64 * 1e-6),
+            "robot": robot, "wrench": wrench, "controller": controller, "skill": skill, "teleop": teleop, "operator": operator,
+        })
+    }
+}
+
+/// The channel suffix number of `channel` under `prefix`.
+pub fn suffix_of(channel: &str, prefix: &str) -> Option<usize> {
+    let rest = channel.strip_prefix(prefix)?;
+    SUFFIXES.iter().position(|s| *s == rest)
+}
+
+pub type Shared = Arc<Mutex<Latest>>;
+
+/// One message of a loaded log, of a channel the console shows.
+struct Event {
+    time_us: i64,
+    which: usize,
+    data: Vec<u8>,
+}
+
+/// Largest log the replay loads [bytes] and most events it keeps.
+pub const MAX_LOG_BYTES: u64 = 2 << 30;
+pub const MAX_LOG_EVENTS: usize = 5_000_000;
+
+/// A loaded LCM log and a clock over it that plays, pauses and seeks.
+pub struct Replay {
+    events: Vec<Event>,
+    start_us: i64,
+    end_us: i64,
+    /// Index of the next event to apply.
+    next: usize,
+    /// `latest` must be rebuilt at the replay time (after a load or a seek).
+    rebuild: bool,
+    /// Replay time [µs] and, while playing, the wall instant it was taken at.
+    t_us: i64,
+    playing_since: Option<Instant>,
+}
+
+impl Replay {
+    /// Reads `path` (an LCM log), keeping the events of the channels under `prefix`. Refuses a
+    /// file over [`MAX_LOG_BYTES`], one with more than [`MAX_LOG_EVENTS`] such events, and one
+    /// with none.
+    pub fn load(path: &str, prefix: &str) -> Result<Replay, String> {
+        let size = std::fs::metadata(path).map_err(|e| format!("{path}: {e}"))?.len();
+        if size > MAX_LOG_BYTES {
+            return Err(format!("{path}: {size} bytes, the replay reads logs of at most {MAX_LOG_BYTES} bytes"));
+        }
+        let mut log = teleskill_lcm::Log::open_read(path).map_err(|e| format!("{path}: {e}"))?;
+        let mut events = Vec::new();
+        while let Some(e) = log.read_next() {
+            if let Some(which) = suffix_of(&e.channel, prefix) {
+                if events.len() == MAX_LOG_EVENTS {
+                    return Err(format!("{path}: more than {MAX_LOG_EVENTS} events on {prefix}* channels"));
+                }
+                events.push(Event { time_us: e.timestamp, which, data: e.data });
+            }
+        }
+        if events.is_empty() {
+            return Err(format!("{path}: no events on the channels {prefix}{{{}}} (not an LCM log of teleskill, or another prefix)", SUFFIXES.join(",")));
+        }
+        // logs are written in time order; a log that is not (merged by hand) is sorted stably
+        events.sort_by_key(|e| e.time_us);
+        let (start_us, end_us) = (events[0].time_us, events[events.len() - 1].time_us);
+        Ok(Replay { events, start_us, end_us, next: 0, rebuild: true, t_us: start_us, playing_since: None })
+    }
+
+    pub fn start(&self) -> f64 {
+        self.start_us as f64 * 1e-6
+    }
+    pub fn end(&self) -> f64 {
+        self.end_us as f64 * 1e-6
+    }
+    pub fn playing(&self) -> bool {
+        self.playing_since.is_some()
+    }
+
+    /// The replay time now [µs].
+    fn now_us(&self, now: Instant) -> i64 {
+        match self.playing_since {
+            Some(since) => (self.t_us + now.saturating_duration_since(since).as_micros() as i64).min(self.end_us),
+            None => self.t_us,
+        }
+    }
+
+    pub fn time(&self, now: Instant) -> f64 {
+        self.now_us(now) as f64 * 1e-6
+    }
+
+    pub fn play(&mut self, now: Instant) {
+        if self.playing_since.is_none() {
+            if self.t_us >= self.end_us {
+                self.seek_us(self.start_us);
+            }
+            self.playing_since = Some(now);
+        }
+    }
+
+    pub fn pause(&mut self, now: Instant) {
+        self.t_us = self.now_us(now);
+        self.playing_since = None;
+    }
+
+    fn seek_us(&mut self, t: i64) {
+        self.t_us = t.clamp(self.start_us, self.end_us);
+        self.rebuild = true;
+    }
+
+    /// Moves to `t` [Unix s] (clamped into the log), keeping play or pause.
+    pub fn seek(&mut self, t: f64, now: Instant) -> Result<(), String> {
+        if !t.is_finite() {
+            return Err("seek: the time must be a finite number".into());
+        }
+        let playing = self.playing();
+        self.seek_us((t * 1e6).round() as i64);
+        if playing {
+            self.playing_since = Some(now);
+        }
+        Ok(())
+    }
+
+    /// Applies the events up to the replay time to `latest`. After a seek it rebuilds `latest`
+    /// from the newest event of each channel at or before that time.
+    pub fn advance(&mut self, latest: &mut Latest, now: Instant) {
+        let t = self.now_us(now);
+        if t >= self.end_us && self.playing_since.is_some() {
+            self.t_us = self.end_us;
+            self.playing_since = None;
+        }
+        if self.rebuild {
+            self.rebuild = false;
+            *latest = Latest::default();
+            let upto = self.events.partition_point(|e| e.time_us <= t);
+            let mut seen = [false; SUFFIXES.len()];
+            for e in self.events[..upto].iter().rev() {
+                if !seen[e.which] {
+                    seen[e.which] = true;
+                    latest.take(e.which, &e.data, e.time_us);
+                    if seen.iter().all(|s| *s) {
+                        break;
+                    }
+                }
+            }
+            self.next = upto;
+            latest.time_us = Some(t);
+            return;
+        }
+        while self.next < self.events.len() && self.events[self.next].time_us <= t {
+            let e = &self.events[self.next];
+            latest.take(e.which, &e.data, e.time_us);
+            self.next += 1;
+        }
+        latest.time_us = Some(t);
+    }
+}
+
+/// Subscribes to the channels under `prefix` on `url` and keeps `shared` up to date, on its own
+/// thread, until the process ends.
+pub fn spawn_live(url: Option<&str>, prefix: &str, shared: Shared) -> Result<(), String> {
+    let mut lcm = teleskill_lcm::Lcm::new(url).map_err(|e| e.to_string())?;
+    let regex = format!("^{prefix}({})$", SUFFIXES.join("|"));
+    let p = prefix.to_string();
+    lcm.subscribe(&regex, move |channel, data, _recv_us| {
+        if let Some(which) = suffix_of(channel, &p) {
+            let mut l = shared.lock().unwrap_or_else(|e| e.into_inner());
+            // stream time: the sender's utime would need a decode per type; the receive time
+            // of this machine's clock serves the page's plots
+            let now_us = teleskill_lcm::slots::utime_now();
+            l.take(which, data, now_us);
+            l.received = Some(Instant::now());
+        }
+    })
+    .map_err(|e| e.to_string())?;
+    std::thread::Builder::new()
+        .name("console-lcm".into())
+        .spawn(move || loop {
+            if lcm.handle_timeout(100).is_err() {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        })
+        .map_err(|e| e.to_string())?;
+    Ok(())
+}
