@@ -275,13 +275,19 @@ class StatusSpy:
     """lcm-gen's decoder of what the robot side says: operator_status_t and robot_state_t."""
 
     def __init__(self, gen):
+        self.gen = gen
         self.lc = lcm.LCM(URL)
-        self.status, self.force_z = [], []
+        self.status, self.force_z, self.modes = [], [], []
         self.lc.subscribe("TELESKILL_OPERATOR_STATUS", lambda c, d: self.status.append(gen["operator_status_t"].decode(d)))
-        self.lc.subscribe("TELESKILL_ROBOT_STATE", lambda c, d: self.force_z.append(gen["robot_state_t"].decode(d).o_f_ext_hat_k[2]))
+        self.lc.subscribe("TELESKILL_ROBOT_STATE", self._state)
         self.stop = False
         self.t = threading.Thread(target=self._loop, daemon=True)
         self.t.start()
+
+    def _state(self, c, d):
+        m = self.gen["robot_state_t"].decode(d)
+        self.force_z.append(m.o_f_ext_hat_k[2])
+        self.modes.append(m.controller_mode)
 
     def _loop(self):
         while not self.stop:
@@ -374,6 +380,12 @@ def test_live_controls_reach_the_controller(ns, gen, browser, tmp_path):
         d.find_element("id", "record").click()
         m = sim.wait_for(r"recorded (\d+) rows to (\S+)")
         assert int(m.group(1)) > 300 and Path(m.group(2)).read_text().count("\n") == int(m.group(1)) + 1
+        # the mode switch: teleoperation makes the loop core follow the (scripted) operator hand
+        time.sleep(0.2)
+        d.execute_script("const m = document.getElementById('mode-select'); m.value = 'teleoperation'; m.dispatchEvent(new Event('change'));")
+        wait_until(lambda: spy.status[-1].mode == gen["operator_command_t"].MODE_TELEOPERATION, what="teleoperation mode")
+        wait_until(lambda: spy.modes and spy.modes[-1] == gen["robot_state_t"].MODE_TELEOPERATION, what="the loop core in follower mode")
+        wait_until(lambda: text(d, "teleop-clutch") == "engaged" and text(d, "robot-mode") == "teleoperation", what="the page's teleoperation state")
         # a second viewer is read-only
         ws = ws_connect(c.url)
         r = ws_reply(ws, {"type": "claim"})
@@ -431,6 +443,43 @@ def test_compliant_stop_from_the_console(ns, gen, tmp_path):
         spy.close()
         c.stop()
         sim.stop()
+
+
+def test_camera_panel_shows_the_frames_an_opencv_loop_writes(ns, browser, tmp_path):
+    import cv2
+    import numpy as np
+    frame = tmp_path / "camera.png"
+
+    def write(bgr):
+        # as a capture loop would: encode to a temporary name, then rename over the frame
+        img = np.zeros((120, 160, 3), np.uint8)
+        img[:, :] = bgr
+        cv2.imwrite(str(tmp_path / "camera.tmp.png"), img)
+        os.replace(tmp_path / "camera.tmp.png", frame)
+
+    write((0, 0, 255))  # red in OpenCV's BGR
+    c = console("--lcm", URL, "--camera", frame)
+    try:
+        d = browser
+        d.get(c.url)
+        pixel = "const i = document.getElementById('camera-img'); if (!i || !i.complete || !i.naturalWidth) return null;" \
+                "const k = document.createElement('canvas'); k.width = i.naturalWidth; k.height = i.naturalHeight;" \
+                "const g = k.getContext('2d'); g.drawImage(i, 0, 0); return [k.width, k.height, ...g.getImageData(80, 60, 1, 1).data.slice(0, 3)];"
+        assert wait_until(lambda: d.execute_script(pixel) == [160, 120, 255, 0, 0], what="the red frame") 
+        write((255, 0, 0))  # blue
+        assert wait_until(lambda: d.execute_script(pixel) == [160, 120, 0, 0, 255], what="the next frame")
+        shot(d, "camera")
+        (tmp_path / "camera.png").write_bytes(b"not an image")
+        code, body = http(c.url, "/camera")
+        assert code == 503 and b"not a JPEG or PNG" in body
+    finally:
+        c.stop()
+    c = console("--lcm", URL)
+    try:
+        code, body = http(c.url, "/camera")
+        assert code == 404 and b"no image source" in body
+    finally:
+        c.stop()
 
 
 # ---------------------------------------------------------------- security
@@ -511,33 +560,27 @@ def test_token_malformed_and_oversized(ns):
 
 
 def test_fifty_viewers_keep_the_rate(ns, gen):
+    """49 viewers of `teleskill console load` and one websocket-client viewer (a client nobody
+    here wrote) for 5 s on a live stream: every one gets >= 30 snapshots a second."""
     sim = Proc("robot", "sim", "--duration", "30", "--lcm-url", URL)
     sim.wait_for("robot sim: running")
     c = console("--lcm", URL)
-    counts = [0] * 50
-    stop = threading.Event()
-
-    def viewer(i):
+    try:
+        load = subprocess.Popen([teleskill_bin(), "console", "load", "--url", c.url, "--viewers", "49", "--seconds", "5"], stdout=subprocess.PIPE, text=True)
         ws = ws_connect(c.url)
         ws.settimeout(2)
-        while not stop.is_set():
+        n, t_end = 0, time.time() + 6.0
+        t_start = time.time() + 1.0
+        while time.time() < t_end:
             m = ws.recv()
-            if m.startswith('{"you_own"'):
-                counts[i] += 1
+            if time.time() >= t_start and m.startswith('{"you_own"'):
+                n += 1
         ws.close()
-
-    try:
-        threads = [threading.Thread(target=viewer, args=(i,), daemon=True) for i in range(50)]
-        for t in threads:
-            t.start()
-        time.sleep(1.0)
-        base = list(counts)
-        time.sleep(5.0)
-        rates = [(b - a) / 5.0 for a, b in zip(base, counts)]
-        stop.set()
-        for t in threads:
-            t.join(5)
-        assert min(rates) >= 30.0, sorted(rates)[:5]
+        out, _ = load.communicate(timeout=30)
+        assert load.returncode == 0
+        rates = json.loads(out)["rates"]
+        assert len(rates) == 49 and min(rates) >= 30.0, sorted(rates)[:5]
+        assert n / 5.0 >= 30.0, n
     finally:
         c.stop()
         sim.stop()

@@ -124,6 +124,41 @@ impl Task {
     }
 }
 
+/// A histogram of microseconds (10 µs bins up to 20 ms, one overflow bin), allocated once; the
+/// loop records into it without allocating.
+struct Histogram {
+    bins: Vec<u64>,
+    max: f64,
+}
+
+impl Histogram {
+    const BIN_US: f64 = 10.0;
+    fn new() -> Self {
+        Histogram { bins: vec![0; 2001], max: 0.0 }
+    }
+    fn record(&mut self, us: f64) {
+        let i = ((us.max(0.0) / Self::BIN_US) as usize).min(self.bins.len() - 1);
+        self.bins[i] += 1;
+        self.max = self.max.max(us);
+    }
+    /// The upper edge of the bin holding the `p`-th percentile [µs].
+    fn percentile(&self, p: f64) -> f64 {
+        let n: u64 = self.bins.iter().sum();
+        let want = ((p / 100.0) * n as f64).ceil().max(1.0) as u64;
+        let mut seen = 0;
+        for (i, c) in self.bins.iter().enumerate() {
+            seen += c;
+            if seen >= want {
+                return (i + 1) as f64 * Self::BIN_US;
+            }
+        }
+        self.max
+    }
+    fn summary(&self) -> String {
+        format!("{{\"p50\": {}, \"p99\": {}, \"p99.9\": {}, \"max\": {:.1}}}", self.percentile(50.0), self.percentile(99.0), self.percentile(99.9), self.max)
+    }
+}
+
 fn write_recording(rec: &Recorder, dir: &str) -> Result<String, String> {
     let utime = teleskill_lcm::slots::utime_now();
     let path = std::path::Path::new(dir).join(format!("demo-{utime}.csv"));
@@ -181,6 +216,7 @@ fn sim(argv: &[String]) -> Result<(), String> {
     core.start(&state_of(&sim, &tau)).map_err(|e| e.to_string())?;
     core.set_impedance_target(&task.sweep(0.0).0.into(), &o).map_err(|e| e.to_string())?;
     println!("robot sim: running {duration} s at 1 kHz; LCM channels {prefix}*, commands on {prefix}OPERATOR_COMMAND");
+    let (mut wake, mut compute) = (Histogram::new(), Histogram::new());
     let clock = Instant::now();
     let mut late = 0u64;
     for k in 0..steps {
@@ -190,6 +226,12 @@ fn sim(argv: &[String]) -> Result<(), String> {
             std::thread::sleep(due - now);
         } else if now - due > Duration::from_millis(2) {
             late += 1;
+        }
+        // how late this cycle started against its 1 kHz slot (after the first second: start-up
+        // pays page faults and the LCM threads' start)
+        let warm = k >= 1000;
+        if warm {
+            wake.record(clock.elapsed().saturating_sub(due).as_secs_f64() * 1e6);
         }
         let t = k as f64 * 1e-3;
         // --- operator commands, between cycles
@@ -225,6 +267,9 @@ fn sim(argv: &[String]) -> Result<(), String> {
         let state = state_of(&sim, &tau);
         core.step(&state, &mut out);
         tau = out.tau;
+        if warm {
+            compute.record(out.compute_ns as f64 * 1e-3);
+        }
         sim.step(&Vector7::from_column_slice(&out.tau)).map_err(|e| format!("robot sim: simulator: {e}"))?;
         let f_ext = nalgebra::Vector6::from_column_slice(&state.o_f_ext_hat_k);
         if recorder.is_recording() {
@@ -283,6 +328,8 @@ fn sim(argv: &[String]) -> Result<(), String> {
     if let Some(l) = core.lcm_output() {
         let _ = l.flush(Duration::from_secs(1));
     }
-    println!("robot sim: {duration} s done, {late} late cycles, phase {:?}", core.phase());
+    println!("robot sim: {duration} s done, {late} cycles started > 2 ms late, phase {:?}", core.phase());
+    // after the first second of the run
+    println!("robot sim: timing {{\"wake_late_us\": {}, \"compute_us\": {}}}", wake.summary(), compute.summary());
     Ok(())
 }

@@ -42,6 +42,8 @@ const MAX_HEAD: usize = 8192;
 const MAX_HEADERS: usize = 32;
 /// Largest WebSocket message or frame a viewer may send [bytes].
 pub const MAX_MESSAGE: usize = 4096;
+/// Largest camera frame served [bytes].
+pub const MAX_FRAME: u64 = 16 << 20;
 /// Shortest time between two commands of one session [s].
 pub const COMMAND_INTERVAL: f64 = 0.05;
 
@@ -66,11 +68,15 @@ pub struct ConsoleConfig {
     pub rate_hz: f64,
     /// Open connections at most (HTTP and WebSocket together).
     pub max_connections: usize,
+    /// A camera frame file (JPEG or PNG) that an image source keeps overwriting, e.g. an OpenCV
+    /// capture loop with `cv::imwrite` (write to a temporary name and rename, so a reader never
+    /// sees half a frame); served at `/camera`, re-read on every request.
+    pub camera: Option<String>,
 }
 
 impl ConsoleConfig {
     pub fn new(source: Source) -> Self {
-        ConsoleConfig { source, listen: SocketAddr::from(([127, 0, 0, 1], 8080)), token: None, prefix: "TELESKILL_".into(), rate_hz: 50.0, max_connections: 128 }
+        ConsoleConfig { source, listen: SocketAddr::from(([127, 0, 0, 1], 8080)), token: None, prefix: "TELESKILL_".into(), rate_hz: 50.0, max_connections: 128, camera: None }
     }
 }
 
@@ -248,7 +254,6 @@ fn respond(s: &mut TcpStream, code: u16, content_type: &str, body: &[u8]) -> std
         401 => "Unauthorized",
         404 => "Not Found",
         405 => "Method Not Allowed",
-        413 => "Payload Too Large",
         431 => "Request Header Fields Too Large",
         503 => "Service Unavailable",
         _ => "Error",
@@ -352,8 +357,40 @@ fn serve_connection(mut s: TcpStream, hub: &Arc<Hub>) {
             let _ = respond(&mut s, 200, "application/json", body.as_bytes());
         }
         "/ws" => websocket(s, &req, hub),
+        "/camera" => camera(&mut s, hub),
         _ => {
             let _ = respond(&mut s, 404, "text/plain", b"not found\n");
+        }
+    }
+}
+
+/// The current camera frame, checked: at most [`MAX_FRAME`] bytes, a JPEG or PNG by its magic.
+fn camera(s: &mut TcpStream, hub: &Hub) {
+    let Some(path) = &hub.cfg.camera else {
+        let _ = respond(s, 404, "text/plain", b"no image source configured (--camera FILE)\n");
+        return;
+    };
+    let frame = std::fs::File::open(path).and_then(|f| {
+        let size = f.metadata()?.len();
+        if size > MAX_FRAME {
+            return Err(std::io::Error::other(format!("frame of {size} bytes, at most {MAX_FRAME}")));
+        }
+        let mut buf = Vec::with_capacity(size as usize);
+        f.take(MAX_FRAME).read_to_end(&mut buf)?;
+        Ok(buf)
+    });
+    match frame {
+        Ok(b) if b.starts_with(&[0xFF, 0xD8, 0xFF]) => {
+            let _ = respond(s, 200, "image/jpeg", &b);
+        }
+        Ok(b) if b.starts_with(b"\x89PNG\r\n\x1a\n") => {
+            let _ = respond(s, 200, "image/png", &b);
+        }
+        Ok(_) => {
+            let _ = respond(s, 503, "text/plain", b"the camera file is not a JPEG or PNG frame\n");
+        }
+        Err(e) => {
+            let _ = respond(s, 503, "text/plain", format!("no camera frame: {e}\n").as_bytes());
         }
     }
 }
@@ -375,7 +412,7 @@ fn websocket(mut s: TcpStream, req: &Request, hub: &Arc<Hub>) {
     let config = WebSocketConfig::default().max_message_size(Some(MAX_MESSAGE)).max_frame_size(Some(MAX_MESSAGE));
     let mut ws = WebSocket::from_raw_socket(s, Role::Server, Some(config));
     let mut session = Session { id: hub.next_session.fetch_add(1, Ordering::Relaxed), last_command: None };
-    let hello = json!({"type": "hello", "session": session.id, "source": if hub.replay.is_some() { "replay" } else { "live" }, "rate_hz": hub.cfg.rate_hz});
+    let hello = json!({"type": "hello", "session": session.id, "source": if hub.replay.is_some() { "replay" } else { "live" }, "rate_hz": hub.cfg.rate_hz, "camera": hub.cfg.camera.is_some()});
     if ws.send(Message::text(hello.to_string())).is_ok() {
         session_loop(&mut ws, &mut session, hub);
     }
@@ -541,4 +578,48 @@ fn command(msg: &Value, session: &mut Session, hub: &Hub, now: Instant) -> Value
     }
     session.last_command = Some(now);
     json!({"type": "reply", "ok": true, "message": format!("command #{seq} sent; the controller answers in its status"), "seq": seq})
+}
+
+/// Load test of a running console: `viewers` WebSocket clients on `url` (the URL the console
+/// printed, `http://host:port/[?token=…]`) for `seconds` after a 1 s warm-up; returns each
+/// viewer's snapshot rate [Hz]. Clients are plain threads with `tungstenite`, so on a small
+/// machine the client side costs little next to the server it measures.
+pub fn load_test(url: &str, viewers: usize, seconds: f64) -> Result<Vec<f64>, String> {
+    if !((1..=1000).contains(&viewers) && seconds.is_finite() && (0.5..=3600.0).contains(&seconds)) {
+        return Err(format!("load test: viewers {viewers} must be in 1..=1000, seconds {seconds} in [0.5, 3600]"));
+    }
+    let rest = url.strip_prefix("http://").ok_or_else(|| format!("load test: '{url}' is not an http:// URL"))?;
+    let (host, query) = match rest.split_once('/') {
+        Some((h, path)) => (h.to_string(), path.split_once('?').map(|(_, q)| format!("?{q}")).unwrap_or_default()),
+        None => (rest.to_string(), String::new()),
+    };
+    let ws_url = format!("ws://{host}/ws{query}");
+    let start = Instant::now() + Duration::from_secs(1);
+    let end = start + Duration::from_secs_f64(seconds);
+    let threads: Vec<_> = (0..viewers)
+        .map(|_| {
+            let (host, ws_url) = (host.clone(), ws_url.clone());
+            std::thread::spawn(move || -> Result<f64, String> {
+                let stream = TcpStream::connect(&host).map_err(|e| format!("{host}: {e}"))?;
+                stream.set_read_timeout(Some(Duration::from_millis(500))).map_err(|e| e.to_string())?;
+                let (mut ws, _) = tungstenite::client::client(ws_url.as_str(), stream).map_err(|e| format!("{ws_url}: {e}"))?;
+                let mut n = 0u64;
+                loop {
+                    let now = Instant::now();
+                    if now >= end {
+                        break;
+                    }
+                    match ws.read() {
+                        Ok(Message::Text(t)) if now >= start && t.as_str().starts_with("{\"you_own\"") => n += 1,
+                        Ok(_) => {}
+                        Err(tungstenite::Error::Io(e)) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+                        Err(e) => return Err(format!("viewer: {e}")),
+                    }
+                }
+                let _ = ws.close(None);
+                Ok(n as f64 / seconds)
+            })
+        })
+        .collect();
+    threads.into_iter().map(|t| t.join().map_err(|_| "a viewer thread panicked".to_string())?).collect()
 }

@@ -301,3 +301,80 @@ pub fn spawn_live(url: Option<&str>, prefix: &str, shared: Shared) -> Result<(),
         .map_err(|e| e.to_string())?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wrench(fz: f64) -> Vec<u8> {
+        let w = Wrench { filtered: [0.0, 0.0, fz, 0.0, 0.0, 0.0], frame_id: "base".into(), ..Default::default() };
+        let mut buf = vec![0u8; 256];
+        let n = w.encode(&mut buf).unwrap();
+        buf.truncate(n);
+        buf
+    }
+
+    /// Wrench events every 10 ms with fz = k, and a skill status once at 15 ms.
+    fn replay() -> Replay {
+        let mut events: Vec<Event> = (0..100).map(|k| Event { time_us: 1_000_000 + k * 10_000, which: 1, data: wrench(k as f64) }).collect();
+        let s = SkillStatus { skill_name: "sweep".into(), ..Default::default() };
+        let mut buf = vec![0u8; 256];
+        let n = s.encode(&mut buf).unwrap();
+        events.insert(2, Event { time_us: 1_015_000, which: 3, data: buf[..n].to_vec() });
+        Replay { start_us: events[0].time_us, end_us: events[events.len() - 1].time_us, events, next: 0, rebuild: true, t_us: 1_000_000, playing_since: None }
+    }
+
+    fn fz(l: &Latest) -> f64 {
+        l.wrench.as_ref().unwrap().filtered[2]
+    }
+
+    #[test]
+    fn seek_rebuilds_the_newest_message_of_each_channel() {
+        let (mut r, mut l, now) = (replay(), Latest::default(), Instant::now());
+        r.advance(&mut l, now);
+        assert_eq!(fz(&l), 0.0);
+        assert!(l.skill.is_none());
+        r.seek(1.5054, now).unwrap();
+        r.advance(&mut l, now);
+        // the newest wrench at or before 1.5054 s is k = 50; the skill status (15 ms) is kept
+        assert_eq!(fz(&l), 50.0);
+        assert_eq!(l.skill.as_ref().unwrap().skill_name, "sweep");
+        assert_eq!(l.time_us, Some(1_505_400));
+        // backwards, and clamped at both ends
+        r.seek(1.0, now).unwrap();
+        r.advance(&mut l, now);
+        assert_eq!(fz(&l), 0.0);
+        assert!(l.skill.is_none());
+        r.seek(99.0, now).unwrap();
+        r.advance(&mut l, now);
+        assert_eq!(fz(&l), 99.0);
+        assert!(r.seek(f64::NAN, now).is_err());
+    }
+
+    #[test]
+    fn play_applies_events_in_order_and_stops_at_the_end() {
+        let (mut r, mut l, t0) = (replay(), Latest::default(), Instant::now());
+        r.advance(&mut l, t0);
+        r.play(t0);
+        r.advance(&mut l, t0 + Duration::from_millis(255));
+        assert_eq!(fz(&l), 25.0);
+        r.pause(t0 + Duration::from_millis(255));
+        r.advance(&mut l, t0 + Duration::from_secs(5));
+        assert_eq!(fz(&l), 25.0, "paused");
+        r.play(t0 + Duration::from_secs(5));
+        r.advance(&mut l, t0 + Duration::from_secs(20));
+        assert_eq!(fz(&l), 99.0);
+        assert!(!r.playing(), "stops at the end");
+    }
+
+    #[test]
+    fn undecodable_messages_are_counted_not_shown() {
+        let mut l = Latest::default();
+        l.take(1, &[1, 2, 3], 5);
+        l.take(9, &wrench(1.0), 6);
+        assert!(l.wrench.is_none() && l.bad_messages == 2 && l.time_us.is_none());
+        assert_eq!(suffix_of("TELESKILL_WRENCH", "TELESKILL_"), Some(1));
+        assert_eq!(suffix_of("TELESKILL_WRENCHX", "TELESKILL_"), None);
+        assert_eq!(suffix_of("OTHER_WRENCH", "TELESKILL_"), None);
+    }
+}

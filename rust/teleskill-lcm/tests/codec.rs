@@ -135,7 +135,9 @@ fn every_type_has_a_schema_version() {
     assert_eq!(SkillStatus::SCHEMA_VERSION, 1);
     assert_eq!(ControllerStatus::SCHEMA_VERSION, 1);
     assert_eq!(DemonstrationSample::SCHEMA_VERSION, 1);
-    assert_eq!(ALL_TYPES.len(), 8);
+    assert_eq!(OperatorCommand::SCHEMA_VERSION, 1);
+    assert_eq!(OperatorStatus::SCHEMA_VERSION, 1);
+    assert_eq!(ALL_TYPES.len(), 10);
 }
 
 #[test]

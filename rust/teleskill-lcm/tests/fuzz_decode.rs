@@ -150,3 +150,13 @@ fn demonstration_sample_decoder_never_panics() {
     let seven = DemonstrationSample { num_joints: 7, q: vec![0.5; 7], ..Default::default() };
     fuzz_type(vec![DemonstrationSample::default(), seven]);
 }
+
+#[test]
+fn operator_command_decoder_never_panics() {
+    fuzz_type(vec![OperatorCommand::default(), OperatorCommand { seq: 7, kind: OperatorCommand::KIND_STIFFNESS, value: 1500.0, sender: "console session 1".into(), ..Default::default() }]);
+}
+
+#[test]
+fn operator_status_decoder_never_panics() {
+    fuzz_type(vec![OperatorStatus::default(), OperatorStatus { last_seq: 3, last_reason: "stiffness 4000 N/m is outside the controller's bounds [100, 3000]".into(), ..Default::default() }]);
+}

@@ -26,7 +26,7 @@ fn encode_any(m: &AnyMessage) -> Vec<u8> {
             })* }
         };
     }
-    enc!(CartesianTarget, ControllerStatus, DemonstrationSample, JointTorqueCommand, RobotState, SkillStatus, TeleopState, Wrench)
+    enc!(CartesianTarget, ControllerStatus, DemonstrationSample, JointTorqueCommand, OperatorCommand, OperatorStatus, RobotState, SkillStatus, TeleopState, Wrench)
 }
 
 #[test]

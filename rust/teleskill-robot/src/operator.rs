@@ -76,12 +76,7 @@ pub enum OperatorMode {
 
 impl OperatorMode {
     pub fn from_value(v: f64) -> Option<OperatorMode> {
-        match v {
-            x if x == 0.0 => Some(OperatorMode::Teleoperation),
-            x if x == 1.0 => Some(OperatorMode::Autonomous),
-            x if x == 2.0 => Some(OperatorMode::Collaboration),
-            _ => None,
-        }
+        [OperatorMode::Teleoperation, OperatorMode::Autonomous, OperatorMode::Collaboration].into_iter().find(|m| *m as i8 as f64 == v)
     }
 }
 
@@ -233,11 +228,10 @@ impl OperatorGate {
                 OperatorAction::Mode(m)
             }
             OperatorCommand::KIND_RECORD => {
-                let on = match v {
-                    x if x == 1.0 => true,
-                    x if x == 0.0 => false,
-                    _ => return Err(format!("record value {v} must be 1 (start) or 0 (stop)")),
-                };
+                if v != 0.0 && v != 1.0 {
+                    return Err(format!("record value {v} must be 1 (start) or 0 (stop)"));
+                }
+                let on = v == 1.0;
                 self.recording = on;
                 OperatorAction::Record(on)
             }
