@@ -283,6 +283,42 @@
 #define TSK_LCM_MAX_TIMEOUT_MS 60000
 
 /**
+ * `operator_command_t.kind` values (the same numbers as the LCM type's KIND_* constants,
+ * checked at compile time below).
+ */
+#define TSK_OPERATOR_STIFFNESS 1
+
+#define TSK_OPERATOR_FORCE_SCALE 2
+
+#define TSK_OPERATOR_MODE 3
+
+#define TSK_OPERATOR_RECORD 4
+
+#define TSK_OPERATOR_STOP 5
+
+/**
+ * Operating modes (`operator_command_t.MODE_*`, thesis §7.4.2).
+ */
+#define TSK_OPERATOR_MODE_TELEOPERATION 0
+
+#define TSK_OPERATOR_MODE_AUTONOMOUS 1
+
+#define TSK_OPERATOR_MODE_COLLABORATION 2
+
+/**
+ * What an accepted command asks of the driver (tsk_operator_gate_apply's `action`).
+ */
+#define TSK_OPERATOR_ACTION_SET_POINT 0
+
+#define TSK_OPERATOR_ACTION_MODE 1
+
+#define TSK_OPERATOR_ACTION_RECORD_START 2
+
+#define TSK_OPERATOR_ACTION_RECORD_STOP 3
+
+#define TSK_OPERATOR_ACTION_STOP 4
+
+/**
  * Most waypoints one action chunk carries (equals the runtime's MAX_STEPS).
  */
 #define TSK_POLICY_MAX_STEPS 64
@@ -681,6 +717,11 @@ typedef enum {
    */
   TSK_ERR_ROBOT_NO_SKILL = 701,
   /**
+   * An operator command was refused by tsk_operator_gate_apply (reason:
+   * tsk_last_error_message); nothing but the gate's last answer changed.
+   */
+  TSK_ERR_OPERATOR_REFUSED = 702,
+  /**
    * liblcm failed: could not start on the URL (for udpm:// usually no multicast route; run
    * `teleskill lcm doctor`), subscribe or handle (details: tsk_last_error_message).
    */
@@ -936,6 +977,12 @@ typedef struct tsk_moving_average tsk_moving_average;
  * nothing. Ownership: made by tsk_online_correction_new, released by tsk_online_correction_free.
  */
 typedef struct tsk_online_correction tsk_online_correction;
+
+/**
+ * Validates operator commands against its bounds and ramps the set-points they change.
+ * Ownership: tsk_operator_gate_new, then tsk_operator_gate_free. Not thread-safe.
+ */
+typedef struct tsk_operator_gate tsk_operator_gate;
 
 /**
  * A realistic simulated 7-DoF arm around a model. Not thread-safe. Ownership: `tsk_plant_new`,
@@ -2406,6 +2453,70 @@ typedef struct {
    */
   uint64_t compute_ns;
 } tsk_robot_output;
+
+/**
+ * What an operator may set and how fast the set-points move.
+ */
+typedef struct {
+  /**
+   * Translational stiffness a command may set: low, high [N/m].
+   */
+  double stiffness[2];
+  /**
+   * Force-feedback scale a command may set: low, high [-].
+   */
+  double force_scale[2];
+  /**
+   * Fastest change of the acting stiffness [N/m per s].
+   */
+  double stiffness_rate;
+  /**
+   * Fastest change of the acting force-feedback scale [1/s].
+   */
+  double force_scale_rate;
+  /**
+   * Shortest time between two accepted set-point commands [s].
+   */
+  double min_interval;
+} tsk_operator_bounds;
+
+/**
+ * The gate's set-points and its last answer.
+ */
+typedef struct {
+  /**
+   * Acting (ramped) translational stiffness, xyz [N/m].
+   */
+  double stiffness[3];
+  /**
+   * Its set-point, xyz [N/m].
+   */
+  double stiffness_target[3];
+  /**
+   * Acting (ramped) force-feedback scale [-].
+   */
+  double force_scale;
+  /**
+   * TSK_OPERATOR_MODE_*.
+   */
+  int32_t mode;
+  /**
+   * 1 while recording.
+   */
+  int32_t recording;
+  /**
+   * 1 after a compliant stop (latched).
+   */
+  int32_t stopped;
+  /**
+   * seq of the last command, -1 before any.
+   */
+  int64_t last_seq;
+  /**
+   * 1 when the last command was accepted.
+   */
+  int32_t last_accepted;
+} tsk_operator_state;
 
 /**
  * What a loaded policy takes and returns.
@@ -4338,6 +4449,56 @@ tsk_status tsk_model_set_load(tsk_model *model,
                               const double *inertia);
 
 /**
+ * Fills `out` with the defaults: 100–3000 N/m, scale 0–1, 3000 N/m per s, 2 per s, 50 ms.
+ */
+tsk_status tsk_operator_bounds_default(tsk_operator_bounds *out);
+
+/**
+ * A gate acting on `stiffness` (3 values, N/m) and `force_scale` now, in `mode`
+ * (TSK_OPERATOR_MODE_*). `bounds` NULL = tsk_operator_bounds_default. Errors:
+ * TSK_ERR_NULL_POINTER, TSK_ERR_INVALID_PARAMETER (bounds not finite / not ordered, a
+ * negative or non-finite start, an unknown mode).
+ */
+tsk_status tsk_operator_gate_new(const tsk_operator_bounds *bounds,
+                                 const double *stiffness,
+                                 double force_scale,
+                                 int32_t mode,
+                                 tsk_operator_gate **out);
+
+/**
+ * Releases a gate; NULL is a no-op.
+ */
+void tsk_operator_gate_free(tsk_operator_gate *gate);
+
+/**
+ * Checks one command (`seq`, `kind` TSK_OPERATOR_*, `value` as in operator_command_t)
+ * received at `now` [s, any monotonic clock] and takes it when valid: TSK_OK and `*action`
+ * (TSK_OPERATOR_ACTION_*; may be NULL) say what the driver does besides the ramped
+ * set-points (switch its task, start / stop a recording, tsk_robot_request_stop). A refused
+ * command changes nothing but the last answer: TSK_ERR_OPERATOR_REFUSED, the reason in
+ * tsk_last_error_message (out of bounds, not finite, unknown kind or mode, not newer than the
+ * last seq, too soon after the last accepted one, after a compliant stop). Call it between
+ * cycles: a refusal's reason allocates.
+ */
+tsk_status tsk_operator_gate_apply(tsk_operator_gate *gate,
+                                   int64_t seq,
+                                   int32_t kind,
+                                   double value,
+                                   double now,
+                                   int32_t *action);
+
+/**
+ * Moves the acting set-points towards their targets by one `dt` [s] of the bounded rates.
+ * Allocation-free (the 1 kHz path); a non-finite or non-positive `dt` moves nothing.
+ */
+tsk_status tsk_operator_gate_ramp(tsk_operator_gate *gate, double dt);
+
+/**
+ * Writes the set-points and the last answer to `*out`. Allocation-free.
+ */
+tsk_status tsk_operator_gate_state(const tsk_operator_gate *gate, tsk_operator_state *out);
+
+/**
  * Loads the ONNX model at `model_path` and checks it against the spec file at `spec_path`
  * (JSON, format `teleskill-policy-spec/1`; unknown keys are errors). A model or spec that
  * cannot be read, parsed or that disagree give TSK_ERR_POLICY_MODEL with the tensor named in
@@ -4502,6 +4663,15 @@ tsk_status tsk_robot_shutdown(tsk_robot *robot);
  * an error). `out` may not alias `state`.
  */
 tsk_status tsk_robot_step(tsk_robot *robot, const tsk_robot_state *state, tsk_robot_output *out);
+
+/**
+ * Changes the controller's stiffness online (`k`: 6 values, N/m ×3 then N·m/rad ×3, finite
+ * and >= 0): the controller filters it (gain_filter_time), so the torque never steps; call it
+ * every cycle with tsk_operator_gate_state's ramped stiffness for console commands.
+ * Allocation-free. Errors: TSK_ERR_NULL_POINTER, TSK_ERR_NON_FINITE, TSK_ERR_INVALID_PARAMETER
+ * (negative), nothing changed.
+ */
+tsk_status tsk_robot_set_stiffness(tsk_robot *robot, const double *k);
 
 /**
  * Hold the current measured pose (running or recovered; else TSK_ERR_ROBOT_PHASE).

@@ -20,7 +20,7 @@ from __future__ import annotations
 from ._core import _check, constants, ffi, lib
 from .dynamics import Model
 
-__all__ = ["RobotLoop", "fr3_model", "friction_preset_config", "FRICTION_PRESET", "PHASES", "MODES", "STOP_REASONS"]
+__all__ = ["OperatorGate", "OPERATOR_MODES", "RobotLoop", "fr3_model", "friction_preset_config", "FRICTION_PRESET", "PHASES", "MODES", "STOP_REASONS"]
 
 PHASES = {0: "idle", 1: "running", 2: "compliant_stop", 3: "error", 4: "recovered"}
 MODES = {0: "hold", 1: "impedance", 2: "hybrid", 3: "skill", 4: "follow"}
@@ -172,6 +172,12 @@ class RobotLoop:
     def report_error(self) -> None:
         _check(lib.tsk_robot_report_error(self._h))
 
+    def set_stiffness(self, stiffness) -> None:
+        """The controller's stiffness online (6 values, N/m ×3 then N·m/rad ×3), filtered by the
+        controller so the torque never steps (tsk_robot_set_stiffness)."""
+        k = ffi.new("double[6]", [float(v) for v in _fixed(stiffness, 6, "stiffness")])
+        _check(lib.tsk_robot_set_stiffness(self._h, k))
+
     # ---- modes
     def set_hold(self) -> None:
         _check(lib.tsk_robot_set_hold(self._h))
@@ -224,3 +230,53 @@ class RobotLoop:
         return float(out[0])
 
 
+
+
+#: operator_command_t.MODE_* / TSK_OPERATOR_MODE_* by name.
+OPERATOR_MODES = {"teleoperation": 0, "autonomous": 1, "collaboration": 2}
+_OPERATOR_KINDS = {"stiffness": 1, "force_scale": 2, "mode": 3, "record": 4, "stop": 5}
+_OPERATOR_ACTIONS = {0: "set_point", 1: "mode", 2: "record_start", 3: "record_stop", 4: "stop"}
+
+
+class OperatorGate:
+    """The controller side of the operator console's commands (tsk_operator_gate): each command
+    is checked against `bounds` (a dict with any of stiffness=(lo, hi), force_scale=(lo, hi),
+    stiffness_rate, force_scale_rate, min_interval; the rest from tsk_operator_bounds_default);
+    an accepted set-point is ramped by `ramp(dt)` every cycle. `apply` returns the action
+    ("set_point", "mode", "record_start", "record_stop", "stop") or raises TeleskillError
+    (TSK_ERR_OPERATOR_REFUSED, with the reason) and changes nothing."""
+
+    def __init__(self, stiffness=(2000.0, 2000.0, 2000.0), force_scale: float = 0.2, mode: str = "autonomous", bounds=None):
+        if mode not in OPERATOR_MODES:
+            raise ValueError(f"mode must be one of {sorted(OPERATOR_MODES)}")
+        b = ffi.new("tsk_operator_bounds *")
+        _check(lib.tsk_operator_bounds_default(b))
+        for key, value in (bounds or {}).items():
+            if key not in ("stiffness", "force_scale", "stiffness_rate", "force_scale_rate", "min_interval"):
+                raise ValueError(f"unknown bound '{key}'")
+            setattr(b, key, list(value) if key in ("stiffness", "force_scale") else float(value))
+        k = ffi.new("double[3]", [float(v) for v in _fixed(stiffness, 3, "stiffness")])
+        out = ffi.new("tsk_operator_gate **")
+        _check(lib.tsk_operator_gate_new(b, k, float(force_scale), OPERATOR_MODES[mode], out))
+        self._h = ffi.gc(out[0], lib.tsk_operator_gate_free)
+        self._state = ffi.new("tsk_operator_state *")
+        self._action = ffi.new("int32_t *")
+
+    def apply(self, seq: int, kind: str, value: float = 0.0, now: float = 0.0) -> str:
+        if kind not in _OPERATOR_KINDS:
+            raise ValueError(f"kind must be one of {sorted(_OPERATOR_KINDS)}")
+        if kind == "mode" and isinstance(value, str):
+            value = OPERATOR_MODES[value]
+        _check(lib.tsk_operator_gate_apply(self._h, int(seq), _OPERATOR_KINDS[kind], float(value), float(now), self._action))
+        return _OPERATOR_ACTIONS[self._action[0]]
+
+    def ramp(self, dt: float) -> None:
+        _check(lib.tsk_operator_gate_ramp(self._h, float(dt)))
+
+    def state(self) -> dict:
+        s = self._state
+        _check(lib.tsk_operator_gate_state(self._h, s))
+        mode = {v: k for k, v in OPERATOR_MODES.items()}[s.mode]
+        return {"stiffness": list(s.stiffness), "stiffness_target": list(s.stiffness_target), "force_scale": s.force_scale,
+                "mode": mode, "recording": bool(s.recording), "stopped": bool(s.stopped),
+                "last_seq": s.last_seq, "last_accepted": bool(s.last_accepted)}

@@ -1,6 +1,6 @@
 # One C contract test per subsystem; each runs against the shared and the static library and,
 # when valgrind is installed, under valgrind (leaks and invalid accesses fail the test).
-set(TSK_C_TESTS test_abi test_abi_control test_abi_contact test_abi_filters test_abi_skills test_abi_robot test_abi_teleop test_abi_lcm test_abi_lcm_teleop test_abi_plant test_abi_skills_online test_abi_teleop_recorder)
+set(TSK_C_TESTS test_abi test_abi_control test_abi_contact test_abi_filters test_abi_skills test_abi_robot test_abi_teleop test_abi_lcm test_abi_lcm_teleop test_abi_plant test_abi_skills_online test_abi_teleop_recorder test_abi_operator)
 find_program(VALGRIND valgrind)
 foreach(t ${TSK_C_TESTS})
   string(REPLACE "test_abi" "c_abi" name ${t})

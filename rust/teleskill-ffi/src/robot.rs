@@ -262,6 +262,20 @@ pub unsafe extern "C" fn tsk_robot_step(robot: *mut tsk_robot, state: *const tsk
     })
 }
 
+/// Changes the controller's stiffness online (`k`: 6 values, N/m ×3 then N·m/rad ×3, finite
+/// and >= 0): the controller filters it (gain_filter_time), so the torque never steps; call it
+/// every cycle with tsk_operator_gate_state's ramped stiffness for console commands.
+/// Allocation-free. Errors: TSK_ERR_NULL_POINTER, TSK_ERR_NON_FINITE, TSK_ERR_INVALID_PARAMETER
+/// (negative), nothing changed.
+#[no_mangle]
+pub unsafe extern "C" fn tsk_robot_set_stiffness(robot: *mut tsk_robot, k: *const f64) -> tsk_status {
+    guard(|| {
+        let r = try_mut!(robot);
+        let k: [f64; 6] = try_finite!(k);
+        r.inner.set_stiffness(k).map_err(loop_error)
+    })
+}
+
 /// Hold the current measured pose (running or recovered; else TSK_ERR_ROBOT_PHASE).
 #[no_mangle]
 pub unsafe extern "C" fn tsk_robot_set_hold(robot: *mut tsk_robot) -> tsk_status {

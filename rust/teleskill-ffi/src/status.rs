@@ -59,6 +59,9 @@ pub enum tsk_status {
     TSK_ERR_ROBOT_PHASE = 700,
     /// Skill playback was asked for, but no skill is loaded (tsk_robot_load_skill).
     TSK_ERR_ROBOT_NO_SKILL = 701,
+    /// An operator command was refused by tsk_operator_gate_apply (reason:
+    /// tsk_last_error_message); nothing but the gate's last answer changed.
+    TSK_ERR_OPERATOR_REFUSED = 702,
     /// liblcm failed: could not start on the URL (for udpm:// usually no multicast route; run
     /// `teleskill lcm doctor`), subscribe or handle (details: tsk_last_error_message).
     TSK_ERR_LCM = 800,
@@ -118,6 +121,7 @@ pub extern "C" fn tsk_status_str(status: i32) -> *const c_char {
         602 => "pose is not a homogeneous transform (check the column-major layout)\0",
         700 => "not allowed in the robot loop's current phase\0",
         701 => "no skill loaded for playback\0",
+        702 => "operator command refused (reason in tsk_last_error_message)\0",
         800 => "liblcm failed (see tsk_last_error_message; for udpm:// run `teleskill lcm doctor`)\0",
         801 => "no LCM message received yet\0",
         802 => "buffer too small for the LCM event (sizes written; event kept)\0",

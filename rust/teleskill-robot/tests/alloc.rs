@@ -149,3 +149,34 @@ fn no_allocation_per_cycle_with_lcm_output() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The console's set-points on the 1 kHz path: the gate's ramp, feeding the ramped stiffness to
+/// the loop core every cycle, and an accepted command allocate nothing (a refusal's reason does:
+/// commands are taken between cycles).
+#[test]
+fn operator_ramp_and_set_stiffness_allocate_nothing() {
+    use teleskill_robot::operator::{OperatorBounds, OperatorGate, OperatorMode};
+    let model = panda();
+    let mut core = RobotLoop::new(&model, LoopConfig::franka(&model)).unwrap();
+    let mut sim = Simulator::new(&model, SimConfig::default(), &Q_READY).unwrap();
+    let mut gate = OperatorGate::new(OperatorBounds::default(), [2000.0; 3], 0.2, OperatorMode::Autonomous).unwrap();
+    let mut s = RobotState::at_rest(0.0, Q_READY);
+    state_of(&sim, &mut s);
+    let mut out = LoopOutput::default();
+    core.start(&s).unwrap();
+    let cmd = teleskill_lcm::OperatorCommand { seq: 1, kind: teleskill_lcm::OperatorCommand::KIND_STIFFNESS, value: 800.0, ..Default::default() };
+    let count = allocations_during(|| {
+        gate.apply(&cmd, 0.0).unwrap();
+        for _ in 0..600 {
+            gate.ramp(1e-3);
+            let k = gate.stiffness();
+            core.set_stiffness([k[0], k[1], k[2], 150.0, 150.0, 150.0]).unwrap();
+            state_of(&sim, &mut s);
+            core.step(&s, &mut out);
+            let _ = sim.step(&Vector7::from_column_slice(&out.tau));
+        }
+    });
+    assert_eq!(count, 0, "{count} allocations");
+    assert_eq!(gate.stiffness(), [800.0; 3]);
+    assert!(out.control.stiffness[0] < 900.0, "the controller follows: {}", out.control.stiffness[0]);
+}
