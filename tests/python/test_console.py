@@ -482,6 +482,38 @@ def test_camera_panel_shows_the_frames_an_opencv_loop_writes(ns, browser, tmp_pa
         c.stop()
 
 
+def test_a_teleoperation_session_on_the_page(ns, gen, browser):
+    """`teleskill teleop --publish on`: the simulated bilateral session (40 ms round trip, the
+    passivity layer on) in real time; the page shows it as teleoperation with the link's delay
+    and the passivity energy the session reports (decoded independently by lcm-gen)."""
+    tele = Proc("teleop", "--leader", "touch-sim", "--script", "press", "--duration", "8", "--round-trip", "0.04", "--publish", "on", "--lcm-url", URL, "--status", "off")
+    tele.wait_for("publishing the session")
+    c = console("--lcm", URL)
+    spy = StatusSpy(gen)
+    try:
+        d = browser
+        d.get(c.url)
+        wait_until(lambda: text(d, "conn") == "live" and snapshot(d) and snapshot(d)["operator"], what="live operator status")
+        wait_until(lambda: text(d, "robot-mode") == "teleoperation" and text(d, "teleop-clutch") == "engaged", what="teleoperation on the page")
+        assert text(d, "teleop-delay") == "20.0 ms"
+        # pressing onto the wall: contact force builds up, the feedback reaches the device
+        wait_until(lambda: snapshot(d)["wrench"]["filtered"][2] > 2.0, timeout=8, what="contact")
+        s = snapshot(d)
+        energies = [m.passivity_energy for m in spy.status]
+        assert s["operator"]["energy"] in energies, (s["operator"]["energy"], energies[-5:])
+        assert math.isfinite(s["operator"]["energy"])
+        # the scaled contact force reaches the device (force scale 0.2, through the delay)
+        wait_until(lambda: math.sqrt(sum(v * v for v in snapshot(d)["teleop"]["force_feedback"])) > 1.0, timeout=6, what="force feedback")
+        assert "view" in spy.status[-1].last_reason
+        shot(d, "teleop")
+    finally:
+        spy.close()
+        c.stop()
+        tele.stop()
+    bad = subprocess.run([teleskill_bin(), "teleop", "--follower", "franka", "--publish", "on", "--duration", "0.1"], capture_output=True, text=True, timeout=20)
+    assert bad.returncode != 0 and "--publish on" in bad.stderr
+
+
 # ---------------------------------------------------------------- security
 
 

@@ -39,7 +39,7 @@ const USAGE: &str = "usage:
                    [--passivity on|off] [--force-scale K] [--status on|off]
                    [--record OUT.csv] [--record-lcm OUT.lcmlog] [--record-button on|off]
                    [--hd-lib LIB] [--spnav-lib LIB] [--trace OUT.jsonl]
-                   [--lcm-url URL] [--channel NAME]
+                   [--lcm-url URL] [--channel NAME] [--publish on|off]
 Leaders: touch-sim = the simulated Touch moved by a scripted hand (`press` pushes onto a wall
 2 cm below the start, `reach` draws a 6 cm curved reach in free space), over a simulated link
 (--round-trip, --jitter, --loss); touch = a Touch through the HD library --hd-lib (default
@@ -49,10 +49,14 @@ follows --script), button 1 held = clutch when --clutch button; spacemouse = lib
 autonomous / collaboration. Followers: sim = the built-in Panda simulator with the default
 impedance controller; franka = targets published over LCM (teleskill.cartesian_target_t on
 --channel, default TELESKILL_CARTESIAN_TARGET; --lcm-url, default LCM_DEFAULT_URL) for the
-robot-side loop, without force feedback. Real devices run in real time.";
+robot-side loop, without force feedback. Real devices run in real time. --publish on (touch-sim
+leader, sim follower) runs the session in real time and publishes it on --lcm-url for
+`teleskill console`: robot_state_t, controller_status_t, wrench_t every cycle on TELESKILL_*,
+teleop_state_t, skill_status_t and operator_status_t (delay, passivity energy) at 50 Hz. It is
+a view: the session takes no console commands and says so in operator_status_t.";
 
 const FLAGS: &[&str] = &[
-    "leader", "follower", "script", "duration", "round-trip", "jitter", "loss", "passivity", "force-scale", "record", "record-lcm", "record-button", "status", "hd-lib", "spnav-lib", "trace", "lcm-url", "channel", "clutch",
+    "leader", "follower", "script", "duration", "round-trip", "jitter", "loss", "passivity", "force-scale", "record", "record-lcm", "record-button", "status", "hd-lib", "spnav-lib", "trace", "lcm-url", "channel", "clutch", "publish",
 ];
 
 /// Touch button bits (HD_DEVICE_BUTTON_1, _2) and the SpaceMouse record button.
@@ -216,6 +220,9 @@ pub fn run(argv: &[String]) -> Result<(), String> {
     if by_button && leader == "touch-sim" {
         return Err("--record-button on: the touch-sim leader has no buttons; record the whole run".into());
     }
+    if on_off(&a, "publish", false)? && (leader, follower) != ("touch-sim", "sim") {
+        return Err("--publish on: the simulated session only (--leader touch-sim --follower sim); a device session publishes through its robot side".into());
+    }
     let ctx = Ctx { a: &a, script, cfg, steps, status, clutch_by_button };
     match (leader, follower) {
         ("touch-sim", "sim") => touch_sim(&ctx, recording),
@@ -241,15 +248,110 @@ struct Ctx<'a> {
 }
 
 /// touch-sim → sim: the bilateral rig (simulated time, as fast as it computes).
+/// The simulated session, published for `teleskill console` (`--publish on`): the follower's
+/// state through the loop core's LCM output (every cycle), the leader and the link at 50 Hz.
+struct ConsoleFeed {
+    out: teleskill_robot::lcm_out::LcmOutput,
+    slow: teleskill_lcm::SlotPublisher,
+    state: teleskill_robot::RobotState,
+    teleop: teleskill_lcm::TeleopState,
+    skill: teleskill_lcm::SkillStatus,
+    status: teleskill_lcm::OperatorStatus,
+    pacer: Pacer,
+}
+
+impl ConsoleFeed {
+    fn new(url: Option<&str>, cfg: &RigConfig) -> Result<ConsoleFeed, String> {
+        let out = teleskill_robot::lcm_out::LcmOutput::new(url, "TELESKILL_", 4096, 1e-3).map_err(|e| format!("LCM: {e} (try `teleskill lcm doctor`)"))?;
+        let slow = teleskill_lcm::SlotPublisher::spawn(url, &["TELESKILL_TELEOP_STATE", "TELESKILL_SKILL_STATUS", "TELESKILL_OPERATOR_STATUS"], 256).map_err(|e| e.to_string())?;
+        let status = teleskill_lcm::OperatorStatus {
+            last_seq: -1,
+            last_reason: "this teleoperation session is a view: it takes no console commands".into(),
+            force_scale: cfg.force_scale,
+            force_scale_bounds: [cfg.force_scale; 2],
+            mode: teleskill_lcm::OperatorCommand::MODE_TELEOPERATION,
+            teleop_delay: 0.5 * cfg.round_trip,
+            ..Default::default()
+        };
+        let skill = teleskill_lcm::SkillStatus { skill_name: "teleoperation".into(), sequence_length: 1, ..Default::default() };
+        let teleop = teleskill_lcm::TeleopState { mode: teleskill_lcm::TeleopState::MODE_POSITION, clutch_engaged: true, ..Default::default() };
+        Ok(ConsoleFeed { out, slow, state: teleskill_robot::RobotState::at_rest(0.0, [0.0; 7]), teleop, skill, status, pacer: Pacer::new() })
+    }
+
+    /// Waits for cycle `k`'s 1 kHz slot (the session runs in real time while published).
+    fn wait(&mut self, k: usize) {
+        self.pacer.wait_tick(k);
+    }
+
+    fn publish(&mut self, k: usize, rig: &BilateralRig, s: &RigSample, compute_ns: u64) {
+        use teleskill_robot::{ModeKind, Phase};
+        let st = &mut self.state;
+        st.time = s.time;
+        st.q.copy_from_slice(rig.sim.q.as_slice());
+        st.dq.copy_from_slice(rig.sim.dq.as_slice());
+        st.tau_j_d.copy_from_slice(rig.output.tau.as_slice());
+        st.o_t_ee = teleskill_robot::pose_to_column_major(&teleskill::spatial::Pose::new(*rig.sim.tip().0, *rig.sim.tip().1));
+        st.o_f_ext_hat_k.copy_from_slice(s.wrench.as_slice());
+        let report = teleskill_robot::lcm_out::CycleReport {
+            tau: st.tau_j_d,
+            phase: Phase::Running,
+            mode: ModeKind::Follow,
+            controller_status: s.controller_status.map_or(-1, |c| c as i32),
+            safety_flags: rig.output.safety_flags,
+            compute_ns,
+        };
+        self.out.publish(st, &report);
+        if k % 20 != 0 {
+            return;
+        }
+        let utime = teleskill_lcm::slots::utime_now();
+        self.teleop.utime = utime;
+        self.teleop.leader_position = s.stylus.into();
+        self.teleop.leader_twist = [s.stylus_velocity.x, s.stylus_velocity.y, s.stylus_velocity.z, 0.0, 0.0, 0.0];
+        self.teleop.force_feedback = s.device_force.into();
+        self.skill.utime = utime;
+        let o = &mut self.status;
+        o.utime = utime;
+        let k3 = [rig.output.stiffness[0], rig.output.stiffness[1], rig.output.stiffness[2]];
+        (o.stiffness, o.stiffness_target, o.stiffness_bounds) = (k3, k3, [k3[0], k3[0]]);
+        o.force_limit = rig.controller.config().safety.max_contact_force;
+        let e = rig.output.pose_error;
+        for i in 0..6 {
+            o.commanded_wrench[i] = rig.output.stiffness[i] * e[i];
+        }
+        o.tracking_error = [e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm()];
+        o.passivity_energy = s.energy;
+        self.slow.push(0, &self.teleop);
+        self.slow.push(1, &self.skill);
+        self.slow.push(2, &self.status);
+    }
+
+    fn finish(self) {
+        let _ = self.out.flush(Duration::from_secs(1));
+        let _ = self.slow.flush(Duration::from_secs(1));
+    }
+}
+
 fn touch_sim(ctx: &Ctx<'_>, mut recording: Option<Recording>) -> Result<(), String> {
     let cfg = ctx.cfg;
     let mut rig = BilateralRig::new(cfg)?;
     let mut s = RigSample::default();
     let mut peak_force: f64 = 0.0;
+    let mut feed = if on_off(ctx.a, "publish", false)? { Some(ConsoleFeed::new(ctx.a.get("lcm-url"), &cfg)?) } else { None };
+    if feed.is_some() {
+        println!("teleop: publishing the session in real time on TELESKILL_* for `teleskill console`");
+    }
     for k in 0..ctx.steps {
         let t = k as f64 * 1e-3;
         let (h, hv) = hand(ctx.script, cfg.wall_depth, t);
+        if let Some(f) = feed.as_mut() {
+            f.wait(k);
+        }
+        let started = Instant::now();
         rig.step(&h, &hv, true, &mut s);
+        if let Some(f) = feed.as_mut() {
+            f.publish(k, &rig, &s, started.elapsed().as_nanos() as u64);
+        }
         peak_force = peak_force.max(s.wrench[2]);
         if let Some(r) = recording.as_mut() {
             r.recorder.push(&RecordRow::from_rig(&s));
@@ -263,6 +365,9 @@ fn touch_sim(ctx: &Ctx<'_>, mut recording: Option<Recording>) -> Result<(), Stri
     }
     if ctx.status {
         eprintln!();
+    }
+    if let Some(f) = feed {
+        f.finish();
     }
     println!("teleop: {:.3} s simulated, final contact {:.2} N (peak {:.2} N), device {:.2} N, energy {:+.4} J", ctx.steps as f64 * 1e-3, s.wrench[2], peak_force, s.device_force.norm(), s.energy);
     recording.map_or(Ok(()), Recording::finish)

@@ -7,6 +7,8 @@ use teleskill_control::controller::Status as CtrlStatus;
 use teleskill_control::safety::flags;
 use teleskill_control::Mode;
 use teleskill_filters::Status as SampleStatus;
+use teleskill_lcm::OperatorCommand;
+use teleskill_robot::operator::OperatorMode;
 use teleskill_robot::{GravityConvention, ModeKind, Phase};
 use teleskill_skills::sequence::SequenceStatus;
 use teleskill_skills::Status as DmpStatus;
@@ -65,3 +67,17 @@ assert_mirrors! {
 
 // The status enum is `repr(C)` with explicit numbers; a C `int` must hold it.
 const _: () = assert!(std::mem::size_of::<tsk_status>() == std::mem::size_of::<i32>());
+
+assert_mirrors! {
+    TSK_OPERATOR_STIFFNESS => OperatorCommand::KIND_STIFFNESS as i32,
+    TSK_OPERATOR_FORCE_SCALE => OperatorCommand::KIND_FORCE_SCALE as i32,
+    TSK_OPERATOR_MODE => OperatorCommand::KIND_MODE as i32,
+    TSK_OPERATOR_RECORD => OperatorCommand::KIND_RECORD as i32,
+    TSK_OPERATOR_STOP => OperatorCommand::KIND_STOP as i32,
+    TSK_OPERATOR_MODE_TELEOPERATION => OperatorCommand::MODE_TELEOPERATION as i32,
+    TSK_OPERATOR_MODE_AUTONOMOUS => OperatorCommand::MODE_AUTONOMOUS as i32,
+    TSK_OPERATOR_MODE_COLLABORATION => OperatorCommand::MODE_COLLABORATION as i32,
+    TSK_OPERATOR_MODE_TELEOPERATION => OperatorMode::Teleoperation as i32,
+    TSK_OPERATOR_MODE_AUTONOMOUS => OperatorMode::Autonomous as i32,
+    TSK_OPERATOR_MODE_COLLABORATION => OperatorMode::Collaboration as i32,
+}

@@ -11,22 +11,12 @@ use teleskill_lcm::OperatorCommand;
 use teleskill_robot::operator::{OperatorAction, OperatorBounds, OperatorGate, OperatorMode};
 
 /// `operator_command_t.kind` values (the same numbers as the LCM type's KIND_* constants,
-/// checked at compile time below).
+/// checked in mirrors.rs).
 pub const TSK_OPERATOR_STIFFNESS: i32 = 1;
 pub const TSK_OPERATOR_FORCE_SCALE: i32 = 2;
 pub const TSK_OPERATOR_MODE: i32 = 3;
 pub const TSK_OPERATOR_RECORD: i32 = 4;
 pub const TSK_OPERATOR_STOP: i32 = 5;
-const _: () = assert!(
-    TSK_OPERATOR_STIFFNESS == OperatorCommand::KIND_STIFFNESS as i32
-        && TSK_OPERATOR_FORCE_SCALE == OperatorCommand::KIND_FORCE_SCALE as i32
-        && TSK_OPERATOR_MODE == OperatorCommand::KIND_MODE as i32
-        && TSK_OPERATOR_RECORD == OperatorCommand::KIND_RECORD as i32
-        && TSK_OPERATOR_STOP == OperatorCommand::KIND_STOP as i32
-        && TSK_OPERATOR_MODE_TELEOPERATION == OperatorCommand::MODE_TELEOPERATION as i32
-        && TSK_OPERATOR_MODE_AUTONOMOUS == OperatorCommand::MODE_AUTONOMOUS as i32
-        && TSK_OPERATOR_MODE_COLLABORATION == OperatorCommand::MODE_COLLABORATION as i32
-);
 
 /// Operating modes (`operator_command_t.MODE_*`, thesis §7.4.2).
 pub const TSK_OPERATOR_MODE_TELEOPERATION: i32 = 0;
