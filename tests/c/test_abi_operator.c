@@ -6,6 +6,7 @@
 #include <teleskill/teleskill.h>
 
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -59,8 +60,10 @@ static void gate_contract(void) {
   CHECK(tsk_operator_gate_apply(g, 3, TSK_OPERATOR_FORCE_SCALE, 0.5, 11.0, NULL) == TSK_OK);
   CHECK(tsk_operator_gate_apply(g, 4, TSK_OPERATOR_FORCE_SCALE, 0.6, 11.01, NULL) == TSK_ERR_OPERATOR_REFUSED);
   CHECK(strstr(last_error(), "rate limited") != NULL);
-  CHECK(tsk_operator_gate_apply(g, 4, TSK_OPERATOR_FORCE_SCALE, 0.6, 12.0, NULL) == TSK_ERR_OPERATOR_REFUSED);
+  CHECK(tsk_operator_gate_apply(g, 3, TSK_OPERATOR_FORCE_SCALE, 0.6, 12.0, NULL) == TSK_ERR_OPERATOR_REFUSED);
   CHECK(strstr(last_error(), "not newer") != NULL);
+  /* a refused command numbered INT64_MAX does not block the next ones */
+  CHECK(tsk_operator_gate_apply(g, INT64_MAX, 77, 1.0, 12.5, NULL) == TSK_ERR_OPERATOR_REFUSED);
   CHECK(tsk_operator_gate_apply(g, 5, 77, 1.0, 13.0, NULL) == TSK_ERR_OPERATOR_REFUSED);
   CHECK(tsk_operator_gate_apply(g, 6, TSK_OPERATOR_STIFFNESS, NAN, 14.0, NULL) == TSK_ERR_OPERATOR_REFUSED);
   CHECK(tsk_operator_gate_state(g, &st) == TSK_OK && st.stiffness_target[0] == 1000.0 && st.last_seq == 6 && st.last_accepted == 0);
@@ -69,7 +72,8 @@ static void gate_contract(void) {
   CHECK(tsk_operator_gate_apply(g, 8, TSK_OPERATOR_RECORD, 1.0, 16.0, &action) == TSK_OK && action == TSK_OPERATOR_ACTION_RECORD_START);
   CHECK(tsk_operator_gate_state(g, &st) == TSK_OK && st.mode == TSK_OPERATOR_MODE_TELEOPERATION && st.recording == 1);
   CHECK(tsk_operator_gate_apply(g, 9, TSK_OPERATOR_RECORD, 0.0, 17.0, &action) == TSK_OK && action == TSK_OPERATOR_ACTION_RECORD_STOP);
-  CHECK(tsk_operator_gate_apply(g, 10, TSK_OPERATOR_STOP, 0.0, 17.001, &action) == TSK_OK && action == TSK_OPERATOR_ACTION_STOP);
+  /* a stop needs no newer number and is never rate limited */
+  CHECK(tsk_operator_gate_apply(g, 1, TSK_OPERATOR_STOP, 0.0, 17.001, &action) == TSK_OK && action == TSK_OPERATOR_ACTION_STOP);
   CHECK(tsk_operator_gate_apply(g, 11, TSK_OPERATOR_STIFFNESS, 1500.0, 20.0, NULL) == TSK_ERR_OPERATOR_REFUSED);
   CHECK(strstr(last_error(), "compliant stop") != NULL);
   CHECK(tsk_operator_gate_state(g, &st) == TSK_OK && st.stopped == 1 && st.stiffness_target[0] == 1000.0);

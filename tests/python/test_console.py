@@ -228,6 +228,7 @@ def test_replay_force_bar_equals_the_log(ns, gen, browser, tmp_path):
         d.execute_script("window.tskSend({type: 'pause'});")
         # between events, on an event, near the end
         for t_us in [t0 + 1_234_567, t0 + 2_500_000, t0 + 4_987_000]:
+            time.sleep(0.1)  # one replay request per 50 ms and session
             d.execute_script("window.tskSend({type: 'seek', t: arguments[0]});", t_us * 1e-6)
             wait_until(lambda: abs(snapshot(d)["replay"]["t"] - t_us * 1e-6) < 1e-6, what=f"seek to {t_us}")
             f = at(truth, t_us)
@@ -240,7 +241,10 @@ def test_replay_force_bar_equals_the_log(ns, gen, browser, tmp_path):
         assert text(d, "skill-name") == "layup stroke"
         shot(d, "replay")
         # plays at the log's rate
-        d.execute_script("window.tskSend({type: 'seek', t: arguments[0]}); window.tskSend({type: 'play'});", (t0 + 1_000_000) * 1e-6)
+        time.sleep(0.1)
+        d.execute_script("window.tskSend({type: 'seek', t: arguments[0]});", (t0 + 1_000_000) * 1e-6)
+        time.sleep(0.1)
+        d.execute_script("window.tskSend({type: 'play'});")
         time.sleep(1.0)
         s = snapshot(d)["replay"]
         assert s["playing"] and 1.6 < s["t"] - t0 * 1e-6 < 2.6, s
@@ -580,10 +584,18 @@ def test_token_malformed_and_oversized(ns):
         assert http(good, "/?token=" + token)[0] == 200
     finally:
         c.stop()
-    # loopback needs no token
+    # loopback needs no token, but only this machine's names and pages may use it
     c = console("--lcm", URL)
     try:
         assert "token" not in c.url and http(c.url)[0] == 200
+        port = re.search(r":(\d+)/", c.url).group(1)
+        assert http(c.url, "/", {"Host": f"localhost:{port}"})[0] == 200
+        assert http(c.url, "/", {"Host": "attacker.example"})[0] == 403  # DNS rebinding
+        assert http(c.url, "/snapshot.json", {"Host": f"attacker.example:{port}"})[0] == 403
+        with pytest.raises(websocket.WebSocketBadStatusException) as e:
+            websocket.create_connection(f"ws://127.0.0.1:{port}/ws", origin="http://attacker.example", timeout=5)
+        assert e.value.status_code == 403  # another site's page
+        ws_connect(c.url).close()
     finally:
         c.stop()
     for bad in [["--listen", "nowhere"], ["--token", "short"], ["--lcm", URL, "--log", "x.lcmlog"], ["--prefix", "bad prefix!"]]:

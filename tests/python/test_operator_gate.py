@@ -21,7 +21,8 @@ def test_ramp_follows_the_configured_rate():
 
 def test_refusals_carry_the_reason_and_change_nothing():
     g = teleskill.OperatorGate(force_scale=0.2, bounds={"force_scale": (0.1, 0.8), "min_interval": 0.1})
-    cases = [(1, "force_scale", 0.9, 0.0, "outside"), (2, "force_scale", math.nan, 1.0, "not finite"), (3, "mode", 5, 2.0, "mode"), (3, "stiffness", 1000.0, 3.0, "not newer")]
+    assert g.apply(3, "record", 1.0, now=-5.0) == "record_start"
+    cases = [(4, "force_scale", 0.9, 0.0, "outside"), (5, "force_scale", math.nan, 1.0, "not finite"), (6, "mode", 5, 2.0, "mode"), (3, "stiffness", 1000.0, 3.0, "not newer")]
     for seq, kind, value, now, why in cases:
         with pytest.raises(teleskill.TeleskillError) as e:
             g.apply(seq, kind, value, now=now)

@@ -205,7 +205,8 @@ fn sim(argv: &[String]) -> Result<(), String> {
     let mut gate = OperatorGate::new(bounds, [k0; 3], 0.2, OperatorMode::Autonomous)?;
 
     let steps = (duration / 1e-3).round() as usize;
-    let mut recorder = Recorder::new(steps.clamp(1, 600_000))?;
+    let record_capacity = steps.clamp(1, 600_000);
+    let mut recorder = Recorder::new(record_capacity)?;
     let mut out = LoopOutput::default();
     let mut tau = [0.0; 7];
     let mut skill = SkillStatus { skill_name: "surface sweep".into(), tau: SWEEP_PERIOD, sequence_length: 1, ..Default::default() };
@@ -218,7 +219,7 @@ fn sim(argv: &[String]) -> Result<(), String> {
     println!("robot sim: running {duration} s at 1 kHz; LCM channels {prefix}*, commands on {prefix}OPERATOR_COMMAND");
     let (mut wake, mut compute) = (Histogram::new(), Histogram::new());
     let clock = Instant::now();
-    let mut late = 0u64;
+    let (mut late, mut refused) = (0u64, 0u64);
     for k in 0..steps {
         let due = Duration::from_micros(k as u64 * 1000);
         let now = clock.elapsed();
@@ -235,19 +236,41 @@ fn sim(argv: &[String]) -> Result<(), String> {
         }
         let t = k as f64 * 1e-3;
         // --- operator commands, between cycles
-        while let Ok(cmd) = inbox.rx.try_recv() {
+        loop {
+            let cmd = match inbox.rx.try_recv() {
+                Ok(c) => c,
+                Err(mpsc::TryRecvError::Empty) => break,
+                Err(mpsc::TryRecvError::Disconnected) => {
+                    // the console can no longer reach this robot: stop compliantly, once
+                    if core.phase() == Phase::Running {
+                        eprintln!("robot sim: the LCM command thread ended; compliant stop");
+                        core.request_stop();
+                    }
+                    break;
+                }
+            };
             match gate.apply(&cmd, clock.elapsed().as_secs_f64()) {
                 Ok(OperatorAction::Stop) => core.request_stop(),
                 Ok(OperatorAction::Record(true)) => recorder.start(),
-                Ok(OperatorAction::Record(false)) => {
+                Ok(OperatorAction::Record(false)) if recorder.is_recording() => {
                     recorder.stop();
-                    match write_recording(&recorder, &record_dir) {
-                        Ok(p) => println!("robot sim: recorded {} rows to {p}", recorder.rows().len()),
+                    // written on its own thread: the 1 kHz loop does not wait for the disk
+                    // the full buffer goes to the writer, a fresh one (reserved, untouched
+                    // pages) takes its place
+                    let rows = std::mem::replace(&mut recorder, Recorder::new(record_capacity)?);
+                    let dir = record_dir.clone();
+                    let _ = std::thread::Builder::new().name("robot-sim-record".into()).spawn(move || match write_recording(&rows, &dir) {
+                        Ok(p) => println!("robot sim: recorded {} rows to {p}", rows.rows().len()),
                         Err(e) => eprintln!("robot sim: recording not written: {e}"),
-                    }
+                    });
                 }
                 Ok(_) => {}
-                Err(reason) => eprintln!("robot sim: command #{} refused: {reason}", cmd.seq),
+                Err(reason) => {
+                    refused += 1;
+                    if refused <= 100 {
+                        eprintln!("robot sim: command #{} refused: {reason}", cmd.seq);
+                    }
+                }
             }
         }
         gate.ramp(1e-3);
@@ -324,6 +347,9 @@ fn sim(argv: &[String]) -> Result<(), String> {
         }
     }
     drop(inbox);
+    if refused > 100 {
+        eprintln!("robot sim: {refused} commands refused in all (the first 100 printed)");
+    }
     let _ = slow.flush(Duration::from_secs(1));
     if let Some(l) = core.lcm_output() {
         let _ = l.flush(Duration::from_secs(1));

@@ -102,6 +102,8 @@ struct Frame {
 
 struct Hub {
     cfg: ConsoleConfig,
+    /// The port actually bound (the configured one may be 0).
+    port: u16,
     latest: Shared,
     replay: Option<Mutex<Replay>>,
     frame: Mutex<Frame>,
@@ -143,6 +145,9 @@ impl Console {
             cfg.token = Some(random_token()?);
         }
         let latest: Shared = Arc::new(Mutex::new(Latest::default()));
+        // bind first: a failed bind must not leave a source thread behind
+        let listener = TcpListener::bind(cfg.listen).map_err(|e| format!("listen {}: {e}", cfg.listen))?;
+        let addr = listener.local_addr().map_err(|e| e.to_string())?;
         let (replay, command_out) = match &cfg.source {
             Source::Live { url } => {
                 stream::spawn_live(url.as_deref(), &cfg.prefix, latest.clone())?;
@@ -150,12 +155,11 @@ impl Console {
             }
             Source::Replay { path } => (Some(Mutex::new(Replay::load(path, &cfg.prefix)?)), None),
         };
-        let listener = TcpListener::bind(cfg.listen).map_err(|e| format!("listen {}: {e}", cfg.listen))?;
-        let addr = listener.local_addr().map_err(|e| e.to_string())?;
         let command_channel = std::ffi::CString::new(format!("{}OPERATOR_COMMAND", cfg.prefix)).map_err(|e| e.to_string())?;
         let token = cfg.token.clone();
         let hub = Arc::new(Hub {
             cfg,
+            port: addr.port(),
             latest,
             replay,
             frame: Mutex::new(Frame { generation: 0, body: Arc::new("{}".into()) }),
@@ -192,13 +196,13 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 /// Renders the common part of the snapshot at the configured rate and wakes the sessions.
 fn ticker(hub: &Hub) {
     let period = Duration::from_secs_f64(1.0 / hub.cfg.rate_hz);
-    let start = Instant::now();
-    let mut k: u32 = 0;
+    let mut due = Instant::now();
     loop {
-        k = k.wrapping_add(1);
-        let due = start + period * k;
-        if let Some(d) = due.checked_duration_since(Instant::now()) {
-            std::thread::sleep(d);
+        due += period;
+        match due.checked_duration_since(Instant::now()) {
+            Some(d) => std::thread::sleep(d),
+            // behind (a stall): start the schedule again from now instead of bursting
+            None => due = Instant::now(),
         }
         let now = Instant::now();
         let mut body = {
@@ -231,18 +235,43 @@ fn accept_loop(listener: TcpListener, hub: Arc<Hub>) {
         let Ok(stream) = conn else { continue };
         if hub.connections.fetch_add(1, Ordering::AcqRel) >= hub.cfg.max_connections {
             hub.connections.fetch_sub(1, Ordering::AcqRel);
+            // one try, never blocking the accept loop
             let mut s = stream;
-            let _ = s.set_write_timeout(Some(Duration::from_millis(200)));
+            let _ = s.set_nonblocking(true);
             let _ = respond(&mut s, 503, "text/plain", b"too many connections\n");
             continue;
         }
         let h = hub.clone();
+        // the slot is given back when the connection's thread ends, by return or by panic
+        let slot = ConnectionSlot(hub.clone());
         let spawned = std::thread::Builder::new().name("console-conn".into()).spawn(move || {
+            let _slot = slot;
             serve_connection(stream, &h);
-            h.connections.fetch_sub(1, Ordering::AcqRel);
         });
-        if spawned.is_err() {
-            hub.connections.fetch_sub(1, Ordering::AcqRel);
+        drop(spawned);
+    }
+}
+
+/// One open connection counted in [`Hub::connections`], released on drop.
+struct ConnectionSlot(Arc<Hub>);
+
+impl Drop for ConnectionSlot {
+    fn drop(&mut self) {
+        self.0.connections.fetch_sub(1, Ordering::AcqRel);
+    }
+}
+
+/// The controls held by a session are released when it ends, by return or by panic.
+struct OwnerRelease<'a> {
+    hub: &'a Hub,
+    session: u64,
+}
+
+impl Drop for OwnerRelease<'_> {
+    fn drop(&mut self) {
+        let mut owner = lock(&self.hub.owner);
+        if *owner == Some(self.session) {
+            *owner = None;
         }
     }
 }
@@ -253,7 +282,9 @@ fn respond(s: &mut TcpStream, code: u16, content_type: &str, body: &[u8]) -> std
         400 => "Bad Request",
         401 => "Unauthorized",
         404 => "Not Found",
+        403 => "Forbidden",
         405 => "Method Not Allowed",
+        408 => "Request Timeout",
         431 => "Request Header Fields Too Large",
         503 => "Service Unavailable",
         _ => "Error",
@@ -268,11 +299,18 @@ fn respond(s: &mut TcpStream, code: u16, content_type: &str, body: &[u8]) -> std
 }
 
 /// Reads the request head (up to the blank line), bounded by [`MAX_HEAD`].
+/// The whole head must arrive within this time (a client that trickles bytes cannot hold a
+/// connection slot).
+const HEAD_DEADLINE: Duration = Duration::from_secs(5);
+
 fn read_head(s: &mut TcpStream) -> Result<Vec<u8>, u16> {
     let mut buf = Vec::with_capacity(1024);
     let mut chunk = [0u8; 1024];
+    let deadline = Instant::now() + HEAD_DEADLINE;
     loop {
-        let n = s.read(&mut chunk).map_err(|_| 400u16)?;
+        let left = deadline.checked_duration_since(Instant::now()).filter(|d| !d.is_zero()).ok_or(408u16)?;
+        s.set_read_timeout(Some(left)).map_err(|_| 400u16)?;
+        let n = s.read(&mut chunk).map_err(|_| 408u16)?;
         if n == 0 {
             return Err(400);
         }
@@ -327,8 +365,13 @@ fn parse_head(head: &[u8]) -> Result<Request, u16> {
     })
 }
 
+/// Whether an HTTP `Host` names this machine's loopback with `port`.
+fn loopback_host(host: Option<&str>, port: u16) -> bool {
+    let Some(h) = host else { return false };
+    ["127.0.0.1", "localhost", "[::1]"].iter().any(|name| h == format!("{name}:{port}"))
+}
+
 fn serve_connection(mut s: TcpStream, hub: &Arc<Hub>) {
-    let _ = s.set_read_timeout(Some(Duration::from_secs(5)));
     let _ = s.set_write_timeout(Some(Duration::from_secs(2)));
     let _ = s.set_nodelay(true);
     let req = match read_head(&mut s).and_then(|h| parse_head(&h)) {
@@ -341,6 +384,18 @@ fn serve_connection(mut s: TcpStream, hub: &Arc<Hub>) {
     if let Some(expected) = &hub.cfg.token {
         if !req.token().is_some_and(|t| constant_time_eq(t.as_bytes(), expected.as_bytes())) {
             let _ = respond(&mut s, 401, "text/plain", b"this console needs its token: open the URL it printed at start\n");
+            return;
+        }
+    } else if !loopback_host(req.header("host"), hub.port) {
+        // no token (loopback): only this machine's own names, so a page a browser loaded from
+        // elsewhere cannot reach the console through DNS rebinding
+        let _ = respond(&mut s, 403, "text/plain", b"Host must be 127.0.0.1, localhost or [::1] with this console's port\n");
+        return;
+    }
+    // a WebSocket opened by a page of another site carries that site's Origin: refused
+    if let Some(origin) = req.header("origin") {
+        if req.header("host").map_or(true, |h| origin != format!("http://{h}")) {
+            let _ = respond(&mut s, 403, "text/plain", b"cross-origin requests are refused\n");
             return;
         }
     }
@@ -412,13 +467,10 @@ fn websocket(mut s: TcpStream, req: &Request, hub: &Arc<Hub>) {
     let config = WebSocketConfig::default().max_message_size(Some(MAX_MESSAGE)).max_frame_size(Some(MAX_MESSAGE));
     let mut ws = WebSocket::from_raw_socket(s, Role::Server, Some(config));
     let mut session = Session { id: hub.next_session.fetch_add(1, Ordering::Relaxed), last_command: None };
+    let _release = OwnerRelease { hub, session: session.id };
     let hello = json!({"type": "hello", "session": session.id, "source": if hub.replay.is_some() { "replay" } else { "live" }, "rate_hz": hub.cfg.rate_hz, "camera": hub.cfg.camera.is_some()});
     if ws.send(Message::text(hello.to_string())).is_ok() {
         session_loop(&mut ws, &mut session, hub);
-    }
-    let mut owner = lock(&hub.owner);
-    if *owner == Some(session.id) {
-        *owner = None;
     }
 }
 
@@ -512,6 +564,10 @@ fn handle_message(text: &str, session: &mut Session, hub: &Hub) -> Value {
             let Some(replay) = &hub.replay else {
                 return refuse(format!("{kind}: only a replayed log has a time line"));
             };
+            if session.last_command.is_some_and(|t| now.duration_since(t).as_secs_f64() < COMMAND_INTERVAL) {
+                return refuse(format!("rate limited: at most one replay request per {COMMAND_INTERVAL} s"));
+            }
+            session.last_command = Some(now);
             let mut r = lock(replay);
             match kind {
                 "play" => r.play(now),
@@ -589,18 +645,19 @@ pub fn load_test(url: &str, viewers: usize, seconds: f64) -> Result<Vec<f64>, St
         return Err(format!("load test: viewers {viewers} must be in 1..=1000, seconds {seconds} in [0.5, 3600]"));
     }
     let rest = url.strip_prefix("http://").ok_or_else(|| format!("load test: '{url}' is not an http:// URL"))?;
-    let (host, query) = match rest.split_once('/') {
-        Some((h, path)) => (h.to_string(), path.split_once('?').map(|(_, q)| format!("?{q}")).unwrap_or_default()),
-        None => (rest.to_string(), String::new()),
-    };
+    let split = rest.find(['/', '?']).unwrap_or(rest.len());
+    let (host, tail) = rest.split_at(split);
+    let host = host.to_string();
+    let query = tail.split_once('?').map(|(_, q)| format!("?{q}")).unwrap_or_default();
+    let addr: SocketAddr = std::net::ToSocketAddrs::to_socket_addrs(&host).ok().and_then(|mut a| a.next()).ok_or_else(|| format!("load test: '{host}' is not host:port"))?;
     let ws_url = format!("ws://{host}/ws{query}");
     let start = Instant::now() + Duration::from_secs(1);
     let end = start + Duration::from_secs_f64(seconds);
-    let threads: Vec<_> = (0..viewers)
-        .map(|_| {
-            let (host, ws_url) = (host.clone(), ws_url.clone());
-            std::thread::spawn(move || -> Result<f64, String> {
-                let stream = TcpStream::connect(&host).map_err(|e| format!("{host}: {e}"))?;
+    let mut threads = Vec::with_capacity(viewers);
+    for _ in 0..viewers {
+        let (host, ws_url) = (host.clone(), ws_url.clone());
+        let viewer = std::thread::Builder::new().name("console-viewer".into()).spawn(move || -> Result<f64, String> {
+                let stream = TcpStream::connect_timeout(&addr, Duration::from_secs(5)).map_err(|e| format!("{host}: {e}"))?;
                 stream.set_read_timeout(Some(Duration::from_millis(500))).map_err(|e| e.to_string())?;
                 let (mut ws, _) = tungstenite::client::client(ws_url.as_str(), stream).map_err(|e| format!("{ws_url}: {e}"))?;
                 let mut n = 0u64;
@@ -618,8 +675,8 @@ pub fn load_test(url: &str, viewers: usize, seconds: f64) -> Result<Vec<f64>, St
                 }
                 let _ = ws.close(None);
                 Ok(n as f64 / seconds)
-            })
-        })
-        .collect();
+            });
+        threads.push(viewer.map_err(|e| format!("load test: viewer thread: {e}"))?);
+    }
     threads.into_iter().map(|t| t.join().map_err(|_| "a viewer thread panicked".to_string())?).collect()
 }

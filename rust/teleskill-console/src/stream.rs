@@ -58,8 +58,8 @@ pub struct Latest {
 
 impl Latest {
     /// Takes one message of channel suffix number `which` (into [`SUFFIXES`]); `time_us` is the
-    /// stream time to show for it.
-    pub fn take(&mut self, which: usize, data: &[u8], time_us: i64) {
+    /// stream time to show for it. `false` when it did not decode (counted, not shown).
+    pub fn take(&mut self, which: usize, data: &[u8], time_us: i64) -> bool {
         let ok = match which {
             0 => RobotState::decode(data).map(|m| self.robot = Some(m)).is_ok(),
             1 => Wrench::decode(data).map(|m| self.wrench = Some(m)).is_ok(),
@@ -74,6 +74,7 @@ impl Latest {
         } else {
             self.bad_messages += 1;
         }
+        ok
     }
 
     /// Seconds since the newest message arrived (`None` before any).
@@ -152,6 +153,8 @@ pub struct Replay {
     next: usize,
     /// `latest` must be rebuilt at the replay time (after a load or a seek).
     rebuild: bool,
+    /// Which channels the log has at all (a rebuild stops scanning once it found them all).
+    present: [bool; SUFFIXES.len()],
     /// Replay time [µs] and, while playing, the wall instant it was taken at.
     t_us: i64,
     playing_since: Option<Instant>,
@@ -182,7 +185,11 @@ impl Replay {
         // logs are written in time order; a log that is not (merged by hand) is sorted stably
         events.sort_by_key(|e| e.time_us);
         let (start_us, end_us) = (events[0].time_us, events[events.len() - 1].time_us);
-        Ok(Replay { events, start_us, end_us, next: 0, rebuild: true, t_us: start_us, playing_since: None })
+        let mut present = [false; SUFFIXES.len()];
+        for e in &events {
+            present[e.which] = true;
+        }
+        Ok(Replay { events, start_us, end_us, next: 0, rebuild: true, present, t_us: start_us, playing_since: None })
     }
 
     pub fn start(&self) -> f64 {
@@ -251,7 +258,8 @@ impl Replay {
             self.rebuild = false;
             *latest = Latest::default();
             let upto = self.events.partition_point(|e| e.time_us <= t);
-            let mut seen = [false; SUFFIXES.len()];
+            // channels absent from the log count as seen
+            let mut seen = self.present.map(|p| !p);
             for e in self.events[..upto].iter().rev() {
                 if !seen[e.which] {
                     seen[e.which] = true;
@@ -286,8 +294,11 @@ pub fn spawn_live(url: Option<&str>, prefix: &str, shared: Shared) -> Result<(),
             // stream time: the sender's utime would need a decode per type; the receive time
             // of this machine's clock serves the page's plots
             let now_us = teleskill_lcm::slots::utime_now();
-            l.take(which, data, now_us);
-            l.received = Some(Instant::now());
+            // the stream is fresh while the robot's state arrives and decodes: neither junk nor
+            // the other channels keep a silent robot looking alive
+            if l.take(which, data, now_us) && which == 0 {
+                l.received = Some(Instant::now());
+            }
         }
     })
     .map_err(|e| e.to_string())?;
@@ -321,7 +332,10 @@ mod tests {
         let mut buf = vec![0u8; 256];
         let n = s.encode(&mut buf).unwrap();
         events.insert(2, Event { time_us: 1_015_000, which: 3, data: buf[..n].to_vec() });
-        Replay { start_us: events[0].time_us, end_us: events[events.len() - 1].time_us, events, next: 0, rebuild: true, t_us: 1_000_000, playing_since: None }
+        let mut present = [false; SUFFIXES.len()];
+        present[1] = true;
+        present[3] = true;
+        Replay { start_us: events[0].time_us, end_us: events[events.len() - 1].time_us, events, next: 0, rebuild: true, present, t_us: 1_000_000, playing_since: None }
     }
 
     fn fz(l: &Latest) -> f64 {

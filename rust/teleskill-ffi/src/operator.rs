@@ -124,7 +124,8 @@ pub unsafe extern "C" fn tsk_operator_gate_free(gate: *mut tsk_operator_gate) {
 /// set-points (switch its task, start / stop a recording, tsk_robot_request_stop). A refused
 /// command changes nothing but the last answer: TSK_ERR_OPERATOR_REFUSED, the reason in
 /// tsk_last_error_message (out of bounds, not finite, unknown kind or mode, not newer than the
-/// last seq, too soon after the last accepted one, after a compliant stop). Call it between
+/// last accepted seq, too soon after the last accepted one, after a compliant stop). A stop is
+/// accepted whatever its seq and time. Call it between
 /// cycles: a refusal's reason allocates.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_operator_gate_apply(gate: *mut tsk_operator_gate, seq: i64, kind: i32, value: f64, now: f64, action: *mut i32) -> tsk_status {

@@ -101,7 +101,10 @@ pub struct OperatorGate {
     mode: OperatorMode,
     recording: bool,
     stopped: bool,
+    /// seq of the last command received (the status shows it), and of the last accepted one
+    /// (a command must be newer than that: a refused one cannot block the ones after it).
     last_seq: i64,
+    accepted_seq: i64,
     last_accepted: bool,
     last_reason: String,
     last_accept_time: Option<f64>,
@@ -125,6 +128,7 @@ impl OperatorGate {
             recording: false,
             stopped: false,
             last_seq: -1,
+            accepted_seq: -1,
             last_accepted: false,
             last_reason: String::new(),
             last_accept_time: None,
@@ -163,11 +167,10 @@ impl OperatorGate {
     /// The reason of a refusal is also kept for the status.
     pub fn apply(&mut self, cmd: &OperatorCommand, now: f64) -> Result<OperatorAction, String> {
         let result = self.check(cmd, now);
-        if cmd.seq > self.last_seq {
-            self.last_seq = cmd.seq;
-        }
+        self.last_seq = cmd.seq;
         match &result {
             Ok(_) => {
+                self.accepted_seq = self.accepted_seq.max(cmd.seq);
                 self.last_accepted = true;
                 self.last_reason.clear();
             }
@@ -181,16 +184,19 @@ impl OperatorGate {
     }
 
     fn check(&mut self, cmd: &OperatorCommand, now: f64) -> Result<OperatorAction, String> {
-        if cmd.seq <= self.last_seq {
-            return Err(format!("command #{} is not newer than #{} (repeated or reordered)", cmd.seq, self.last_seq));
+        // a stop is taken whatever its number and time: nothing may stand in its way
+        if cmd.kind == OperatorCommand::KIND_STOP {
+            self.stopped = true;
+            if now.is_finite() {
+                self.last_accept_time = Some(now);
+            }
+            return Ok(OperatorAction::Stop);
+        }
+        if cmd.seq <= self.accepted_seq {
+            return Err(format!("command #{} is not newer than the last accepted #{} (repeated or reordered)", cmd.seq, self.accepted_seq));
         }
         if !now.is_finite() {
             return Err("the receive time is not finite".into());
-        }
-        if cmd.kind == OperatorCommand::KIND_STOP {
-            self.stopped = true;
-            self.last_accept_time = Some(now);
-            return Ok(OperatorAction::Stop);
         }
         let v = cmd.value;
         if !v.is_finite() {
@@ -321,11 +327,13 @@ mod tests {
         let mut g = gate();
         assert!(g.apply(&cmd(1, OperatorCommand::KIND_FORCE_SCALE, 0.5), 1.0).is_ok());
         assert!(g.apply(&cmd(2, OperatorCommand::KIND_FORCE_SCALE, 0.6), 1.01).unwrap_err().contains("rate limited"));
-        assert!(g.apply(&cmd(2, OperatorCommand::KIND_FORCE_SCALE, 0.6), 2.0).unwrap_err().contains("not newer"));
+        assert!(g.apply(&cmd(1, OperatorCommand::KIND_FORCE_SCALE, 0.6), 2.0).unwrap_err().contains("not newer"));
+        // a refused command with a huge number does not block the next ones
+        assert!(g.apply(&cmd(i64::MAX, 42, 0.0), 2.0).is_err());
         assert!(g.apply(&cmd(3, OperatorCommand::KIND_MODE, 0.0), 2.0).is_ok());
         assert_eq!(g.mode(), OperatorMode::Teleoperation);
-        // a stop is never rate limited, and latches
-        assert_eq!(g.apply(&cmd(4, OperatorCommand::KIND_STOP, f64::NAN), 2.001), Ok(OperatorAction::Stop));
+        // a stop is never rate limited, needs no newer number, and latches
+        assert_eq!(g.apply(&cmd(0, OperatorCommand::KIND_STOP, f64::NAN), 2.001), Ok(OperatorAction::Stop));
         assert!(g.apply(&cmd(5, OperatorCommand::KIND_STIFFNESS, 1500.0), 5.0).unwrap_err().contains("compliant stop"));
         let mut st = OperatorStatus::default();
         g.fill_status(&mut st);
