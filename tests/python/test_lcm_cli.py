@@ -205,12 +205,14 @@ def test_lcm_spy_under_xvfb_loads_teleskills_types(tmp_path, lcmtypes):
         _, state_t, _ = lcmtypes
         pub = (f"import lcm, sys, time\nlc = lcm.LCM()\n"
                f"for i in range(40):\n    lc.publish('TSK_STATE', bytes.fromhex(sys.argv[1])); time.sleep(0.1)\n")
+        # lcm-spy finds one class per message type in lcm_types/
+        found = f"Found {len(list((Path(__file__).resolve().parents[2] / 'lcm_types').glob('*.lcm')))} LCM types"
         deadline = time.time() + 60
-        while time.time() < deadline and "Found 8 LCM types" not in log.read_text():
+        while time.time() < deadline and found not in log.read_text():
             assert spy.poll() is None, log.read_text()
             time.sleep(0.5)
         text = log.read_text()
-        assert "Found 8 LCM types" in text, text
+        assert found in text, text
         assert ns.run(sys.executable, "-c", pub, state_t().encode().hex()).returncode == 0
         assert spy.poll() is None, "lcm-spy exited while receiving teleskill messages:\n" + log.read_text()
     finally:
