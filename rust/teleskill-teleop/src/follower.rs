@@ -134,7 +134,7 @@ impl FollowerSide {
 
     /// Energy the follower may still push into the environment [J].
     pub fn available_energy(&self) -> f64 {
-        let own = self.cfg.passivity.own_share;
+        let own = self.cfg.passivity.follower_share;
         own * self.ledger.energy_in + self.remote_energy_in + self.cfg.passivity.initial_energy - self.ledger.energy_out
     }
 
@@ -216,6 +216,6 @@ impl FollowerSide {
     /// environment port's cumulative input energy.
     pub fn feedback_packet(&mut self, now: f64, f_ext: &Vector6<f64>) -> FeedbackPacket {
         self.seq += 1;
-        FeedbackPacket { seq: self.seq, send_time: now, wrench: *f_ext, energy_in: (1.0 - self.cfg.passivity.own_share) * self.ledger.energy_in }
+        FeedbackPacket { seq: self.seq, send_time: now, wrench: *f_ext, energy_in: (1.0 - self.cfg.passivity.follower_share) * self.ledger.energy_in }
     }
 }

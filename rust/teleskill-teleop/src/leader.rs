@@ -111,8 +111,11 @@ pub struct LeaderSide {
     cfg: LeaderConfig,
     alpha: f64,
     seq: u64,
-    /// Energy ledger of the leader port, follower units (α-scaled) [J].
+    /// Energy ledger of the leader port, follower units (α-scaled) [J]: both pairs together
+    /// (force–velocity and torque–angular velocity).
     pub ledger: PortLedger,
+    /// The rotational pair's share of it (its own σ, `leader_rotation_share`) [J].
+    pub ledger_rotation: PortLedger,
     feedback: Option<FeedbackPacket>,
     feedback_arrival: f64,
     remote_energy_in: f64,
@@ -123,7 +126,7 @@ pub struct LeaderSide {
 impl LeaderSide {
     pub fn new(cfg: LeaderConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
-        Ok(LeaderSide { alpha: cfg.alpha(), cfg, seq: 0, ledger: PortLedger::default(), feedback: None, feedback_arrival: f64::NEG_INFINITY, remote_energy_in: 0.0, rejected: 0 })
+        Ok(LeaderSide { alpha: cfg.alpha(), cfg, seq: 0, ledger: PortLedger::default(), ledger_rotation: PortLedger::default(), feedback: None, feedback_arrival: f64::NEG_INFINITY, remote_energy_in: 0.0, rejected: 0 })
     }
 
     pub fn config(&self) -> &LeaderConfig {
@@ -146,8 +149,14 @@ impl LeaderSide {
 
     /// Energy the leader may still give the operator [J, follower units].
     pub fn available_energy(&self) -> f64 {
-        let own = self.cfg.passivity.own_share;
-        own * self.ledger.energy_in + self.remote_energy_in + self.cfg.passivity.initial_energy - self.ledger.energy_out
+        self.own_credit() + self.remote_energy_in + self.cfg.passivity.initial_energy - self.ledger.energy_out
+    }
+
+    /// σ_L·E_in,Lt + σ_Lr·E_in,Lr: the leader's own input kept as its own credit [J].
+    fn own_credit(&self) -> f64 {
+        let p = &self.cfg.passivity;
+        let rot = self.ledger_rotation.energy_in;
+        p.leader_share * (self.ledger.energy_in - rot) + p.leader_rotation_share * rot
     }
 
     /// One leader cycle at leader time `now` (period `dt`): stylus pose in the leader base,
@@ -206,7 +215,8 @@ impl LeaderSide {
         let scale = if out.clamped { self.cfg.max_force / n } else { 1.0 };
         u *= scale;
         out.force = u;
-        let mut p_in = -self.alpha * (u_fb * scale).dot(&v);
+        let p_in = -self.alpha * (u_fb * scale).dot(&v);
+        let mut p_rot = 0.0;
         out.torque = Vector3::zeros();
         if rotational {
             let mut t = t_fb - w * self.cfg.device_angular_damping;
@@ -216,10 +226,13 @@ impl LeaderSide {
             out.clamped |= clamp_t;
             t *= scale_t;
             out.torque = t;
-            p_in -= self.cfg.alpha_rotation() * (t_fb * scale_t).dot(&w);
+            p_rot = -self.cfg.alpha_rotation() * (t_fb * scale_t).dot(&w);
         }
-        // the operator's energy into the teleoperator: the feedback part that was applied
+        // the operator's energy into the teleoperator: the feedback part that was applied; the
+        // whole port, and its rotational pair for the pair's own share
         self.ledger.add(p_in, dt);
+        self.ledger.add(p_rot, dt);
+        self.ledger_rotation.add(p_rot, dt);
         self.seq += 1;
         TargetPacket {
             seq: self.seq,
@@ -227,7 +240,8 @@ impl LeaderSide {
             position: *position,
             orientation: *orientation,
             clutch,
-            energy_in: (1.0 - self.cfg.passivity.own_share) * self.ledger.energy_in,
+            // the rest of each pair's input: every joule is credited once, here or there
+            energy_in: self.ledger.energy_in - self.own_credit(),
         }
     }
 }

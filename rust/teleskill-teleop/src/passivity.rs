@@ -25,19 +25,28 @@
 //!   like a stiff wall); for a leader that renders torque (a 6-axis device) the leader port
 //!   adds α_r·(−τ·ω_m) with α_r = s_o / k_t.
 //!
-//! Each port keeps a [`PortLedger`]: E_in = Σ max(P, 0)·Δt, E_out = Σ max(−P, 0)·Δt. Each side
-//! keeps a share σ (`own_share`) of its own input energy as credit for its own output and
-//! sends the rest, (1 − σ)·E_in (cumulative, so loss and reordering are harmless: the
+//! Each port keeps a [`PortLedger`]: E_in = Σ max(P, 0)·Δt, E_out = Σ max(−P, 0)·Δt. Each port
+//! keeps a share σ of its own input energy as credit for its side's output and sends the rest,
+//! (1 − σ)·E_in, to the other side (cumulative, so loss and reordering are harmless: the
 //! receiver keeps the largest value seen); every joule of input is credited exactly once.
 //! With σ = 0 this is the observer pair of Ryu & Preusche (ICRA 2007, eqs 9–10); σ > 0 lets
 //! a side return energy it was given itself without waiting a round trip, which removes the
-//! force chatter a pure cross-credit controller shows around a static contact:
+//! chatter a pure cross-credit controller shows around a static contact. The shares are per
+//! port, all 0.5 by default: the leader's translational port σ_L (`leader_share`), its
+//! rotational port σ_Lr (`leader_rotation_share`, 6-axis devices) and the environment port
+//! σ_E (`follower_share`). The trade-off is the leader's σ_L. A friction stroke spends at the
+//! follower all the energy the operator puts in, joule for joule, so it needs σ_L = 0 to reach
+//! the end: 0.5 stalls it at 37 % of a 0.2 m stroke at μ = 0.3
+//! (tests/bilateral.rs). A held static contact wants σ_L > 0: with σ_L = 0 the Touch press test
+//! renders 0.94 N of its 2.9 N feedback. Choose per task (the layup demo's stroke uses 0).
+//! A 6-axis device holding a stiff rotational contact chatters with σ_Lr = 0. Written for the
+//! leader's ports t, r and the environment port E:
 //!
-//! - leader: E_out,L(k) ≤ σ·E_in,L(k) + (1 − σ)·E_in,E(k − T_b) + E₀ (the feedback may give
+//! - leader: E_out,L(k) ≤ σ_L·E_in,Lt(k) + σ_Lr·E_in,Lr(k) + (1 − σ_E)·E_in,E(k − T_b) + E₀ (the feedback may give
 //!   the operator only energy that entered), by removing the part of the feedback force along
 //!   the stylus velocity (the impedance-type passivity controller of Ryu et al. 2004, a
 //!   variable damper whose force is never larger than the feedback it corrects);
-//! - follower: E_out,E(k) ≤ σ·E_in,E(k) + (1 − σ)·E_in,L(k − T_f) + E₀ (the robot may push
+//! - follower: E_out,E(k) ≤ σ_E·E_in,E(k) + (1 − σ_L)·E_in,Lt(k − T_f) + (1 − σ_Lr)·E_in,Lr(k − T_f) + E₀ (the robot may push
 //!   into the environment only energy that entered), by stopping the target's advance and relaxing it
 //!   — position and orientation — towards the robot (the position-drift form of Artigas, Ryu, Preusche, "Time domain
 //!   passivity control for position-position teleoperation architectures", Presence 19(5),
@@ -45,8 +54,9 @@
 //!   target never jumps.
 //!
 //! E₀ (`initial_energy`) is the energy the teleoperator may be considered to store at start;
-//! adding the two inequalities, passivity reads Σ(P_L + P_E)·Δt ≥ −2·E₀ for all time, for
-//! any delay, jitter or loss (the other side's credit is only ever older, hence smaller).
+//! adding the two inequalities, each port's input appears once with σ and once with 1 − σ,
+//! so passivity reads Σ(P_L + P_E)·Δt ≥ −2·E₀ for all time, for any delay, jitter or loss and
+//! any shares (the other side's credit is only ever older, hence smaller).
 
 use crate::{check, ConfigError};
 
@@ -65,13 +75,20 @@ pub struct PassivityConfig {
     /// Angular speed at which an orientation drift left by the follower controller is
     /// returned [rad/s].
     pub drift_return_rate: f64,
-    /// Share σ ∈ [0, 1] of a side's own input energy kept as its own credit.
-    pub own_share: f64,
+    /// Share σ_L ∈ [0, 1] of the leader's translational port input energy (force–velocity)
+    /// the leader keeps as credit for its own output (the rest goes to the follower).
+    pub leader_share: f64,
+    /// Share σ_Lr ∈ [0, 1] of the leader's rotational port input energy (torque–angular
+    /// velocity, 6-axis devices) kept the same way.
+    pub leader_rotation_share: f64,
+    /// Share σ_E ∈ [0, 1] of the environment port's input energy the follower keeps as credit
+    /// for its own output (the rest goes to the leader).
+    pub follower_share: f64,
 }
 
 impl Default for PassivityConfig {
     fn default() -> Self {
-        PassivityConfig { enabled: true, initial_energy: 0.05, relax_time: 0.02, drift_return_speed: 0.02, drift_return_rate: 0.2, own_share: 0.5 }
+        PassivityConfig { enabled: true, initial_energy: 0.05, relax_time: 0.02, drift_return_speed: 0.02, drift_return_rate: 0.2, leader_share: 0.5, leader_rotation_share: 0.5, follower_share: 0.5 }
     }
 }
 
@@ -81,8 +98,14 @@ impl PassivityConfig {
         check("passivity.relax_time", self.relax_time, 0.0, true)?;
         check("passivity.drift_return_speed", self.drift_return_speed, 0.0, false)?;
         check("passivity.drift_return_rate", self.drift_return_rate, 0.0, false)?;
-        if !(self.own_share >= 0.0 && self.own_share <= 1.0) {
-            return Err(ConfigError { field: "passivity.own_share", reason: "must be in [0, 1]" });
+        if !(self.leader_share >= 0.0 && self.leader_share <= 1.0) {
+            return Err(ConfigError { field: "passivity.leader_share", reason: "must be in [0, 1]" });
+        }
+        if !(self.leader_rotation_share >= 0.0 && self.leader_rotation_share <= 1.0) {
+            return Err(ConfigError { field: "passivity.leader_rotation_share", reason: "must be in [0, 1]" });
+        }
+        if !(self.follower_share >= 0.0 && self.follower_share <= 1.0) {
+            return Err(ConfigError { field: "passivity.follower_share", reason: "must be in [0, 1]" });
         }
         Ok(())
     }

@@ -234,3 +234,44 @@ fn re_clutching_never_moves_the_robot_and_steady_delay_tracks_smoothly() {
     println!("peak follower acceleration {max_acc:.2} m/s²");
     assert!(max_acc < 2.0, "{max_acc}");
 }
+
+/// A sliding stroke on a surface with friction μ = 0.3 (100 ms round trip): how far the follower
+/// gets along the hand's 0.2 m stroke, as a fraction of it, and the final contact force [N].
+fn friction_stroke(passivity: PassivityConfig) -> (f64, f64) {
+    let cfg = RigConfig { round_trip: 0.1, hand_damping: 20.0, passivity, ..RigConfig::default() };
+    let mut rig = BilateralRig::new(cfg).unwrap();
+    if let Some(plane) = rig.sim.cfg.plane.as_mut() {
+        plane.friction = 0.3;
+    }
+    let depth = cfg.wall_depth + 0.009;
+    let mut s = RigSample::default();
+    let (mut x0, mut x1) = (0.0, 0.0);
+    for k in 0..6000 {
+        let t = k as f64 * 1e-3;
+        let (mz, dmz) = minjerk((t - 0.2) / 0.9);
+        let (mx, dmx) = minjerk((t - 1.5) / 3.0);
+        let hand = Vector3::new(0.2 * mx, 0.0, -depth * mz);
+        let hand_v = Vector3::new(0.2 * dmx / 3.0, 0.0, -depth * dmz / 0.9);
+        rig.step(&hand, &hand_v, true, &mut s);
+        if k == 1500 {
+            x0 = s.follower.x;
+        }
+        x1 = s.follower.x;
+    }
+    ((x1 - x0) / 0.2, s.wrench[2])
+}
+
+/// Issue 12: the energy a friction stroke spends at the follower is what the operator puts in
+/// at the leader, joule for joule. With the leader's translational share σ_L = 0 all of it
+/// reaches the follower and the stroke is covered; with the default 0.5 on every port half
+/// stays at the leader and the follower stalls. Only the leader's translational share decides
+/// it (the environment and rotational shares stay at 0.5).
+#[test]
+fn a_friction_stroke_needs_the_leader_share_at_zero() {
+    let (covered, contact) = friction_stroke(PassivityConfig { leader_share: 0.0, ..PassivityConfig::default() });
+    let (default, _) = friction_stroke(PassivityConfig::default());
+    println!("friction stroke (mu 0.3, 100 ms): leader share 0 covers {:.1} %, the default 0.5 covers {:.1} %", covered * 100.0, default * 100.0);
+    assert!(covered > 0.95, "leader share 0: {covered}");
+    assert!(contact > 5.0, "the stroke ends in contact: {contact} N");
+    assert!(default < 0.8, "the default no longer starves the stroke ({default}): revisit the default");
+}

@@ -68,7 +68,7 @@ pub(super) fn teleoperate(script: &StrokeScript) -> Result<Recording, String> {
     // the leader, joule for joule (the scaled feedback makes the two powers equal): with the
     // default split σ = 0.5 half of it stays at the leader and the follower runs out of credit
     // mid-stroke. σ = 0 (Ryu & Preusche's observer pair) credits all of it to the follower.
-    let passivity = teleskill_teleop::passivity::PassivityConfig { own_share: 0.0, ..Default::default() };
+    let passivity = teleskill_teleop::passivity::PassivityConfig { leader_share: 0.0, leader_rotation_share: 0.0, follower_share: 0.0, ..Default::default() };
     let cfg = RigConfig { round_trip: script.round_trip, force_scale: script.force_scale, position_scale: script.position_scale, hand_damping: HAND_DAMPING, seed: script.seed, passivity, ..RigConfig::default() };
     let mut rig = BilateralRig::new(cfg)?;
     if let Some(plane) = rig.sim.cfg.plane.as_mut() {
