@@ -284,7 +284,7 @@
 
 /**
  * `operator_command_t.kind` values (the same numbers as the LCM type's KIND_* constants,
- * checked at compile time below).
+ * checked in mirrors.rs).
  */
 #define TSK_OPERATOR_STIFFNESS 1
 
@@ -4477,7 +4477,8 @@ void tsk_operator_gate_free(tsk_operator_gate *gate);
  * set-points (switch its task, start / stop a recording, tsk_robot_request_stop). A refused
  * command changes nothing but the last answer: TSK_ERR_OPERATOR_REFUSED, the reason in
  * tsk_last_error_message (out of bounds, not finite, unknown kind or mode, not newer than the
- * last seq, too soon after the last accepted one, after a compliant stop). Call it between
+ * last accepted seq, too soon after the last accepted one, after a compliant stop). A stop is
+ * accepted whatever its seq and time. Call it between
  * cycles: a refusal's reason allocates.
  */
 tsk_status tsk_operator_gate_apply(tsk_operator_gate *gate,
