@@ -68,15 +68,13 @@ pub struct tsk_operator_state {
     pub last_accepted: i32,
 }
 
-fn bounds_to_c(b: &OperatorBounds) -> tsk_operator_bounds {
-    tsk_operator_bounds { stiffness: b.stiffness, force_scale: b.force_scale, stiffness_rate: b.stiffness_rate, force_scale_rate: b.force_scale_rate, min_interval: b.min_interval }
-}
+mirror_fields!(OperatorBounds <=> tsk_operator_bounds { stiffness, force_scale, stiffness_rate, force_scale_rate, min_interval });
 
 /// Fills `out` with the defaults: 100–3000 N/m, scale 0–1, 3000 N/m per s, 2 per s, 50 ms.
 #[no_mangle]
 pub unsafe extern "C" fn tsk_operator_bounds_default(out: *mut tsk_operator_bounds) -> tsk_status {
     guard(|| {
-        try_out!(out).write(bounds_to_c(&OperatorBounds::default()));
+        try_out!(out).write(tsk_operator_bounds::from(&OperatorBounds::default()));
         Ok(())
     })
 }
@@ -97,10 +95,7 @@ impl_handle!(tsk_operator_gate);
 pub unsafe extern "C" fn tsk_operator_gate_new(bounds: *const tsk_operator_bounds, stiffness: *const f64, force_scale: f64, mode: i32, out: *mut *mut tsk_operator_gate) -> tsk_status {
     guard(|| {
         let out = try_out!(out);
-        let b = if bounds.is_null() { OperatorBounds::default() } else {
-            let c = try_ref!(bounds);
-            OperatorBounds { stiffness: c.stiffness, force_scale: c.force_scale, stiffness_rate: c.stiffness_rate, force_scale_rate: c.force_scale_rate, min_interval: c.min_interval }
-        };
+        let b = if bounds.is_null() { OperatorBounds::default() } else { OperatorBounds::from(try_ref!(bounds)) };
         let k: [f64; 3] = try_array!(stiffness);
         let Some(m) = OperatorMode::from_value(mode as f64) else {
             return fail_with(tsk_status::TSK_ERR_INVALID_PARAMETER, format!("mode {mode}: use TSK_OPERATOR_MODE_TELEOPERATION, _AUTONOMOUS or _COLLABORATION"));
