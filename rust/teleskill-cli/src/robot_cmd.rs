@@ -11,12 +11,12 @@
 //! with the contact force fed back scaled by the force-feedback scale.
 
 use crate::args::Args;
-use crate::teleop_cmd::number;
+use crate::teleop_cmd::{number, Pacer};
 use nalgebra::{UnitQuaternion, Vector3};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use teleskill::spatial::Pose;
 use teleskill_control::orientation::quaternion_from_matrix;
 use teleskill_control::{PlaneContact, SimConfig, Simulator, Vector7};
@@ -51,7 +51,9 @@ pub fn run(argv: &[String]) -> Result<(), String> {
     }
 }
 
-fn state_of(sim: &Simulator, tau_cmd: &[f64; 7]) -> RobotState {
+/// The simulator's state in libfranka's shape, with `tau_cmd` as the last commanded torque and
+/// the measured external wrench as `O_F_ext_hat_K`.
+pub(crate) fn state_of(sim: &Simulator, tau_cmd: &[f64; 7]) -> RobotState {
     let mut s = RobotState::at_rest(sim.time, [0.0; 7]);
     s.q.copy_from_slice(sim.q.as_slice());
     s.dq.copy_from_slice(sim.dq.as_slice());
@@ -218,21 +220,15 @@ fn sim(argv: &[String]) -> Result<(), String> {
     core.set_impedance_target(&task.sweep(0.0).0.into(), &o).map_err(|e| e.to_string())?;
     println!("robot sim: running {duration} s at 1 kHz; LCM channels {prefix}*, commands on {prefix}OPERATOR_COMMAND");
     let (mut wake, mut compute) = (Histogram::new(), Histogram::new());
-    let clock = Instant::now();
-    let (mut late, mut refused) = (0u64, 0u64);
+    let mut pacer = Pacer::new();
+    let mut refused = 0u64;
     for k in 0..steps {
-        let due = Duration::from_micros(k as u64 * 1000);
-        let now = clock.elapsed();
-        if due > now {
-            std::thread::sleep(due - now);
-        } else if now - due > Duration::from_millis(2) {
-            late += 1;
-        }
+        let lateness = pacer.wait_tick(k);
         // how late this cycle started against its 1 kHz slot (after the first second: start-up
         // pays page faults and the LCM threads' start)
         let warm = k >= 1000;
         if warm {
-            wake.record(clock.elapsed().saturating_sub(due).as_secs_f64() * 1e6);
+            wake.record(lateness.as_secs_f64() * 1e6);
         }
         let t = k as f64 * 1e-3;
         // --- operator commands, between cycles
@@ -249,7 +245,7 @@ fn sim(argv: &[String]) -> Result<(), String> {
                     break;
                 }
             };
-            match gate.apply(&cmd, clock.elapsed().as_secs_f64()) {
+            match gate.apply(&cmd, pacer.elapsed()) {
                 Ok(OperatorAction::Stop) => core.request_stop(),
                 Ok(OperatorAction::Record(true)) => recorder.start(),
                 Ok(OperatorAction::Record(false)) if recorder.is_recording() => {
@@ -354,7 +350,7 @@ fn sim(argv: &[String]) -> Result<(), String> {
     if let Some(l) = core.lcm_output() {
         let _ = l.flush(Duration::from_secs(1));
     }
-    println!("robot sim: {duration} s done, {late} cycles started > 2 ms late, phase {:?}", core.phase());
+    println!("robot sim: {duration} s done, {} cycles started > 2 ms late, phase {:?}", pacer.late, core.phase());
     // after the first second of the run
     println!("robot sim: timing {{\"wake_late_us\": {}, \"compute_us\": {}}}", wake.summary(), compute.summary());
     Ok(())

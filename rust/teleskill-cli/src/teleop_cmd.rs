@@ -155,16 +155,19 @@ impl Recording {
 }
 
 /// Paces a loop at 1 kHz on the wall clock (real devices run in real time).
-struct Pacer {
+/// Paces a loop at 1 kHz against its start: cycle k starts at k ms.
+pub(crate) struct Pacer {
     start: Instant,
-    late: u64,
+    /// Cycles that started more than 2 ms after their slot.
+    pub(crate) late: u64,
 }
 
 impl Pacer {
-    fn new() -> Self {
+    pub(crate) fn new() -> Self {
         Pacer { start: Instant::now(), late: 0 }
     }
-    fn wait_tick(&mut self, k: usize) {
+    /// Sleeps until cycle `k`'s slot; returns how late the cycle starts against it.
+    pub(crate) fn wait_tick(&mut self, k: usize) -> Duration {
         let due = self.start + Duration::from_micros(k as u64 * 1000);
         let now = Instant::now();
         if due > now {
@@ -172,8 +175,9 @@ impl Pacer {
         } else if now - due > Duration::from_millis(2) {
             self.late += 1;
         }
+        Instant::now().saturating_duration_since(due)
     }
-    fn elapsed(&self) -> f64 {
+    pub(crate) fn elapsed(&self) -> f64 {
         self.start.elapsed().as_secs_f64()
     }
 }
@@ -285,13 +289,10 @@ impl ConsoleFeed {
 
     fn publish(&mut self, k: usize, rig: &BilateralRig, s: &RigSample, compute_ns: u64) {
         use teleskill_robot::{ModeKind, Phase};
-        let st = &mut self.state;
-        st.time = s.time;
-        st.q.copy_from_slice(rig.sim.q.as_slice());
-        st.dq.copy_from_slice(rig.sim.dq.as_slice());
-        st.tau_j_d.copy_from_slice(rig.output.tau.as_slice());
-        st.o_t_ee = teleskill_robot::pose_to_column_major(&teleskill::spatial::Pose::new(*rig.sim.tip().0, *rig.sim.tip().1));
-        st.o_f_ext_hat_k.copy_from_slice(s.wrench.as_slice());
+        let mut tau = [0.0; 7];
+        tau.copy_from_slice(rig.output.tau.as_slice());
+        self.state = crate::robot_cmd::state_of(&rig.sim, &tau);
+        let st = &self.state;
         let report = teleskill_robot::lcm_out::CycleReport {
             tau: st.tau_j_d,
             phase: Phase::Running,
