@@ -19,7 +19,7 @@ use std::sync::Arc;
 use std::time::Duration;
 use teleskill::spatial::Pose;
 use teleskill_control::orientation::quaternion_from_matrix;
-use teleskill_control::{PlaneContact, SimConfig, Simulator, Vector7};
+use teleskill_control::{ControlOutput, PlaneContact, SimConfig, Simulator, Vector7};
 use teleskill_lcm::{Lcm, OperatorCommand, OperatorStatus, SkillStatus, SlotPublisher, TeleopState};
 use teleskill_robot::lcm_out::LcmOutput;
 use teleskill_robot::operator::{OperatorAction, OperatorBounds, OperatorGate, OperatorMode};
@@ -63,6 +63,18 @@ pub(crate) fn state_of(sim: &Simulator, tau_cmd: &[f64; 7]) -> RobotState {
     let w = sim.measured_wrench();
     s.o_f_ext_hat_k.copy_from_slice(w.as_slice());
     s
+}
+
+/// The controller's part of `operator_status_t` from one step's output: the stiffness acting
+/// now, the contact wrench the impedance law commands in `o_f_ext_hat_k`'s convention (what the
+/// environment exerts at equilibrium, K (p − p_d)), and the tracking error |p − p_d|, |e_o|.
+pub(crate) fn control_status(o: &mut OperatorStatus, c: &ControlOutput) {
+    let (k, e) = (&c.stiffness, &c.pose_error);
+    o.stiffness = [k[0], k[1], k[2]];
+    for i in 0..6 {
+        o.commanded_wrench[i] = k[i] * e[i];
+    }
+    o.tracking_error = [e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm()];
 }
 
 /// The commands the LCM thread received, for the control loop to take between cycles.
@@ -324,16 +336,8 @@ fn sim(argv: &[String]) -> Result<(), String> {
             gate.fill_status(&mut status);
             status.utime = utime;
             // what acts: the controller's own (filtered) stiffness, not the gate's set-point
-            status.stiffness = [out.control.stiffness[0], out.control.stiffness[1], out.control.stiffness[2]];
+            control_status(&mut status, &out.control);
             status.force_limit = force_limit;
-            // the contact wrench the impedance law commands, in o_f_ext_hat_k's convention (what
-            // the environment exerts at equilibrium): K (p - p_d)
-            let e = out.control.pose_error;
-            let kn = out.control.stiffness;
-            for i in 0..6 {
-                status.commanded_wrench[i] = kn[i] * e[i];
-            }
-            status.tracking_error = [out.tracking_error, e.fixed_rows::<3>(3).norm()];
             status.teleop_delay = 0.0;
             // the scripted hand has no passivity observer: nothing to report
             status.passivity_energy = f64::NAN;

@@ -313,14 +313,10 @@ impl ConsoleFeed {
         self.skill.utime = utime;
         let o = &mut self.status;
         o.utime = utime;
-        let k3 = [rig.output.stiffness[0], rig.output.stiffness[1], rig.output.stiffness[2]];
-        (o.stiffness, o.stiffness_target, o.stiffness_bounds) = (k3, k3, [k3[0], k3[0]]);
+        crate::robot_cmd::control_status(o, &rig.output);
+        // a view: the stiffness is not the operator's to set
+        (o.stiffness_target, o.stiffness_bounds) = (o.stiffness, [o.stiffness[0]; 2]);
         o.force_limit = rig.controller.config().safety.max_contact_force;
-        let e = rig.output.pose_error;
-        for i in 0..6 {
-            o.commanded_wrench[i] = rig.output.stiffness[i] * e[i];
-        }
-        o.tracking_error = [e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm()];
         o.passivity_energy = s.energy;
         self.slow.push(0, &self.teleop);
         self.slow.push(1, &self.skill);
