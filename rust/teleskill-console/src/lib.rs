@@ -13,7 +13,7 @@
 //!   that every HTTP and WebSocket request must carry (`?token=`, `Authorization: Bearer` or the
 //!   `tsk_token` cookie), compared in constant time;
 //! - one session owns the controls, every other is read-only;
-//! - a stale live stream (no message for [`stream::STALE_AFTER`] s) forwards no command;
+//! - a stale live stream (no robot state for [`stream::STALE_AFTER`] s) forwards no command;
 //! - commands are rate limited here and validated again, against its own bounds, by the
 //!   controller side ([`teleskill_lcm::OperatorCommand`] → `teleskill_robot::operator`), which
 //!   ramps what it accepts and answers in `operator_status_t`;
@@ -29,7 +29,7 @@ use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicI64, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
-use stream::{Latest, Replay, Shared, OPERATOR_MODES, STALE_AFTER};
+use stream::{Latest, Replay, Shared, OPERATOR_MODES};
 use teleskill_lcm::OperatorCommand;
 use tungstenite::protocol::{Role, WebSocketConfig};
 use tungstenite::{Message, WebSocket};
@@ -214,7 +214,7 @@ fn ticker(hub: &Hub) {
             });
             let mut v = l.to_json();
             let age = l.age(now);
-            let stale = hub.replay.is_none() && age.map_or(true, |a| a > STALE_AFTER);
+            let stale = hub.replay.is_none() && l.stale(now);
             v["age"] = json!(age);
             v["stale"] = json!(stale);
             v["replay"] = replay.unwrap_or(Value::Null);
@@ -596,8 +596,7 @@ fn command(msg: &Value, session: &mut Session, hub: &Hub, now: Instant) -> Value
     let Some(out) = &hub.command_out else {
         return refuse("a replayed log has no controller to command");
     };
-    let age = lock(&hub.latest).age(now);
-    if age.map_or(true, |a| a > STALE_AFTER) {
+    if lock(&hub.latest).stale(now) {
         return refuse("stream stale: no command is sent");
     }
     if let Some(t) = session.last_command {

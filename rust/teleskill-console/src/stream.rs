@@ -82,6 +82,12 @@ impl Latest {
         self.received.map(|r| now.saturating_duration_since(r).as_secs_f64())
     }
 
+    /// A live stream is stale when no robot state has decoded for [`STALE_AFTER`] s (or none
+    /// ever did): the page greys out and no command is forwarded.
+    pub fn stale(&self, now: Instant) -> bool {
+        self.age(now).map_or(true, |a| a > STALE_AFTER)
+    }
+
     /// The snapshot's stream part (no session fields), as a JSON object.
     pub fn to_json(&self) -> Value {
         let robot = self.robot.as_ref().map(|r| {
