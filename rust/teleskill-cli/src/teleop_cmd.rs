@@ -257,7 +257,6 @@ struct Ctx<'a> {
 struct ConsoleFeed {
     out: teleskill_robot::lcm_out::LcmOutput,
     slow: teleskill_lcm::SlotPublisher,
-    state: teleskill_robot::RobotState,
     teleop: teleskill_lcm::TeleopState,
     skill: teleskill_lcm::SkillStatus,
     status: teleskill_lcm::OperatorStatus,
@@ -279,7 +278,7 @@ impl ConsoleFeed {
         };
         let skill = teleskill_lcm::SkillStatus { skill_name: "teleoperation".into(), sequence_length: 1, ..Default::default() };
         let teleop = teleskill_lcm::TeleopState { mode: teleskill_lcm::TeleopState::MODE_POSITION, clutch_engaged: true, ..Default::default() };
-        Ok(ConsoleFeed { out, slow, state: teleskill_robot::RobotState::at_rest(0.0, [0.0; 7]), teleop, skill, status, pacer: Pacer::new() })
+        Ok(ConsoleFeed { out, slow, teleop, skill, status, pacer: Pacer::new() })
     }
 
     /// Waits for cycle `k`'s 1 kHz slot (the session runs in real time while published).
@@ -291,8 +290,7 @@ impl ConsoleFeed {
         use teleskill_robot::{ModeKind, Phase};
         let mut tau = [0.0; 7];
         tau.copy_from_slice(rig.output.tau.as_slice());
-        self.state = crate::robot_cmd::state_of(&rig.sim, &tau);
-        let st = &self.state;
+        let st = &crate::robot_cmd::state_of(&rig.sim, &tau);
         let report = teleskill_robot::lcm_out::CycleReport {
             tau: st.tau_j_d,
             phase: Phase::Running,
