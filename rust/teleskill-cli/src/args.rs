@@ -128,3 +128,19 @@ pub fn time_per_call<F: FnMut()>(mut f: F, rounds: usize, batch: usize) -> f64 {
     }
     median(&mut samples)
 }
+
+/// The value of `--flag` as a finite number in [lo, hi] (`default` when absent); anything
+/// else is an error naming the flag and the range.
+pub fn number(a: &Args, flag: &str, default: f64, lo: f64, hi: f64) -> Result<f64, String> {
+    match a.get(flag) {
+        None => Ok(default),
+        Some(s) => {
+            let v: f64 = s.parse().map_err(|_| format!("--{flag}: '{s}' is not a number"))?;
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(v)
+            } else {
+                Err(format!("--{flag}: {s} is outside [{lo}, {hi}]"))
+            }
+        }
+    }
+}

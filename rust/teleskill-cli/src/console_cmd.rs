@@ -58,11 +58,11 @@ pub fn run(argv: &[String]) -> Result<(), String> {
 fn load(argv: &[String]) -> Result<(), String> {
     let a = Args::parse_with_help(argv, &["url", "viewers", "seconds"], USAGE)?;
     let url = a.require("url")?;
-    let viewers = crate::teleop_cmd::number(&a, "viewers", 50.0, 1.0, 1000.0)?;
+    let viewers = crate::args::number(&a, "viewers", 50.0, 1.0, 1000.0)?;
     if viewers.fract() != 0.0 {
         return Err(format!("--viewers {viewers}: a whole number"));
     }
-    let seconds = crate::teleop_cmd::number(&a, "seconds", 10.0, 0.5, 3600.0)?;
+    let seconds = crate::args::number(&a, "seconds", 10.0, 0.5, 3600.0)?;
     let rates = teleskill_console::load_test(url, viewers as usize, seconds)?;
     let min = rates.iter().copied().fold(f64::INFINITY, f64::min);
     let mut sorted = rates.clone();

@@ -11,7 +11,8 @@
 //! with the contact force fed back scaled by the force-feedback scale.
 
 use crate::args::Args;
-use crate::teleop_cmd::{number, Pacer};
+use crate::args::number;
+use crate::teleop_cmd::Pacer;
 use nalgebra::{UnitQuaternion, Vector3};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;

@@ -18,7 +18,7 @@
 //! log-to-csv`). With `--record-button on` the device's record button (Touch: button 2,
 //! SpaceMouse: button 2) starts and stops the recording instead of the whole run.
 
-use crate::args::Args;
+use crate::args::{number, Args};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3, Vector6};
 use std::ffi::CString;
 use std::io::Write;
@@ -63,20 +63,6 @@ const FLAGS: &[&str] = &[
 const HD_BUTTON_CLUTCH: i32 = 1;
 const HD_BUTTON_RECORD: i32 = 2;
 const SPACEMOUSE_RECORD_BUTTON: i32 = 2;
-
-pub(crate) fn number(a: &Args, flag: &str, default: f64, lo: f64, hi: f64) -> Result<f64, String> {
-    match a.get(flag) {
-        None => Ok(default),
-        Some(s) => {
-            let v: f64 = s.parse().map_err(|_| format!("--{flag}: '{s}' is not a number"))?;
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(v)
-            } else {
-                Err(format!("--{flag}: {s} is outside [{lo}, {hi}]"))
-            }
-        }
-    }
-}
 
 fn on_off(a: &Args, flag: &str, default: bool) -> Result<bool, String> {
     match a.get(flag) {
