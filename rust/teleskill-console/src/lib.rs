@@ -32,7 +32,7 @@ use std::time::{Duration, Instant};
 use stream::{Latest, Replay, Shared, OPERATOR_MODES};
 use teleskill_lcm::OperatorCommand;
 use tungstenite::protocol::{Role, WebSocketConfig};
-use tungstenite::{Message, WebSocket};
+use tungstenite::{Message, Utf8Bytes, WebSocket};
 
 /// The page, served at `/` (one static file, no build step).
 pub const PAGE: &str = include_str!("page.html");
@@ -97,7 +97,14 @@ fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
 /// The latest rendered snapshot and its generation.
 struct Frame {
     generation: u64,
-    body: Arc<String>,
+    /// The snapshot without the session field (`/snapshot.json`).
+    body: Utf8Bytes,
+    /// Who held the controls when it was rendered, and the two WebSocket texts: for that owner
+    /// (`you_own` true) and for every other viewer. Rendered once per tick; a session sends a
+    /// shared copy, never its own.
+    owner: Option<u64>,
+    for_owner: Utf8Bytes,
+    for_viewer: Utf8Bytes,
 }
 
 struct Hub {
@@ -162,7 +169,7 @@ impl Console {
             port: addr.port(),
             latest,
             replay,
-            frame: Mutex::new(Frame { generation: 0, body: Arc::new("{}".into()) }),
+            frame: Mutex::new(Frame { generation: 0, body: "{}".into(), owner: None, for_owner: "{}".into(), for_viewer: "{}".into() }),
             tick: Condvar::new(),
             owner: Mutex::new(None),
             next_session: AtomicU64::new(1),
@@ -221,11 +228,15 @@ fn ticker(hub: &Hub) {
             v
         };
         body["type"] = json!("snapshot");
-        body["owner"] = json!(*lock(&hub.owner));
+        let owner = *lock(&hub.owner);
+        body["owner"] = json!(owner);
         let text = body.to_string();
+        // the body is an object: the session field goes in front
+        let with = |you_own: bool| Utf8Bytes::from(format!("{{\"you_own\":{you_own},{}", &text[1..]));
+        let (for_owner, for_viewer) = (with(true), with(false));
         let mut f = lock(&hub.frame);
         f.generation += 1;
-        f.body = Arc::new(text);
+        (f.body, f.owner, f.for_owner, f.for_viewer) = (text.into(), owner, for_owner, for_viewer);
         hub.tick.notify_all();
     }
 }
@@ -489,14 +500,11 @@ fn session_loop(ws: &mut WebSocket<TcpStream>, session: &mut Session, hub: &Arc<
                 None
             } else {
                 sent_generation = f.generation;
-                Some(f.body.clone())
+                Some(if f.owner == Some(session.id) { f.for_owner.clone() } else { f.for_viewer.clone() })
             }
         };
-        if let Some(body) = body {
-            let you_own = *lock(&hub.owner) == Some(session.id);
-            // the common body is an object: insert this session's field in front
-            let text = format!("{{\"you_own\":{you_own},{}", &body[1..]);
-            if ws.send(Message::text(text)).is_err() {
+        if let Some(text) = body {
+            if ws.send(Message::Text(text)).is_err() {
                 return;
             }
         }
